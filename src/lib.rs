@@ -1,8 +1,10 @@
 //! hsfm: reconstructing people, places and cameras (HSfM, CVPR 2025) from synchronised
 //! multi-camera rigs, as a library, a command line and a ROS 2 node.
 //!
-//! Modules, from the bottom up: [`geometry`] (Lie groups, pinhole camera, Umeyama) and
+//! Modules, from the bottom up: [`geometry`] (Lie groups, pinhole camera, Umeyama), [`body`]
+//! (SMPL-X-layout body models, keypoints and their Jacobians) and
 //! [`metrics`] (the paper's evaluation metrics).
 
+pub mod body;
 pub mod geometry;
 pub mod metrics;
