@@ -5,6 +5,7 @@
 //! (SMPL-X-layout body models, keypoints and their Jacobians) and
 //! [`metrics`] (the paper's evaluation metrics).
 
+pub mod bench;
 pub mod body;
 pub mod geometry;
 pub mod metrics;

@@ -11,7 +11,7 @@ pub use keypoints::{
     coco_wholebody_keypoint_weight, KeypointJacobians, KeypointSource, Keypoints,
     BODY_AND_FEET_COUNT, COCO17_COUNT, COCO_WHOLEBODY_COUNT,
 };
-pub use model::{BodyModel, BodyModelParts};
+pub use model::{BodyModel, BodyModelParts, OPEN_BODY_NAME};
 
 use std::path::PathBuf;
 

@@ -12,6 +12,10 @@ use super::{
     SMPLX_VERTEX_JOINT_IDS, VERTEX_JOINT_IDS_KEY,
 };
 
+/// The open body's file name, as shown in messages and outputs.
+pub const OPEN_BODY_NAME: &str = "open_body.npz";
+static OPEN_BODY_NPZ: &[u8] = include_bytes!("../../assets/open_body.npz");
+
 /// The arrays of a body model in the SMPL-X layout, C order, before validation.
 #[derive(Debug, Clone, Default)]
 pub struct BodyModelParts {
@@ -106,7 +110,20 @@ impl BodyModel {
     /// Loads a body model from an `.npz` file in the SMPL-X layout (float32 or float64;
     /// `kintree_table` int64 or uint32; `posedirs`, landmarks and vertex joints optional).
     pub fn load(path: &Path) -> Result<Self, BodyError> {
-        let mut npz = Npz::open(path)?;
+        Self::read(path, Npz::open(path)?)
+    }
+
+    /// The open body model shipped with hsfm (`assets/open_body.npz`, derived from Anny; see
+    /// `assets/OPEN_BODY_LICENSE.md`), built into the binary.
+    pub fn open_body() -> Result<Self, BodyError> {
+        let label = Path::new(OPEN_BODY_NAME);
+        Self::read(label, Npz::new(label, std::io::Cursor::new(OPEN_BODY_NPZ))?)
+    }
+
+    fn read<R: std::io::Read + std::io::Seek>(
+        path: &Path,
+        mut npz: Npz<R>,
+    ) -> Result<Self, BodyError> {
         let v_template = need(path, "v_template", npz.f64("v_template")?)?;
         if v_template.shape.len() != 2 || v_template.shape[1] != 3 || v_template.shape[0] == 0 {
             return Err(shape_error(path, "v_template", &v_template.shape, "(V, 3)"));
@@ -770,6 +787,21 @@ pub(crate) mod tests {
         let dir = std::env::temp_dir().join(format!("hsfm-body-tests-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         dir.join(name)
+    }
+
+    #[test]
+    fn the_open_body_loads_and_is_human_sized() {
+        let model = BodyModel::open_body().unwrap();
+        assert!(model.num_shape_components() >= 10);
+        let out = model.forward(&BodyParams::rest(10), true).unwrap();
+        let ys: Vec<f64> = out.vertices.iter().map(|v| v.y).collect();
+        let height = ys.iter().cloned().fold(f64::MIN, f64::max)
+            - ys.iter().cloned().fold(f64::MAX, f64::min);
+        assert!((1.5..1.9).contains(&height), "height {height}");
+        // Body and feet keypoints are all available on the open body.
+        assert!(model.keypoint_sources()[..23]
+            .iter()
+            .all(|s| *s != KeypointSource::Unavailable));
     }
 
     #[test]

@@ -1,7 +1,7 @@
 //! A small `.npz` reader: numbered arrays by name, converted to f64 or i64 in C order.
 
 use std::fs::File;
-use std::io::{BufReader, Read};
+use std::io::{BufReader, Read, Seek};
 use std::path::{Path, PathBuf};
 
 use npyz::{DType, NpyFile, Order, TypeChar};
@@ -16,22 +16,28 @@ pub(crate) struct Array<T> {
 }
 
 /// An open `.npz` archive (a zip of `.npy` files, stored or deflated).
-pub(crate) struct Npz {
+pub(crate) struct Npz<R: Read + Seek> {
+    /// The file, or a label for an archive in memory, for messages.
     path: PathBuf,
-    archive: zip::ZipArchive<BufReader<File>>,
+    archive: zip::ZipArchive<R>,
 }
 
-impl Npz {
+impl Npz<BufReader<File>> {
     pub fn open(path: &Path) -> Result<Self, BodyError> {
         let file = File::open(path).map_err(|e| BodyError::Io {
             path: path.to_path_buf(),
             message: e.to_string(),
         })?;
-        let archive =
-            zip::ZipArchive::new(BufReader::new(file)).map_err(|e| BodyError::NotNpz {
-                path: path.to_path_buf(),
-                message: e.to_string(),
-            })?;
+        Self::new(path, BufReader::new(file))
+    }
+}
+
+impl<R: Read + Seek> Npz<R> {
+    pub fn new(path: &Path, reader: R) -> Result<Self, BodyError> {
+        let archive = zip::ZipArchive::new(reader).map_err(|e| BodyError::NotNpz {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
         Ok(Self {
             path: path.to_path_buf(),
             archive,
@@ -111,7 +117,7 @@ impl Npz {
         }
     }
 
-    fn i64_from<R: Read>(&self, key: &str, npy: NpyFile<R>) -> Result<Array<i64>, BodyError> {
+    fn i64_from<T: Read>(&self, key: &str, npy: NpyFile<T>) -> Result<Array<i64>, BodyError> {
         let (shape, order, dtype) = (to_usize(npy.shape()), npy.order(), npy.dtype());
         let data: Result<Vec<i64>, _> = match scalar(&dtype) {
             Some((TypeChar::Int, 4)) => {

@@ -1,0 +1,53 @@
+//! Benchmarks behind `hsfm bench …`: timings in one run, each printed beside its reference as
+//! a ratio, with peak memory. Timing loops live here, never in tests.
+
+mod body;
+
+pub use body::{bench_body, BodyBenchReport};
+
+use std::time::Instant;
+
+/// Timing of one benchmarked operation: the median and 95th percentile of per-call times.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Timing {
+    pub median_us: f64,
+    pub p95_us: f64,
+    pub calls: usize,
+}
+
+/// Times `f` over batches until about `budget_ms` has passed (at least 5 batches after one
+/// warm-up batch); each sample is the mean per call of a batch sized to last ≥ 1 ms.
+pub fn time<F: FnMut()>(mut f: F, budget_ms: f64) -> Timing {
+    let start = Instant::now();
+    f();
+    let once = start.elapsed().as_secs_f64();
+    let batch = ((1e-3 / once.max(1e-9)).ceil() as usize).clamp(1, 100_000);
+    for _ in 0..batch {
+        f();
+    }
+    let mut samples = Vec::new();
+    let deadline = Instant::now();
+    while samples.len() < 5
+        || (deadline.elapsed().as_secs_f64() * 1e3 < budget_ms && samples.len() < 10_000)
+    {
+        let t = Instant::now();
+        for _ in 0..batch {
+            f();
+        }
+        samples.push(t.elapsed().as_secs_f64() / batch as f64 * 1e6);
+    }
+    samples.sort_by(f64::total_cmp);
+    Timing {
+        median_us: samples[samples.len() / 2],
+        p95_us: samples[(samples.len() * 95 / 100).min(samples.len() - 1)],
+        calls: samples.len() * batch,
+    }
+}
+
+/// Peak resident memory of this process so far (VmHWM), in MiB; `None` off Linux.
+pub fn peak_memory_mib() -> Option<f64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib / 1024.0)
+}

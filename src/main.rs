@@ -1,0 +1,428 @@
+//! The `hsfm` command line (DESIGN §3): argument parsing and dispatch only.
+//!
+//! Exit codes:
+//! - 0: success;
+//! - 1: the command ran and failed (an error is printed on stderr);
+//! - 2: usage error (clap's own code: unknown flag, bad value, missing argument);
+//! - 3: the subcommand is not implemented yet: nothing was done.
+//!
+//! Every subcommand is a variant of [`Command`]; [`run`] dispatches it. A subcommand that is not
+//! built yet returns [`Outcome::NotImplemented`] naming the issue that tracks it, so it never
+//! pretends to have worked.
+
+use std::fmt;
+use std::ops::Range;
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::str::FromStr;
+
+use clap::{Args, Parser, Subcommand, ValueEnum};
+
+/// Exit code of a subcommand that is not implemented yet (clap uses 2 for usage errors).
+const EXIT_NOT_IMPLEMENTED: u8 = 3;
+/// Exit code of a command that ran and failed.
+const EXIT_FAILURE: u8 = 1;
+
+#[derive(Debug, Parser)]
+#[command(
+    name = "hsfm",
+    version,
+    about = "Humans and Structure from Motion: people, places and cameras in one metric world frame",
+    after_help = "Exit codes: 0 ok, 1 failure, 2 usage error, 3 subcommand not implemented yet."
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Debug, Subcommand)]
+enum Command {
+    /// Zero-argument main job: simulate a rig, replay it, evaluate, draw pictures.
+    Demo(DemoArgs),
+    /// Write a synthetic rig with ground truth to an MCAP bag.
+    Simulate(SimulateArgs),
+    /// Run the pipeline over a recorded bag and record its outputs.
+    Replay(ReplayArgs),
+    /// Compute the paper's metrics of a replayed bag against ground truth.
+    Eval(EvalArgs),
+    /// Benchmarks.
+    Bench(BenchArgs),
+    /// The ROS 2 node (`--ros-args --params-file FILE -p name:=value ...`).
+    Node(NodeArgs),
+    /// Play a bag's inputs live over a transport.
+    Feed(FeedArgs),
+}
+
+// The argument structs below are read by the subcommands once they land; until then most
+// fields are only parsed.
+
+#[derive(Debug, Args)]
+#[allow(dead_code, reason = "read by the subcommand once it lands")]
+struct DemoArgs {
+    /// Folder for the bags, metrics and pictures.
+    #[arg(long, value_name = "DIR", default_value = "out/demo")]
+    out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+#[allow(dead_code, reason = "read by the subcommand once it lands")]
+struct SimulateArgs {
+    /// Name of the rig / scene preset.
+    #[arg(long, value_name = "NAME")]
+    preset: String,
+    /// Random seed.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    seed: u64,
+    /// Length of the recording in seconds (default: the preset's).
+    #[arg(long, value_name = "S")]
+    seconds: Option<f64>,
+    /// Camera frame rate in Hz (default: the preset's).
+    #[arg(long, value_name = "F")]
+    fps: Option<f64>,
+    /// Seconds between pointmap messages (default: the preset's).
+    #[arg(long, value_name = "S")]
+    pointmap_every: Option<f64>,
+    /// Output bag.
+    #[arg(long, value_name = "IN.mcap")]
+    out: PathBuf,
+}
+
+#[derive(Debug, Args)]
+#[allow(dead_code, reason = "read by the subcommand once it lands")]
+struct ReplayArgs {
+    /// Input bag.
+    #[arg(value_name = "IN.mcap")]
+    input: PathBuf,
+    /// Output bag.
+    #[arg(long, value_name = "OUT.mcap")]
+    out: PathBuf,
+    /// Solver mode.
+    #[arg(long, value_enum, default_value_t = Mode::Fast)]
+    mode: Mode,
+    /// Replay speed relative to the recording (default: as fast as possible).
+    #[arg(long, value_name = "R")]
+    rate: Option<f64>,
+    /// ROS 2 parameter file (YAML).
+    #[arg(long, value_name = "FILE")]
+    params: Option<PathBuf>,
+}
+
+#[derive(Debug, Args)]
+#[allow(dead_code, reason = "read by the subcommand once it lands")]
+struct EvalArgs {
+    /// Output bag of `hsfm replay`.
+    #[arg(value_name = "OUT.mcap")]
+    output: PathBuf,
+    /// Bag holding the ground truth (default: the ground-truth topics of OUT.mcap).
+    #[arg(long, value_name = "IN.mcap")]
+    truth: Option<PathBuf>,
+    /// Print one JSON object on stdout instead of a table.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Debug, Args)]
+#[allow(dead_code, reason = "read by the subcommand once it lands")]
+struct BenchArgs {
+    /// What to measure.
+    #[arg(value_enum)]
+    target: BenchTarget,
+    /// Rig / scene preset.
+    #[arg(long, value_name = "NAME")]
+    preset: Option<String>,
+    /// Half-open range of seeds, e.g. 0..10.
+    #[arg(long, value_name = "A..B")]
+    seeds: Option<SeedRange>,
+    /// Print one JSON object on stdout instead of a table.
+    #[arg(long)]
+    json: bool,
+    /// Body model in the SMPL-X .npz layout (default: the built-in open body).
+    #[arg(long, value_name = "PATH")]
+    body_model: Option<PathBuf>,
+    /// Time spent on each timed operation, milliseconds.
+    #[arg(long, value_name = "MS", default_value_t = 1000.0)]
+    budget_ms: f64,
+}
+
+#[derive(Debug, Args)]
+#[allow(dead_code, reason = "read by the subcommand once it lands")]
+struct NodeArgs {
+    /// Raw ROS arguments, accepted as given.
+    #[arg(
+        value_name = "ROS_ARGS",
+        trailing_var_arg = true,
+        allow_hyphen_values = true,
+        num_args = 0..
+    )]
+    ros_args: Vec<String>,
+}
+
+#[derive(Debug, Args)]
+#[allow(dead_code, reason = "read by the subcommand once it lands")]
+struct FeedArgs {
+    /// Input bag.
+    #[arg(value_name = "IN.mcap")]
+    input: PathBuf,
+    /// Transport to publish on.
+    #[arg(long, value_enum, default_value_t = Transport::Dds)]
+    transport: Transport,
+    /// Playback speed relative to the recording.
+    #[arg(long, value_name = "R", default_value_t = 1.0)]
+    rate: f64,
+}
+
+/// Solver mode of `hsfm replay` (DESIGN §5.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Mode {
+    /// Structured Gauss–Newton / LM solver.
+    Fast,
+    /// The release's Adam schedule, the baseline.
+    Reference,
+}
+
+/// What `hsfm bench` measures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum BenchTarget {
+    Body,
+    Scene,
+    Solve,
+    Replay,
+    Node,
+}
+
+/// Transport of `hsfm feed`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Transport {
+    Dds,
+    Iceoryx2,
+}
+
+/// A half-open range of seeds `A..B` with A < B.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct SeedRange(Range<u64>);
+
+/// Why a `--seeds` value did not parse.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct SeedRangeError(String);
+
+impl fmt::Display for SeedRangeError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+impl std::error::Error for SeedRangeError {}
+
+impl FromStr for SeedRange {
+    type Err = SeedRangeError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let err = |why: &str| {
+            SeedRangeError(format!(
+                "{why}: expected A..B with integers 0 <= A < B (half-open, e.g. 0..10)"
+            ))
+        };
+        let (a, b) = s
+            .split_once("..")
+            .ok_or_else(|| err(&format!("'{s}' has no '..'")))?;
+        if b.starts_with('=') {
+            return Err(err("inclusive ranges (A..=B) are not accepted"));
+        }
+        let parse = |part: &str, which: &str| {
+            part.trim().parse::<u64>().map_err(|_| {
+                err(&format!(
+                    "{which} bound '{part}' is not a non-negative integer"
+                ))
+            })
+        };
+        let (a, b) = (parse(a, "lower")?, parse(b, "upper")?);
+        if a >= b {
+            return Err(err(&format!("'{s}' is empty")));
+        }
+        Ok(SeedRange(a..b))
+    }
+}
+
+/// How a subcommand ended, short of an error.
+#[derive(Debug)]
+enum Outcome {
+    /// It did its job.
+    Done,
+    /// It is not built yet: nothing was done.
+    NotImplemented {
+        /// The subcommand as typed, e.g. `bench solve`.
+        command: String,
+        /// The issue that tracks it.
+        issue: Issue,
+    },
+}
+
+/// An issue of the project's tracker, for "not implemented yet" messages.
+#[derive(Debug, Clone, Copy)]
+struct Issue {
+    number: u32,
+    title: &'static str,
+}
+
+const ISSUE_SCENE: Issue = Issue {
+    number: 4,
+    title: "Simulator with ground truth, and the scene global alignment (L_Places)",
+};
+const ISSUE_SOLVER: Issue = Issue {
+    number: 5,
+    title:
+        "HSfM: world initialisation, joint optimisation of people, places and cameras, warm start",
+};
+const ISSUE_BAGS: Issue = Issue {
+    number: 6,
+    title:
+        "Interfaces and bags: hsfm_msgs, rosbag2-compatible MCAP, simulate / replay / eval / demo",
+};
+const ISSUE_NODE: Issue = Issue {
+    number: 7,
+    title: "The live ROS 2 node: parameters and launch configs, synchronisation, publishing, \
+            iceoryx2 zero-copy ingestion",
+};
+
+/// The error type of [`run`]; becomes exit code 1.
+type Error = Box<dyn std::error::Error + Send + Sync>;
+
+fn not_implemented(command: impl Into<String>, issue: Issue) -> Result<Outcome, Error> {
+    Ok(Outcome::NotImplemented {
+        command: command.into(),
+        issue,
+    })
+}
+
+/// Prints a report as one JSON object, or as its aligned table.
+fn print_report<R: serde::Serialize + fmt::Display>(report: &R, json: bool) -> Result<(), Error> {
+    if json {
+        println!("{}", serde_json::to_string(report)?);
+    } else {
+        print!("{report}");
+    }
+    Ok(())
+}
+
+/// Dispatches one parsed command line.
+fn run(cli: Cli) -> Result<Outcome, Error> {
+    match cli.command {
+        Command::Demo(_) => not_implemented("demo", ISSUE_BAGS),
+        Command::Simulate(_) => not_implemented("simulate", ISSUE_BAGS),
+        Command::Replay(_) => not_implemented("replay", ISSUE_BAGS),
+        Command::Eval(_) => not_implemented("eval", ISSUE_BAGS),
+        Command::Bench(BenchArgs {
+            target: BenchTarget::Body,
+            json,
+            body_model,
+            budget_ms,
+            ..
+        }) => {
+            let report = hsfm::bench::bench_body(body_model.as_deref(), budget_ms)?;
+            print_report(&report, json)?;
+            Ok(Outcome::Done)
+        }
+        Command::Bench(BenchArgs { target, .. }) => {
+            let issue = match target {
+                BenchTarget::Body => unreachable!("bench body is handled above"),
+                BenchTarget::Scene => ISSUE_SCENE,
+                BenchTarget::Solve => ISSUE_SOLVER,
+                BenchTarget::Replay => ISSUE_BAGS,
+                BenchTarget::Node => ISSUE_NODE,
+            };
+            let name = target.to_possible_value().map(|v| v.get_name().to_owned());
+            not_implemented(format!("bench {}", name.unwrap_or_default()), issue)
+        }
+        Command::Node(_) => not_implemented("node", ISSUE_NODE),
+        Command::Feed(_) => not_implemented("feed", ISSUE_NODE),
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(Outcome::Done) => ExitCode::SUCCESS,
+        Ok(Outcome::NotImplemented { command, issue }) => {
+            eprintln!(
+                "hsfm {command}: not implemented yet (tracked in issue {} \"{}\"); nothing was done",
+                issue.number, issue.title
+            );
+            ExitCode::from(EXIT_NOT_IMPLEMENTED)
+        }
+        Err(e) => {
+            eprintln!("hsfm: error: {e}");
+            ExitCode::from(EXIT_FAILURE)
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn cli_definition_is_consistent() {
+        Cli::command().debug_assert();
+    }
+
+    #[test]
+    fn seed_ranges_parse() {
+        assert_eq!("0..10".parse::<SeedRange>(), Ok(SeedRange(0..10)));
+        assert_eq!("3..4".parse::<SeedRange>(), Ok(SeedRange(3..4)));
+        for bad in [
+            "", "5", "..3", "3..", "a..b", "-1..3", "4..4", "5..2", "1..=3", "1...3",
+        ] {
+            let err = bad.parse::<SeedRange>().expect_err(bad);
+            assert!(err.to_string().contains("expected A..B"), "{bad}: {err}");
+        }
+    }
+
+    #[test]
+    fn flags_parse() {
+        let cli = Cli::try_parse_from([
+            "hsfm", "bench", "solve", "--preset", "lab4", "--seeds", "0..8", "--json",
+        ])
+        .unwrap();
+        match cli.command {
+            Command::Bench(BenchArgs {
+                target,
+                preset,
+                seeds,
+                json,
+            }) => {
+                assert_eq!(target, BenchTarget::Solve);
+                assert_eq!(preset.as_deref(), Some("lab4"));
+                assert_eq!(seeds, Some(SeedRange(0..8)));
+                assert!(json);
+            }
+            other => panic!("parsed as {other:?}"),
+        }
+        let cli = Cli::try_parse_from([
+            "hsfm",
+            "node",
+            "--ros-args",
+            "--params-file",
+            "p.yaml",
+            "-p",
+            "world_frame:=w",
+        ])
+        .unwrap();
+        match cli.command {
+            Command::Node(NodeArgs { ros_args }) => assert_eq!(
+                ros_args,
+                [
+                    "--ros-args",
+                    "--params-file",
+                    "p.yaml",
+                    "-p",
+                    "world_frame:=w"
+                ]
+            ),
+            other => panic!("parsed as {other:?}"),
+        }
+        assert!(Cli::try_parse_from(["hsfm", "replay", "in.mcap"]).is_err()); // --out required
+        assert!(Cli::try_parse_from(["hsfm", "bench", "solve", "--seeds", "9..1"]).is_err());
+        assert!(Cli::try_parse_from(["hsfm", "feed", "in.mcap", "--transport", "zenoh"]).is_err());
+    }
+}

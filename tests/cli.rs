@@ -1,0 +1,138 @@
+//! The `hsfm` binary's command-line contract (DESIGN §3): every subcommand is listed, and a
+//! subcommand that is not built yet exits with code 3 and says so. Change the expectations here
+//! as subcommands land.
+
+use std::process::{Command, Output};
+
+const SUBCOMMANDS: [&str; 7] = [
+    "demo", "simulate", "replay", "eval", "bench", "node", "feed",
+];
+const EXIT_USAGE: i32 = 2;
+const EXIT_NOT_IMPLEMENTED: i32 = 3;
+
+fn hsfm(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_hsfm"))
+        .args(args)
+        .output()
+        .expect("run the hsfm binary")
+}
+
+fn text(bytes: &[u8]) -> String {
+    String::from_utf8_lossy(bytes).into_owned()
+}
+
+#[test]
+fn help_lists_every_subcommand() {
+    let out = hsfm(&["--help"]);
+    assert!(out.status.success(), "{out:?}");
+    let help = text(&out.stdout);
+    for sub in SUBCOMMANDS {
+        assert!(
+            help.lines().any(|l| l.trim_start().starts_with(sub)),
+            "`hsfm --help` does not list `{sub}`:\n{help}"
+        );
+    }
+}
+
+#[test]
+fn version_prints_the_crate_version() {
+    let out = hsfm(&["--version"]);
+    assert!(out.status.success(), "{out:?}");
+    assert_eq!(
+        text(&out.stdout).trim(),
+        format!("hsfm {}", env!("CARGO_PKG_VERSION"))
+    );
+}
+
+#[test]
+fn unbuilt_subcommands_exit_3_and_say_so() {
+    let cases: &[&[&str]] = &[
+        &["demo"],
+        &["simulate", "--preset", "rig4", "--out", "in.mcap"],
+        &[
+            "replay",
+            "in.mcap",
+            "--out",
+            "out.mcap",
+            "--mode",
+            "reference",
+        ],
+        &["eval", "out.mcap", "--json"],
+        &[
+            "bench", "solve", "--preset", "rig4", "--seeds", "0..4", "--json",
+        ],
+        &["node", "--ros-args", "-p", "world_frame:=w"],
+        &["feed", "in.mcap", "--transport", "iceoryx2"],
+    ];
+    for args in cases {
+        let out = hsfm(args);
+        let err = text(&out.stderr);
+        assert_eq!(
+            out.status.code(),
+            Some(EXIT_NOT_IMPLEMENTED),
+            "hsfm {args:?}: {err}"
+        );
+        assert!(
+            err.contains(&format!("hsfm {}", args[0])) && err.contains("not implemented yet"),
+            "hsfm {args:?}: {err}"
+        );
+        assert!(out.stdout.is_empty(), "hsfm {args:?} printed on stdout");
+    }
+    // Nothing was written.
+    assert!(!std::path::Path::new("in.mcap").exists());
+}
+
+#[test]
+fn usage_errors_exit_2() {
+    let cases: &[&[&str]] = &[
+        &[],
+        &["frobnicate"],
+        &["replay", "in.mcap"],
+        &["bench", "solve", "--seeds", "4..2"],
+        &["bench", "solve", "--seeds", "x"],
+        &["feed", "in.mcap", "--transport", "zenoh"],
+    ];
+    for args in cases {
+        let out = hsfm(args);
+        assert_eq!(
+            out.status.code(),
+            Some(EXIT_USAGE),
+            "hsfm {args:?}: {out:?}"
+        );
+    }
+    let err = text(&hsfm(&["bench", "solve", "--seeds", "4..2"]).stderr);
+    assert!(err.contains("expected A..B"), "{err}");
+}
+
+#[test]
+fn bench_body_prints_one_json_object_with_units_in_keys() {
+    let out = hsfm(&["bench", "body", "--json", "--budget-ms", "5"]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let models = report["models"].as_array().expect("models");
+    assert_eq!(models.len(), 2);
+    assert_eq!(models[0]["model"], "open_body");
+    assert_eq!(models[1]["vertices"], 10475);
+    for m in models {
+        assert!(
+            m["keypoints_jacobians_1_person"]["median_us"]
+                .as_f64()
+                .unwrap()
+                > 0.0
+        );
+        assert!(m["speedup_vs_central_differences"].as_f64().unwrap() > 1.0);
+    }
+}
+
+#[test]
+fn bench_body_names_a_missing_model_file() {
+    let out = hsfm(&[
+        "bench",
+        "body",
+        "--body-model",
+        "/nonexistent/SMPLX_NEUTRAL.npz",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = text(&out.stderr);
+    assert!(err.contains("/nonexistent/SMPLX_NEUTRAL.npz"), "{err}");
+}

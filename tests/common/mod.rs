@@ -1,0 +1,71 @@
+//! Helpers shared by the peer tests (tests that compare against Python packages from PyPI,
+//! installed into `tests/.venv` by `bash tests/run.sh`).
+//!
+//! Use from a test file with `mod common;`.
+
+#![allow(dead_code, reason = "each test binary uses its own subset")]
+
+use std::path::{Path, PathBuf};
+
+/// The Python interpreter of the peer venv, or `None` when the test should be skipped.
+///
+/// Lookup: the `HSFM_PEER_PYTHON` environment variable (set by `tests/run.sh`); else
+/// `tests/.venv/bin/python` when it exists; else, under CI (env `CI` set), a panic, because CI
+/// must run every peer test; else a loud `SKIPPED` line on stderr and `None`.
+pub fn peer_python() -> Option<PathBuf> {
+    if let Some(p) = std::env::var_os("HSFM_PEER_PYTHON") {
+        let p = PathBuf::from(p);
+        assert!(
+            p.exists(),
+            "HSFM_PEER_PYTHON={} does not exist; run `bash tests/run.sh`",
+            p.display()
+        );
+        return Some(p);
+    }
+    let venv = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/.venv/bin/python");
+    if venv.exists() {
+        return Some(venv);
+    }
+    if std::env::var_os("CI").is_some() {
+        panic!(
+            "peer venv missing ({}) and HSFM_PEER_PYTHON unset: run `bash tests/run.sh`, \
+             which creates it",
+            venv.display()
+        );
+    }
+    eprintln!("SKIPPED: peer venv missing, run bash tests/run.sh");
+    None
+}
+
+/// Path of a peer script in `tests/peers/`.
+pub fn peer_script(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/peers")
+        .join(name)
+}
+
+/// A fresh file path under the system temp folder, unique to this process and `tag`.
+pub fn temp_path(tag: &str, ext: &str) -> PathBuf {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let n = COUNTER.fetch_add(1, Ordering::Relaxed);
+    std::env::temp_dir().join(format!("hsfm-{tag}-{}-{n}.{ext}", std::process::id()))
+}
+
+/// Runs `python script args...` and returns its stdout; panics with its stderr on failure.
+pub fn run_peer(python: &Path, script: &Path, args: &[&std::ffi::OsStr]) -> String {
+    let out = std::process::Command::new(python)
+        .arg(script)
+        .args(args)
+        .output()
+        .unwrap_or_else(|e| panic!("start {}: {e}", python.display()));
+    assert!(
+        out.status.success(),
+        "{} {} failed ({}):\n{}",
+        python.display(),
+        script.display(),
+        out.status,
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8(out.stdout).expect("peer output is UTF-8")
+}
