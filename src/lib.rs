@@ -9,3 +9,4 @@ pub mod bench;
 pub mod body;
 pub mod geometry;
 pub mod metrics;
+pub mod observation;
