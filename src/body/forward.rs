@@ -161,8 +161,8 @@ impl BodyModel {
         Ok(())
     }
 
-    /// Rest joints J(β) = J_template + JS β (expression moves no joint in SMPL-X's regressor
-    /// only through vertices, so it is included the same way).
+    /// Rest joints J(β, ψ) = J_template + JS [β; ψ]: the regressor applied to the shaped
+    /// template, so expression ψ moves joints as in SMPL-X.
     pub(crate) fn rest_joints(&self, params: &BodyParams) -> [Vector3<f64>; NUM_JOINTS] {
         let stride = self.shapedirs_stride;
         let mut joints = self.joint_template;
