@@ -14,7 +14,7 @@ pub use camera::{PinholeCamera, Projection};
 pub use se3::Se3;
 pub use sim3::Sim3;
 pub use so3::{hat, vee, So3};
-pub use umeyama::{umeyama_se3, umeyama_sim3};
+pub use umeyama::{umeyama_se3, umeyama_sim3, AlignmentMoments};
 
 /// Errors at the geometry boundary.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -70,26 +70,113 @@ fn check_inputs(
     Ok(())
 }
 
-/// Weighted centroid and weighted scatter (1/W Σ w (p − μ)(p − μ)ᵀ) of one set.
-fn centroid_and_scatter(
-    points: &[Vector3<f64>],
-    weight: &dyn Fn(usize) -> f64,
-    total: f64,
-) -> (Vector3<f64>, Matrix3<f64>) {
-    let mean = points
-        .iter()
-        .enumerate()
-        .fold(Vector3::zeros(), |acc, (i, p)| acc + weight(i) * p)
-        / total;
-    let scatter = points
-        .iter()
-        .enumerate()
-        .fold(Matrix3::zeros(), |acc, (i, p)| {
-            let d = p - mean;
-            acc + weight(i) * d * d.transpose()
-        })
-        / total;
-    (mean, scatter)
+/// Weighted first and second moments of corresponding point sets, accumulated relative to an
+/// origin per set (choose points near the centroids to avoid cancellation). Mergeable, so large
+/// sets can be accumulated in parallel chunks and solved once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AlignmentMoments {
+    origin_source: Vector3<f64>,
+    origin_target: Vector3<f64>,
+    weight: f64,
+    used: usize,
+    sum_source: Vector3<f64>,
+    sum_target: Vector3<f64>,
+    source_source: Matrix3<f64>,
+    target_target: Matrix3<f64>,
+    source_target: Matrix3<f64>,
+}
+
+impl AlignmentMoments {
+    /// Empty moments about the given origins.
+    pub fn new(origin_source: Vector3<f64>, origin_target: Vector3<f64>) -> Self {
+        Self {
+            origin_source,
+            origin_target,
+            weight: 0.0,
+            used: 0,
+            sum_source: Vector3::zeros(),
+            sum_target: Vector3::zeros(),
+            source_source: Matrix3::zeros(),
+            target_target: Matrix3::zeros(),
+            source_target: Matrix3::zeros(),
+        }
+    }
+
+    /// Adds one correspondence with weight `w` (ignored unless finite and > 0).
+    #[inline]
+    pub fn add(&mut self, source: &Vector3<f64>, target: &Vector3<f64>, w: f64) {
+        if !(w > 0.0 && w.is_finite()) {
+            return;
+        }
+        let s = source - self.origin_source;
+        let t = target - self.origin_target;
+        self.weight += w;
+        self.used += 1;
+        self.sum_source += w * s;
+        self.sum_target += w * t;
+        self.source_source += w * s * s.transpose();
+        self.target_target += w * t * t.transpose();
+        self.source_target += w * s * t.transpose();
+    }
+
+    /// Adds another accumulator's moments (taken about the same origins).
+    pub fn merge(&mut self, other: &AlignmentMoments) {
+        self.weight += other.weight;
+        self.used += other.used;
+        self.sum_source += other.sum_source;
+        self.sum_target += other.sum_target;
+        self.source_source += other.source_source;
+        self.target_target += other.target_target;
+        self.source_target += other.source_target;
+    }
+
+    /// The least-squares similarity (`with_scale`) or rigid transform (scale 1) mapping the
+    /// source points onto the target points.
+    pub fn solve(&self, with_scale: bool) -> Result<Sim3, GeometryError> {
+        if self.used < 3 {
+            return Err(GeometryError::Degenerate {
+                reason: format!("only {} point(s) have non-zero weight", self.used),
+            });
+        }
+        let w = self.weight;
+        let mu_s = self.sum_source / w;
+        let mu_t = self.sum_target / w;
+        let scatter_s = self.source_source / w - mu_s * mu_s.transpose();
+        let scatter_t = self.target_target / w - mu_t * mu_t.transpose();
+        require_non_collinear("source", &scatter_s)?;
+        require_non_collinear("target", &scatter_t)?;
+        // Horn's closed form: with M = 1/W Σ w (s − μs)(t − μt)ᵀ, the optimal rotation is the
+        // quaternion of the largest eigenvalue of the symmetric 4×4 matrix N(M). It equals
+        // Umeyama's SVD solution with its reflection fix, and a symmetric eigensolver resolves
+        // it to round-off even when M has rank 2 (three points).
+        let m = self.source_target / w - mu_s * mu_t.transpose();
+        let m_norm = m.norm();
+        let m = m / m_norm;
+        let (sxx, sxy, sxz) = (m[(0, 0)], m[(0, 1)], m[(0, 2)]);
+        let (syx, syy, syz) = (m[(1, 0)], m[(1, 1)], m[(1, 2)]);
+        let (szx, szy, szz) = (m[(2, 0)], m[(2, 1)], m[(2, 2)]);
+        #[rustfmt::skip]
+        let n = Matrix4::new(
+            sxx + syy + szz, syz - szy, szx - sxz, sxy - syx,
+            syz - szy, sxx - syy - szz, sxy + syx, szx + sxz,
+            szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy,
+            sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz,
+        );
+        let eigen = n.symmetric_eigen();
+        let best = eigen.eigenvalues.imax();
+        let q = eigen.eigenvectors.column(best);
+        let rotation = So3::from_quaternion_xyzw([q[1], q[2], q[3], q[0]])?;
+        let scale = if with_scale {
+            // tr(R M) / σ²: the projection of the target spread onto the rotated source spread.
+            m_norm * (rotation.matrix() * m).trace() / scatter_s.trace()
+        } else {
+            1.0
+        };
+        let mu_s = mu_s + self.origin_source;
+        let mu_t = mu_t + self.origin_target;
+        let translation = mu_t - scale * rotation.act(&mu_s);
+        Ok(Sim3::new(scale, rotation, translation))
+    }
 }
 
 /// Fails unless the weighted set spans at least a plane.
@@ -120,65 +207,23 @@ fn fit(
 ) -> Result<Sim3, GeometryError> {
     check_inputs(source, target, weights)?;
     let weight = |i: usize| weights.map_or(1.0, |w| w[i]);
-    let used = (0..source.len()).filter(|&i| weight(i) > 0.0).count();
-    if used < 3 {
-        return Err(GeometryError::Degenerate {
-            reason: format!("only {used} point(s) have non-zero weight"),
-        });
-    }
+    // Two passes: the weighted centroids first, then the moments about them.
     let total: f64 = (0..source.len()).map(weight).sum();
-    let (mu_s, scatter_s) = centroid_and_scatter(source, &weight, total);
-    let (mu_t, scatter_t) = centroid_and_scatter(target, &weight, total);
-    require_non_collinear("source", &scatter_s)?;
-    require_non_collinear("target", &scatter_t)?;
-
-    // Horn's closed form: with M = 1/W Σ w (s − μs)(t − μt)ᵀ, the optimal rotation is the
-    // quaternion of the largest eigenvalue of the symmetric 4×4 matrix N(M). It equals
-    // Umeyama's SVD solution with its reflection fix, and a symmetric eigensolver resolves it
-    // to round-off even when M has rank 2 (three points).
-    let m = source
-        .iter()
-        .zip(target)
-        .enumerate()
-        .fold(Matrix3::zeros(), |acc, (i, (s, t))| {
-            acc + weight(i) * (s - mu_s) * (t - mu_t).transpose()
-        })
-        / total;
-    let m_norm = m.norm();
-    let m = m / m_norm;
-    let (sxx, sxy, sxz) = (m[(0, 0)], m[(0, 1)], m[(0, 2)]);
-    let (syx, syy, syz) = (m[(1, 0)], m[(1, 1)], m[(1, 2)]);
-    let (szx, szy, szz) = (m[(2, 0)], m[(2, 1)], m[(2, 2)]);
-    let n = Matrix4::new(
-        sxx + syy + szz,
-        syz - szy,
-        szx - sxz,
-        sxy - syx,
-        syz - szy,
-        sxx - syy - szz,
-        sxy + syx,
-        szx + sxz,
-        szx - sxz,
-        sxy + syx,
-        -sxx + syy - szz,
-        syz + szy,
-        sxy - syx,
-        szx + sxz,
-        syz + szy,
-        -sxx - syy + szz,
-    );
-    let eigen = n.symmetric_eigen();
-    let best = eigen.eigenvalues.imax();
-    let q = eigen.eigenvectors.column(best);
-    let rotation = So3::from_quaternion_xyzw([q[1], q[2], q[3], q[0]])?;
-    let scale = if with_scale {
-        // tr(R M) / σ²: the projection of the target spread onto the rotated source spread.
-        m_norm * (rotation.matrix() * m).trace() / scatter_s.trace()
-    } else {
-        1.0
+    let mean = |set: &[Vector3<f64>]| {
+        if total > 0.0 {
+            set.iter()
+                .enumerate()
+                .fold(Vector3::zeros(), |acc, (i, p)| acc + weight(i) * p)
+                / total
+        } else {
+            Vector3::zeros()
+        }
     };
-    let translation = mu_t - scale * rotation.act(&mu_s);
-    Ok(Sim3::new(scale, rotation, translation))
+    let mut moments = AlignmentMoments::new(mean(source), mean(target));
+    for (i, (s, t)) in source.iter().zip(target).enumerate() {
+        moments.add(s, t, weight(i));
+    }
+    moments.solve(with_scale)
 }
 
 #[cfg(test)]
@@ -312,6 +357,37 @@ mod tests {
                 assert!(cost(&fit.rotation.compose(&So3::exp(&d))) >= c0 - 1e-9);
             }
         }
+    }
+
+    #[test]
+    fn merged_chunks_equal_one_pass() {
+        let mut rng = StdRng::seed_from_u64(35);
+        let truth = random_sim3(&mut rng);
+        let src = random_points(&mut rng, 50);
+        let dst: Vec<_> = src
+            .iter()
+            .map(|p| truth.act(p) + Vector3::new(0.01, 0.0, -0.02))
+            .collect();
+        let origin = (src[0], dst[0]);
+        let mut a = AlignmentMoments::new(origin.0, origin.1);
+        let mut b = AlignmentMoments::new(origin.0, origin.1);
+        let mut whole = AlignmentMoments::new(origin.0, origin.1);
+        for (k, (p, q)) in src.iter().zip(&dst).enumerate() {
+            let w = 0.5 + (k % 3) as f64;
+            if k < 20 {
+                a.add(p, q, w)
+            } else {
+                b.add(p, q, w)
+            }
+            whole.add(p, q, w);
+        }
+        a.merge(&b);
+        let (x, y) = (a.solve(true).unwrap(), whole.solve(true).unwrap());
+        assert!((x.to_matrix() - y.to_matrix()).norm() < 1e-12);
+        // Non-positive and NaN weights are skipped.
+        a.add(&src[0], &Vector3::new(1e9, 0.0, 0.0), 0.0);
+        a.add(&src[0], &Vector3::new(1e9, 0.0, 0.0), f64::NAN);
+        assert_eq!(a.solve(true).unwrap(), x);
     }
 
     #[test]

@@ -1,0 +1,363 @@
+//! The fast solver of L_Places: majorise–minimise sweeps. The non-squared norm is majorised
+//! by IRLS (w‖r‖ ≤ ½(ω‖r‖² + w²/ω), ω = w/‖r₀‖, tight at r₀), and the surrogate is minimised
+//! in two exact blocks per sweep:
+//! - the pose block ([`super::poses`]): every camera pose, focal and depth-map scale and every
+//!   pair similarity jointly, from per-pair-side moments, in the gauge;
+//! - the depth block: per pixel, the residuals of all the view's pairs collapse to one weighted
+//!   target, and the depth along the pixel's ray is a 1-D least squares.
+
+use nalgebra::{Vector3, Vector6};
+use rayon::prelude::*;
+
+use super::poses::{solve_pose_block, MomentAccumulator, PairBlock, PairParams, ViewParams};
+use super::problem::{to_f64, SceneProblem, SceneState, BASE_PAIR_SCALE};
+use super::SceneError;
+use crate::geometry::{Se3, Sim3};
+
+/// Options of the fast solver.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FastOptions {
+    /// Upper bound on sweeps.
+    pub max_sweeps: usize,
+    /// Stop when a sweep lowers the objective by less than this fraction.
+    pub relative_tolerance: f64,
+    /// Levenberg–Marquardt iterations of the pose block per sweep.
+    pub pose_iterations: usize,
+    /// Coarse-to-fine: first converge on every `coarse_stride`-th pixel and row (1 = off).
+    pub coarse_stride: usize,
+}
+
+impl Default for FastOptions {
+    fn default() -> Self {
+        Self {
+            max_sweeps: 100,
+            relative_tolerance: 1e-4,
+            pose_iterations: 30,
+            coarse_stride: 4,
+        }
+    }
+}
+
+/// What the fast solver did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FastReport {
+    pub sweeps: usize,
+    /// Objective before the first sweep and after each sweep.
+    pub objective_history: Vec<f64>,
+}
+
+/// IRLS floor on residual norms, in the gauge's units.
+const EPSILON: f64 = 1e-9;
+const CHUNK: usize = 8192;
+/// Pair sides per view held on the stack in the depth block (more spill to the heap).
+const MAX_SIDES_INLINE: usize = 32;
+/// Weiszfeld iterations per pixel and sweep, at most; each one is a majorise–minimise step.
+const WEISZFELD_ITERATIONS: usize = 12;
+const WEISZFELD_TOLERANCE: f64 = 1e-7;
+
+/// One pass over every residual: the objective, and each pair side's IRLS moments.
+fn moments_pass(
+    problem: &SceneProblem,
+    state: &SceneState,
+    world: &[Vec<Vector3<f64>>],
+) -> (f64, Vec<PairBlock>) {
+    let mut loss = 0.0;
+    let mut blocks = Vec::with_capacity(problem.pairs.len());
+    for (e, pair) in problem.pairs.iter().enumerate() {
+        let t = &state.world_from_pair[e];
+        let mut sides = Vec::with_capacity(2);
+        for side in 0..2 {
+            let (v, pts, w) = pair.side(side);
+            let depth = &state.depth[v];
+            let mid = pts.len() / 2;
+            let origin = {
+                let (a, b) = problem.pixel_offset(mid);
+                let d = depth[mid];
+                let x = to_f64(&pts[mid]);
+                Vector6::new(d * a, d * b, d, x.x, x.y, x.z)
+            };
+            let (l, acc) = (0..pts.len())
+                .into_par_iter()
+                .with_min_len(CHUNK)
+                .fold(
+                    || (0.0, MomentAccumulator::new(origin)),
+                    |(mut l, mut acc), px| {
+                        let wf = w[px] as f64;
+                        if wf > 0.0 {
+                            let x = to_f64(&pts[px]);
+                            let r = (world[v][px] - t.act(&x)).norm();
+                            l += wf * r;
+                            let d = depth[px];
+                            let (a, b) = problem.pixel_offset(px);
+                            acc.add(&[d * a, d * b, d, x.x, x.y, x.z], wf / r.max(EPSILON));
+                        }
+                        (l, acc)
+                    },
+                )
+                .reduce(
+                    || (0.0, MomentAccumulator::new(origin)),
+                    |a, b| (a.0 + b.0, a.1.merge(&b.1)),
+                );
+            loss += l;
+            sides.push(acc.finish());
+        }
+        blocks.push(PairBlock {
+            i: pair.i,
+            j: pair.j,
+            sides: [sides[0], sides[1]],
+        });
+    }
+    (loss / problem.area(), blocks)
+}
+
+/// The depth block of view v, exact per pixel: argmin_d Σ_e w_e ‖C + d u − y_e‖ over the
+/// targets y_e = σ_e P_e X of all the view's pair sides (u = R ray). With t_e the foot of y_e
+/// on the ray and h_e its distance, the cost is Σ w_e √(|u|²(d − t_e)² + h_e²): a convex 1-D
+/// problem, solved by Weiszfeld iterations from the current depth.
+fn depth_pass(problem: &SceneProblem, state: &SceneState, v: usize) -> Vec<f64> {
+    let sides: Vec<(usize, usize)> = problem
+        .pairs
+        .iter()
+        .enumerate()
+        .flat_map(|(e, p)| {
+            [(e, 0), (e, 1)]
+                .into_iter()
+                .filter(move |&(_, s)| p.side(s).0 == v)
+        })
+        .collect();
+    let pose = &state.world_from_camera[v];
+    let rotation = pose.rotation.matrix();
+    let centre = pose.translation;
+    let focal = state.focal[v];
+    state.depth[v]
+        .par_iter()
+        .enumerate()
+        .with_min_len(CHUNK)
+        .map(|(px, &d0)| {
+            let u = rotation * problem.ray(px, focal);
+            let uu = u.norm_squared();
+            let mut targets = [(0.0f64, 0.0f64, 0.0f64); MAX_SIDES_INLINE];
+            let mut heap = Vec::new();
+            let mut count = 0;
+            for &(e, side) in &sides {
+                let (_, pts, w) = problem.pairs[e].side(side);
+                let w = w[px] as f64;
+                if w <= 0.0 {
+                    continue;
+                }
+                let y = state.world_from_pair[e].act(&to_f64(&pts[px])) - centre;
+                let t = u.dot(&y) / uu;
+                let h2 = (y - t * u).norm_squared();
+                if count < MAX_SIDES_INLINE {
+                    targets[count] = (t, h2, w);
+                } else {
+                    heap.push((t, h2, w));
+                }
+                count += 1;
+            }
+            if count == 0 {
+                return d0;
+            }
+            let all = targets[..count.min(MAX_SIDES_INLINE)]
+                .iter()
+                .chain(heap.iter());
+            let mut d = d0;
+            for _ in 0..WEISZFELD_ITERATIONS {
+                let (mut num, mut den) = (0.0, 0.0);
+                for &(t, h2, w) in all.clone() {
+                    let rho = (uu * (d - t) * (d - t) + h2).sqrt().max(EPSILON);
+                    num += w * t / rho;
+                    den += w / rho;
+                }
+                let next = num / den;
+                let step = (next - d).abs();
+                d = next;
+                if step <= WEISZFELD_TOLERANCE * d.abs() {
+                    break;
+                }
+            }
+            d.max(1e-6 * d0)
+        })
+        .collect()
+}
+
+/// Sweeps on one grid until a sweep gains less than the tolerance; returns the objective
+/// before the first sweep and after each.
+fn sweeps(
+    problem: &SceneProblem,
+    state: &mut SceneState,
+    options: &FastOptions,
+    history: &mut Vec<f64>,
+) -> usize {
+    let sum_s = problem.pairs.len() as f64 * BASE_PAIR_SCALE.ln();
+    let mut count = 0;
+    let mut previous: Option<f64> = None;
+    loop {
+        let world: Vec<Vec<Vector3<f64>>> = (0..problem.num_cameras())
+            .map(|v| problem.world_points(state, v))
+            .collect();
+        let (objective, blocks) = moments_pass(problem, state, &world);
+        history.push(objective);
+        if let Some(p) = previous {
+            if p - objective < options.relative_tolerance * p {
+                break;
+            }
+        }
+        previous = Some(objective);
+        if count == options.max_sweeps {
+            break;
+        }
+        count += 1;
+        let mut views: Vec<ViewParams> = (0..problem.num_cameras())
+            .map(|v| ViewParams {
+                rotation: state.world_from_camera[v].rotation,
+                centre: state.world_from_camera[v].translation,
+                log_kappa: 0.0,
+                log_g: -state.focal[v].ln(),
+            })
+            .collect();
+        let mut pairs: Vec<PairParams> = state
+            .world_from_pair
+            .iter()
+            .map(|t| PairParams {
+                rotation: t.rotation,
+                t: t.translation / t.scale,
+                s: t.scale.ln(),
+            })
+            .collect();
+        solve_pose_block(
+            &mut views,
+            &mut pairs,
+            &blocks,
+            sum_s,
+            options.pose_iterations,
+        );
+        for (v, p) in views.iter().enumerate() {
+            state.world_from_camera[v] = Se3::new(p.rotation, p.centre);
+            state.focal[v] = (-p.log_g).exp();
+            let kappa = p.log_kappa.exp();
+            state.depth[v].iter_mut().for_each(|d| *d *= kappa);
+        }
+        for (e, p) in pairs.iter().enumerate() {
+            let sigma = p.s.exp();
+            state.world_from_pair[e] = Sim3::new(sigma, p.rotation, sigma * p.t);
+        }
+        state.depth = (0..problem.num_cameras())
+            .map(|v| depth_pass(problem, state, v))
+            .collect();
+    }
+    count
+}
+
+/// Minimises L_Places from `init` (e.g. [`super::init_mst`]): coarse-to-fine majorise–minimise
+/// sweeps until a sweep gains less than the tolerance. Returns the state in the gauge and what
+/// happened (the history holds full-resolution objectives only).
+pub fn align_fast(
+    problem: &SceneProblem,
+    init: &SceneState,
+    options: &FastOptions,
+) -> Result<(SceneState, FastReport), SceneError> {
+    let mut state = init.clone();
+    SceneProblem::normalise_gauge(&mut state);
+    let mut history = vec![problem.objective(&state)];
+    let mut total_sweeps = 0;
+    let stride = options.coarse_stride.max(1);
+    if stride > 1 && problem.width >= 8 * stride && problem.height >= 8 * stride {
+        let (coarse, kept) = problem.subsampled(stride);
+        let mut coarse_state = SceneState {
+            depth: state
+                .depth
+                .iter()
+                .map(|d| kept.iter().map(|&k| d[k]).collect())
+                .collect(),
+            ..state.clone()
+        };
+        let mut coarse_history = Vec::new();
+        total_sweeps += sweeps(&coarse, &mut coarse_state, options, &mut coarse_history);
+        // Carry the cameras and pairs up; each full-resolution depth starts from its coarse
+        // neighbour and is then solved exactly.
+        let (cw, ch) = (coarse.width, coarse.height);
+        state.world_from_camera = coarse_state.world_from_camera;
+        state.focal = coarse_state.focal;
+        state.world_from_pair = coarse_state.world_from_pair;
+        state.depth = coarse_state
+            .depth
+            .iter()
+            .map(|d| {
+                (0..problem.num_pixels())
+                    .map(|px| {
+                        let (x, y) = ((px % problem.width) / stride, (px / problem.width) / stride);
+                        d[y.min(ch - 1) * cw + x.min(cw - 1)]
+                    })
+                    .collect()
+            })
+            .collect();
+        state.depth = (0..problem.num_cameras())
+            .map(|v| depth_pass(problem, &state, v))
+            .collect();
+    }
+    total_sweeps += sweeps(problem, &mut state, options, &mut history);
+    if !history.iter().all(|x| x.is_finite()) {
+        return Err(SceneError::Alignment {
+            camera_i: problem.camera_ids[0].clone(),
+            camera_j: String::new(),
+            message: "the objective became non-finite".into(),
+        });
+    }
+    Ok((
+        state,
+        FastReport {
+            sweeps: total_sweeps,
+            objective_history: history,
+        },
+    ))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::problem::tests::exact_problem;
+    use super::super::{align_reference, init_mst, ReferenceOptions};
+    use super::*;
+
+    #[test]
+    fn fast_solver_decreases_the_objective_and_keeps_the_gauge() {
+        let (problem, _truth) = exact_problem(4, 40, 24, 5, 0.03);
+        let init = init_mst(&problem).unwrap();
+        let (state, report) = align_fast(&problem, &init, &FastOptions::default()).unwrap();
+        let h = &report.objective_history;
+        assert!(h.last().unwrap() < &(0.9 * h[0]), "{h:?}");
+        assert!((SceneProblem::pair_scale_geometric_mean(&state) - BASE_PAIR_SCALE).abs() < 1e-9);
+        // Monotone up to round-off: every sweep is a majorise–minimise step (the history starts
+        // after the coarse phase when there is one; this grid is too small for it).
+        for w in h.windows(2) {
+            assert!(w[1] <= w[0] * (1.0 + 1e-9), "{h:?}");
+        }
+    }
+
+    #[test]
+    #[ignore = "experiment: prints fast vs reference on a synthetic rig"]
+    fn compare_with_reference() {
+        let w: usize = std::env::var("HSFM_EXPERIMENT_WIDTH")
+            .ok()
+            .and_then(|s| s.parse().ok())
+            .unwrap_or(128);
+        let (problem, _truth) = exact_problem(4, w, w * 9 / 16, 5, 0.03);
+        let init = init_mst(&problem).unwrap();
+        let t0 = std::time::Instant::now();
+        let (_, rep) = align_reference(&problem, &init, &ReferenceOptions::default());
+        let tr = t0.elapsed();
+        let t0 = std::time::Instant::now();
+        let (_, fr) = align_fast(&problem, &init, &FastOptions::default()).unwrap();
+        let tf = t0.elapsed();
+        let h = &rep.objective_history;
+        eprintln!("ref: {:?} → {} in {tr:?}", h[0], h.last().unwrap());
+        let h = &fr.objective_history;
+        eprintln!(
+            "fast: {:?} → {} in {tf:?} ({} sweeps)",
+            h[0],
+            h.last().unwrap(),
+            fr.sweeps
+        );
+        eprintln!("fast history: {:?}", &h[..h.len().min(30)]);
+    }
+}

@@ -1,0 +1,43 @@
+//! The scene: DUSt3R-style pair pointmaps and their global alignment (L_Places, DESIGN §5.2)
+//! into one world of per-view depth maps, camera poses and focals, with the MST
+//! initialisation and two solvers of the same objective (`reference`: the release's Adam
+//! schedule; `fast`: block-exact closed forms).
+
+mod fast;
+mod init;
+mod poses;
+mod problem;
+mod reference;
+
+pub use fast::{align_fast, FastOptions, FastReport};
+pub use init::{estimate_focal, init_mst};
+pub use problem::{PairData, SceneProblem, SceneState, BASE_PAIR_SCALE};
+pub use reference::{align_reference, ReferenceOptions, ReferenceReport};
+
+/// Errors at the scene boundary.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SceneError {
+    #[error("pointmap pair ({camera_i}, {camera_j}): {message}")]
+    BadPair {
+        camera_i: String,
+        camera_j: String,
+        message: String,
+    },
+    #[error(
+        "camera `{camera}` appears in no pointmap pair; every camera needs pairs with the others"
+    )]
+    CameraWithoutPairs { camera: String },
+    #[error("the pointmap pairs do not connect all cameras: {unreached:?} cannot be reached from {first}")]
+    Disconnected {
+        first: String,
+        unreached: Vec<String>,
+    },
+    #[error("scene alignment needs at least 2 cameras, got {0}")]
+    TooFewCameras(usize),
+    #[error("alignment of pair ({camera_i}, {camera_j}) failed: {message}")]
+    Alignment {
+        camera_i: String,
+        camera_j: String,
+        message: String,
+    },
+}

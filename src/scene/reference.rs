@@ -1,0 +1,401 @@
+//! The reference solver of L_Places: DUSt3R's global alignment as released — Adam
+//! (β = 0.9, 0.9) on its parametrisation (log-depths; camera-to-world and pair poses as
+//! normalised XYZW quaternions with `signed_expm1` translations; focal = exp(φ/20); pair
+//! log-scales normalised to a geometric mean of `BASE_PAIR_SCALE`), learning rate linear from
+//! `lr` to `lr_min`, every pixel, a fixed number of iterations. The faithful baseline.
+
+use nalgebra::{Matrix3, Vector3};
+use rayon::prelude::*;
+
+use super::problem::{to_f64, SceneProblem, SceneState, BASE_PAIR_SCALE};
+use crate::geometry::{Se3, Sim3, So3};
+
+/// Options of the reference solver (DUSt3R's defaults).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReferenceOptions {
+    pub iterations: usize,
+    pub lr: f64,
+    pub lr_min: f64,
+}
+
+impl Default for ReferenceOptions {
+    fn default() -> Self {
+        Self {
+            iterations: 300,
+            lr: 0.01,
+            lr_min: 1e-6,
+        }
+    }
+}
+
+const FOCAL_BREAK: f64 = 20.0;
+const BETA1: f64 = 0.9;
+const BETA2: f64 = 0.9;
+const ADAM_EPS: f64 = 1e-8;
+
+fn signed_expm1(x: f64) -> f64 {
+    x.signum() * x.abs().exp_m1()
+}
+
+fn signed_log1p(x: f64) -> f64 {
+    x.signum() * x.abs().ln_1p()
+}
+
+/// The parameter vector in DUSt3R's layout, one block after another.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Params {
+    /// Per view: log-depth per pixel.
+    pub log_depth: Vec<Vec<f64>>,
+    /// Per view: quaternion (x, y, z, w), translation parameter τ, focal parameter φ.
+    pub view_q: Vec<[f64; 4]>,
+    pub view_tau: Vec<[f64; 3]>,
+    pub view_phi: Vec<f64>,
+    /// Per pair: quaternion, τ, log-scale.
+    pub pair_q: Vec<[f64; 4]>,
+    pub pair_tau: Vec<[f64; 3]>,
+    pub pair_s: Vec<f64>,
+}
+
+fn rotation_of(q: &[f64; 4]) -> So3 {
+    So3::from_quaternion_xyzw(*q).unwrap_or_default()
+}
+
+impl Params {
+    pub fn from_state(state: &SceneState) -> Self {
+        Self {
+            log_depth: state
+                .depth
+                .iter()
+                .map(|d| d.iter().map(|x| x.max(1e-12).ln()).collect())
+                .collect(),
+            view_q: state
+                .world_from_camera
+                .iter()
+                .map(|c| c.rotation.to_quaternion_xyzw())
+                .collect(),
+            view_tau: state
+                .world_from_camera
+                .iter()
+                .map(|c| c.translation.map(signed_log1p).into())
+                .collect(),
+            view_phi: state.focal.iter().map(|f| FOCAL_BREAK * f.ln()).collect(),
+            pair_q: state
+                .world_from_pair
+                .iter()
+                .map(|t| t.rotation.to_quaternion_xyzw())
+                .collect(),
+            pair_tau: state
+                .world_from_pair
+                .iter()
+                .map(|t| (t.translation / t.scale).map(signed_log1p).into())
+                .collect(),
+            pair_s: state.world_from_pair.iter().map(|t| t.scale.ln()).collect(),
+        }
+    }
+
+    pub fn pair_scales(&self) -> Vec<f64> {
+        let mean = self.pair_s.iter().sum::<f64>() / self.pair_s.len().max(1) as f64;
+        self.pair_s
+            .iter()
+            .map(|s| BASE_PAIR_SCALE * (s - mean).exp())
+            .collect()
+    }
+
+    pub fn to_state(&self) -> SceneState {
+        let sigma = self.pair_scales();
+        SceneState {
+            world_from_camera: self
+                .view_q
+                .iter()
+                .zip(&self.view_tau)
+                .map(|(q, tau)| Se3::new(rotation_of(q), Vector3::from(*tau).map(signed_expm1)))
+                .collect(),
+            focal: self
+                .view_phi
+                .iter()
+                .map(|phi| (phi / FOCAL_BREAK).exp())
+                .collect(),
+            depth: self
+                .log_depth
+                .iter()
+                .map(|d| d.iter().map(|x| x.exp()).collect())
+                .collect(),
+            world_from_pair: self
+                .pair_q
+                .iter()
+                .zip(&self.pair_tau)
+                .zip(&sigma)
+                .map(|((q, tau), &s)| {
+                    Sim3::new(s, rotation_of(q), s * Vector3::from(*tau).map(signed_expm1))
+                })
+                .collect(),
+        }
+    }
+
+    fn flat_len(&self) -> usize {
+        self.log_depth.iter().map(Vec::len).sum::<usize>()
+            + 8 * self.view_q.len()
+            + 8 * self.pair_q.len()
+    }
+
+    fn visit_mut(&mut self, mut f: impl FnMut(usize, &mut f64)) {
+        let mut k = 0;
+        let mut each = |x: &mut f64| {
+            f(k, x);
+            k += 1;
+        };
+        self.log_depth.iter_mut().flatten().for_each(&mut each);
+        self.view_q.iter_mut().flatten().for_each(&mut each);
+        self.view_tau.iter_mut().flatten().for_each(&mut each);
+        self.view_phi.iter_mut().for_each(&mut each);
+        self.pair_q.iter_mut().flatten().for_each(&mut each);
+        self.pair_tau.iter_mut().flatten().for_each(&mut each);
+        self.pair_s.iter_mut().for_each(&mut each);
+    }
+
+    fn zeros_like(&self) -> Self {
+        let mut z = self.clone();
+        z.visit_mut(|_, x| *x = 0.0);
+        z
+    }
+}
+
+/// ∂R/∂q̂ for a unit quaternion (x, y, z, w), contracted with G: Σ_ab G_ab ∂R_ab/∂q̂_k.
+fn quaternion_gradient(q: &[f64; 4], g: &Matrix3<f64>) -> [f64; 4] {
+    let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
+    let [x, y, z, w] = q.map(|c| c / n);
+    #[rustfmt::skip]
+    let d = [
+        Matrix3::new(0.0, 2.0 * y, 2.0 * z, 2.0 * y, -4.0 * x, -2.0 * w, 2.0 * z, 2.0 * w, -4.0 * x),
+        Matrix3::new(-4.0 * y, 2.0 * x, 2.0 * w, 2.0 * x, 0.0, 2.0 * z, -2.0 * w, 2.0 * z, -4.0 * y),
+        Matrix3::new(-4.0 * z, -2.0 * w, 2.0 * x, 2.0 * w, -4.0 * z, 2.0 * y, 2.0 * x, 2.0 * y, 0.0),
+        Matrix3::new(0.0, -2.0 * z, 2.0 * y, 2.0 * z, 0.0, -2.0 * x, -2.0 * y, 2.0 * x, 0.0),
+    ];
+    let dh: [f64; 4] = std::array::from_fn(|k| d[k].component_mul(g).sum());
+    // Through the normalisation q̂ = q/|q|: (I − q̂q̂ᵀ)/|q|.
+    let qh = [x, y, z, w];
+    let dot: f64 = dh.iter().zip(&qh).map(|(a, b)| a * b).sum();
+    std::array::from_fn(|k| (dh[k] - qh[k] * dot) / n)
+}
+
+/// The objective and its gradient with respect to the parameters.
+pub(crate) fn objective_and_gradient(problem: &SceneProblem, params: &Params) -> (f64, Params) {
+    let state = params.to_state();
+    let area = problem.area();
+    let n = problem.num_pixels();
+    let world: Vec<Vec<Vector3<f64>>> = (0..problem.num_cameras())
+        .into_par_iter()
+        .map(|v| problem.world_points(&state, v))
+        .collect();
+    let mut grad_world = vec![vec![Vector3::<f64>::zeros(); n]; problem.num_cameras()];
+    let mut grad = params.zeros_like();
+    let mut loss = 0.0;
+    let sigma = params.pair_scales();
+    let mut d_sigma = vec![0.0; problem.pairs.len()];
+    for (e, pair) in problem.pairs.iter().enumerate() {
+        let rotation = rotation_of(&params.pair_q[e]);
+        let r_mat = *rotation.matrix();
+        let t = Vector3::from(params.pair_tau[e]).map(signed_expm1);
+        let s = sigma[e];
+        let mut d_r = Matrix3::zeros();
+        let mut d_t = Vector3::zeros();
+        for side in 0..2 {
+            let (v, pts, w) = pair.side(side);
+            let (l, ds, dr, dt) = grad_world[v]
+                .par_iter_mut()
+                .zip(pts.par_iter().zip(w.par_iter()).zip(world[v].par_iter()))
+                .fold(
+                    || (0.0, 0.0, Matrix3::zeros(), Vector3::zeros()),
+                    |(mut l, mut ds, mut dr, mut dt), (gs, ((p, &w), sv))| {
+                        if w > 0.0 {
+                            let x = to_f64(p);
+                            let q = r_mat * x + t;
+                            let r = sv - s * q;
+                            let norm = r.norm();
+                            l += w as f64 * norm;
+                            if norm > 0.0 {
+                                let g = (w as f64 / (norm * area)) * r;
+                                *gs += g;
+                                ds -= g.dot(&q);
+                                dr -= s * g * x.transpose();
+                                dt -= s * g;
+                            }
+                        }
+                        (l, ds, dr, dt)
+                    },
+                )
+                .reduce(
+                    || (0.0, 0.0, Matrix3::zeros(), Vector3::zeros()),
+                    |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3),
+                );
+            loss += l;
+            d_sigma[e] += ds;
+            d_r += dr;
+            d_t += dt;
+        }
+        grad.pair_q[e] = quaternion_gradient(&params.pair_q[e], &d_r);
+        let tau = params.pair_tau[e];
+        grad.pair_tau[e] = std::array::from_fn(|k| d_t[k] * tau[k].abs().exp());
+    }
+    // σ_e = base·exp(s_e − mean s): ∂/∂s_k = σ_k ∂_k − (1/E) Σ_e σ_e ∂_e.
+    let mean_term =
+        d_sigma.iter().zip(&sigma).map(|(d, s)| d * s).sum::<f64>() / sigma.len() as f64;
+    for k in 0..sigma.len() {
+        grad.pair_s[k] = d_sigma[k] * sigma[k] - mean_term;
+    }
+    // Views: S = R (d·ray(f)) + T.
+    let views: Vec<_> = (0..problem.num_cameras())
+        .into_par_iter()
+        .map(|v| {
+            let r_mat = *state.world_from_camera[v].rotation.matrix();
+            let f = state.focal[v];
+            let mut d_log = vec![0.0; n];
+            let (dr, dt, df) = d_log
+                .par_iter_mut()
+                .enumerate()
+                .fold(
+                    || (Matrix3::zeros(), Vector3::zeros(), 0.0),
+                    |(mut dr, mut dt, mut df), (px, dl)| {
+                        let gs = grad_world[v][px];
+                        let d = state.depth[v][px];
+                        let ray = problem.ray(px, f);
+                        let world_dir = r_mat * ray;
+                        *dl = gs.dot(&world_dir) * d;
+                        dr += gs * (d * ray).transpose();
+                        dt += gs;
+                        df += gs.dot(&(r_mat * Vector3::new(-ray.x / f, -ray.y / f, 0.0))) * d;
+                        (dr, dt, df)
+                    },
+                )
+                .reduce(
+                    || (Matrix3::zeros(), Vector3::zeros(), 0.0),
+                    |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2),
+                );
+            (d_log, dr, dt, df)
+        })
+        .collect();
+    for (v, (d_log, dr, dt, df)) in views.into_iter().enumerate() {
+        grad.log_depth[v] = d_log;
+        grad.view_q[v] = quaternion_gradient(&params.view_q[v], &dr);
+        let tau = params.view_tau[v];
+        grad.view_tau[v] = std::array::from_fn(|k| dt[k] * tau[k].abs().exp());
+        grad.view_phi[v] = df * state.focal[v] / FOCAL_BREAK;
+    }
+    (loss / area, grad)
+}
+
+/// What the reference solver did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ReferenceReport {
+    /// Objective before each iteration and at the end.
+    pub objective_history: Vec<f64>,
+}
+
+/// Runs the release's Adam schedule from `init`; returns the final state and the objective
+/// history.
+pub fn align_reference(
+    problem: &SceneProblem,
+    init: &SceneState,
+    options: &ReferenceOptions,
+) -> (SceneState, ReferenceReport) {
+    let mut state0 = init.clone();
+    SceneProblem::normalise_gauge(&mut state0);
+    let mut params = Params::from_state(&state0);
+    let len = params.flat_len();
+    let mut m = vec![0.0; len];
+    let mut v = vec![0.0; len];
+    let mut history = Vec::with_capacity(options.iterations + 1);
+    for it in 0..options.iterations {
+        let (loss, grad) = objective_and_gradient(problem, &params);
+        history.push(loss);
+        let t = it as f64 / options.iterations as f64;
+        let lr = (1.0 - t) * options.lr + t * options.lr_min;
+        let step = (it + 1) as i32;
+        let (c1, c2) = (1.0 - BETA1.powi(step), 1.0 - BETA2.powi(step));
+        let mut flat_grad = Vec::with_capacity(len);
+        let mut g = grad;
+        g.visit_mut(|_, x| flat_grad.push(*x));
+        params.visit_mut(|k, x| {
+            let gk = flat_grad[k];
+            m[k] = BETA1 * m[k] + (1.0 - BETA1) * gk;
+            v[k] = BETA2 * v[k] + (1.0 - BETA2) * gk * gk;
+            *x -= lr * (m[k] / c1) / ((v[k] / c2).sqrt() + ADAM_EPS);
+        });
+    }
+    let state = params.to_state();
+    history.push(problem.objective(&state));
+    (
+        state,
+        ReferenceReport {
+            objective_history: history,
+        },
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::init_mst;
+    use super::super::problem::tests::exact_problem;
+    use super::*;
+
+    #[test]
+    fn parametrisation_round_trips_and_matches_the_objective() {
+        let (problem, truth) = exact_problem(3, 12, 8, 7, 0.05);
+        let params = Params::from_state(&truth);
+        let back = params.to_state();
+        let (l, _) = objective_and_gradient(&problem, &params);
+        assert!((l - problem.objective(&truth)).abs() < 1e-12 * l.max(1.0));
+        assert!((problem.objective(&back) - l).abs() < 1e-10);
+    }
+
+    #[test]
+    fn gradient_matches_central_differences() {
+        let (problem, truth) = exact_problem(3, 10, 6, 8, 0.05);
+        let mut params = Params::from_state(&truth);
+        // Move away from the optimum so that every residual is non-zero and smooth.
+        params.visit_mut(|k, x| *x += 0.01 * ((k * 7919 % 13) as f64 / 13.0 - 0.5));
+        let (_, grad) = objective_and_gradient(&problem, &params);
+        let mut analytic = Vec::new();
+        let mut g = grad;
+        g.visit_mut(|_, x| analytic.push(*x));
+        let h = 1e-6;
+        let total = params.flat_len();
+        let mut checked = 0;
+        for k in (0..total).step_by(7).chain(total - 24..total) {
+            let eval = |delta: f64| {
+                let mut p = params.clone();
+                p.visit_mut(|i, x| {
+                    if i == k {
+                        *x += delta
+                    }
+                });
+                objective_and_gradient(&problem, &p).0
+            };
+            let fd = (eval(h) - eval(-h)) / (2.0 * h);
+            let scale = analytic[k].abs().max(fd.abs()).max(1e-4);
+            assert!(
+                (fd - analytic[k]).abs() / scale < 1e-5,
+                "parameter {k}: analytic {} vs fd {fd}",
+                analytic[k]
+            );
+            checked += 1;
+        }
+        assert!(checked > 20);
+    }
+
+    #[test]
+    fn adam_reduces_the_objective() {
+        let (problem, _) = exact_problem(3, 24, 16, 9, 0.03);
+        let init = init_mst(&problem).unwrap();
+        let (_, report) = align_reference(
+            &problem,
+            &init,
+            &ReferenceOptions {
+                iterations: 60,
+                ..Default::default()
+            },
+        );
+        let h = &report.objective_history;
+        assert!(h.last().unwrap() < &h[0], "{h:?}");
+    }
+}
