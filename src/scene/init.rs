@@ -244,8 +244,8 @@ mod tests {
         let pts: Vec<[f32; 3]> = (0..w * h)
             .map(|k| {
                 let z = 2.0 + (k % 7) as f64 * 0.1;
-                let x = ((k % w) as f64 - w as f64 / 2.0) / f * z;
-                let y = ((k / w) as f64 - h as f64 / 2.0) / f * z;
+                let x = ((k % w) as f64 + 0.5 - w as f64 / 2.0) / f * z;
+                let y = ((k / w) as f64 + 0.5 - h as f64 / 2.0) / f * z;
                 [x as f32, y as f32, z as f32]
             })
             .collect();

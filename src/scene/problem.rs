@@ -212,14 +212,17 @@ impl SceneProblem {
         self.principal_point
     }
 
-    /// Offset of grid pixel `px` from the principal point, pointmap pixels; pixel (x, y) sits
-    /// at integer coordinates, as in DUSt3R's pixel grid.
+    /// Offset of grid pixel `px` from the principal point, pointmap pixels. Pixel (x, y)
+    /// covers the square [x, x+1) × [y, y+1) of continuous pointmap coordinates — those of the
+    /// `crop` formula, so that image keypoints and pointmaps agree — and samples its centre.
+    /// (DUSt3R's own grid puts pixel centres at integers with the principal point at W/2: half
+    /// a pixel off; with the crop formula's coordinates the centre convention is the exact one.)
     #[inline]
     pub fn pixel_offset(&self, px: usize) -> (f64, f64) {
         let s = self.stride as f64;
         (
-            (px % self.width) as f64 * s - self.principal_point.0,
-            (px / self.width) as f64 * s - self.principal_point.1,
+            (px % self.width) as f64 * s + 0.5 - self.principal_point.0,
+            (px / self.width) as f64 * s + 0.5 - self.principal_point.1,
         )
     }
 
