@@ -11,3 +11,4 @@ pub mod geometry;
 pub mod metrics;
 pub mod observation;
 pub mod scene;
+pub mod solver;

@@ -1,0 +1,424 @@
+//! L_Humans (DESIGN §5.2): 2D keypoints of every person in every view against the projections
+//! of the body's COCO-WholeBody keypoints through the cameras at metric scale, with the
+//! release's weights, confidence handling and normalisation, and its shape prior — as
+//! weighted residuals with analytic Jacobians for the solvers.
+
+use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
+
+use crate::body::{
+    coco_wholebody_keypoint_weight, BodyModel, BodyParams, KeypointJacobians, Keypoints,
+    BODY_AND_FEET_COUNT,
+};
+use crate::geometry::{hat, So3};
+use crate::observation::{CameraObservation, PersonObservation};
+
+/// Keypoints with confidence below this get weight 0 (the release's threshold).
+pub const MIN_CONFIDENCE: f64 = 0.5;
+/// Weight of the shape prior mean(β²).
+pub const SHAPE_PRIOR_WEIGHT: f64 = 1.0;
+
+/// One person's keypoints in one view, mapped to the view's pointmap pixel frame.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViewKeypoints {
+    pub camera: usize,
+    /// (u, v) in pointmap pixels and the confidence, per COCO-WholeBody keypoint.
+    pub keypoints: Vec<(Vector2<f64>, f64)>,
+    /// Bounding-box height b_ch, pointmap pixels.
+    pub bbox_height: f64,
+    /// w_ch: mean confidence over the 23 body and foot keypoints.
+    pub score: f64,
+    /// The HMR-style body initialisation of this detection, if any (camera frame).
+    pub init: Option<crate::observation::BodyInit>,
+}
+
+/// Everything observed of one person across the views.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PersonViews {
+    pub person_id: u32,
+    pub views: Vec<ViewKeypoints>,
+}
+
+/// Maps a view's detections into pointmap pixels with the camera's crop (sx, sy, ox, oy) and
+/// the pointmap size, zeroing the confidence of keypoints outside the pointmap or below
+/// [`MIN_CONFIDENCE`] and of non-finite ones.
+pub fn view_keypoints(
+    camera: usize,
+    person: &PersonObservation,
+    crop: [f64; 4],
+    width: usize,
+    height: usize,
+) -> ViewKeypoints {
+    let [sx, sy, ox, oy] = crop;
+    let keypoints: Vec<(Vector2<f64>, f64)> = person
+        .keypoints
+        .iter()
+        .map(|k| {
+            let (u, v, c) = (k[0] as f64, k[1] as f64, k[2] as f64);
+            let p = Vector2::new(sx * u - ox, sy * v - oy);
+            let inside = p.x >= 0.0 && p.y >= 0.0 && p.x < width as f64 && p.y < height as f64;
+            let ok =
+                p.iter().all(|x| x.is_finite()) && c.is_finite() && c >= MIN_CONFIDENCE && inside;
+            (
+                if ok { p } else { Vector2::zeros() },
+                if ok { c } else { 0.0 },
+            )
+        })
+        .collect();
+    let body = keypoints.iter().take(BODY_AND_FEET_COUNT);
+    let n = body.len().max(1) as f64;
+    let score = keypoints
+        .iter()
+        .take(BODY_AND_FEET_COUNT)
+        .map(|k| k.1)
+        .sum::<f64>()
+        / n;
+    let bbox_height = (sy * (person.bbox[3] - person.bbox[1]) as f64).abs();
+    ViewKeypoints {
+        camera,
+        keypoints,
+        bbox_height,
+        score,
+        init: person.body_init.clone(),
+    }
+}
+
+/// Gathers every person's views from the cameras' observations; `crops[c]` and the pointmap
+/// size map camera c's image pixels to pointmap pixels.
+pub fn people_views(
+    cameras: &[CameraObservation],
+    crops: &[[f64; 4]],
+    width: usize,
+    height: usize,
+) -> Vec<PersonViews> {
+    let mut people: Vec<PersonViews> = Vec::new();
+    for (c, cam) in cameras.iter().enumerate() {
+        for person in &cam.people {
+            let view = view_keypoints(c, person, crops[c], width, height);
+            match people.iter_mut().find(|p| p.person_id == person.person_id) {
+                Some(p) => p.views.push(view),
+                None => people.push(PersonViews {
+                    person_id: person.person_id,
+                    views: vec![view],
+                }),
+            }
+        }
+    }
+    people.sort_by_key(|p| p.person_id);
+    people
+}
+
+/// A camera for the human terms: `world_from_camera` rotation R and centre C at the scene's
+/// scale, the scale α to metric, and the focal f (pointmap pixels) with the principal point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MetricCamera {
+    pub rotation: So3,
+    pub centre: Vector3<f64>,
+    pub focal: f64,
+    pub principal_point: Vector2<f64>,
+}
+
+/// A projection and its derivatives with respect to the world point, the camera's local
+/// rotation δ (R ← R exp(δ)), its centre C, α, and log g (g = 1/f).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HumanProjection {
+    pub pixel: Vector2<f64>,
+    pub d_point: Matrix2x3<f64>,
+    pub d_rotation: Matrix2x3<f64>,
+    pub d_centre: Matrix2x3<f64>,
+    pub d_alpha: Vector2<f64>,
+    pub d_log_g: Vector2<f64>,
+}
+
+/// Projects a metric world point: p = Rᵀ (J − α C), pixel = f (p.x/p.z, p.y/p.z) + pp.
+/// `None` behind the camera.
+pub fn project(camera: &MetricCamera, alpha: f64, point: &Vector3<f64>) -> Option<HumanProjection> {
+    let rt = camera.rotation.matrix().transpose();
+    let p = rt * (point - alpha * camera.centre);
+    if p.z.is_nan() || p.z <= 1e-9 {
+        return None;
+    }
+    let f = camera.focal;
+    let iz = 1.0 / p.z;
+    let d_pixel = Matrix2x3::new(
+        f * iz,
+        0.0,
+        -f * p.x * iz * iz,
+        0.0,
+        f * iz,
+        -f * p.y * iz * iz,
+    );
+    let normalised = Vector2::new(p.x * iz, p.y * iz);
+    Some(HumanProjection {
+        pixel: f * normalised + camera.principal_point,
+        d_point: d_pixel * rt,
+        // R exp(δ): p = exp(−δ) Rᵀ (J − αC) ≈ p + [p]× δ.
+        d_rotation: d_pixel * hat(&p),
+        d_centre: -alpha * d_pixel * rt,
+        d_alpha: -(d_pixel * (rt * camera.centre)),
+        d_log_g: -f * normalised,
+    })
+}
+
+/// Which keypoints a stage uses: body and feet (0–22) or all 133.
+pub fn stage_keypoints(all: bool) -> Vec<usize> {
+    (0..if all {
+        crate::body::COCO_WHOLEBODY_COUNT
+    } else {
+        BODY_AND_FEET_COUNT
+    })
+        .collect()
+}
+
+/// The weight of keypoint residual (view, keypoint index k) of a person in L_Humans' sum:
+/// w_ch k_j conf / b_ch² / (C·K) — "mean over c, j" with C the camera count and K the stage's
+/// keypoint count.
+pub fn residual_weight(
+    view: &ViewKeypoints,
+    k: usize,
+    num_cameras: usize,
+    num_keypoints: usize,
+) -> f64 {
+    let conf = view.keypoints.get(k).map_or(0.0, |x| x.1);
+    if conf <= 0.0 || view.bbox_height <= 0.0 {
+        return 0.0;
+    }
+    view.score * coco_wholebody_keypoint_weight(k) * conf
+        / (view.bbox_height * view.bbox_height)
+        / (num_cameras * num_keypoints) as f64
+}
+
+/// L_Humans of one person (without the shape prior), given the body's keypoints.
+pub fn person_loss(
+    person: &PersonViews,
+    keypoints: &Keypoints,
+    cameras: &[MetricCamera],
+    alpha: f64,
+    num_keypoints: usize,
+) -> f64 {
+    let mut loss = 0.0;
+    for view in &person.views {
+        for (row, &k) in keypoints.indices.iter().enumerate() {
+            let w = residual_weight(view, k, cameras.len(), num_keypoints);
+            if w == 0.0 || !keypoints.available[row] {
+                continue;
+            }
+            match project(&cameras[view.camera], alpha, &keypoints.positions[row]) {
+                Some(p) => loss += w * (p.pixel - view.keypoints[k].0).norm_squared(),
+                // A keypoint behind the camera costs as if at the image border; it keeps the
+                // loss finite and pushes the body forward through the other terms.
+                None => loss += w * (view.bbox_height * view.bbox_height),
+            }
+        }
+    }
+    loss
+}
+
+/// The shape prior of one person: mean(β²).
+pub fn shape_prior(params: &BodyParams) -> f64 {
+    if params.betas.is_empty() {
+        return 0.0;
+    }
+    SHAPE_PRIOR_WEIGHT * params.betas.iter().map(|b| b * b).sum::<f64>() / params.betas.len() as f64
+}
+
+/// One weighted keypoint residual r = √w (π(J) − x) with its Jacobian blocks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct KeypointResidual {
+    pub camera: usize,
+    pub residual: Vector2<f64>,
+    /// ∂r/∂(camera δ, C, log g) as 2×3, 2×3, 2×1.
+    pub d_rotation: Matrix2x3<f64>,
+    pub d_centre: Matrix2x3<f64>,
+    pub d_log_g: Vector2<f64>,
+    pub d_alpha: Vector2<f64>,
+    /// ∂r/∂J (2×3), to chain with the body's keypoint Jacobians.
+    pub d_point: Matrix2x3<f64>,
+    /// Row of the keypoint in the body's evaluated keypoints.
+    pub row: usize,
+}
+
+/// The weighted residuals of one person (available, confident, in front of the camera).
+pub fn person_residuals(
+    person: &PersonViews,
+    keypoints: &Keypoints,
+    cameras: &[MetricCamera],
+    alpha: f64,
+    num_keypoints: usize,
+) -> Vec<KeypointResidual> {
+    let mut out = Vec::new();
+    for view in &person.views {
+        for (row, &k) in keypoints.indices.iter().enumerate() {
+            let w = residual_weight(view, k, cameras.len(), num_keypoints);
+            if w == 0.0 || !keypoints.available[row] {
+                continue;
+            }
+            let Some(p) = project(&cameras[view.camera], alpha, &keypoints.positions[row]) else {
+                continue;
+            };
+            let s = w.sqrt();
+            out.push(KeypointResidual {
+                camera: view.camera,
+                residual: s * (p.pixel - view.keypoints[k].0),
+                d_rotation: s * p.d_rotation,
+                d_centre: s * p.d_centre,
+                d_log_g: s * p.d_log_g,
+                d_alpha: s * p.d_alpha,
+                d_point: s * p.d_point,
+                row,
+            });
+        }
+    }
+    out
+}
+
+/// Chains ∂r/∂J with the body's keypoint Jacobians: ∂r/∂β (2 × nb), ∂r/∂θ_joint (2×3 blocks),
+/// ∂r/∂transl (2×3).
+pub fn body_blocks(
+    residual: &KeypointResidual,
+    jac: &KeypointJacobians,
+) -> (Vec<[f64; 2]>, Vec<(usize, Matrix2x3<f64>)>, Matrix2x3<f64>) {
+    let nb = jac.num_betas;
+    let db = jac.d_betas_of(residual.row);
+    let d_betas = (0..nb)
+        .map(|b| {
+            let col = Vector3::new(db[b], db[nb + b], db[2 * nb + b]);
+            let r = residual.d_point * col;
+            [r.x, r.y]
+        })
+        .collect();
+    let d_pose = jac
+        .pose_blocks_of(residual.row)
+        .map(|(j, block)| (j, residual.d_point * block))
+        .collect();
+    (d_betas, d_pose, residual.d_point * Matrix3::identity())
+}
+
+/// Convenience: a body's keypoints for a stage.
+pub fn body_keypoints(
+    model: &BodyModel,
+    params: &BodyParams,
+    all: bool,
+) -> Result<(Keypoints, KeypointJacobians), crate::body::BodyError> {
+    model.keypoints_with_jacobians(params, &stage_keypoints(all))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::rngs::StdRng;
+    use rand::{Rng, SeedableRng};
+
+    fn camera(rng: &mut StdRng) -> MetricCamera {
+        MetricCamera {
+            rotation: So3::exp(&Vector3::new(
+                rng.random_range(-0.3..0.3),
+                rng.random_range(-3.0..3.0),
+                rng.random_range(-0.3..0.3),
+            )),
+            centre: Vector3::new(
+                rng.random_range(-0.5..0.5),
+                rng.random_range(-0.5..0.5),
+                rng.random_range(-0.5..0.5),
+            ),
+            focal: rng.random_range(200.0..600.0),
+            principal_point: Vector2::new(256.0, 144.0),
+        }
+    }
+
+    #[test]
+    fn projection_derivatives_match_central_differences() {
+        let mut rng = StdRng::seed_from_u64(50);
+        let mut checked = 0;
+        for _ in 0..50 {
+            let cam = camera(&mut rng);
+            let alpha = rng.random_range(2.0..10.0);
+            // A point in front: from the camera along its axis.
+            let forward = cam.rotation.act(&Vector3::new(
+                rng.random_range(-0.5..0.5),
+                rng.random_range(-0.5..0.5),
+                1.0,
+            ));
+            let point = alpha * cam.centre + rng.random_range(2.0..8.0) * forward;
+            let p = project(&cam, alpha, &point).unwrap();
+            let h = 1e-6;
+            let px = |c: &MetricCamera, a: f64, x: &Vector3<f64>| project(c, a, x).unwrap().pixel;
+            let rel = |fd: Vector2<f64>, an: Vector2<f64>| (fd - an).norm() / an.norm().max(1e-3);
+            for k in 0..3 {
+                let e = Vector3::ith(k, h);
+                let fd =
+                    (px(&cam, alpha, &(point + e)) - px(&cam, alpha, &(point - e))) / (2.0 * h);
+                assert!(rel(fd, p.d_point.column(k).into()) < 1e-6, "point");
+                let rp = MetricCamera {
+                    rotation: cam.rotation.compose(&So3::exp(&e)),
+                    ..cam
+                };
+                let rm = MetricCamera {
+                    rotation: cam.rotation.compose(&So3::exp(&-e)),
+                    ..cam
+                };
+                let fd = (px(&rp, alpha, &point) - px(&rm, alpha, &point)) / (2.0 * h);
+                assert!(rel(fd, p.d_rotation.column(k).into()) < 1e-6, "rotation");
+                let cp = MetricCamera {
+                    centre: cam.centre + e,
+                    ..cam
+                };
+                let cm = MetricCamera {
+                    centre: cam.centre - e,
+                    ..cam
+                };
+                let fd = (px(&cp, alpha, &point) - px(&cm, alpha, &point)) / (2.0 * h);
+                assert!(rel(fd, p.d_centre.column(k).into()) < 1e-6, "centre");
+            }
+            let fd = (px(&cam, alpha + h, &point) - px(&cam, alpha - h, &point)) / (2.0 * h);
+            assert!(rel(fd, p.d_alpha) < 1e-6, "alpha");
+            // log g = −log f.
+            let fp = MetricCamera {
+                focal: cam.focal * (-h as f64).exp(),
+                ..cam
+            };
+            let fm = MetricCamera {
+                focal: cam.focal * h.exp(),
+                ..cam
+            };
+            let fd = (px(&fp, alpha, &point) - px(&fm, alpha, &point)) / (2.0 * h);
+            assert!(rel(fd, p.d_log_g) < 1e-6, "log g");
+            checked += 1;
+        }
+        assert_eq!(checked, 50);
+    }
+
+    #[test]
+    fn weights_follow_the_release() {
+        let person = PersonObservation {
+            person_id: 3,
+            bbox: [0.0, 100.0, 50.0, 600.0],
+            score: 0.9,
+            keypoints: (0..133)
+                .map(|k| [100.0 + k as f32, 200.0, if k == 5 { 0.4 } else { 0.8 }])
+                .collect(),
+            body_init: None,
+        };
+        // 1280×720 image → 512×288 pointmap: s = 0.4.
+        let view = view_keypoints(0, &person, [0.4, 0.4, 0.0, 0.0], 512, 288);
+        assert!((view.bbox_height - 200.0).abs() < 1e-9);
+        assert_eq!(view.keypoints[5].1, 0.0); // below 0.5
+        assert!((view.keypoints[1].0 - Vector2::new(40.4, 80.0)).norm() < 1e-4);
+        let body_mean = (22.0 * 0.8) / 23.0;
+        assert!((view.score - body_mean).abs() < 1e-6);
+        let w0 = residual_weight(&view, 0, 4, 23);
+        let expected = view.score * 10.0 * view.keypoints[0].1 / (200.0 * 200.0) / 92.0;
+        assert!((w0 - expected).abs() < 1e-12 * expected);
+        assert_eq!(residual_weight(&view, 91, 4, 133), 0.0); // hand root
+        assert!(
+            (residual_weight(&view, 50, 4, 133) / residual_weight(&view, 10, 4, 133) - 0.1).abs()
+                < 1e-12
+        );
+        // Outside the pointmap → 0.
+        let mut far = person.clone();
+        far.keypoints[7] = [2000.0, 200.0, 0.9];
+        far.keypoints[8] = [f32::NAN, 200.0, 0.9];
+        let v = view_keypoints(0, &far, [0.4, 0.4, 0.0, 0.0], 512, 288);
+        assert_eq!(v.keypoints[7].1, 0.0);
+        assert_eq!(v.keypoints[8].1, 0.0);
+    }
+}

@@ -1,0 +1,304 @@
+//! World initialisation of a cold start (DESIGN §5.3): each person's depth per view by similar
+//! triangles over the COCO bones, an anchor person, human-centric cameras, the scene's scale α
+//! in closed form against them, α grown while anyone is behind a camera, and the fallbacks
+//! (no pointmaps, or a failed scale) to the human-centric cameras.
+
+use nalgebra::{Vector2, Vector3};
+
+use super::humans::{PersonViews, ViewKeypoints};
+use super::SolverError;
+use crate::body::{BodyModel, BodyParams, BODY_AND_FEET_COUNT, DEFAULT_NUM_BETAS};
+use crate::geometry::{Se3, So3};
+use crate::observation::BodyInit;
+
+/// The 18 COCO bones of the release's similar-triangle depth.
+pub const COCO_BONES: [(usize, usize); 18] = [
+    (5, 6),
+    (5, 11),
+    (6, 12),
+    (11, 12),
+    (5, 7),
+    (7, 9),
+    (6, 8),
+    (8, 10),
+    (11, 13),
+    (13, 15),
+    (15, 19),
+    (12, 14),
+    (14, 16),
+    (16, 22),
+    (0, 1),
+    (0, 2),
+    (1, 3),
+    (2, 4),
+];
+const LEFT_HIP: usize = 11;
+const RIGHT_HIP: usize = 12;
+/// α grows by this factor while a person is behind a camera, at most [`MAX_ALPHA_BUMPS`] times.
+pub const ALPHA_BUMP: f64 = 1.2;
+pub const MAX_ALPHA_BUMPS: usize = 10;
+
+/// Where the initial cameras come from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum InitSource {
+    /// The scene alignment's cameras, scaled by α.
+    Scene,
+    /// Cameras from the anchor person alone (no pointmaps, or scale recovery failed: why).
+    HumanCentric { reason: String },
+}
+
+/// The initial world: cameras (`world_from_camera`, centres at the scene's scale, so the metric
+/// centre is α·C), α, and every person's body in the metric world.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorldInit {
+    pub world_from_camera: Vec<Se3>,
+    pub alpha: f64,
+    pub people: Vec<(u32, BodyParams)>,
+    pub source: InitSource,
+    pub anchor: u32,
+    pub alpha_bumps: usize,
+}
+
+/// A person as one camera sees them at initialisation.
+#[derive(Debug, Clone)]
+struct Placement {
+    camera: usize,
+    /// Body-to-camera rotation (the init's global orientation).
+    body_to_camera: So3,
+    /// Pelvis in the camera frame, metres.
+    pelvis: Vector3<f64>,
+    params: BodyParams,
+    score: f64,
+}
+
+fn params_from_init(init: &BodyInit) -> Result<BodyParams, SolverError> {
+    let mut p = BodyParams::rest(init.betas.len().min(DEFAULT_NUM_BETAS).max(1));
+    for (b, v) in p.betas.iter_mut().zip(&init.betas) {
+        *b = *v as f64;
+    }
+    let body_pose: Vec<f64> = init.body_pose.iter().map(|&x| x as f64).collect();
+    p.set_body_pose(&body_pose)?;
+    if !init.hand_pose.is_empty() {
+        let hand_pose: Vec<f64> = init.hand_pose.iter().map(|&x| x as f64).collect();
+        p.set_hand_pose(&hand_pose)?;
+    }
+    Ok(p)
+}
+
+/// Similar triangles: z = f · mean(L3D) / mean(L2D) over the bones whose two keypoints are
+/// confident; the pelvis from the hips' midpoint ray plus the body's own hip-to-pelvis offset.
+fn place(
+    model: &BodyModel,
+    view: &ViewKeypoints,
+    focal: f64,
+    principal_point: Vector2<f64>,
+) -> Result<Option<Placement>, SolverError> {
+    let Some(init) = &view.init else {
+        return Ok(None);
+    };
+    let mut params = params_from_init(init)?;
+    let body_to_camera = So3::exp(&Vector3::new(
+        init.global_orient[0] as f64,
+        init.global_orient[1] as f64,
+        init.global_orient[2] as f64,
+    ));
+    params.pose[0] = Vector3::zeros();
+    let indices: Vec<usize> = (0..BODY_AND_FEET_COUNT).collect();
+    let kp3 = model.keypoints(&params, &indices)?;
+    let joints = model.forward(&params, false)?.joints;
+    let (mut l3, mut l2, mut n) = (0.0, 0.0, 0);
+    for &(a, b) in &COCO_BONES {
+        let (ka, kb) = (&view.keypoints[a], &view.keypoints[b]);
+        if ka.1 > 0.0 && kb.1 > 0.0 && kp3.available[a] && kp3.available[b] {
+            l3 += (kp3.positions[a] - kp3.positions[b]).norm();
+            l2 += (ka.0 - kb.0).norm();
+            n += 1;
+        }
+    }
+    if n == 0 || l2 <= 0.0 {
+        return Ok(None);
+    }
+    let z = focal * l3 / l2;
+    let (lh, rh) = (&view.keypoints[LEFT_HIP], &view.keypoints[RIGHT_HIP]);
+    let (pixel, offset) = if lh.1 > 0.0 && rh.1 > 0.0 {
+        // Hips' midpoint, then the body's own offset from it to the pelvis joint.
+        let mid3 = (kp3.positions[LEFT_HIP] + kp3.positions[RIGHT_HIP]) / 2.0;
+        ((lh.0 + rh.0) / 2.0, body_to_camera.act(&(joints[0] - mid3)))
+    } else {
+        // No hips: the mean of the confident body keypoints and the body's mean keypoint.
+        let seen: Vec<usize> = (0..BODY_AND_FEET_COUNT)
+            .filter(|&k| view.keypoints[k].1 > 0.0 && kp3.available[k])
+            .collect();
+        let m2 = seen
+            .iter()
+            .map(|&k| view.keypoints[k].0)
+            .sum::<Vector2<f64>>()
+            / seen.len() as f64;
+        let m3 = seen.iter().map(|&k| kp3.positions[k]).sum::<Vector3<f64>>() / seen.len() as f64;
+        (m2, body_to_camera.act(&(joints[0] - m3)))
+    };
+    let ray = Vector3::new(
+        (pixel.x - principal_point.x) / focal,
+        (pixel.y - principal_point.y) / focal,
+        1.0,
+    );
+    Ok(Some(Placement {
+        camera: view.camera,
+        body_to_camera,
+        pelvis: z * ray + offset,
+        params,
+        score: view.score,
+    }))
+}
+
+/// The world initialisation. `focals` and `principal_point` are the pointmap-pixel intrinsics
+/// (from the scene alignment, or the last solve); `scene_cameras` the scene's `world_from_camera`
+/// at its own scale, `None` without pointmaps. The world frame is the reference camera's.
+pub fn initialise_world(
+    model: &BodyModel,
+    people: &[PersonViews],
+    focals: &[f64],
+    principal_point: Vector2<f64>,
+    scene_cameras: Option<&[Se3]>,
+    reference_camera: usize,
+    camera_ids: &[String],
+) -> Result<WorldInit, SolverError> {
+    let n = focals.len();
+    // Every person's placements per camera.
+    let mut placements: Vec<(u32, Vec<Placement>)> = Vec::new();
+    for person in people {
+        let mut list = Vec::new();
+        for view in &person.views {
+            if let Some(p) = place(model, view, focals[view.camera], principal_point)? {
+                list.push(p);
+            }
+        }
+        placements.push((person.person_id, list));
+    }
+    // Anchor: seen by the reference camera, then by the most views, then the most confidence.
+    let anchor = placements
+        .iter()
+        .filter(|(_, l)| l.iter().any(|p| p.camera == reference_camera) && l.len() >= 2)
+        .max_by(|a, b| {
+            a.1.len().cmp(&b.1.len()).then(
+                a.1.iter()
+                    .map(|p| p.score)
+                    .sum::<f64>()
+                    .total_cmp(&b.1.iter().map(|p| p.score).sum::<f64>()),
+            )
+        })
+        .ok_or_else(|| SolverError::NoAnchor {
+            camera: camera_ids
+                .get(reference_camera)
+                .cloned()
+                .unwrap_or_default(),
+        })?;
+    let anchor_id = anchor.0;
+    let at_ref = anchor
+        .1
+        .iter()
+        .find(|p| p.camera == reference_camera)
+        .ok_or_else(|| SolverError::NoAnchor {
+            camera: camera_ids
+                .get(reference_camera)
+                .cloned()
+                .unwrap_or_default(),
+        })?;
+    // Human-centric cameras in the reference camera's frame (metric).
+    let mut human_cameras: Vec<Option<Se3>> = vec![None; n];
+    for p in &anchor.1 {
+        let rotation = at_ref.body_to_camera.compose(&p.body_to_camera.inverse());
+        let centre = at_ref.pelvis - rotation.act(&p.pelvis);
+        human_cameras[p.camera] = Some(Se3::new(rotation, centre));
+    }
+    let human_centric = |reason: String| -> Result<(Vec<Se3>, f64, InitSource), SolverError> {
+        let cams = human_cameras
+            .iter()
+            .enumerate()
+            .map(|(c, h)| {
+                h.ok_or_else(|| {
+                    SolverError::Scale(format!(
+                        "{reason}, and camera `{}` does not see the anchor person {anchor_id}",
+                        camera_ids.get(c).cloned().unwrap_or_default()
+                    ))
+                })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok((cams, 1.0, InitSource::HumanCentric { reason }))
+    };
+    let (cameras, mut alpha, source) = match scene_cameras {
+        None => human_centric("no pointmaps".into())?,
+        Some(scene) => {
+            // Re-centre the scene on the reference camera, then α by least squares over the
+            // cameras that see the anchor (two cameras: the ratio of their distances).
+            let to_ref = scene[reference_camera].inverse();
+            let recentred: Vec<Se3> = scene.iter().map(|c| to_ref.compose(c)).collect();
+            let pairs: Vec<(Vector3<f64>, Vector3<f64>)> = (0..n)
+                .filter(|&c| c != reference_camera)
+                .filter_map(|c| human_cameras[c].map(|h| (recentred[c].translation, h.translation)))
+                .collect();
+            let alpha = if pairs.len() == 1 {
+                pairs[0].1.norm() / pairs[0].0.norm()
+            } else {
+                let num: f64 = pairs.iter().map(|(s, h)| s.dot(h)).sum();
+                let den: f64 = pairs.iter().map(|(s, _)| s.norm_squared()).sum();
+                num / den
+            };
+            if pairs.is_empty() || !(alpha.is_finite() && alpha > 0.0) {
+                human_centric(format!("scale recovery failed (α = {alpha})"))?
+            } else {
+                (recentred, alpha, InitSource::Scene)
+            }
+        }
+    };
+    if matches!(source, InitSource::HumanCentric { .. }) {
+        // Centres are metric already.
+        alpha = 1.0;
+    }
+    // People: each from its best view, then grow α while anyone is behind a camera.
+    let mut bumps = 0;
+    let people_at = |cameras: &[Se3], alpha: f64| -> Vec<(u32, BodyParams, Vector3<f64>)> {
+        placements
+            .iter()
+            .filter_map(|(id, list)| {
+                let best = list.iter().max_by(|a, b| a.score.total_cmp(&b.score))?;
+                let cam = &cameras[best.camera];
+                let pelvis = cam.rotation.act(&best.pelvis) + alpha * cam.translation;
+                let mut params = best.params.clone();
+                params.pose[0] = cam.rotation.compose(&best.body_to_camera).log();
+                let rest_pelvis = model
+                    .forward(
+                        &BodyParams {
+                            transl: Vector3::zeros(),
+                            ..params.clone()
+                        },
+                        false,
+                    )
+                    .ok()?
+                    .joints[0];
+                params.transl = pelvis - rest_pelvis;
+                Some((*id, params, pelvis))
+            })
+            .collect()
+    };
+    let mut placed = people_at(&cameras, alpha);
+    while bumps < MAX_ALPHA_BUMPS
+        && placed.iter().any(|(_, _, p)| {
+            cameras
+                .iter()
+                .any(|c| c.rotation.inverse().act(&(p - alpha * c.translation)).z <= 0.0)
+        })
+    {
+        alpha *= ALPHA_BUMP;
+        bumps += 1;
+        placed = people_at(&cameras, alpha);
+    }
+    Ok(WorldInit {
+        world_from_camera: cameras,
+        alpha,
+        people: placed.into_iter().map(|(id, p, _)| (id, p)).collect(),
+        source,
+        anchor: anchor_id,
+        alpha_bumps: bumps,
+    })
+}
