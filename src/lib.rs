@@ -10,3 +10,4 @@ pub mod body;
 pub mod geometry;
 pub mod metrics;
 pub mod observation;
+pub mod sim;

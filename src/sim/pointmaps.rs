@@ -1,0 +1,262 @@
+//! DUSt3R-like pairwise pointmaps and their error model.
+//!
+//! For the directed pair e = (i, j) at network resolution W×H, pixel p = (u, v) (its centre
+//! (u + ½, v + ½) in the pointmap pixel frame, intrinsics K' = s·K − o of the crop), view v's
+//! true point is X_v(p) = D_v(p) · K'⁻¹ (u + ½, v + ½, 1) from its rendered depth map. With ν the
+//! global noise scale and σ_e ~ LogUniform(`scale_range`) the pair's unknown scale:
+//!
+//!   pts_i(p) = σ_e · X̃_i(p),   pts_j(p) = σ_e · ΔT_e · T_{i←j} · X̃_j(p),
+//!
+//!   X̃_v(p) = D_v(p) · (1 + w_v(p) + r_v(p)) · K'⁻¹ p̃ + ν σ_lat D_v(p) · n,   n ~ N(0, I₃)
+//!
+//! - w_v(p) = ν A Σ_{m=1..3} a_m sin(2π (f_m u/W + g_m v/H) + φ_m), Σ|a_m| = 1, frequencies
+//!   |f_m|, |g_m| ≤ 1.5 cycles per image: a smooth warp of ±A (`warp_amplitude`, 2 %).
+//! - r_v(p) = ν σ_d k(p) ε, ε ~ N(0, 1), k = `person_factor` on people (else 1); at a depth
+//!   edge (a 4-neighbour's depth differs by more than `edge_relative_jump`) the depth is also
+//!   blended towards the farthest neighbour by t ~ min(ν, 1) · U(0, `edge_blend`) (flying
+//!   pixels); with probability ν · `outlier_share` the pixel is an outlier, r += U(−0.5, 0.5).
+//! - ΔT_e = (exp(ν σ_R n_R), ν σ_t ‖baseline‖ n_t): a small error of the relative pose.
+//!
+//! Confidences (≥ 1): with e(p) the relative random error |r_v| + ν σ_lat ‖n‖ (the warp is
+//! systematic and not reflected), q(p) = 1 − min(ν, 1) · (1 − q_region) (q_region =
+//! `person_confidence` on people, `edge_confidence` at edges, 1 elsewhere), and
+//! η ~ N(0, 1):
+//!
+//!   conf(p) = 1 + C · q(p) / (1 + e(p) / σ_d) · exp(0.1 ν η),   C = `confidence_max`;
+//!
+//! half of the outliers keep the confidence of an error-free pixel. At ν = 0 the pointmaps
+//! are exact up to σ_e and every confidence is 1 + C.
+
+use nalgebra::Vector3;
+use rand::rngs::StdRng;
+use rayon::prelude::*;
+
+use super::cameras::SimCamera;
+use super::config::PointmapNoise;
+use super::random::{chance, normal, normal3, stream, uniform, STREAM_POINTMAPS};
+use super::raster::{Render, PERSON_BASE};
+use crate::geometry::{Se3, So3};
+use crate::observation::PairPointmap;
+
+/// The smooth warp of one view in one pair.
+struct Warp {
+    terms: Vec<(f64, f64, f64, f64)>,
+}
+
+impl Warp {
+    fn random(amplitude: f64, rng: &mut StdRng) -> Warp {
+        let mut terms: Vec<(f64, f64, f64, f64)> = (0..3)
+            .map(|_| {
+                (
+                    normal(rng),
+                    uniform(rng, -1.5, 1.5),
+                    uniform(rng, -1.5, 1.5),
+                    uniform(rng, 0.0, std::f64::consts::TAU),
+                )
+            })
+            .collect();
+        let total: f64 = terms.iter().map(|t| t.0.abs()).sum::<f64>().max(1e-12);
+        for t in &mut terms {
+            t.0 *= amplitude / total;
+        }
+        Warp { terms }
+    }
+
+    fn at(&self, x: f64, y: f64) -> f64 {
+        self.terms
+            .iter()
+            .map(|&(a, f, g, phi)| a * (std::f64::consts::TAU * (f * x + g * y) + phi).sin())
+            .sum()
+    }
+}
+
+/// View v's noisy points (in `i_from_v` · v's frame, times `scale`) and confidences.
+#[allow(clippy::too_many_arguments)]
+fn noisy_view(
+    camera: &SimCamera,
+    render: &Render,
+    i_from_v: &Se3,
+    scale: f64,
+    cfg: &PointmapNoise,
+    noise: f64,
+    rng: &mut StdRng,
+    pts: &mut [f32],
+    conf: &mut [f32],
+) {
+    let k = camera.pointmap_intrinsics();
+    let (w, h) = (render.width as usize, render.height as usize);
+    let warp = Warp::random(noise * cfg.warp_amplitude, rng);
+    let q_gain = noise.min(1.0);
+    let depth = &render.depth;
+    for v in 0..h {
+        for u in 0..w {
+            let i = v * w + u;
+            let d = f64::from(depth[i]);
+            let eps = normal(rng);
+            let lat = normal3(rng);
+            let eta = normal(rng);
+            let blend_draw = uniform(rng, 0.0, 1.0);
+            let outlier = chance(rng, noise * cfg.outlier_share);
+            let outlier_draw = uniform(rng, -0.5, 0.5);
+            let keep_conf = chance(rng, 0.5);
+            if !d.is_finite() {
+                pts[3 * i..3 * i + 3].fill(0.0);
+                conf[i] = 1.0;
+                continue;
+            }
+            let on_person = render.surface[i] >= PERSON_BASE;
+            // Depth edge: the farthest 4-neighbour.
+            let mut far = d;
+            for (du, dv) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
+                let (nu, nv) = (u as i64 + du, v as i64 + dv);
+                if nu >= 0 && nv >= 0 && (nu as usize) < w && (nv as usize) < h {
+                    let nd = f64::from(depth[nv as usize * w + nu as usize]);
+                    if nd.is_finite() && nd > far {
+                        far = nd;
+                    }
+                }
+            }
+            let edge = far > d * (1.0 + cfg.edge_relative_jump);
+            let mut r =
+                noise * cfg.depth_sigma * if on_person { cfg.person_factor } else { 1.0 } * eps;
+            if edge {
+                r += q_gain * cfg.edge_blend * blend_draw * (far - d) / d;
+            }
+            if outlier {
+                r += outlier_draw;
+            }
+            let wv = warp.at(u as f64 / w as f64, v as f64 / h as f64);
+            let ray = k.unproject(&SimCamera::pointmap_pixel_centre(u, v));
+            let x = d * (1.0 + wv + r) * ray + noise * cfg.lateral_sigma * d * lat;
+            let p = scale * i_from_v.act(&x);
+            pts[3 * i] = p.x as f32;
+            pts[3 * i + 1] = p.y as f32;
+            pts[3 * i + 2] = p.z as f32;
+            let e = r.abs() + noise * cfg.lateral_sigma * lat.norm();
+            let mut q = 1.0;
+            if on_person {
+                q = cfg.person_confidence;
+            }
+            if edge {
+                q = f64::min(q, cfg.edge_confidence);
+            }
+            let q = 1.0 - q_gain * (1.0 - q);
+            let e_seen = if outlier && keep_conf { 0.0 } else { e };
+            let ratio = if cfg.depth_sigma > 0.0 {
+                e_seen / cfg.depth_sigma
+            } else {
+                0.0
+            };
+            conf[i] =
+                (1.0 + cfg.confidence_max * q / (1.0 + ratio) * (0.1 * noise * eta).exp()) as f32;
+        }
+    }
+}
+
+/// A directed pair's pointmap and its scale.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn pair_pointmap(
+    i: usize,
+    j: usize,
+    cameras: &[SimCamera],
+    poses: &[Se3],
+    renders: &[Render],
+    cfg: &PointmapNoise,
+    noise: f64,
+    seed: u64,
+    k: usize,
+) -> (PairPointmap, f64) {
+    let mut rng = stream(seed, &[STREAM_POINTMAPS, k as u64, i as u64, j as u64]);
+    let scale = super::random::log_uniform(&mut rng, cfg.scale_range.0, cfg.scale_range.1);
+    let cam = &cameras[i];
+    let (w, h) = (renders[i].width, renders[i].height);
+    let n = w as usize * h as usize;
+    let i_from_j = poses[i].compose(&poses[j].inverse());
+    let baseline = i_from_j.translation.norm();
+    let delta = Se3::new(
+        So3::exp(&(noise * cfg.pose_rotation_sigma_deg.to_radians() * normal3(&mut rng))),
+        noise * cfg.pose_translation_sigma * baseline * normal3(&mut rng),
+    );
+    let i_from_j = delta.compose(&i_from_j);
+    let mut rng_i = stream(seed, &[STREAM_POINTMAPS, k as u64, i as u64, j as u64, 0]);
+    let mut rng_j = stream(seed, &[STREAM_POINTMAPS, k as u64, i as u64, j as u64, 1]);
+    let mut pts_i = vec![0f32; 3 * n];
+    let mut pts_j = vec![0f32; 3 * n];
+    let mut conf_i = vec![1f32; n];
+    let mut conf_j = vec![1f32; n];
+    rayon::join(
+        || {
+            noisy_view(
+                cam,
+                &renders[i],
+                &Se3::identity(),
+                scale,
+                cfg,
+                noise,
+                &mut rng_i,
+                &mut pts_i,
+                &mut conf_i,
+            )
+        },
+        || {
+            noisy_view(
+                &cameras[j],
+                &renders[j],
+                &i_from_j,
+                scale,
+                cfg,
+                noise,
+                &mut rng_j,
+                &mut pts_j,
+                &mut conf_j,
+            )
+        },
+    );
+    let c = cam.crop;
+    (
+        PairPointmap {
+            camera_i: cam.camera_id.clone(),
+            camera_j: cameras[j].camera_id.clone(),
+            width: w,
+            height: h,
+            crop: [c[0] as f32, c[1] as f32, c[2] as f32, c[3] as f32],
+            pts_i,
+            pts_j,
+            conf_i,
+            conf_j,
+        },
+        scale,
+    )
+}
+
+/// Every directed pair (i, j), i ≠ j, in row-major order, in parallel.
+pub(crate) fn all_pairs(
+    cameras: &[SimCamera],
+    poses: &[Se3],
+    renders: &[Render],
+    cfg: &PointmapNoise,
+    noise: f64,
+    seed: u64,
+    k: usize,
+) -> Vec<(usize, usize, PairPointmap, f64)> {
+    let n = cameras.len();
+    let pairs: Vec<(usize, usize)> = (0..n)
+        .flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j)))
+        .collect();
+    pairs
+        .into_par_iter()
+        .map(|(i, j)| {
+            let (pm, s) = pair_pointmap(i, j, cameras, poses, renders, cfg, noise, seed, k);
+            (i, j, pm, s)
+        })
+        .collect()
+}
+
+/// The metric point of a pointmap pixel of view v in v's frame from its true depth (tests and
+/// callers that need the noise-free reference).
+pub fn true_point(camera: &SimCamera, depth: f32, u: usize, v: usize) -> Vector3<f64> {
+    f64::from(depth)
+        * camera
+            .pointmap_intrinsics()
+            .unproject(&SimCamera::pointmap_pixel_centre(u, v))
+}

@@ -1,0 +1,323 @@
+//! Per-view rendering: depth (z along the optical axis, metres), surface ids and rgb8 colour
+//! in any pixel frame (the pointmap's, or a downsampled full image for occlusion tests). The
+//! scene is ray-cast through pixel centres; body meshes are rasterised over it with a z-buffer
+//! (perspective-correct depth, two-sided triangles, flat Lambert shading).
+
+use nalgebra::{Vector2, Vector3};
+
+use super::people::PosedPerson;
+use super::scene::Scene;
+use crate::body::BodyModel;
+use crate::geometry::{PinholeCamera, Se3};
+
+/// Surface id of pixels that see nothing.
+pub const NO_SURFACE: u32 = u32::MAX;
+/// Surface id of person h is `PERSON_BASE + h` (h = index in the frame's people list);
+/// smaller ids are scene primitives ([`super::scene::FLOOR`] …).
+pub const PERSON_BASE: u32 = 1 << 16;
+/// Triangles with a vertex closer than this to the camera plane are skipped, metres.
+pub const NEAR_M: f64 = 0.05;
+
+/// Ambient share of the Lambert shading and the light direction (towards the light, world).
+const AMBIENT: f32 = 0.4;
+fn light_world() -> Vector3<f64> {
+    Vector3::new(0.35, 1.0, 0.25).normalize()
+}
+
+/// A view to render: pose, intrinsics in the target's pixel frame, size.
+#[derive(Debug, Clone, Copy)]
+pub struct View {
+    pub camera_from_world: Se3,
+    pub camera: PinholeCamera,
+    pub width: u32,
+    pub height: u32,
+}
+
+/// A rendered view, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Render {
+    pub width: u32,
+    pub height: u32,
+    /// z in the camera frame (metres); +∞ where nothing was hit.
+    pub depth: Vec<f32>,
+    pub surface: Vec<u32>,
+    /// Shaded colour; empty when not requested.
+    pub colour: Vec<[u8; 3]>,
+}
+
+impl Render {
+    /// The depth at a continuous pixel position, or `None` outside.
+    pub fn depth_at(&self, p: &Vector2<f64>) -> Option<(f32, u32)> {
+        if p.x < 0.0 || p.y < 0.0 {
+            return None;
+        }
+        let (u, v) = (p.x as usize, p.y as usize);
+        if u >= self.width as usize || v >= self.height as usize {
+            return None;
+        }
+        let i = v * self.width as usize + u;
+        Some((self.depth[i], self.surface[i]))
+    }
+}
+
+fn shade(albedo: [f32; 3], normal: &Vector3<f64>) -> [u8; 3] {
+    let lambert = normal.dot(&light_world()).max(0.0) as f32;
+    let k = AMBIENT + (1.0 - AMBIENT) * lambert;
+    albedo.map(|c| (c * k * 255.0).round().clamp(0.0, 255.0) as u8)
+}
+
+/// Ray-casts the static scene through every pixel centre.
+pub fn render_scene(scene: &Scene, view: &View, with_colour: bool) -> Render {
+    let (w, h) = (view.width as usize, view.height as usize);
+    let world_from_camera = view.camera_from_world.inverse();
+    let origin = world_from_camera.translation;
+    let mut depth = vec![f32::INFINITY; w * h];
+    let mut surface = vec![NO_SURFACE; w * h];
+    let mut colour = if with_colour {
+        vec![[0u8; 3]; w * h]
+    } else {
+        Vec::new()
+    };
+    for v in 0..h {
+        for u in 0..w {
+            let ray_c = view
+                .camera
+                .unproject(&Vector2::new(u as f64 + 0.5, v as f64 + 0.5));
+            let dir = world_from_camera.rotation.act(&ray_c);
+            if let Some(hit) = scene.cast(&origin, &dir) {
+                let i = v * w + u;
+                // The ray has z = 1 in the camera frame, so t is the depth.
+                depth[i] = hit.t as f32;
+                surface[i] = hit.primitive;
+                if with_colour {
+                    colour[i] = shade(scene.albedo(&hit), &hit.normal);
+                }
+            }
+        }
+    }
+    Render {
+        width: view.width,
+        height: view.height,
+        depth,
+        surface,
+        colour,
+    }
+}
+
+/// Per-vertex clothing labels of a model (0 skin, 1 shirt, 2 trousers, 3 shoes), from its
+/// rest pose: head above the neck and hands beyond the wrists are skin, feet below the ankles
+/// shoes, the rest above the pelvis shirt, below it trousers.
+pub fn vertex_labels(body: &BodyModel) -> Vec<u8> {
+    let rest = crate::body::BodyParams::rest(body.num_shape_components().min(10));
+    let Ok(out) = body.forward(&rest, true) else {
+        return vec![1; body.num_vertices()];
+    };
+    let j = &out.joints;
+    let (neck, pelvis) = (j[12].y, j[0].y);
+    let ankle = 0.5 * (j[7].y + j[8].y);
+    let wrist = 0.5 * (j[20].x.abs() + j[21].x.abs());
+    out.vertices
+        .iter()
+        .map(|p| {
+            if p.y > neck + 0.02 || p.x.abs() > wrist - 0.01 {
+                0
+            } else if p.y < ankle + 0.03 {
+                3
+            } else if p.y > pelvis + 0.02 {
+                1
+            } else {
+                2
+            }
+        })
+        .collect()
+}
+
+/// Rasterises the people's meshes over `render` (z-buffer). `people_colours[h]` holds
+/// (shirt, trousers, skin) of person h; `labels` comes from [`vertex_labels`].
+pub fn draw_people(
+    render: &mut Render,
+    view: &View,
+    people: &[PosedPerson],
+    people_colours: &[[[f32; 3]; 3]],
+    faces: &[[u32; 3]],
+    labels: &[u8],
+) {
+    let with_colour = !render.colour.is_empty();
+    let (w, h) = (render.width as i64, render.height as i64);
+    let f = view.camera.focal;
+    let (cx, cy) = (view.camera.principal_point.x, view.camera.principal_point.y);
+    let light_c = view.camera_from_world.rotation.act(&light_world());
+    let mut cam = Vec::new();
+    let mut screen: Vec<(f64, f64, f64)> = Vec::new();
+    for (hidx, person) in people.iter().enumerate() {
+        cam.clear();
+        cam.extend(
+            person
+                .vertices
+                .iter()
+                .map(|p| view.camera_from_world.act(p)),
+        );
+        screen.clear();
+        screen.extend(cam.iter().map(|p: &Vector3<f64>| {
+            if p.z > NEAR_M {
+                (f * p.x / p.z + cx, f * p.y / p.z + cy, 1.0 / p.z)
+            } else {
+                (f64::NAN, f64::NAN, -1.0)
+            }
+        }));
+        let id = PERSON_BASE + hidx as u32;
+        let palette = people_colours.get(hidx).copied().unwrap_or([[0.7; 3]; 3]);
+        for tri in faces {
+            let [a, b, c] = tri.map(|i| i as usize);
+            let (Some(&sa), Some(&sb), Some(&sc)) = (screen.get(a), screen.get(b), screen.get(c))
+            else {
+                continue;
+            };
+            if sa.2 <= 0.0 || sb.2 <= 0.0 || sc.2 <= 0.0 {
+                continue;
+            }
+            let min_x = sa.0.min(sb.0).min(sc.0);
+            let max_x = sa.0.max(sb.0).max(sc.0);
+            let min_y = sa.1.min(sb.1).min(sc.1);
+            let max_y = sa.1.max(sb.1).max(sc.1);
+            let u0 = ((min_x - 0.5).ceil() as i64).max(0);
+            let u1 = ((max_x - 0.5).floor() as i64).min(w - 1);
+            let v0 = ((min_y - 0.5).ceil() as i64).max(0);
+            let v1 = ((max_y - 0.5).floor() as i64).min(h - 1);
+            if u0 > u1 || v0 > v1 {
+                continue;
+            }
+            let area = (sb.0 - sa.0) * (sc.1 - sa.1) - (sb.1 - sa.1) * (sc.0 - sa.0);
+            if area.abs() < 1e-12 {
+                continue;
+            }
+            let inv_area = 1.0 / area;
+            let mut colour = [0u8; 3];
+            if with_colour {
+                let n = (cam[b] - cam[a]).cross(&(cam[c] - cam[a]));
+                let mut n = n.normalize();
+                if n.dot(&cam[a]) > 0.0 {
+                    n = -n;
+                }
+                let label = labels.get(a).copied().unwrap_or(1);
+                let albedo = match label {
+                    0 => palette[2],
+                    1 => palette[0],
+                    2 => palette[1],
+                    _ => [0.15, 0.15, 0.17],
+                };
+                let lambert = n.dot(&light_c).max(0.0) as f32;
+                let k = AMBIENT + (1.0 - AMBIENT) * lambert;
+                colour = albedo.map(|x| (x * k * 255.0).round().clamp(0.0, 255.0) as u8);
+            }
+            for v in v0..=v1 {
+                let py = v as f64 + 0.5;
+                for u in u0..=u1 {
+                    let px = u as f64 + 0.5;
+                    let w0 = ((sb.0 - px) * (sc.1 - py) - (sb.1 - py) * (sc.0 - px)) * inv_area;
+                    let w1 = ((sc.0 - px) * (sa.1 - py) - (sc.1 - py) * (sa.0 - px)) * inv_area;
+                    let w2 = 1.0 - w0 - w1;
+                    if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
+                        continue;
+                    }
+                    let inv_z = w0 * sa.2 + w1 * sb.2 + w2 * sc.2;
+                    let z = (1.0 / inv_z) as f32;
+                    let i = (v * w + u) as usize;
+                    if z < render.depth[i] {
+                        render.depth[i] = z;
+                        render.surface[i] = id;
+                        if with_colour {
+                            render.colour[i] = colour;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::So3;
+    use crate::sim::scene::{Scene, FLOOR};
+
+    #[test]
+    fn a_triangle_is_drawn_at_its_perspective_correct_depth() {
+        let view = View {
+            camera_from_world: Se3::identity(),
+            camera: PinholeCamera::new(100.0, 50.0, 50.0),
+            width: 100,
+            height: 100,
+        };
+        let mut render = Render {
+            width: 100,
+            height: 100,
+            depth: vec![f32::INFINITY; 10_000],
+            surface: vec![NO_SURFACE; 10_000],
+            colour: Vec::new(),
+        };
+        // A slanted triangle: the plane z = 2 + x.
+        let verts = vec![
+            Vector3::new(-1.0, -1.0, 1.0),
+            Vector3::new(1.0, -1.0, 3.0),
+            Vector3::new(0.0, 1.0, 2.0),
+        ];
+        let person = PosedPerson {
+            person_id: 0,
+            params: crate::body::BodyParams::rest(0),
+            joints: Vec::new(),
+            vertices: verts,
+            keypoints: Vec::new(),
+            keypoint_available: Vec::new(),
+            jumping: false,
+            lowest_vertex_y: 0.0,
+        };
+        draw_people(
+            &mut render,
+            &view,
+            &[person],
+            &[[[1.0; 3]; 3]],
+            &[[0, 1, 2]],
+            &[1, 1, 1],
+        );
+        let mut drawn = 0;
+        for v in 0..100 {
+            for u in 0..100 {
+                let i = v * 100 + u;
+                if render.surface[i] == PERSON_BASE {
+                    drawn += 1;
+                    let ray = view
+                        .camera
+                        .unproject(&Vector2::new(u as f64 + 0.5, v as f64 + 0.5));
+                    // On the plane z = 2 + x: z = 2 + z·rx → z = 2 / (1 − rx).
+                    let expect = 2.0 / (1.0 - ray.x);
+                    assert!((f64::from(render.depth[i]) - expect).abs() < 1e-4);
+                }
+            }
+        }
+        assert!(drawn > 100);
+    }
+
+    #[test]
+    fn scene_depth_is_the_optical_z_of_the_hit() {
+        let scene = Scene::empty_room(10.0, 10.0, 3.0);
+        // Camera 2 m up looking straight down.
+        let r = So3::exp(&Vector3::new(-std::f64::consts::FRAC_PI_2, 0.0, 0.0));
+        let centre = Vector3::new(0.5, 2.0, 0.0);
+        let pose = Se3::new(r, -r.act(&centre));
+        assert!((pose.rotation.act(&Vector3::new(0.0, -1.0, 0.0)) - Vector3::z()).norm() < 1e-12);
+        let view = View {
+            camera_from_world: pose,
+            camera: PinholeCamera::new(40.0, 32.0, 24.0),
+            width: 64,
+            height: 48,
+        };
+        let render = render_scene(&scene, &view, true);
+        assert!(render.surface.iter().all(|&s| s == FLOOR));
+        assert!(render.depth.iter().all(|&d| (d - 2.0).abs() < 1e-5));
+        // The checker shows two shades.
+        let first = render.colour[0];
+        assert!(render.colour.iter().any(|c| *c != first));
+    }
+}
