@@ -404,57 +404,69 @@ pub(crate) fn place_people(
 ) -> Result<Vec<PersonSpec>, SimError> {
     let total: f64 = config.motion_weights.iter().sum();
     let motions = [Motion::Stand, Motion::Walk, Motion::Reach, Motion::Jump];
-    let mut people: Vec<PersonSpec> = Vec::with_capacity(count);
-    for h in 0..count {
-        let mut x = uniform(rng, 0.0, total);
-        let mut motion = Motion::Stand;
-        for (m, w) in motions.iter().zip(config.motion_weights) {
-            if x < w {
-                motion = *m;
-                break;
-            }
-            x -= w;
-        }
-        let mut placed = None;
-        for attempt in 0..400 {
-            // Shrink the walking loops when space is short.
-            let shrink = 1.0 - 0.6 * attempt as f64 / 400.0;
-            let radius = match motion {
-                Motion::Walk => {
-                    uniform(rng, config.walk_radius_m.0, config.walk_radius_m.1) * shrink + 0.45
+    let kinds: Vec<Motion> = (0..count)
+        .map(|_| {
+            let mut x = uniform(rng, 0.0, total);
+            for (m, w) in motions.iter().zip(config.motion_weights) {
+                if x < w {
+                    return *m;
                 }
-                _ => 0.45,
-            } + config.clearance_m;
+                x -= w;
+            }
+            Motion::Stand
+        })
+        .collect();
+    // Greedy rejection sampling of the areas (discs inside the action rectangle); when a round
+    // fails, the next one shrinks the walking loops, down to a standing person's area.
+    const ROUNDS: usize = 8;
+    for round in 0..ROUNDS {
+        let shrink = 1.0 - round as f64 / (ROUNDS - 1) as f64;
+        let mut areas: Vec<(Vector2<f64>, f64)> = Vec::with_capacity(count);
+        for motion in &kinds {
+            let extra = match motion {
+                Motion::Walk => {
+                    uniform(rng, config.walk_radius_m.0, config.walk_radius_m.1) * shrink
+                }
+                _ => 0.0,
+            };
+            let radius = 0.45 + extra + config.clearance_m;
             let hx = (half_extent.x - radius).max(0.0);
             let hz = (half_extent.y - radius).max(0.0);
-            let home = centre + Vector2::new(uniform(rng, -hx, hx), uniform(rng, -hz, hz));
-            if people
-                .iter()
-                .all(|o| (o.home - home).norm() >= o.area_radius + radius)
-            {
-                placed = Some((home, radius));
-                break;
+            for _ in 0..200 {
+                let home = centre + Vector2::new(uniform(rng, -hx, hx), uniform(rng, -hz, hz));
+                if areas.iter().all(|(o, r)| (o - home).norm() >= r + radius) {
+                    areas.push((home, radius));
+                    break;
+                }
             }
         }
-        let (home, radius) = placed.ok_or_else(|| SimError::Placement {
-            what: "person",
-            message: format!(
-                "no free area for person {h} of {count} in a {:.1}×{:.1} m action area",
-                2.0 * half_extent.x,
-                2.0 * half_extent.y
-            ),
-        })?;
-        people.push(PersonSpec::random(
-            h as u32,
-            motion,
-            home,
-            radius - config.clearance_m,
-            num_betas,
-            config,
-            rng,
-        ));
+        if areas.len() == count {
+            return Ok(kinds
+                .iter()
+                .zip(areas)
+                .enumerate()
+                .map(|(h, (motion, (home, radius)))| {
+                    PersonSpec::random(
+                        h as u32,
+                        *motion,
+                        home,
+                        radius - config.clearance_m,
+                        num_betas,
+                        config,
+                        rng,
+                    )
+                })
+                .collect());
+        }
     }
-    Ok(people)
+    Err(SimError::Placement {
+        what: "person",
+        message: format!(
+            "no free areas for {count} people in a {:.1}×{:.1} m action area",
+            2.0 * half_extent.x,
+            2.0 * half_extent.y
+        ),
+    })
 }
 
 #[cfg(test)]
@@ -574,7 +586,8 @@ mod tests {
             .unwrap();
             for (i, a) in people.iter().enumerate() {
                 for b in &people[i + 1..] {
-                    assert!((a.home - b.home).norm() >= a.area_radius + b.area_radius);
+                    let clear = a.area_radius + b.area_radius + 2.0 * config.clearance_m;
+                    assert!((a.home - b.home).norm() >= clear - 1e-9);
                 }
             }
         }

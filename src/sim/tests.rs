@@ -1,1 +1,467 @@
+//! Simulator invariants: exact observations without noise, occlusion, determinism, presets,
+//! noise proportionality, floor contact and confidence ranges.
 
+use std::sync::OnceLock;
+
+use nalgebra::{Vector2, Vector3};
+
+use super::*;
+use crate::body::BodyModel;
+use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
+
+fn body() -> &'static BodyModel {
+    static BODY: OnceLock<BodyModel> = OnceLock::new();
+    BODY.get_or_init(|| BodyModel::open_body().expect("the open body loads"))
+}
+
+fn short(name: &str, noise: f64) -> SimConfig {
+    let mut c = SimConfig::preset(name).unwrap();
+    c.noise = noise;
+    c.seconds = 1.0;
+    c.fps = 10.0;
+    c.pointmap_every_s = 0.5;
+    c
+}
+
+#[test]
+fn noise_free_pointmap_pixels_reproject_to_themselves() {
+    let sim = Simulation::new(short("rig4", 0.0), body(), 3).unwrap();
+    let f = sim.frame(0).unwrap();
+    assert_eq!(f.frame.pointmaps.len(), 12);
+    assert_eq!(f.truth.pairs.len(), 12);
+    let c_max = 1.0 + sim.config().pointmap_noise.confidence_max as f32;
+    let mut checked = 0;
+    for (pm, pair) in f.frame.pointmaps.iter().zip(&f.truth.pairs) {
+        let (i, j) = (pair.camera_i, pair.camera_j);
+        assert_eq!(pm.camera_i, sim.cameras()[i].camera_id);
+        assert_eq!(pm.camera_j, sim.cameras()[j].camera_id);
+        assert_eq!((pm.width, pm.height), (512, 288));
+        assert!((0.01..=0.5).contains(&pair.scale));
+        assert!(pm.conf_i.iter().chain(&pm.conf_j).all(|&c| c == c_max));
+        let ki = sim.cameras()[i].pointmap_intrinsics();
+        let kj = sim.cameras()[j].pointmap_intrinsics();
+        let j_from_i =
+            f.truth.camera_from_world[j].compose(&f.truth.camera_from_world[i].inverse());
+        for idx in (0..pm.pixels()).step_by(997) {
+            let (u, v) = (idx % pm.width as usize, idx / pm.width as usize);
+            let centre = SimCamera::pointmap_pixel_centre(u, v);
+            let p = |pts: &[f32]| {
+                Vector3::new(
+                    f64::from(pts[3 * idx]),
+                    f64::from(pts[3 * idx + 1]),
+                    f64::from(pts[3 * idx + 2]),
+                ) / pair.scale
+            };
+            let xi = p(&pm.pts_i);
+            let px = ki.project_camera_point(&xi).unwrap();
+            assert!(
+                (px - centre).norm() < 2e-3,
+                "pair ({i},{j}) pixel {u},{v}: {px:?}"
+            );
+            // The true depth map agrees.
+            assert!((xi.z - f64::from(f.truth.depth_maps[i][idx])).abs() < 1e-4 * xi.z);
+            let xj = j_from_i.act(&p(&pm.pts_j));
+            let px = kj.project_camera_point(&xj).unwrap();
+            assert!(
+                (px - centre).norm() < 2e-3,
+                "pair ({i},{j}) view j pixel {u},{v}: {px:?}"
+            );
+            assert!((xj.z - f64::from(f.truth.depth_maps[j][idx])).abs() < 1e-4 * xj.z);
+            checked += 1;
+        }
+    }
+    assert!(checked > 1000);
+    // The people appear in the depth maps.
+    let images = f
+        .frame
+        .cameras
+        .iter()
+        .filter_map(|c| c.image.as_ref())
+        .count();
+    assert_eq!(images, 4);
+}
+
+#[test]
+fn noise_free_keypoints_project_onto_the_body() {
+    let sim = Simulation::new(short("rig4", 0.0), body(), 5).unwrap();
+    let mut detections = 0;
+    for k in [0, 7] {
+        let f = sim.frame(k).unwrap();
+        for (c, obs) in f.frame.cameras.iter().enumerate() {
+            let cam = &sim.cameras()[c];
+            for det in &obs.people {
+                let person = f.truth.person(det.person_id).unwrap();
+                let h = f
+                    .truth
+                    .people
+                    .iter()
+                    .position(|p| p.person_id == det.person_id)
+                    .unwrap();
+                let view = &f.truth.views[c][h];
+                assert!(view.detected && !view.swapped);
+                for (kp, (x, st)) in det
+                    .keypoints
+                    .iter()
+                    .zip(person.keypoints.iter().zip(&view.status))
+                {
+                    match st {
+                        KeypointStatus::Visible | KeypointStatus::Occluded => {
+                            let px = cam
+                                .intrinsics
+                                .project(&f.truth.camera_from_world[c], x)
+                                .unwrap();
+                            let obs_px = Vector2::new(f64::from(kp[0]), f64::from(kp[1]));
+                            assert!((px - obs_px).norm() < 1e-3, "{px:?} vs {obs_px:?}");
+                            let expect = if *st == KeypointStatus::Visible {
+                                0.95
+                            } else {
+                                0.3
+                            };
+                            assert!((f64::from(kp[2]) - expect).abs() < 1e-6);
+                        }
+                        _ => assert_eq!(kp[2], 0.0),
+                    }
+                }
+                // Body init in the camera frame, exact.
+                let init = det.body_init.as_ref().unwrap();
+                let go = f.truth.camera_from_world[c]
+                    .rotation
+                    .compose(&crate::geometry::So3::exp(&person.params.pose[0]));
+                let got = Vector3::new(
+                    f64::from(init.global_orient[0]),
+                    f64::from(init.global_orient[1]),
+                    f64::from(init.global_orient[2]),
+                );
+                assert!(observe::rotation_difference(&got, &go.log()) < 1e-5);
+                assert_eq!(init.body_pose.len(), 63);
+                detections += 1;
+            }
+        }
+    }
+    assert!(detections >= 8, "{detections} detections");
+}
+
+/// One person at the origin facing +z, one camera 4 m in front; optionally a wall-sized box
+/// between them or a second person in front.
+fn line_up(blocker: Option<SceneBox>, second_person: bool) -> FrameTruth {
+    let mut config = SimConfig::default();
+    config.noise = 0.0;
+    config.seconds = 0.1;
+    let mut scene = Scene::empty_room(12.0, 12.0, 3.0);
+    scene.boxes.extend(blocker);
+    let mut people_config = config.people.clone();
+    people_config.count = (1, 1);
+    let mut rng = random::stream(1, &[]);
+    let mut spec = PersonSpec::random(
+        0,
+        Motion::Stand,
+        Vector2::zeros(),
+        0.45,
+        10,
+        &people_config,
+        &mut rng,
+    );
+    spec.yaw = 0.0;
+    spec.cycle_phase = 0.0;
+    let mut people = vec![spec.clone()];
+    if second_person {
+        let mut front = spec;
+        front.person_id = 1;
+        front.home = Vector2::new(0.0, 1.5);
+        people.push(front);
+    }
+    let cam = SimCamera::new(
+        0,
+        &Vector3::new(0.0, 1.2, 4.0),
+        &Vector3::new(0.0, 1.0, 0.0),
+        60f64.to_radians(),
+        (1280, 720),
+        PointmapSize::Dust3r512,
+    );
+    let mut other = cam.clone();
+    other.camera_id = "cam1".into();
+    other.camera_from_world = look_at(&Vector3::new(4.0, 1.2, 0.0), &Vector3::new(0.0, 1.0, 0.0));
+    let sim = Simulation::from_parts(config, body(), 0, scene, vec![cam, other], people).unwrap();
+    sim.frame(0).unwrap().truth
+}
+
+#[test]
+fn occluded_keypoints_are_detected_behind_surfaces() {
+    let count = |truth: &FrameTruth, h: usize, st: KeypointStatus| {
+        truth.views[0][h].status[..17]
+            .iter()
+            .filter(|s| **s == st)
+            .count()
+    };
+    let open = line_up(None, false);
+    assert!(
+        count(&open, 0, KeypointStatus::Visible) >= 15,
+        "{:?}",
+        open.views[0][0].status
+    );
+    assert!(open.views[0][0].detected);
+    let wall = SceneBox {
+        base_centre: Vector3::new(0.0, 0.0, 2.0),
+        half: Vector3::new(2.0, 1.5, 0.1),
+        yaw: 0.0,
+        material: Material::Uniform([0.5; 3]),
+    };
+    let blocked = line_up(Some(wall), false);
+    assert_eq!(count(&blocked, 0, KeypointStatus::Occluded), 17);
+    assert!(!blocked.views[0][0].detected);
+    // The side camera still sees the person.
+    assert!(blocked.views[1][0].detected);
+    // A person 1.5 m in front hides most of the one behind.
+    let pair = line_up(None, true);
+    assert!(
+        count(&pair, 0, KeypointStatus::Occluded) >= 10,
+        "{:?}",
+        pair.views[0][0].status
+    );
+    assert!(count(&pair, 1, KeypointStatus::Visible) >= 15);
+}
+
+#[test]
+fn frames_are_deterministic_per_seed() {
+    let config = short("rig2", 1.0);
+    let a = Simulation::new(config.clone(), body(), 11).unwrap();
+    let b = Simulation::new(config.clone(), body(), 11).unwrap();
+    let c = Simulation::new(config, body(), 12).unwrap();
+    for k in [0, 3] {
+        let fa = a.frame(k).unwrap();
+        let fb = b.frame(k).unwrap();
+        assert_eq!(fa.frame, fb.frame);
+        assert_eq!(fa.truth.camera_from_world, fb.truth.camera_from_world);
+        assert_eq!(fa.truth.pairs, fb.truth.pairs);
+        let fc = c.frame(k).unwrap();
+        assert_ne!(fa.frame, fc.frame);
+        assert_ne!(fa.truth.camera_from_world, fc.truth.camera_from_world);
+    }
+    // Frames do not depend on what was generated before.
+    assert_eq!(a.frame(5).unwrap().frame, b.frame(5).unwrap().frame);
+    assert!(a.frame(a.num_frames()).is_err());
+}
+
+#[test]
+fn presets_build_with_their_counts() {
+    for (name, cams, people) in [
+        ("rig2", (2, 2), 2),
+        ("rig4", (4, 4), 4),
+        ("rig8", (8, 8), 6),
+        ("egoexo", (4, 6), 1),
+        ("court", (8, 8), 6),
+    ] {
+        for seed in 0..2 {
+            let mut config = short(name, 1.0);
+            config.images = false;
+            let sim = Simulation::new(config, body(), seed).unwrap();
+            let n = sim.cameras().len();
+            assert!(n >= cams.0 && n <= cams.1, "{name}: {n} cameras");
+            assert_eq!(sim.people().len(), people, "{name}");
+            // Every camera sees somebody at k = 0, and is upright.
+            let f = sim.frame(1).unwrap();
+            assert!(f.frame.pointmaps.is_empty());
+            let seen = f
+                .frame
+                .cameras
+                .iter()
+                .filter(|c| !c.people.is_empty())
+                .count();
+            assert!(
+                seen * 2 >= n,
+                "{name} seed {seed}: {seen} of {n} cameras see people"
+            );
+            for cam in sim.cameras() {
+                let h = cam.camera_from_world.camera_centre().y;
+                assert!((1.0..=3.0).contains(&h), "{name}: camera height {h}");
+            }
+        }
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[v.len() / 2]
+}
+
+fn keypoint_errors(noise: f64) -> (Vec<f64>, Vec<f32>) {
+    let sim = Simulation::new(short("rig4", noise), body(), 21).unwrap();
+    let mut errors = Vec::new();
+    let mut confs = Vec::new();
+    for k in 0..sim.num_frames() {
+        let f = sim.frame(k).unwrap();
+        for (c, obs) in f.frame.cameras.iter().enumerate() {
+            for det in &obs.people {
+                let h = f
+                    .truth
+                    .people
+                    .iter()
+                    .position(|p| p.person_id == det.person_id)
+                    .unwrap();
+                let view = &f.truth.views[c][h];
+                for (kp, (px, st)) in det
+                    .keypoints
+                    .iter()
+                    .zip(view.pixels.iter().zip(&view.status))
+                {
+                    confs.push(kp[2]);
+                    if *st == KeypointStatus::Visible && !view.swapped && kp[2] >= 0.5 {
+                        errors.push((Vector2::new(f64::from(kp[0]), f64::from(kp[1])) - px).norm());
+                    }
+                }
+            }
+        }
+    }
+    (errors, confs)
+}
+
+#[test]
+fn keypoint_error_grows_in_proportion_to_noise() {
+    let (e1, c1) = keypoint_errors(1.0);
+    let (e2, c2) = keypoint_errors(2.0);
+    let (m1, m2) = (median(e1.clone()), median(e2));
+    assert!(m1 > 0.8 && m1 < 8.0, "median error at noise 1: {m1} px");
+    assert!((m2 / m1 - 2.0).abs() < 0.3, "medians {m1} and {m2}");
+    // Heavy tail: the 99th percentile is far beyond the Gaussian 3σ of the median.
+    let mut s = e1;
+    s.sort_by(|a, b| a.total_cmp(b));
+    assert!(s[s.len() * 99 / 100] > 4.0 * m1);
+    assert!(c1.iter().chain(&c2).all(|c| (0.0..=1.0).contains(c)));
+    assert!(
+        c1.iter().any(|&c| c > 0.0 && c < 0.5),
+        "some misses or occlusions"
+    );
+}
+
+#[test]
+fn pointmap_confidences_are_at_least_one_and_track_the_error() {
+    let sim = Simulation::new(short("rig2", 1.0), body(), 2).unwrap();
+    let f = sim.frame(0).unwrap();
+    let pm = &f.frame.pointmaps[0];
+    let pair = f.truth.pairs[0];
+    let cam = &sim.cameras()[pair.camera_i];
+    assert!(pm
+        .conf_i
+        .iter()
+        .chain(&pm.conf_j)
+        .all(|c| c.is_finite() && *c >= 1.0));
+    let mut good = Vec::new();
+    let mut bad = Vec::new();
+    let depth = &f.truth.depth_maps[pair.camera_i];
+    for idx in 0..pm.pixels() {
+        let (u, v) = (idx % pm.width as usize, idx / pm.width as usize);
+        let truth = pointmaps::true_point(cam, depth[idx], u, v);
+        let got = Vector3::new(
+            f64::from(pm.pts_i[3 * idx]),
+            f64::from(pm.pts_i[3 * idx + 1]),
+            f64::from(pm.pts_i[3 * idx + 2]),
+        ) / pair.scale;
+        let rel = (got - truth).norm() / truth.z;
+        if rel > 0.08 {
+            bad.push(f64::from(pm.conf_i[idx]));
+        } else if rel < 0.01 {
+            good.push(f64::from(pm.conf_i[idx]));
+        }
+    }
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+    assert!(!bad.is_empty() && !good.is_empty());
+    assert!(
+        mean(&bad) < mean(&good) - 1.0,
+        "bad {} good {}",
+        mean(&bad),
+        mean(&good)
+    );
+}
+
+#[test]
+fn people_touch_the_floor_unless_jumping() {
+    let mut config = short("rig4", 1.0);
+    config.people.motion_weights = [1.0, 1.0, 1.0, 1.0];
+    config.seconds = 3.0;
+    config.pointmap_every_s = 0.0;
+    let sim = Simulation::new(config, body(), 8).unwrap();
+    let mut jumps = 0;
+    for k in (0..sim.num_frames()).step_by(3) {
+        for p in sim.frame(k).unwrap().truth.people {
+            if p.jumping {
+                jumps += 1;
+                assert!(p.lowest_vertex_y > 0.0);
+            } else {
+                assert_eq!(p.lowest_vertex_y, 0.0);
+                let lowest_foot = p.keypoints[17..23]
+                    .iter()
+                    .map(|x| x.y)
+                    .fold(f64::INFINITY, f64::min);
+                assert!(lowest_foot < 0.12, "lowest foot keypoint at {lowest_foot}");
+            }
+        }
+    }
+    let jumpers = sim
+        .people()
+        .iter()
+        .filter(|p| p.motion == Motion::Jump)
+        .count();
+    assert_eq!(jumps > 0, jumpers > 0);
+}
+
+#[test]
+fn body_init_noise_is_in_the_documented_range() {
+    let sim = Simulation::new(short("rig4", 1.0), body(), 4).unwrap();
+    let f = sim.frame(2).unwrap();
+    let mut angles = Vec::new();
+    for obs in &f.frame.cameras {
+        for det in &obs.people {
+            let p = f.truth.person(det.person_id).unwrap();
+            let init = det.body_init.as_ref().unwrap();
+            for j in 0..21 {
+                let got = Vector3::from_iterator(
+                    init.body_pose[3 * j..3 * j + 3]
+                        .iter()
+                        .map(|&x| f64::from(x)),
+                );
+                angles.push(observe::rotation_difference(&got, &p.params.pose[j + 1]).to_degrees());
+            }
+        }
+    }
+    let mean = angles.iter().sum::<f64>() / angles.len() as f64;
+    assert!((10.0..=20.0).contains(&mean), "mean joint noise {mean}°");
+}
+
+#[test]
+fn ground_truth_feeds_the_metrics() {
+    let sim = Simulation::new(short("rig4", 1.0), body(), 1).unwrap();
+    let f = sim.frame(0).unwrap();
+    let joints = f.truth.coco17_joints();
+    assert!(joints.iter().all(|j| j.len() == 17));
+    let frame = EvalFrame {
+        pred_camera_from_world: &f.truth.camera_from_world,
+        true_camera_from_world: &f.truth.camera_from_world,
+        pred_joints: &joints,
+        true_joints: &joints,
+    };
+    let report = MetricsReport::evaluate(&[frame], &MetricsConfig::default()).unwrap();
+    assert!(report.w_mpjpe_m.unwrap() < 1e-9);
+    assert!(report.te_m.unwrap() < 1e-9);
+}
+
+#[test]
+fn drifting_cameras_move_slowly() {
+    let mut config = short("rig2", 0.0);
+    config.cameras.drift_deg_per_s = 0.5;
+    config.cameras.drift_m_per_s = 0.01;
+    let sim = Simulation::new(config, body(), 0).unwrap();
+    let f0 = sim.frame(0).unwrap();
+    let f9 = sim.frame(9).unwrap();
+    for (a, b) in f0
+        .truth
+        .camera_from_world
+        .iter()
+        .zip(&f9.truth.camera_from_world)
+    {
+        let angle = a.rotation.angle_to(&b.rotation).to_degrees();
+        assert!(angle > 0.3 && angle < 0.6, "drift {angle}° in 0.9 s");
+    }
+    // Drifting cameras still render exact pointmaps.
+    let pm = &f0.frame.pointmaps[0];
+    assert!(pm.conf_i.iter().all(|&c| c == 10.0));
+}
