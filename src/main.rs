@@ -390,6 +390,7 @@ mod tests {
                 preset,
                 seeds,
                 json,
+                ..
             }) => {
                 assert_eq!(target, BenchTarget::Solve);
                 assert_eq!(preset.as_deref(), Some("lab4"));

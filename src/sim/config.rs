@@ -311,8 +311,10 @@ impl SimConfig {
     /// people), `egoexo` (4–6 cameras, 1 person, cluttered room, 1920×1080) and `court` (20×12 m
     /// court in a hall, 8 cameras, 6 people).
     pub fn preset(name: &str) -> Result<SimConfig, SimError> {
-        let mut c = SimConfig::default();
-        c.name = name.to_string();
+        let mut c = SimConfig {
+            name: name.to_string(),
+            ..SimConfig::default()
+        };
         match name {
             "rig4" => {}
             "rig2" => {
@@ -542,8 +544,10 @@ mod tests {
 
     #[test]
     fn validation_names_the_field() {
-        let mut c = SimConfig::default();
-        c.noise = -1.0;
+        let c = SimConfig {
+            noise: -1.0,
+            ..SimConfig::default()
+        };
         assert!(matches!(
             c.validate(),
             Err(SimError::BadConfig { field: "noise", .. })
@@ -560,10 +564,12 @@ mod tests {
 
     #[test]
     fn frame_count_and_pointmap_step() {
-        let mut c = SimConfig::default();
-        c.seconds = 2.0;
-        c.fps = 10.0;
-        c.pointmap_every_s = 0.5;
+        let mut c = SimConfig {
+            seconds: 2.0,
+            fps: 10.0,
+            pointmap_every_s: 0.5,
+            ..SimConfig::default()
+        };
         assert_eq!(c.num_frames(), 20);
         assert_eq!(c.pointmap_step(), Some(5));
         c.pointmap_every_s = 0.0;

@@ -33,19 +33,27 @@ use rayon::prelude::*;
 
 use super::cameras::SimCamera;
 use super::config::PointmapNoise;
-use super::random::{chance, normal, normal3, stream, uniform, STREAM_POINTMAPS};
+use rand::Rng;
+
+use super::random::{
+    mix, normal, normal3, normal_table, stream, uniform, NORMAL_TABLE_SIZE, STREAM_POINTMAPS,
+};
 use super::raster::{Render, PERSON_BASE};
 use crate::geometry::{Se3, So3};
 use crate::observation::PairPointmap;
 
-/// The smooth warp of one view in one pair.
+/// The smooth warp of one view in one pair, tabulated separably: sin(2π(f x + g y) + φ) =
+/// sin(2π f x) cos(2π g y + φ) + cos(2π f x) sin(2π g y + φ).
 struct Warp {
-    terms: Vec<(f64, f64, f64, f64)>,
+    /// Per term: amplitude, and per column (sin, cos), per row (cos, sin).
+    amplitude: Vec<f64>,
+    columns: Vec<Vec<(f64, f64)>>,
+    rows: Vec<Vec<(f64, f64)>>,
 }
 
 impl Warp {
-    fn random(amplitude: f64, rng: &mut StdRng) -> Warp {
-        let mut terms: Vec<(f64, f64, f64, f64)> = (0..3)
+    fn random(amplitude: f64, w: usize, h: usize, rng: &mut StdRng) -> Warp {
+        let terms: Vec<(f64, f64, f64, f64)> = (0..3)
             .map(|_| {
                 (
                     normal(rng),
@@ -56,17 +64,39 @@ impl Warp {
             })
             .collect();
         let total: f64 = terms.iter().map(|t| t.0.abs()).sum::<f64>().max(1e-12);
-        for t in &mut terms {
-            t.0 *= amplitude / total;
+        let tau = std::f64::consts::TAU;
+        Warp {
+            amplitude: terms.iter().map(|t| t.0 * amplitude / total).collect(),
+            columns: terms
+                .iter()
+                .map(|&(_, f, _, _)| {
+                    (0..w)
+                        .map(|u| (tau * f * u as f64 / w as f64).sin_cos())
+                        .collect()
+                })
+                .collect(),
+            rows: terms
+                .iter()
+                .map(|&(_, _, g, phi)| {
+                    (0..h)
+                        .map(|v| {
+                            let (s, c) = (tau * g * v as f64 / h as f64 + phi).sin_cos();
+                            (c, s)
+                        })
+                        .collect()
+                })
+                .collect(),
         }
-        Warp { terms }
     }
 
-    fn at(&self, x: f64, y: f64) -> f64 {
-        self.terms
-            .iter()
-            .map(|&(a, f, g, phi)| a * (std::f64::consts::TAU * (f * x + g * y) + phi).sin())
-            .sum()
+    fn at(&self, u: usize, v: usize) -> f64 {
+        let mut sum = 0.0;
+        for m in 0..self.amplitude.len() {
+            let (su, cu) = self.columns[m][u];
+            let (cv, sv) = self.rows[m][v];
+            sum += self.amplitude[m] * (su * cv + cu * sv);
+        }
+        sum
     }
 }
 
@@ -85,71 +115,98 @@ fn noisy_view(
 ) {
     let k = camera.pointmap_intrinsics();
     let (w, h) = (render.width as usize, render.height as usize);
-    let warp = Warp::random(noise * cfg.warp_amplitude, rng);
+    let warp = Warp::random(noise * cfg.warp_amplitude, w, h, rng);
+    let key: u64 = rng.random();
+    let table = normal_table();
+    let mask = (NORMAL_TABLE_SIZE - 1) as u64;
+    let gauss = |bits: u64| table[(bits & mask) as usize];
     let q_gain = noise.min(1.0);
+    let outlier_p = noise * cfg.outlier_share;
     let depth = &render.depth;
+    let rotation = i_from_v.rotation.matrix() * scale;
+    let translation = i_from_v.translation * scale;
     for v in 0..h {
         for u in 0..w {
             let i = v * w + u;
             let d = f64::from(depth[i]);
-            let eps = normal(rng);
-            let lat = normal3(rng);
-            let eta = normal(rng);
-            let blend_draw = uniform(rng, 0.0, 1.0);
-            let outlier = chance(rng, noise * cfg.outlier_share);
-            let outlier_draw = uniform(rng, -0.5, 0.5);
-            let keep_conf = chance(rng, 0.5);
             if !d.is_finite() {
                 pts[3 * i..3 * i + 3].fill(0.0);
                 conf[i] = 1.0;
                 continue;
             }
+            // Per-pixel draws from two hashes of (stream key, pixel).
+            let h1 = mix(key ^ (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15));
+            let h2 = mix(h1 ^ 0xD1B5_4A32_D192_ED03);
+            let eps = gauss(h1);
+            let lat = Vector3::new(gauss(h1 >> 16), gauss(h1 >> 32), gauss(h1 >> 48));
+            let eta = gauss(h2);
+            let blend_draw = ((h2 >> 16) & 0xFFFF) as f64 / 65536.0;
+            let outlier = (((h2 >> 32) & 0xFF_FFFF) as f64 / 16_777_216.0) < outlier_p;
+            let outlier_draw = ((h2 >> 56) & 0x7F) as f64 / 128.0 - 0.5;
+            let keep_conf = h2 >> 63 == 1;
             let on_person = render.surface[i] >= PERSON_BASE;
             // Depth edge: the farthest 4-neighbour.
             let mut far = d;
-            for (du, dv) in [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)] {
-                let (nu, nv) = (u as i64 + du, v as i64 + dv);
-                if nu >= 0 && nv >= 0 && (nu as usize) < w && (nv as usize) < h {
-                    let nd = f64::from(depth[nv as usize * w + nu as usize]);
-                    if nd.is_finite() && nd > far {
-                        far = nd;
-                    }
-                }
+            if u > 0 {
+                far = far.max(finite_or(depth[i - 1], d));
+            }
+            if u + 1 < w {
+                far = far.max(finite_or(depth[i + 1], d));
+            }
+            if v > 0 {
+                far = far.max(finite_or(depth[i - w], d));
+            }
+            if v + 1 < h {
+                far = far.max(finite_or(depth[i + w], d));
             }
             let edge = far > d * (1.0 + cfg.edge_relative_jump);
-            let mut r =
-                noise * cfg.depth_sigma * if on_person { cfg.person_factor } else { 1.0 } * eps;
+            let person_k = if on_person { cfg.person_factor } else { 1.0 };
+            let mut r = noise * cfg.depth_sigma * person_k * eps;
             if edge {
                 r += q_gain * cfg.edge_blend * blend_draw * (far - d) / d;
             }
             if outlier {
                 r += outlier_draw;
             }
-            let wv = warp.at(u as f64 / w as f64, v as f64 / h as f64);
             let ray = k.unproject(&SimCamera::pointmap_pixel_centre(u, v));
-            let x = d * (1.0 + wv + r) * ray + noise * cfg.lateral_sigma * d * lat;
-            let p = scale * i_from_v.act(&x);
+            let x = d * (1.0 + warp.at(u, v) + r) * ray + noise * cfg.lateral_sigma * d * lat;
+            let p = rotation * x + translation;
             pts[3 * i] = p.x as f32;
             pts[3 * i + 1] = p.y as f32;
             pts[3 * i + 2] = p.z as f32;
-            let e = r.abs() + noise * cfg.lateral_sigma * lat.norm();
-            let mut q = 1.0;
+            let mut q: f64 = 1.0;
             if on_person {
                 q = cfg.person_confidence;
             }
             if edge {
-                q = f64::min(q, cfg.edge_confidence);
+                q = q.min(cfg.edge_confidence);
             }
             let q = 1.0 - q_gain * (1.0 - q);
-            let e_seen = if outlier && keep_conf { 0.0 } else { e };
+            let e = if outlier && keep_conf {
+                0.0
+            } else {
+                r.abs() + noise * cfg.lateral_sigma * lat.norm()
+            };
             let ratio = if cfg.depth_sigma > 0.0 {
-                e_seen / cfg.depth_sigma
+                e / cfg.depth_sigma
             } else {
                 0.0
             };
-            conf[i] =
-                (1.0 + cfg.confidence_max * q / (1.0 + ratio) * (0.1 * noise * eta).exp()) as f32;
+            let jitter = if noise > 0.0 {
+                (0.1 * noise * eta).exp()
+            } else {
+                1.0
+            };
+            conf[i] = (1.0 + cfg.confidence_max * q / (1.0 + ratio) * jitter) as f32;
         }
+    }
+}
+
+fn finite_or(x: f32, fallback: f64) -> f64 {
+    if x.is_finite() {
+        f64::from(x)
+    } else {
+        fallback
     }
 }
 

@@ -18,7 +18,7 @@ pub(crate) const STREAM_BODY_INIT: u64 = 11;
 pub(crate) const STREAM_POINTMAPS: u64 = 12;
 
 /// SplitMix64's finaliser: a bijective mix of 64 bits.
-fn mix(mut z: u64) -> u64 {
+pub(crate) fn mix(mut z: u64) -> u64 {
     z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
@@ -69,6 +69,20 @@ pub(crate) fn uniform(rng: &mut StdRng, lo: f64, hi: f64) -> f64 {
 /// Log-uniform on [lo, hi], lo > 0.
 pub(crate) fn log_uniform(rng: &mut StdRng, lo: f64, hi: f64) -> f64 {
     uniform(rng, lo.ln(), hi.ln()).exp()
+}
+
+/// Size of [`normal_table`], a power of two.
+pub(crate) const NORMAL_TABLE_SIZE: usize = 1 << 16;
+
+/// A fixed table of standard normal samples (Box–Muller from a fixed stream), for the
+/// per-pixel noise of the pointmaps: pixel noise is `table[hash(stream key, pixel) & mask]`,
+/// which is as random as needed there and an order of magnitude cheaper than fresh draws.
+pub(crate) fn normal_table() -> &'static [f64] {
+    static TABLE: std::sync::OnceLock<Vec<f64>> = std::sync::OnceLock::new();
+    TABLE.get_or_init(|| {
+        let mut rng = stream(0x5EED, &[]);
+        (0..NORMAL_TABLE_SIZE).map(|_| normal(&mut rng)).collect()
+    })
 }
 
 /// True with probability p.

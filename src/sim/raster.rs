@@ -71,6 +71,7 @@ pub fn render_scene(scene: &Scene, view: &View, with_colour: bool) -> Render {
     let (w, h) = (view.width as usize, view.height as usize);
     let world_from_camera = view.camera_from_world.inverse();
     let origin = world_from_camera.translation;
+    let caster = scene.caster();
     let mut depth = vec![f32::INFINITY; w * h];
     let mut surface = vec![NO_SURFACE; w * h];
     let mut colour = if with_colour {
@@ -84,7 +85,7 @@ pub fn render_scene(scene: &Scene, view: &View, with_colour: bool) -> Render {
                 .camera
                 .unproject(&Vector2::new(u as f64 + 0.5, v as f64 + 0.5));
             let dir = world_from_camera.rotation.act(&ray_c);
-            if let Some(hit) = scene.cast(&origin, &dir) {
+            if let Some(hit) = caster.cast(&origin, &dir) {
                 let i = v * w + u;
                 // The ray has z = 1 in the camera frame, so t is the depth.
                 depth[i] = hit.t as f32;
@@ -132,6 +133,19 @@ pub fn vertex_labels(body: &BodyModel) -> Vec<u8> {
         .collect()
 }
 
+/// ⌊x⌋ without a libm call (saturating for huge values).
+#[inline]
+fn floor_i(x: f32) -> i32 {
+    let i = x as i32;
+    i - i32::from(x < i as f32)
+}
+
+/// ⌈x⌉ without a libm call.
+#[inline]
+fn ceil_i(x: f32) -> i32 {
+    -floor_i(-x)
+}
+
 /// Rasterises the people's meshes over `render` (z-buffer). `people_colours[h]` holds
 /// (shirt, trousers, skin) of person h; `labels` comes from [`vertex_labels`].
 pub fn draw_people(
@@ -143,12 +157,13 @@ pub fn draw_people(
     labels: &[u8],
 ) {
     let with_colour = !render.colour.is_empty();
-    let (w, h) = (render.width as i64, render.height as i64);
+    let (w, h) = (render.width as i32, render.height as i32);
     let f = view.camera.focal;
     let (cx, cy) = (view.camera.principal_point.x, view.camera.principal_point.y);
     let light_c = view.camera_from_world.rotation.act(&light_world());
-    let mut cam = Vec::new();
-    let mut screen: Vec<(f64, f64, f64)> = Vec::new();
+    let mut cam: Vec<Vector3<f64>> = Vec::new();
+    // Screen x, y (pixels) and 1/z per vertex, f32; 1/z < 0 marks vertices too near.
+    let mut screen: Vec<[f32; 3]> = Vec::new();
     for (hidx, person) in people.iter().enumerate() {
         cam.clear();
         cam.extend(
@@ -158,37 +173,42 @@ pub fn draw_people(
                 .map(|p| view.camera_from_world.act(p)),
         );
         screen.clear();
-        screen.extend(cam.iter().map(|p: &Vector3<f64>| {
+        screen.extend(cam.iter().map(|p| {
             if p.z > NEAR_M {
-                (f * p.x / p.z + cx, f * p.y / p.z + cy, 1.0 / p.z)
+                [
+                    (f * p.x / p.z + cx) as f32,
+                    (f * p.y / p.z + cy) as f32,
+                    (1.0 / p.z) as f32,
+                ]
             } else {
-                (f64::NAN, f64::NAN, -1.0)
+                [0.0, 0.0, -1.0]
             }
         }));
         let id = PERSON_BASE + hidx as u32;
         let palette = people_colours.get(hidx).copied().unwrap_or([[0.7; 3]; 3]);
+        let n = screen.len();
         for tri in faces {
             let [a, b, c] = tri.map(|i| i as usize);
-            let (Some(&sa), Some(&sb), Some(&sc)) = (screen.get(a), screen.get(b), screen.get(c))
-            else {
-                continue;
-            };
-            if sa.2 <= 0.0 || sb.2 <= 0.0 || sc.2 <= 0.0 {
+            if a >= n || b >= n || c >= n {
                 continue;
             }
-            let min_x = sa.0.min(sb.0).min(sc.0);
-            let max_x = sa.0.max(sb.0).max(sc.0);
-            let min_y = sa.1.min(sb.1).min(sc.1);
-            let max_y = sa.1.max(sb.1).max(sc.1);
-            let u0 = ((min_x - 0.5).ceil() as i64).max(0);
-            let u1 = ((max_x - 0.5).floor() as i64).min(w - 1);
-            let v0 = ((min_y - 0.5).ceil() as i64).max(0);
-            let v1 = ((max_y - 0.5).floor() as i64).min(h - 1);
-            if u0 > u1 || v0 > v1 {
+            let (sa, sb, sc) = (screen[a], screen[b], screen[c]);
+            if sa[2] <= 0.0 || sb[2] <= 0.0 || sc[2] <= 0.0 {
                 continue;
             }
-            let area = (sb.0 - sa.0) * (sc.1 - sa.1) - (sb.1 - sa.1) * (sc.0 - sa.0);
-            if area.abs() < 1e-12 {
+            // Pixel centres (u + ½) inside the bounding box: u ∈ [ceil(min − ½), floor(max − ½)].
+            let u0 = ceil_i(sa[0].min(sb[0]).min(sc[0]) - 0.5).max(0);
+            let u1 = floor_i(sa[0].max(sb[0]).max(sc[0]) - 0.5).min(w - 1);
+            if u0 > u1 {
+                continue;
+            }
+            let v0 = ceil_i(sa[1].min(sb[1]).min(sc[1]) - 0.5).max(0);
+            let v1 = floor_i(sa[1].max(sb[1]).max(sc[1]) - 0.5).min(h - 1);
+            if v0 > v1 {
+                continue;
+            }
+            let area = (sb[0] - sa[0]) * (sc[1] - sa[1]) - (sb[1] - sa[1]) * (sc[0] - sa[0]);
+            if area.abs() < 1e-9 {
                 continue;
             }
             let inv_area = 1.0 / area;
@@ -211,17 +231,16 @@ pub fn draw_people(
                 colour = albedo.map(|x| (x * k * 255.0).round().clamp(0.0, 255.0) as u8);
             }
             for v in v0..=v1 {
-                let py = v as f64 + 0.5;
+                let py = v as f32 + 0.5;
                 for u in u0..=u1 {
-                    let px = u as f64 + 0.5;
-                    let w0 = ((sb.0 - px) * (sc.1 - py) - (sb.1 - py) * (sc.0 - px)) * inv_area;
-                    let w1 = ((sc.0 - px) * (sa.1 - py) - (sc.1 - py) * (sa.0 - px)) * inv_area;
+                    let px = u as f32 + 0.5;
+                    let w0 = ((sb[0] - px) * (sc[1] - py) - (sb[1] - py) * (sc[0] - px)) * inv_area;
+                    let w1 = ((sc[0] - px) * (sa[1] - py) - (sc[1] - py) * (sa[0] - px)) * inv_area;
                     let w2 = 1.0 - w0 - w1;
                     if w0 < 0.0 || w1 < 0.0 || w2 < 0.0 {
                         continue;
                     }
-                    let inv_z = w0 * sa.2 + w1 * sb.2 + w2 * sc.2;
-                    let z = (1.0 / inv_z) as f32;
+                    let z = 1.0 / (w0 * sa[2] + w1 * sb[2] + w2 * sc[2]);
                     let i = (v * w + u) as usize;
                     if z < render.depth[i] {
                         render.depth[i] = z;

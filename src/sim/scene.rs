@@ -91,31 +91,52 @@ impl SceneBox {
         Vector3::new(c * d.x - s * d.z, d.y, s * d.x + c * d.z)
     }
 
-    fn dir_to_local(&self, d: &Vector3<f64>) -> Vector3<f64> {
-        let (s, c) = self.yaw.sin_cos();
-        Vector3::new(c * d.x - s * d.z, d.y, s * d.x + c * d.z)
-    }
-
-    fn dir_to_world(&self, d: &Vector3<f64>) -> Vector3<f64> {
-        let (s, c) = self.yaw.sin_cos();
-        Vector3::new(c * d.x + s * d.z, d.y, -s * d.x + c * d.z)
-    }
-
     /// Whether a world point lies inside the box grown by `margin`.
     pub fn contains(&self, p: &Vector3<f64>, margin: f64) -> bool {
         let l = self.to_local(p);
         (0..3).all(|i| l[i].abs() <= self.half[i] + margin)
     }
+}
 
-    /// The entry distance and world normal of a ray, if it enters the box at t > t_min.
+/// A box with its yaw's sine and cosine and its bounding sphere, for fast ray casting.
+#[derive(Debug, Clone, Copy)]
+struct PreparedBox {
+    centre: Vector3<f64>,
+    half: Vector3<f64>,
+    sin: f64,
+    cos: f64,
+    radius2: f64,
+}
+
+impl PreparedBox {
+    fn new(b: &SceneBox) -> Self {
+        let (sin, cos) = b.yaw.sin_cos();
+        PreparedBox {
+            centre: b.base_centre + Vector3::new(0.0, b.half.y, 0.0),
+            half: b.half,
+            sin,
+            cos,
+            radius2: b.half.norm_squared(),
+        }
+    }
+
     fn intersect(
         &self,
         o: &Vector3<f64>,
         d: &Vector3<f64>,
         t_min: f64,
     ) -> Option<(f64, Vector3<f64>)> {
-        let lo = self.to_local(o);
-        let ld = self.dir_to_local(d);
+        // Bounding-sphere rejection.
+        let oc = o - self.centre;
+        let dd = d.norm_squared();
+        let b = oc.dot(d);
+        let cc = oc.norm_squared() - self.radius2;
+        if cc > 0.0 && (b > 0.0 || b * b < dd * cc) {
+            return None;
+        }
+        let (s, c) = (self.sin, self.cos);
+        let lo = Vector3::new(c * oc.x - s * oc.z, oc.y, s * oc.x + c * oc.z);
+        let ld = Vector3::new(c * d.x - s * d.z, d.y, s * d.x + c * d.z);
         let mut t_near = f64::NEG_INFINITY;
         let mut t_far = f64::INFINITY;
         let mut axis = 0;
@@ -143,7 +164,24 @@ impl SceneBox {
         }
         let mut n = Vector3::zeros();
         n[axis] = -ld[axis].signum();
-        Some((t_near, self.dir_to_world(&n)))
+        Some((
+            t_near,
+            Vector3::new(c * n.x + s * n.z, n.y, -s * n.x + c * n.z),
+        ))
+    }
+}
+
+/// A scene prepared for casting many rays.
+#[derive(Debug, Clone)]
+pub struct Caster<'s> {
+    scene: &'s Scene,
+    boxes: Vec<PreparedBox>,
+}
+
+impl Caster<'_> {
+    /// See [`Scene::cast`].
+    pub fn cast(&self, origin: &Vector3<f64>, dir: &Vector3<f64>) -> Option<Hit> {
+        self.scene.cast_with(&self.boxes, origin, dir)
     }
 }
 
@@ -345,6 +383,23 @@ impl Scene {
     /// The first surface along origin + t · dir, t > 0. From inside the room every ray hits
     /// something (the room's faces close it).
     pub fn cast(&self, origin: &Vector3<f64>, dir: &Vector3<f64>) -> Option<Hit> {
+        self.caster().cast(origin, dir)
+    }
+
+    /// The scene prepared for casting many rays.
+    pub fn caster(&self) -> Caster<'_> {
+        Caster {
+            scene: self,
+            boxes: self.boxes.iter().map(PreparedBox::new).collect(),
+        }
+    }
+
+    fn cast_with(
+        &self,
+        boxes: &[PreparedBox],
+        origin: &Vector3<f64>,
+        dir: &Vector3<f64>,
+    ) -> Option<Hit> {
         let r = &self.room;
         // Exit from the room box.
         let mut best: Option<(f64, Vector3<f64>, u32)> = None;
@@ -368,7 +423,7 @@ impl Scene {
         } else if dir.z > 0.0 {
             consider((r.max.y - origin.z) / dir.z, -Vector3::z(), WALLS[3]);
         }
-        for (b, sb) in self.boxes.iter().enumerate() {
+        for (b, sb) in boxes.iter().enumerate() {
             if let Some((t, n)) = sb.intersect(origin, dir, 1e-9) {
                 consider(t, n, FIRST_BOX + b as u32);
             }

@@ -144,9 +144,11 @@ fn noise_free_keypoints_project_onto_the_body() {
 /// One person at the origin facing +z, one camera 4 m in front; optionally a wall-sized box
 /// between them or a second person in front.
 fn line_up(blocker: Option<SceneBox>, second_person: bool) -> FrameTruth {
-    let mut config = SimConfig::default();
-    config.noise = 0.0;
-    config.seconds = 0.1;
+    let config = SimConfig {
+        noise: 0.0,
+        seconds: 0.1,
+        ..SimConfig::default()
+    };
     let mut scene = Scene::empty_room(12.0, 12.0, 3.0);
     scene.boxes.extend(blocker);
     let mut people_config = config.people.clone();
@@ -348,9 +350,9 @@ fn pointmap_confidences_are_at_least_one_and_track_the_error() {
     let mut good = Vec::new();
     let mut bad = Vec::new();
     let depth = &f.truth.depth_maps[pair.camera_i];
-    for idx in 0..pm.pixels() {
+    for (idx, &d) in depth.iter().enumerate().take(pm.pixels()) {
         let (u, v) = (idx % pm.width as usize, idx / pm.width as usize);
-        let truth = pointmaps::true_point(cam, depth[idx], u, v);
+        let truth = pointmaps::true_point(cam, d, u, v);
         let got = Vector3::new(
             f64::from(pm.pts_i[3 * idx]),
             f64::from(pm.pts_i[3 * idx + 1]),
