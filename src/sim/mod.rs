@@ -69,6 +69,9 @@ pub enum SimError {
     Body(#[from] BodyError),
 }
 
+/// Cell size of the vertex clustering of the meshes drawn into occlusion buffers, metres.
+const OCCLUSION_CELL_M: f64 = 0.03;
+
 /// A seeded simulation: the static part, and frames on demand.
 #[derive(Debug, Clone)]
 pub struct Simulation<'m> {
@@ -79,6 +82,9 @@ pub struct Simulation<'m> {
     cameras: Vec<SimCamera>,
     people: Vec<PersonSpec>,
     labels: Vec<u8>,
+    /// The clustered faces drawn into occlusion buffers, and the vertices frames need.
+    occlusion_faces: Vec<[u32; 3]>,
+    vertex_sets: people::VertexSets,
     keypoint_indices: Vec<usize>,
     /// Scene-only renders of static cameras, reused by every frame (empty for drifting ones).
     static_occlusion: Vec<Option<Render>>,
@@ -143,7 +149,28 @@ impl<'m> Simulation<'m> {
         people: Vec<PersonSpec>,
     ) -> Result<Self, SimError> {
         config.validate()?;
+        if let Some(first) = cameras.first() {
+            let size = (first.pointmap_width, first.pointmap_height);
+            if let Some(odd) = cameras
+                .iter()
+                .find(|c| (c.pointmap_width, c.pointmap_height) != size)
+            {
+                return Err(SimError::BadConfig {
+                    field: "cameras",
+                    message: format!(
+                        "{} has a {}×{} pointmap but {} has {}×{}; pairs need one network resolution",
+                        odd.camera_id,
+                        odd.pointmap_width,
+                        odd.pointmap_height,
+                        first.camera_id,
+                        size.0,
+                        size.1
+                    ),
+                });
+            }
+        }
         let labels = raster::vertex_labels(body);
+        let occlusion_faces = raster::cluster_faces(body, OCCLUSION_CELL_M);
         let down = config.keypoint_noise.occlusion_downsample;
         let images = config.images;
         let renders: Vec<(Option<Render>, Option<Render>)> = cameras
@@ -176,6 +203,8 @@ impl<'m> Simulation<'m> {
             cameras,
             people,
             labels,
+            vertex_sets: people::VertexSets::new(body, &occlusion_faces),
+            occlusion_faces,
             keypoint_indices: people::all_keypoints(),
             static_occlusion,
             static_pointmap,
@@ -218,12 +247,26 @@ impl<'m> Simulation<'m> {
         k == 0 || self.config.pointmap_step().is_some_and(|s| k % s == 0)
     }
 
-    /// The people posed at timestamp k (world frame, on the floor).
+    /// The people posed at timestamp k (world frame, on the floor), with every mesh vertex.
     pub fn posed_people(&self, k: usize) -> Result<Vec<PosedPerson>, SimError> {
+        self.pose_at(k, true)
+    }
+
+    /// Keypoints-only frames skin only the vertices of the occlusion meshes and the feet.
+    fn pose_at(&self, k: usize, all_vertices: bool) -> Result<Vec<PosedPerson>, SimError> {
         let t = self.time_of(k);
         self.people
             .par_iter()
-            .map(|p| people::pose_person(self.body, p, t, &self.keypoint_indices))
+            .map(|p| {
+                people::pose_person(
+                    self.body,
+                    p,
+                    t,
+                    &self.keypoint_indices,
+                    &self.vertex_sets,
+                    all_vertices,
+                )
+            })
             .collect()
     }
 
@@ -240,12 +283,13 @@ impl<'m> Simulation<'m> {
             .iter()
             .map(|c| c.camera_from_world_at(t))
             .collect();
-        let posed = self.posed_people(k)?;
+        let posed = self.pose_at(k, with_pointmaps)?;
         let colours: Vec<[[f32; 3]; 3]> = self.people.iter().map(|p| p.colours).collect();
         let faces = self.body.faces();
         let down = self.config.keypoint_noise.occlusion_downsample;
         let images = self.config.images;
-        let renders: Vec<(Render, Option<Render>)> = (0..self.cameras.len())
+        type Rendered = (Render, Option<Render>, Vec<Option<[f64; 4]>>);
+        let renders: Vec<Rendered> = (0..self.cameras.len())
             .into_par_iter()
             .map(|c| {
                 let cam = &self.cameras[c];
@@ -254,17 +298,30 @@ impl<'m> Simulation<'m> {
                     Some(r) => r.clone(),
                     None => raster::render_scene(&self.scene, &occ_view, false),
                 };
-                raster::draw_people(&mut occ, &occ_view, &posed, &colours, faces, &self.labels);
+                // The occlusion camera is K / down, so its boxes times down are image pixels.
+                let d = f64::from(down.max(1));
+                let boxes = raster::draw_people(
+                    &mut occ,
+                    &occ_view,
+                    &posed,
+                    &colours,
+                    &self.occlusion_faces,
+                    &self.labels,
+                    Some(&self.vertex_sets.occlusion),
+                )
+                .into_iter()
+                .map(|b| b.map(|b| b.map(|x| x * d)))
+                .collect();
                 let pm = with_pointmaps.then(|| {
                     let view = pointmap_view(cam, &poses[c]);
                     let mut r = match &self.static_pointmap[c] {
                         Some(r) => r.clone(),
                         None => raster::render_scene(&self.scene, &view, images),
                     };
-                    raster::draw_people(&mut r, &view, &posed, &colours, faces, &self.labels);
+                    raster::draw_people(&mut r, &view, &posed, &colours, faces, &self.labels, None);
                     r
                 });
-                (occ, pm)
+                (occ, pm, boxes)
             })
             .collect();
         let noise = self.config.noise;
@@ -278,7 +335,8 @@ impl<'m> Simulation<'m> {
         let mut pairs = Vec::new();
         let mut depth_maps = Vec::new();
         if with_pointmaps {
-            let pm_renders: Vec<Render> = renders.iter().filter_map(|(_, p)| p.clone()).collect();
+            let pm_renders: Vec<Render> =
+                renders.iter().filter_map(|(_, p, _)| p.clone()).collect();
             for (i, j, pm, scale) in pointmaps::all_pairs(
                 &self.cameras,
                 &poses,
@@ -345,7 +403,7 @@ impl<'m> Simulation<'m> {
         c: usize,
         k: usize,
         pose: &Se3,
-        renders: &(Render, Option<Render>),
+        renders: &(Render, Option<Render>, Vec<Option<[f64; 4]>>),
         posed: &[PosedPerson],
         noise: f64,
     ) -> (CameraObservation, Vec<ViewPersonTruth>) {
@@ -362,10 +420,12 @@ impl<'m> Simulation<'m> {
         let mut truths = Vec::with_capacity(posed.len());
         for (h, person) in posed.iter().enumerate() {
             let mut rng = stream(self.seed, &[STREAM_KEYPOINTS, k as u64, c as u64, h as u64]);
+            let projected = renders.2.get(h).copied().flatten();
             let (obs, truth) = observe::observe_person(
                 &ctx,
                 person,
                 h,
+                projected,
                 &self.config.keypoint_noise,
                 noise,
                 &mut rng,

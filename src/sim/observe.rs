@@ -144,10 +144,13 @@ pub(crate) fn keypoint_truth(
 }
 
 /// Observes person `h` in a view: the detection (if any) and its ground truth.
+/// `projected_box` is the person's projected mesh box in image pixels.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn observe_person(
     ctx: &ViewContext,
     person: &PosedPerson,
     h: usize,
+    projected_box: Option<[f64; 4]>,
     cfg: &KeypointNoise,
     noise: f64,
     rng: &mut StdRng,
@@ -213,7 +216,7 @@ pub(crate) fn observe_person(
         .iter()
         .filter(|s| **s == KeypointStatus::Visible)
         .count();
-    let bbox = mesh_box(ctx, person, cfg.bbox_jitter * noise, rng);
+    let bbox = mesh_box(ctx, projected_box, cfg.bbox_jitter * noise, rng);
     let detected = !missed && visible_body >= cfg.min_visible_body_keypoints && bbox.is_some();
     let truth = ViewPersonTruth {
         person_id: person.person_id,
@@ -238,32 +241,15 @@ pub(crate) fn observe_person(
     (Some(obs), truth)
 }
 
-/// The projected mesh's box clipped to the image, corners jittered by `jitter` · size.
+/// The projected mesh's box (image pixels) clipped to the image, corners jittered by
+/// `jitter` · size.
 fn mesh_box(
     ctx: &ViewContext,
-    person: &PosedPerson,
+    projected: Option<[f64; 4]>,
     jitter: f64,
     rng: &mut StdRng,
 ) -> Option<[f32; 4]> {
-    let k = &ctx.camera.intrinsics;
-    let (mut x0, mut y0, mut x1, mut y1) = (
-        f64::INFINITY,
-        f64::INFINITY,
-        f64::NEG_INFINITY,
-        f64::NEG_INFINITY,
-    );
-    for v in &person.vertices {
-        let p = ctx.camera_from_world.act(v);
-        if p.z <= BEHIND_M {
-            continue;
-        }
-        let u = k.focal * p.x / p.z + k.principal_point.x;
-        let w = k.focal * p.y / p.z + k.principal_point.y;
-        x0 = x0.min(u);
-        x1 = x1.max(u);
-        y0 = y0.min(w);
-        y1 = y1.max(w);
-    }
+    let [x0, y0, x1, y1] = projected?;
     let (w, h) = (f64::from(ctx.camera.width), f64::from(ctx.camera.height));
     let (x0, x1) = (x0.max(0.0), x1.min(w));
     let (y0, y1) = (y0.max(0.0), y1.min(h));

@@ -358,34 +358,95 @@ pub(crate) fn all_keypoints() -> Vec<usize> {
     (0..COCO_WHOLEBODY_COUNT).collect()
 }
 
+/// Which mesh vertices a frame needs: the feet (floor placement) always, the rest only for
+/// full renders.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct VertexSets {
+    /// Vertices within 6 cm of the ankles' height in the rest pose, ascending: the floor
+    /// contact candidates.
+    pub floor: Vec<u32>,
+    /// The floor vertices and those used by the occlusion faces, ascending.
+    pub occlusion: Vec<u32>,
+}
+
+impl VertexSets {
+    pub(crate) fn new(body: &BodyModel, occlusion_faces: &[[u32; 3]]) -> VertexSets {
+        let n = body.num_vertices();
+        let rest = BodyParams::rest(body.num_shape_components().min(10));
+        let floor: Vec<u32> = match body.forward(&rest, true) {
+            Ok(out) => {
+                let ankle = 0.5 * (out.joints[7].y + out.joints[8].y);
+                let feet: Vec<u32> = (0..n as u32)
+                    .filter(|&v| out.vertices[v as usize].y < ankle + 0.06)
+                    .collect();
+                if feet.is_empty() {
+                    (0..n as u32).collect()
+                } else {
+                    feet
+                }
+            }
+            Err(_) => (0..n as u32).collect(),
+        };
+        let mut used = vec![false; n];
+        for &v in floor.iter().chain(occlusion_faces.iter().flatten()) {
+            if let Some(u) = used.get_mut(v as usize) {
+                *u = true;
+            }
+        }
+        let occlusion = (0..n as u32).filter(|&v| used[v as usize]).collect();
+        VertexSets { floor, occlusion }
+    }
+}
+
 /// Poses a person at time t and stands them on the floor: transl.y is chosen so that the
-/// lowest mesh vertex lies at y = 0 (plus the jump height in flight).
+/// lowest foot vertex (`sets.floor`) lies at y = 0, plus the jump height in flight. Computes
+/// all vertices when `all_vertices`, otherwise only `sets.occlusion` (the others are NaN).
 pub(crate) fn pose_person(
     body: &BodyModel,
     spec: &PersonSpec,
     t: f64,
     keypoint_indices: &[usize],
+    sets: &VertexSets,
+    all_vertices: bool,
 ) -> Result<PosedPerson, SimError> {
     let (mut params, lift) = spec.params_at(t);
-    let mut out = body.forward(&params, true)?;
-    let lowest = out
-        .vertices
+    body.check_params(&params)?;
+    let chain = body.chain(&params);
+    let feature = body
+        .posedirs
+        .as_ref()
+        .map(|_| BodyModel::pose_feature(&chain));
+    let vertex =
+        |v: usize| body.skin_vertex(v, &body.shaped_vertex(v, &params, feature.as_ref()), &chain);
+    let n = body.num_vertices();
+    let mut vertices = if all_vertices {
+        (0..n).map(vertex).collect()
+    } else {
+        let mut out = vec![Vector3::repeat(f64::NAN); n];
+        for &v in &sets.occlusion {
+            out[v as usize] = vertex(v as usize);
+        }
+        out
+    };
+    let mut joints = chain.posed_joint.to_vec();
+    let lowest = sets
+        .floor
         .iter()
-        .map(|v| v.y)
+        .filter_map(|&v| vertices.get(v as usize).map(|p| p.y))
         .fold(f64::INFINITY, f64::min);
     let lowest = if lowest.is_finite() { lowest } else { 0.0 };
     let dy = lift - lowest;
     params.transl.y += dy;
     let shift = Vector3::new(0.0, dy, 0.0);
-    for v in out.vertices.iter_mut().chain(out.joints.iter_mut()) {
+    for v in vertices.iter_mut().chain(joints.iter_mut()) {
         *v += shift;
     }
     let kp = body.keypoints(&params, keypoint_indices)?;
     Ok(PosedPerson {
         person_id: spec.person_id,
         params,
-        joints: out.joints,
-        vertices: out.vertices,
+        joints,
+        vertices,
         keypoints: kp.positions,
         keypoint_available: kp.available,
         jumping: lift > 1e-3,
@@ -546,12 +607,18 @@ mod tests {
     fn people_stand_on_the_floor_and_jumpers_leave_it() {
         let body = BodyModel::open_body().unwrap();
         let idx = all_keypoints();
+        let sets = VertexSets::new(&body, body.faces());
+        assert!(sets.floor.len() * 5 < body.num_vertices());
         for motion in [Motion::Stand, Motion::Walk, Motion::Reach, Motion::Jump] {
             let s = spec(motion);
             let mut airborne = 0;
             for k in 0..40 {
                 let t = k as f64 * 0.1;
-                let p = pose_person(&body, &s, t, &idx).unwrap();
+                let p = pose_person(&body, &s, t, &idx, &sets, true).unwrap();
+                // The forward pass agrees with the body model's.
+                let reference = body.forward(&p.params, true).unwrap();
+                assert!((reference.vertices[100] - p.vertices[100]).norm() < 1e-9);
+                assert!((reference.joints[20] - p.joints[20]).norm() < 1e-9);
                 let low = p.vertices.iter().map(|v| v.y).fold(f64::INFINITY, f64::min);
                 if p.jumping {
                     airborne += 1;

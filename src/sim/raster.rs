@@ -133,6 +133,44 @@ pub fn vertex_labels(body: &BodyModel) -> Vec<u8> {
         .collect()
 }
 
+/// A coarser face list for occlusion buffers, by vertex clustering of the rest pose: every
+/// vertex is replaced by the first vertex of its `cell_m` grid cell, faces that collapse are
+/// dropped and duplicates removed. The clustered mesh follows the skinned body (its vertices are
+/// body vertices) within about a cell, and has no holes the full mesh lacks.
+pub fn cluster_faces(body: &BodyModel, cell_m: f64) -> Vec<[u32; 3]> {
+    let rest = crate::body::BodyParams::rest(body.num_shape_components().min(10));
+    let Ok(out) = body.forward(&rest, true) else {
+        return body.faces().to_vec();
+    };
+    let mut representative = std::collections::HashMap::new();
+    let map: Vec<u32> = out
+        .vertices
+        .iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let key = (
+                (p.x / cell_m).floor() as i64,
+                (p.y / cell_m).floor() as i64,
+                (p.z / cell_m).floor() as i64,
+            );
+            *representative.entry(key).or_insert(i as u32)
+        })
+        .collect();
+    let mut seen = std::collections::HashSet::new();
+    body.faces()
+        .iter()
+        .filter_map(|f| {
+            let g = f.map(|v| map.get(v as usize).copied().unwrap_or(v));
+            if g[0] == g[1] || g[1] == g[2] || g[0] == g[2] {
+                return None;
+            }
+            let mut key = g;
+            key.sort_unstable();
+            seen.insert(key).then_some(g)
+        })
+        .collect()
+}
+
 /// ⌊x⌋ without a libm call (saturating for huge values).
 #[inline]
 fn floor_i(x: f32) -> i32 {
@@ -147,7 +185,10 @@ fn ceil_i(x: f32) -> i32 {
 }
 
 /// Rasterises the people's meshes over `render` (z-buffer). `people_colours[h]` holds
-/// (shirt, trousers, skin) of person h; `labels` comes from [`vertex_labels`].
+/// (shirt, trousers, skin) of person h; `labels` comes from [`vertex_labels`]. Returns each
+/// person's projected mesh box (x0, y0, x1, y1) in the view's pixel frame, unclipped, over the
+/// vertices in front of the camera (`None` when none is). With `vertices`, only those vertices
+/// are projected (the ones `faces` uses; the box is over them too).
 pub fn draw_people(
     render: &mut Render,
     view: &View,
@@ -155,7 +196,9 @@ pub fn draw_people(
     people_colours: &[[[f32; 3]; 3]],
     faces: &[[u32; 3]],
     labels: &[u8],
-) {
+    vertices: Option<&[u32]>,
+) -> Vec<Option<[f64; 4]>> {
+    let mut boxes = Vec::with_capacity(people.len());
     let with_colour = !render.colour.is_empty();
     let (w, h) = (render.width as i32, render.height as i32);
     let f = view.camera.focal;
@@ -165,25 +208,43 @@ pub fn draw_people(
     // Screen x, y (pixels) and 1/z per vertex, f32; 1/z < 0 marks vertices too near.
     let mut screen: Vec<[f32; 3]> = Vec::new();
     for (hidx, person) in people.iter().enumerate() {
+        let nv = person.vertices.len();
         cam.clear();
-        cam.extend(
-            person
-                .vertices
-                .iter()
-                .map(|p| view.camera_from_world.act(p)),
-        );
         screen.clear();
-        screen.extend(cam.iter().map(|p| {
-            if p.z > NEAR_M {
-                [
-                    (f * p.x / p.z + cx) as f32,
-                    (f * p.y / p.z + cy) as f32,
-                    (1.0 / p.z) as f32,
-                ]
-            } else {
-                [0.0, 0.0, -1.0]
+        if with_colour {
+            cam.resize(nv, Vector3::repeat(f64::NAN));
+        }
+        screen.resize(nv, [0.0, 0.0, -1.0]);
+        let mut bbox = [
+            f64::INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::NEG_INFINITY,
+        ];
+        let mut project = |v: usize| {
+            let Some(x) = person.vertices.get(v) else {
+                return;
+            };
+            let p = view.camera_from_world.act(x);
+            if with_colour {
+                cam[v] = p;
             }
-        }));
+            if p.z > NEAR_M {
+                let (x, y) = (f * p.x / p.z + cx, f * p.y / p.z + cy);
+                bbox = [
+                    bbox[0].min(x),
+                    bbox[1].min(y),
+                    bbox[2].max(x),
+                    bbox[3].max(y),
+                ];
+                screen[v] = [x as f32, y as f32, (1.0 / p.z) as f32];
+            }
+        };
+        match vertices {
+            Some(list) => list.iter().for_each(|&v| project(v as usize)),
+            None => (0..nv).for_each(&mut project),
+        }
+        boxes.push((bbox[2] >= bbox[0]).then_some(bbox));
         let id = PERSON_BASE + hidx as u32;
         let palette = people_colours.get(hidx).copied().unwrap_or([[0.7; 3]; 3]);
         let n = screen.len();
@@ -253,6 +314,7 @@ pub fn draw_people(
             }
         }
     }
+    boxes
 }
 
 #[cfg(test)]
@@ -292,13 +354,21 @@ mod tests {
             jumping: false,
             lowest_vertex_y: 0.0,
         };
-        draw_people(
+        let boxes = draw_people(
             &mut render,
             &view,
             &[person],
             &[[[1.0; 3]; 3]],
             &[[0, 1, 2]],
             &[1, 1, 1],
+            None,
+        );
+        let b = boxes[0].unwrap();
+        // Unclipped: (−1, −1, 1) projects to (−50, −50), (1, −1, 3) to (83.3, 16.7).
+        let expect = [-50.0, -50.0, 100.0 / 3.0 + 50.0, 100.0];
+        assert!(
+            b.iter().zip(expect).all(|(x, e)| (x - e).abs() < 1e-9),
+            "{b:?}"
         );
         let mut drawn = 0;
         for v in 0..100 {
@@ -316,6 +386,69 @@ mod tests {
             }
         }
         assert!(drawn > 100);
+    }
+
+    #[test]
+    fn clustered_faces_are_fewer_and_cover_the_same_silhouette() {
+        let body = BodyModel::open_body().unwrap();
+        let coarse = cluster_faces(&body, 0.03);
+        assert!(
+            coarse.len() * 3 < body.faces().len(),
+            "{} faces",
+            coarse.len()
+        );
+        let mut params = crate::body::BodyParams::rest(10);
+        params.transl = Vector3::new(0.0, 0.0, 3.0);
+        let out = body.forward(&params, true).unwrap();
+        let person = PosedPerson {
+            person_id: 0,
+            params,
+            joints: out.joints,
+            vertices: out.vertices,
+            keypoints: Vec::new(),
+            keypoint_available: Vec::new(),
+            jumping: false,
+            lowest_vertex_y: 0.0,
+        };
+        let view = View {
+            camera_from_world: Se3::identity(),
+            camera: PinholeCamera::new(150.0, 80.0, 60.0),
+            width: 160,
+            height: 120,
+        };
+        let blank = Render {
+            width: 160,
+            height: 120,
+            depth: vec![f32::INFINITY; 160 * 120],
+            surface: vec![NO_SURFACE; 160 * 120],
+            colour: Vec::new(),
+        };
+        let draw = |faces: &[[u32; 3]]| {
+            let mut r = blank.clone();
+            draw_people(
+                &mut r,
+                &view,
+                std::slice::from_ref(&person),
+                &[[[1.0; 3]; 3]],
+                faces,
+                &[],
+                None,
+            );
+            r
+        };
+        let (fine, rough) = (draw(body.faces()), draw(&coarse));
+        let covered = fine.surface.iter().filter(|&&s| s == PERSON_BASE).count();
+        let mut differ = 0;
+        for i in 0..fine.depth.len() {
+            let (a, b) = (fine.depth[i], rough.depth[i]);
+            if a.is_finite() != b.is_finite() {
+                differ += 1;
+            } else if a.is_finite() {
+                assert!((a - b).abs() < 0.06, "depth {a} vs {b}");
+            }
+        }
+        assert!(covered > 500);
+        assert!(differ * 10 < covered, "{differ} of {covered} pixels differ");
     }
 
     #[test]
