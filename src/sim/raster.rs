@@ -273,15 +273,15 @@ pub fn draw_people(
                 continue;
             }
             let inv_area = 1.0 / area;
-            let mut colour = [0u8; 3];
-            if with_colour {
+            // Flat Lambert colour, computed at the triangle's first visible pixel.
+            let mut colour: Option<[u8; 3]> = None;
+            let shade_triangle = || {
                 let n = (cam[b] - cam[a]).cross(&(cam[c] - cam[a]));
                 let mut n = n.normalize();
                 if n.dot(&cam[a]) > 0.0 {
                     n = -n;
                 }
-                let label = labels.get(a).copied().unwrap_or(1);
-                let albedo = match label {
+                let albedo = match labels.get(a).copied().unwrap_or(1) {
                     0 => palette[2],
                     1 => palette[0],
                     2 => palette[1],
@@ -289,8 +289,8 @@ pub fn draw_people(
                 };
                 let lambert = n.dot(&light_c).max(0.0) as f32;
                 let k = AMBIENT + (1.0 - AMBIENT) * lambert;
-                colour = albedo.map(|x| (x * k * 255.0).round().clamp(0.0, 255.0) as u8);
-            }
+                albedo.map(|x| (x * k * 255.0).round().clamp(0.0, 255.0) as u8)
+            };
             for v in v0..=v1 {
                 let py = v as f32 + 0.5;
                 for u in u0..=u1 {
@@ -307,7 +307,7 @@ pub fn draw_people(
                         render.depth[i] = z;
                         render.surface[i] = id;
                         if with_colour {
-                            render.colour[i] = colour;
+                            render.colour[i] = *colour.get_or_insert_with(shade_triangle);
                         }
                     }
                 }
