@@ -2,8 +2,10 @@
 //! multi-camera rigs, as a library, a command line and a ROS 2 node.
 //!
 //! Modules, from the bottom up: [`geometry`] (Lie groups, pinhole camera, Umeyama), [`body`]
-//! (SMPL-X-layout body models, keypoints and their Jacobians) and
-//! [`metrics`] (the paper's evaluation metrics).
+//! (SMPL-X-layout body models, keypoints and their Jacobians), [`observation`] (what one
+//! timestamp delivers), [`scene`] (pointmap global alignment, L_Places), [`solver`] (the HSfM
+//! problem), [`metrics`] (the paper's metrics), [`sim`] (synthetic rigs with ground truth) and
+//! [`bench`] (the `hsfm bench` measurements).
 
 pub mod bench;
 pub mod body;
@@ -11,4 +13,5 @@ pub mod geometry;
 pub mod metrics;
 pub mod observation;
 pub mod scene;
+pub mod sim;
 pub mod solver;
