@@ -142,6 +142,15 @@ struct BenchArgs {
     /// Time spent on each timed operation, milliseconds.
     #[arg(long, value_name = "MS", default_value_t = 1000.0)]
     budget_ms: f64,
+    /// Noise scales of the accuracy table (bench scene), comma-separated.
+    #[arg(long, value_name = "LIST", value_delimiter = ',', default_values_t = [0.5, 1.0, 2.0, 4.0])]
+    noise_levels: Vec<f64>,
+    /// Iterations of the reference solver (the release's 300 by default).
+    #[arg(long, value_name = "N", default_value_t = 300)]
+    reference_iterations: usize,
+    /// Also run the scaling table (bench scene: 2–16 cameras × three resolutions; minutes).
+    #[arg(long)]
+    scaling: bool,
 }
 
 #[derive(Debug, Args)]
@@ -264,10 +273,6 @@ struct Issue {
     title: &'static str,
 }
 
-const ISSUE_SCENE: Issue = Issue {
-    number: 4,
-    title: "Simulator with ground truth, and the scene global alignment (L_Places)",
-};
 const ISSUE_SOLVER: Issue = Issue {
     number: 5,
     title:
@@ -322,10 +327,35 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             print_report(&report, json)?;
             Ok(Outcome::Done)
         }
+        Command::Bench(BenchArgs {
+            target: BenchTarget::Scene,
+            preset,
+            seeds,
+            json,
+            body_model,
+            noise_levels,
+            reference_iterations,
+            scaling,
+            ..
+        }) => {
+            let body = match body_model {
+                Some(path) => hsfm::body::BodyModel::load(&path)?,
+                None => hsfm::body::BodyModel::open_body()?,
+            };
+            let options = hsfm::bench::SceneBenchOptions {
+                preset: preset.unwrap_or_else(|| "rig4".into()),
+                seeds: seeds.map_or(0..10, |s| s.0),
+                noise_levels,
+                reference_iterations,
+                scaling,
+            };
+            let report = hsfm::bench::bench_scene(&options, &body)?;
+            print_report(&report, json)?;
+            Ok(Outcome::Done)
+        }
         Command::Bench(BenchArgs { target, .. }) => {
             let issue = match target {
-                BenchTarget::Body => unreachable!("bench body is handled above"),
-                BenchTarget::Scene => ISSUE_SCENE,
+                BenchTarget::Body | BenchTarget::Scene => unreachable!("handled above"),
                 BenchTarget::Solve => ISSUE_SOLVER,
                 BenchTarget::Replay => ISSUE_BAGS,
                 BenchTarget::Node => ISSUE_NODE,

@@ -2,8 +2,23 @@
 //! a ratio, with peak memory. Timing loops live here, never in tests.
 
 mod body;
+mod scene;
 
 pub use body::{bench_body, BodyBenchReport};
+pub use scene::{bench_scene, SceneBenchOptions, SceneBenchReport};
+
+/// Errors of a benchmark run.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    #[error(transparent)]
+    Body(#[from] crate::body::BodyError),
+    #[error(transparent)]
+    Sim(#[from] crate::sim::SimError),
+    #[error(transparent)]
+    Scene(#[from] crate::scene::SceneError),
+    #[error(transparent)]
+    Metrics(#[from] crate::metrics::MetricsError),
+}
 
 use std::time::Instant;
 

@@ -41,8 +41,10 @@ impl Default for FastOptions {
 /// What the fast solver did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FastReport {
+    /// Sweeps on the coarse grid, then at full resolution.
+    pub coarse_sweeps: usize,
     pub sweeps: usize,
-    /// Objective before the first sweep and after each sweep.
+    /// Full-resolution objective at the start of each full-resolution sweep and at the end.
     pub objective_history: Vec<f64>,
 }
 
@@ -259,8 +261,8 @@ pub fn align_fast(
 ) -> Result<(SceneState, FastReport), SceneError> {
     let mut state = init.clone();
     SceneProblem::normalise_gauge(&mut state);
-    let mut history = vec![problem.objective(&state)];
-    let mut total_sweeps = 0;
+    let mut history = Vec::new();
+    let mut coarse_sweeps = 0;
     let stride = options.coarse_stride.max(1);
     if stride > 1 && problem.width >= 8 * stride && problem.height >= 8 * stride {
         let (coarse, kept) = problem.subsampled(stride);
@@ -273,7 +275,7 @@ pub fn align_fast(
             ..state.clone()
         };
         let mut coarse_history = Vec::new();
-        total_sweeps += sweeps(&coarse, &mut coarse_state, options, &mut coarse_history);
+        coarse_sweeps = sweeps(&coarse, &mut coarse_state, options, &mut coarse_history);
         // Carry the cameras and pairs up; each full-resolution depth starts from its coarse
         // neighbour and is then solved exactly.
         let (cw, ch) = (coarse.width, coarse.height);
@@ -296,7 +298,7 @@ pub fn align_fast(
             .map(|v| depth_pass(problem, &state, v))
             .collect();
     }
-    total_sweeps += sweeps(problem, &mut state, options, &mut history);
+    let full_sweeps = sweeps(problem, &mut state, options, &mut history);
     if !history.iter().all(|x| x.is_finite()) {
         return Err(SceneError::Alignment {
             camera_i: problem.camera_ids[0].clone(),
@@ -307,7 +309,8 @@ pub fn align_fast(
     Ok((
         state,
         FastReport {
-            sweeps: total_sweeps,
+            coarse_sweeps,
+            sweeps: full_sweeps,
             objective_history: history,
         },
     ))
@@ -325,7 +328,7 @@ mod tests {
         let init = init_mst(&problem).unwrap();
         let (state, report) = align_fast(&problem, &init, &FastOptions::default()).unwrap();
         let h = &report.objective_history;
-        assert!(h.last().unwrap() < &(0.9 * h[0]), "{h:?}");
+        assert!(h.last().unwrap() < &(0.9 * problem.objective(&init)), "{h:?}");
         assert!((SceneProblem::pair_scale_geometric_mean(&state) - BASE_PAIR_SCALE).abs() < 1e-9);
         // Monotone up to round-off: every sweep is a majorise–minimise step (the history starts
         // after the coarse phase when there is one; this grid is too small for it).
