@@ -338,7 +338,7 @@ impl PersonSpec {
     }
 
     /// The body parameters at time t with the root at transl (x, 0, z); the floor placement
-    /// (transl.y) is done by [`pose_person`] from the mesh.
+    /// (transl.y) is done per frame from the mesh (lowest foot vertex at y = 0).
     pub fn params_at(&self, t: f64) -> (BodyParams, f64) {
         let (p, yaw, art, lift) = self.state_at(t);
         let mut params = BodyParams::rest(self.betas.len());

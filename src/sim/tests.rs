@@ -467,3 +467,69 @@ fn drifting_cameras_move_slowly() {
     let pm = &f0.frame.pointmaps[0];
     assert!(pm.conf_i.iter().all(|&c| c == 10.0));
 }
+
+#[test]
+fn any_smplx_layout_model_simulates() {
+    // A random model with SMPL-X's tree (not a body): whatever keypoints it cannot place are
+    // unavailable with confidence 0.
+    let model = BodyModel::synthetic(800, 12, true, 4);
+    let unavailable: Vec<bool> = model
+        .keypoint_sources()
+        .iter()
+        .map(|s| *s == crate::body::KeypointSource::Unavailable)
+        .collect();
+    assert!(unavailable.iter().any(|u| *u));
+    let sim = Simulation::new(short("rig2", 1.0), &model, 0).unwrap();
+    let f = sim.frame(0).unwrap();
+    assert_eq!(f.frame.pointmaps.len(), 2);
+    for view in f.truth.views.iter().flatten() {
+        for (st, u) in view.status.iter().zip(&unavailable) {
+            assert_eq!(*st == KeypointStatus::Unavailable, *u);
+        }
+    }
+    for det in f.frame.cameras.iter().flat_map(|c| &c.people) {
+        for (kp, u) in det.keypoints.iter().zip(&unavailable) {
+            assert!(!u || kp[2] == 0.0);
+        }
+        assert_eq!(det.body_init.as_ref().unwrap().betas.len(), 10);
+    }
+}
+
+#[test]
+fn mixed_pointmap_sizes_are_rejected() {
+    let a = SimCamera::new(
+        0,
+        &Vector3::new(0.0, 1.5, 3.0),
+        &Vector3::zeros(),
+        1.0,
+        (1280, 720),
+        PointmapSize::Dust3r512,
+    );
+    let b = SimCamera::new(
+        1,
+        &Vector3::new(3.0, 1.5, 0.0),
+        &Vector3::zeros(),
+        1.0,
+        (1024, 1024),
+        PointmapSize::Dust3r512,
+    );
+    let err = Simulation::from_parts(
+        SimConfig::default(),
+        body(),
+        0,
+        Scene::empty_room(10.0, 10.0, 3.0),
+        vec![a, b],
+        Vec::new(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            SimError::BadConfig {
+                field: "cameras",
+                ..
+            }
+        ),
+        "{err}"
+    );
+}
