@@ -17,10 +17,11 @@
 //!   c_k = clamp(c_s − ν · j · U(0, 1), 0, 1) / (1 + (‖x_k − x̄_k‖ / (10 σ_hc))²),
 //!
 //! c_s = `visible_confidence` or `occluded_confidence`, j = `confidence_jitter`. A keypoint
-//! is occluded when, at its pixel (and every 8-neighbour) of the view's depth buffer (the
-//! image at 1/`occlusion_downsample`), the rendered surface is nearer than the keypoint's depth
-//! by more than `occlusion_margin_m` (`self_occlusion_margin_m` when the surface is the same
-//! person's body). Misses: with probability ν · `miss_rate` a keypoint's confidence becomes
+//! is occluded when, at its pixel and each of its 8 neighbours in the view's depth buffer (the
+//! whole image at 1/`occlusion_downsample`, the scene ray-cast and the bodies drawn as 3 cm
+//! vertex-clustered meshes), the rendered surface is nearer than the keypoint's depth by more
+//! than `occlusion_margin_m` (`self_occlusion_margin_m` when the surface is the same person's
+//! body). Misses: with probability ν · `miss_rate` a keypoint's confidence becomes
 //! U(0, 0.5), half of the time 0. Swaps: with probability ν · `swap_rate` per (person, view)
 //! the observed left/right body, feet and hand keypoints exchange places (face keypoints are
 //! not swapped). Unavailable keypoints and those behind the camera are (0, 0, 0); keypoints
@@ -28,8 +29,9 @@
 //!
 //! **Detections.** A person is reported in a view when at least `min_visible_body_keypoints`
 //! of the 17 body keypoints are visible, except with probability ν · `detection_miss_rate`.
-//! The box is the projected mesh (vertices in front of the camera) clipped to the image, each
-//! corner moved by N(0, (ν · `bbox_jitter` · size)²); the score is the mean confidence of
+//! The box is the projected mesh (the vertices of the occlusion mesh, a 3 cm vertex clustering,
+//! and the feet, in front of the camera) clipped to the image, each corner moved by
+//! N(0, (ν · `bbox_jitter` · size)²); the score is the mean confidence of
 //! the 23 body and feet keypoints (HSfM's w_ch).
 //!
 //! **Body initialisation.** Per (person, view), with n ~ N(0, I₃) drawn independently:

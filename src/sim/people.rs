@@ -1,5 +1,7 @@
-//! People: random shapes, non-overlapping areas, smooth motion (standing, walking loops with a
-//! sinusoidal gait, reaching, jumping) and posing on the floor.
+//! People: random shapes (betas ~ N(0, σ²) clipped), non-overlapping areas, smooth motion
+//! (standing, walking loops with a sinusoidal gait and the heading along the velocity,
+//! reaching, jumping) and posing on the floor: the lowest foot vertex at y = 0, or at the jump
+//! height in flight.
 //!
 //! Body frame (SMPL-X rest pose): y up, facing +z, the body's left at +x, arms out along ±x
 //! (T-pose). Joint rotations are built from anatomical angles within physiological ranges:
