@@ -160,12 +160,14 @@ impl SimCamera {
     }
 }
 
-/// Places the rig around `aim` (the people's centroid, at chest height).
+/// Places the rig around `aim` (the people's centroid, at chest height), in free space at
+/// least 0.5 m outside the people's areas `keep_out` (floor centre (x, z), radius).
 pub(crate) fn place_cameras(
     config: &CameraConfig,
     pointmap_size: PointmapSize,
     scene: &Scene,
     aim: &Vector3<f64>,
+    keep_out: &[(Vector2<f64>, f64)],
     count: usize,
     rng: &mut StdRng,
 ) -> Result<Vec<SimCamera>, SimError> {
@@ -180,8 +182,16 @@ pub(crate) fn place_cameras(
         let mut placed = None;
         for attempt in 0..200 {
             let centre = match config.layout {
-                CameraLayout::Ring { jitter_deg } => {
-                    let spread = std::f64::consts::TAU / count as f64;
+                CameraLayout::Ring {
+                    jitter_deg,
+                    arc_deg,
+                } => {
+                    let arc = arc_deg.to_radians().clamp(0.0, std::f64::consts::TAU);
+                    let spread = if arc >= std::f64::consts::TAU - 1e-9 {
+                        arc / count as f64
+                    } else {
+                        arc / (count.max(2) - 1) as f64
+                    };
                     // Grow the jitter once the ring's own spot is blocked.
                     let j = jitter_deg.to_radians() * (1.0 + attempt as f64 / 20.0);
                     let a = phase
@@ -207,7 +217,9 @@ pub(crate) fn place_cameras(
             let far_from_others = cameras
                 .iter()
                 .all(|o: &SimCamera| (o.camera_from_world.camera_centre() - centre).norm() > 0.5);
-            if scene.is_free(&centre, 0.3) && far_from_others {
+            let floor = Vector2::new(centre.x, centre.z);
+            let clear_of_people = keep_out.iter().all(|(p, r)| (floor - p).norm() > r + 0.5);
+            if scene.is_free(&centre, 0.3) && far_from_others && clear_of_people {
                 placed = Some(centre);
                 break;
             }

@@ -34,9 +34,10 @@ pub struct SceneConfig {
 /// How cameras are placed.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum CameraLayout {
-    /// Evenly spaced on an ellipse around the action (angle jitter ±`jitter_deg`), semi-axes
-    /// drawn from `radius_x_m`, `radius_z_m`.
-    Ring { jitter_deg: f64 },
+    /// Evenly spaced on an ellipse around the action, semi-axes drawn from `radius_x_m`,
+    /// `radius_z_m`: over the whole ring when `arc_deg` ≥ 360, else from one end of an arc of
+    /// `arc_deg` to the other; each angle jittered by ±`jitter_deg`.
+    Ring { jitter_deg: f64, arc_deg: f64 },
     /// Anywhere in the annulus between the action area and the walls.
     Random,
 }
@@ -279,7 +280,10 @@ impl Default for SimConfig {
             },
             cameras: CameraConfig {
                 count: (4, 4),
-                layout: CameraLayout::Ring { jitter_deg: 15.0 },
+                layout: CameraLayout::Ring {
+                    jitter_deg: 15.0,
+                    arc_deg: 360.0,
+                },
                 radius_x_m: (3.8, 4.3),
                 radius_z_m: (3.8, 4.3),
                 height_m: (1.2, 2.5),
@@ -325,8 +329,11 @@ impl SimConfig {
                 c.scene.action_half_extent_m = (1.6, 1.6);
                 c.cameras.radius_x_m = (3.0, 3.6);
                 c.cameras.radius_z_m = (3.0, 3.6);
-                // Wide baseline: two cameras roughly 90° apart.
-                c.cameras.layout = CameraLayout::Ring { jitter_deg: 30.0 };
+                // A wide baseline: two cameras 60–120° apart around the action.
+                c.cameras.layout = CameraLayout::Ring {
+                    jitter_deg: 15.0,
+                    arc_deg: 90.0,
+                };
             }
             "rig8" => {
                 c.cameras.count = (8, 8);

@@ -133,6 +133,7 @@ impl<'m> Simulation<'m> {
             config.pointmap_size,
             &scene,
             &aim,
+            &keep_out,
             n_cameras,
             &mut rng,
         )?;

@@ -274,8 +274,32 @@ fn presets_build_with_their_counts() {
                 "{name} seed {seed}: {seen} of {n} cameras see people"
             );
             for cam in sim.cameras() {
-                let h = cam.camera_from_world.camera_centre().y;
-                assert!((1.0..=3.0).contains(&h), "{name}: camera height {h}");
+                let c = cam.camera_from_world.camera_centre();
+                assert!((1.0..=3.0).contains(&c.y), "{name}: camera height {}", c.y);
+                // Nobody walks into a camera.
+                for p in sim.people() {
+                    let d = (Vector2::new(c.x, c.z) - p.home).norm();
+                    assert!(
+                        d > p.area_radius + 0.5,
+                        "{name}: camera {d} m from a person's home"
+                    );
+                }
+                // Every camera looks at the action: the people's centroid is in its image.
+                let centroid = sim.people().iter().map(|p| p.home).sum::<Vector2<f64>>()
+                    / sim.people().len() as f64;
+                let px = cam
+                    .intrinsics
+                    .project(
+                        &cam.camera_from_world,
+                        &Vector3::new(centroid.x, 1.0, centroid.y),
+                    )
+                    .unwrap();
+                assert!(
+                    px.x > 0.0
+                        && px.x < f64::from(cam.width)
+                        && px.y > 0.0
+                        && px.y < f64::from(cam.height)
+                );
             }
         }
     }
