@@ -8,7 +8,7 @@ use hsfm::sim::{SimConfig, Simulation};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let body = BodyModel::open_body()?;
-    for preset in ["rig4", "rig8", "court"] {
+    for preset in ["rig2", "rig4", "rig8", "egoexo", "court"] {
         let mut config = SimConfig::preset(preset)?;
         config.seconds = 4.0;
         config.fps = 10.0;
