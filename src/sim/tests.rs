@@ -274,8 +274,32 @@ fn presets_build_with_their_counts() {
                 "{name} seed {seed}: {seen} of {n} cameras see people"
             );
             for cam in sim.cameras() {
-                let h = cam.camera_from_world.camera_centre().y;
-                assert!((1.0..=3.0).contains(&h), "{name}: camera height {h}");
+                let c = cam.camera_from_world.camera_centre();
+                assert!((1.0..=3.0).contains(&c.y), "{name}: camera height {}", c.y);
+                // Nobody walks into a camera.
+                for p in sim.people() {
+                    let d = (Vector2::new(c.x, c.z) - p.home).norm();
+                    assert!(
+                        d > p.area_radius + 0.5,
+                        "{name}: camera {d} m from a person's home"
+                    );
+                }
+                // Every camera looks at the action: the people's centroid is in its image.
+                let centroid = sim.people().iter().map(|p| p.home).sum::<Vector2<f64>>()
+                    / sim.people().len() as f64;
+                let px = cam
+                    .intrinsics
+                    .project(
+                        &cam.camera_from_world,
+                        &Vector3::new(centroid.x, 1.0, centroid.y),
+                    )
+                    .unwrap();
+                assert!(
+                    px.x > 0.0
+                        && px.x < f64::from(cam.width)
+                        && px.y > 0.0
+                        && px.y < f64::from(cam.height)
+                );
             }
         }
     }
@@ -466,4 +490,70 @@ fn drifting_cameras_move_slowly() {
     // Drifting cameras still render exact pointmaps.
     let pm = &f0.frame.pointmaps[0];
     assert!(pm.conf_i.iter().all(|&c| c == 10.0));
+}
+
+#[test]
+fn any_smplx_layout_model_simulates() {
+    // A random model with SMPL-X's tree (not a body): whatever keypoints it cannot place are
+    // unavailable with confidence 0.
+    let model = BodyModel::synthetic(800, 12, true, 4);
+    let unavailable: Vec<bool> = model
+        .keypoint_sources()
+        .iter()
+        .map(|s| *s == crate::body::KeypointSource::Unavailable)
+        .collect();
+    assert!(unavailable.iter().any(|u| *u));
+    let sim = Simulation::new(short("rig2", 1.0), &model, 0).unwrap();
+    let f = sim.frame(0).unwrap();
+    assert_eq!(f.frame.pointmaps.len(), 2);
+    for view in f.truth.views.iter().flatten() {
+        for (st, u) in view.status.iter().zip(&unavailable) {
+            assert_eq!(*st == KeypointStatus::Unavailable, *u);
+        }
+    }
+    for det in f.frame.cameras.iter().flat_map(|c| &c.people) {
+        for (kp, u) in det.keypoints.iter().zip(&unavailable) {
+            assert!(!u || kp[2] == 0.0);
+        }
+        assert_eq!(det.body_init.as_ref().unwrap().betas.len(), 10);
+    }
+}
+
+#[test]
+fn mixed_pointmap_sizes_are_rejected() {
+    let a = SimCamera::new(
+        0,
+        &Vector3::new(0.0, 1.5, 3.0),
+        &Vector3::zeros(),
+        1.0,
+        (1280, 720),
+        PointmapSize::Dust3r512,
+    );
+    let b = SimCamera::new(
+        1,
+        &Vector3::new(3.0, 1.5, 0.0),
+        &Vector3::zeros(),
+        1.0,
+        (1024, 1024),
+        PointmapSize::Dust3r512,
+    );
+    let err = Simulation::from_parts(
+        SimConfig::default(),
+        body(),
+        0,
+        Scene::empty_room(10.0, 10.0, 3.0),
+        vec![a, b],
+        Vec::new(),
+    )
+    .unwrap_err();
+    assert!(
+        matches!(
+            err,
+            SimError::BadConfig {
+                field: "cameras",
+                ..
+            }
+        ),
+        "{err}"
+    );
 }
