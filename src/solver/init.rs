@@ -86,7 +86,8 @@ fn params_from_init(init: &BodyInit) -> Result<BodyParams, SolverError> {
 }
 
 /// Similar triangles: z = f · mean(L3D) / mean(L2D) over the bones whose two keypoints are
-/// confident; the pelvis from the hips' midpoint ray plus the body's own hip-to-pelvis offset.
+/// confident, with L3D the bones' image-plane extent under the init's orientation; the pelvis
+/// from the hips' midpoint ray plus the body's own hip-to-pelvis offset.
 fn place(
     model: &BodyModel,
     view: &ViewKeypoints,
@@ -110,7 +111,11 @@ fn place(
     for &(a, b) in &COCO_BONES {
         let (ka, kb) = (&view.keypoints[a], &view.keypoints[b]);
         if ka.1 > 0.0 && kb.1 > 0.0 && kp3.available[a] && kp3.available[b] {
-            l3 += (kp3.positions[a] - kp3.positions[b]).norm();
+            // The bone's extent parallel to the image plane, from the init's orientation in
+            // this camera: the release divides plain 3D lengths, which overestimates the depth
+            // by the bones' foreshortening (≈ 8 % for a standing person seen from the side).
+            let bone = body_to_camera.act(&(kp3.positions[a] - kp3.positions[b]));
+            l3 += bone.xy().norm();
             l2 += (ka.0 - kb.0).norm();
             n += 1;
         }
