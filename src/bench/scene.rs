@@ -10,7 +10,9 @@ use super::{peak_memory_mib, BenchError};
 use crate::body::BodyModel;
 use crate::geometry::Se3;
 use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
-use crate::scene::{align_fast, align_reference, init_mst, FastOptions, ReferenceOptions, SceneProblem, SceneState};
+use crate::scene::{
+    align_fast, align_reference, init_mst, FastOptions, ReferenceOptions, SceneProblem, SceneState,
+};
 use crate::sim::{PointmapSize, SimConfig, Simulation};
 
 /// What to run.
@@ -116,7 +118,12 @@ struct Case {
 fn case(config: SimConfig, body: &BodyModel, seed: u64) -> Result<Case, BenchError> {
     let sim = Simulation::new(config, body, seed)?;
     let frame = sim.frame(0)?;
-    let ids: Vec<String> = frame.frame.cameras.iter().map(|c| c.camera_id.clone()).collect();
+    let ids: Vec<String> = frame
+        .frame
+        .cameras
+        .iter()
+        .map(|c| c.camera_id.clone())
+        .collect();
     let problem = SceneProblem::new(&ids, &frame.frame.pointmaps)?;
     Ok(Case {
         problem,
@@ -134,7 +141,10 @@ fn camera_metrics(state: &SceneState, truth: &[Se3]) -> Result<MetricsReport, Be
         pred_joints: &[],
         true_joints: &[],
     };
-    Ok(MetricsReport::evaluate(&[frame], &MetricsConfig::default())?)
+    Ok(MetricsReport::evaluate(
+        &[frame],
+        &MetricsConfig::default(),
+    )?)
 }
 
 fn first(v: &[Option<f64>]) -> f64 {
@@ -150,7 +160,10 @@ fn preset(name: &str, noise: f64) -> Result<SimConfig, BenchError> {
 }
 
 /// Runs the scene benchmark.
-pub fn bench_scene(options: &SceneBenchOptions, body: &BodyModel) -> Result<SceneBenchReport, BenchError> {
+pub fn bench_scene(
+    options: &SceneBenchOptions,
+    body: &BodyModel,
+) -> Result<SceneBenchReport, BenchError> {
     // 1. Fast against reference, in the same run, on the first seed at default noise.
     let seed = options.seeds.start;
     let c = case(preset(&options.preset, 1.0)?, body, seed)?;
@@ -202,8 +215,17 @@ pub fn bench_scene(options: &SceneBenchOptions, body: &BodyModel) -> Result<Scen
     // 2. Accuracy over seeds and noise levels.
     let mut accuracy = Vec::new();
     for &noise in &options.noise_levels {
-        let (mut init_rra, mut init_scca, mut rra10, mut rra15, mut scca10, mut scca15, mut ae, mut ste, mut time) =
-            (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
+        let (
+            mut init_rra,
+            mut init_scca,
+            mut rra10,
+            mut rra15,
+            mut scca10,
+            mut scca15,
+            mut ae,
+            mut ste,
+            mut time,
+        ) = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0);
         let n = (options.seeds.end - options.seeds.start) as f64;
         for seed in options.seeds.clone() {
             let c = case(preset(&options.preset, noise)?, body, seed)?;
@@ -241,9 +263,18 @@ pub fn bench_scene(options: &SceneBenchOptions, body: &BodyModel) -> Result<Scen
     let mut scaling = Vec::new();
     if options.scaling {
         for size in [
-            PointmapSize::Fixed { width: 224, height: 224 },
-            PointmapSize::Fixed { width: 512, height: 288 },
-            PointmapSize::Fixed { width: 512, height: 384 },
+            PointmapSize::Fixed {
+                width: 224,
+                height: 224,
+            },
+            PointmapSize::Fixed {
+                width: 512,
+                height: 288,
+            },
+            PointmapSize::Fixed {
+                width: 512,
+                height: 384,
+            },
         ] {
             for cameras in [2, 4, 8, 16] {
                 let mut config = preset(&options.preset, 1.0)?.with_cameras(cameras);
@@ -265,7 +296,11 @@ pub fn bench_scene(options: &SceneBenchOptions, body: &BodyModel) -> Result<Scen
                     fast_s,
                     sweeps: report.coarse_sweeps + report.sweeps,
                     rra_at_10deg: first(&m.rra),
-                    s_cca_at_10pct: if cameras > 2 { first(&m.s_cca) } else { f64::NAN },
+                    s_cca_at_10pct: if cameras > 2 {
+                        first(&m.s_cca)
+                    } else {
+                        f64::NAN
+                    },
                 });
             }
         }
@@ -287,8 +322,16 @@ impl fmt::Display for SceneBenchReport {
             "\n{} seed {}: {} cameras, {} pairs, {}×{} pointmaps",
             c.preset, c.seed, c.cameras, c.pairs, c.width, c.height
         )?;
-        writeln!(f, "  {:<28} {:>12} {:>12} {:>10} {:>10}", "solver", "time s", "objective", "RRA@10", "s-CCA@10")?;
-        writeln!(f, "  {:<28} {:>12.3} {:>12.6} {:>10} {:>10}", "MST init", c.init_s, c.init_objective, "", "")?;
+        writeln!(
+            f,
+            "  {:<28} {:>12} {:>12} {:>10} {:>10}",
+            "solver", "time s", "objective", "RRA@10", "s-CCA@10"
+        )?;
+        writeln!(
+            f,
+            "  {:<28} {:>12.3} {:>12.6} {:>10} {:>10}",
+            "MST init", c.init_s, c.init_objective, "", ""
+        )?;
         writeln!(
             f,
             "  {:<28} {:>12.3} {:>12.6} {:>10.3} {:>10.3}",
@@ -316,11 +359,22 @@ impl fmt::Display for SceneBenchReport {
             writeln!(f, "  peak memory so far: {m:.0} MiB")?;
         }
         if !self.accuracy.is_empty() {
-            writeln!(f, "\ncamera accuracy of the fast solver (MST init in brackets), mean over seeds")?;
+            writeln!(
+                f,
+                "\ncamera accuracy of the fast solver (MST init in brackets), mean over seeds"
+            )?;
             writeln!(
                 f,
                 "  {:>6} {:>6} {:>16} {:>8} {:>16} {:>9} {:>8} {:>8} {:>8}",
-                "noise", "seeds", "RRA@10", "RRA@15", "s-CCA@10", "s-CCA@15", "AE°", "s-TE m", "fast s"
+                "noise",
+                "seeds",
+                "RRA@10",
+                "RRA@15",
+                "s-CCA@10",
+                "s-CCA@15",
+                "AE°",
+                "s-TE m",
+                "fast s"
             )?;
             for r in &self.accuracy {
                 writeln!(

@@ -53,9 +53,9 @@ const EPSILON: f64 = 1e-9;
 const CHUNK: usize = 8192;
 /// Pair sides per view held on the stack in the depth block (more spill to the heap).
 const MAX_SIDES_INLINE: usize = 32;
-/// Weiszfeld iterations per pixel and sweep, at most; each one is a majorise–minimise step.
-const WEISZFELD_ITERATIONS: usize = 12;
-const WEISZFELD_TOLERANCE: f64 = 1e-7;
+/// Safeguarded Newton iterations per pixel and sweep, at most.
+const DEPTH_ITERATIONS: usize = 20;
+const DEPTH_TOLERANCE: f64 = 1e-9;
 
 /// One pass over every residual: the objective, and each pair side's IRLS moments.
 fn moments_pass(
@@ -115,7 +115,8 @@ fn moments_pass(
 /// The depth block of view v, exact per pixel: argmin_d Σ_e w_e ‖C + d u − y_e‖ over the
 /// targets y_e = σ_e P_e X of all the view's pair sides (u = R ray). With t_e the foot of y_e
 /// on the ray and h_e its distance, the cost is Σ w_e √(|u|²(d − t_e)² + h_e²): a convex 1-D
-/// problem, solved by Weiszfeld iterations from the current depth.
+/// problem, solved from the current depth by Newton steps, each replaced by the Weiszfeld step
+/// (a majorise–minimise step, always descending) when it would not lower the cost.
 fn depth_pass(problem: &SceneProblem, state: &SceneState, v: usize) -> Vec<f64> {
     let sides: Vec<(usize, usize)> = problem
         .pairs
@@ -164,17 +165,33 @@ fn depth_pass(problem: &SceneProblem, state: &SceneState, v: usize) -> Vec<f64> 
                 .iter()
                 .chain(heap.iter());
             let mut d = d0;
-            for _ in 0..WEISZFELD_ITERATIONS {
-                let (mut num, mut den) = (0.0, 0.0);
+            let cost = |d: f64| {
+                all.clone()
+                    .map(|&(t, h2, w)| w * (uu * (d - t) * (d - t) + h2).sqrt())
+                    .sum::<f64>()
+            };
+            for _ in 0..DEPTH_ITERATIONS {
+                // One loop gives the cost, its derivatives and the Weiszfeld step.
+                let (mut f, mut g, mut hess, mut num, mut den) = (0.0, 0.0, 0.0, 0.0, 0.0);
                 for &(t, h2, w) in all.clone() {
                     let rho = (uu * (d - t) * (d - t) + h2).sqrt().max(EPSILON);
+                    f += w * rho;
+                    g += w * uu * (d - t) / rho;
+                    hess += w * uu * h2.max(EPSILON * EPSILON) / (rho * rho * rho);
                     num += w * t / rho;
                     den += w / rho;
                 }
-                let next = num / den;
+                // Newton where it lowers the cost, else the Weiszfeld (majorise–minimise) step,
+                // which always does.
+                let newton = d - g / hess;
+                let next = if newton.is_finite() && cost(newton) < f {
+                    newton
+                } else {
+                    num / den
+                };
                 let step = (next - d).abs();
                 d = next;
-                if step <= WEISZFELD_TOLERANCE * d.abs() {
+                if step <= DEPTH_TOLERANCE * d.abs() {
                     break;
                 }
             }
@@ -328,7 +345,10 @@ mod tests {
         let init = init_mst(&problem).unwrap();
         let (state, report) = align_fast(&problem, &init, &FastOptions::default()).unwrap();
         let h = &report.objective_history;
-        assert!(h.last().unwrap() < &(0.9 * problem.objective(&init)), "{h:?}");
+        assert!(
+            h.last().unwrap() < &(0.9 * problem.objective(&init)),
+            "{h:?}"
+        );
         assert!((SceneProblem::pair_scale_geometric_mean(&state) - BASE_PAIR_SCALE).abs() < 1e-9);
         // Monotone up to round-off: every sweep is a majorise–minimise step (the history starts
         // after the coarse phase when there is one; this grid is too small for it).
@@ -362,5 +382,113 @@ mod tests {
             fr.sweeps
         );
         eprintln!("fast history: {:?}", &h[..h.len().min(30)]);
+    }
+}
+
+#[cfg(test)]
+mod brute_force {
+    use super::super::init_mst;
+    use super::super::problem::tests::exact_problem;
+    use super::*;
+
+    /// The exact per-pixel depth block against a brute-force scan of the 1-D cost.
+    #[test]
+    fn depth_block_matches_a_brute_force_scan() {
+        let (problem, _) = exact_problem(3, 12, 8, 21, 0.05);
+        let state = init_mst(&problem).unwrap();
+        let v = 1;
+        let depths = depth_pass(&problem, &state, v);
+        let cost = |px: usize, d: f64| -> f64 {
+            let mut s = state.clone();
+            s.depth[v][px] = d;
+            let point = problem.world_point(&s, v, px);
+            problem
+                .pairs
+                .iter()
+                .enumerate()
+                .flat_map(|(e, p)| (0..2).map(move |side| (e, p, side)))
+                .filter(|(_, p, side)| p.side(*side).0 == v)
+                .map(|(e, p, side)| {
+                    let (_, pts, w) = p.side(side);
+                    w[px] as f64 * (point - s.world_from_pair[e].act(&to_f64(&pts[px]))).norm()
+                })
+                .sum()
+        };
+        for px in [0, 17, 40, 95] {
+            let d = depths[px];
+            let c = cost(px, d);
+            let d0 = state.depth[v][px];
+            let best = (0..4001)
+                .map(|k| d0 * (0.8 + 0.4 * k as f64 / 4000.0))
+                .map(|x| cost(px, x))
+                .fold(f64::MAX, f64::min);
+            assert!(
+                c <= best + 1e-6 * best,
+                "pixel {px}: {c} vs brute force {best}"
+            );
+        }
+    }
+
+    /// The pose block's solution is a minimum of its surrogate: no single-parameter nudge of
+    /// any view or pair lowers it.
+    #[test]
+    fn pose_block_solution_is_a_local_minimum() {
+        let (problem, _) = exact_problem(3, 16, 10, 22, 0.05);
+        let state = init_mst(&problem).unwrap();
+        let world: Vec<Vec<Vector3<f64>>> =
+            (0..3).map(|v| problem.world_points(&state, v)).collect();
+        let (_, blocks) = moments_pass(&problem, &state, &world);
+        let mut views: Vec<ViewParams> = (0..3)
+            .map(|v| ViewParams {
+                rotation: state.world_from_camera[v].rotation,
+                centre: state.world_from_camera[v].translation,
+                log_kappa: 0.0,
+                log_g: -state.focal[v].ln(),
+            })
+            .collect();
+        let mut pairs: Vec<PairParams> = state
+            .world_from_pair
+            .iter()
+            .map(|t| PairParams {
+                rotation: t.rotation,
+                t: t.translation / t.scale,
+                s: t.scale.ln(),
+            })
+            .collect();
+        let sum_s: f64 = pairs.iter().map(|p| p.s).sum();
+        solve_pose_block(&mut views, &mut pairs, &blocks, sum_s, 200);
+        let cost = |views: &[ViewParams], pairs: &[PairParams]| -> f64 {
+            blocks
+                .iter()
+                .zip(pairs)
+                .map(|(b, p)| {
+                    super::super::poses::side_cost(&views[b.i], p, &b.sides[0])
+                        + super::super::poses::side_cost(&views[b.j], p, &b.sides[1])
+                })
+                .sum()
+        };
+        let c0 = cost(&views, &pairs);
+        for v in 0..3 {
+            for step in [1e-4, -1e-4] {
+                let mut vv = views.clone();
+                vv[v].log_g += step;
+                assert!(cost(&vv, &pairs) >= c0 * (1.0 - 1e-9));
+                let mut vv = views.clone();
+                vv[v].centre.x += step;
+                assert!(cost(&vv, &pairs) >= c0 * (1.0 - 1e-9));
+                let mut vv = views.clone();
+                vv[v].rotation = vv[v]
+                    .rotation
+                    .compose(&crate::geometry::So3::exp(&Vector3::new(0.0, step, 0.0)));
+                assert!(cost(&vv, &pairs) >= c0 * (1.0 - 1e-9));
+            }
+        }
+        // Moving one pair's log-scale against another's keeps the gauge; neither lowers the cost.
+        for step in [1e-4, -1e-4] {
+            let mut pp = pairs.clone();
+            pp[0].s += step;
+            pp[1].s -= step;
+            assert!(cost(&views, &pp) >= c0 * (1.0 - 1e-9));
+        }
     }
 }

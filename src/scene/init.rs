@@ -288,3 +288,49 @@ mod tests {
         );
     }
 }
+
+#[cfg(test)]
+mod brute_force {
+    use super::*;
+
+    #[test]
+    fn weiszfeld_focal_matches_a_brute_force_scan() {
+        // Noisy pointmap with outliers: the robust focal minimises Σ‖offset − f·(X/Z, Y/Z)‖.
+        let (w, h, f) = (32usize, 24usize, 30.0);
+        let mut pts: Vec<[f32; 3]> = Vec::new();
+        for k in 0..w * h {
+            let z = 2.0 + (k % 5) as f64 * 0.2;
+            let noise = ((k * 7919 % 97) as f64 / 97.0 - 0.5) * 0.02;
+            let mut x = ((k % w) as f64 + 0.5 - w as f64 / 2.0) / f * z * (1.0 + noise);
+            if k % 41 == 0 {
+                x *= 3.0;
+            }
+            let y = ((k / w) as f64 + 0.5 - h as f64 / 2.0) / f * z;
+            pts.push([x as f32, y as f32, z as f32]);
+        }
+        let problem = SceneProblem {
+            camera_ids: vec![],
+            width: w,
+            height: h,
+            stride: 1,
+            principal_point: (w as f64 / 2.0, h as f64 / 2.0),
+            pairs: vec![],
+        };
+        let cost = |focal: f64| -> f64 {
+            pts.iter()
+                .enumerate()
+                .map(|(k, p)| {
+                    let (a, b) = problem.pixel_offset(k);
+                    (a - focal * p[0] as f64 / p[2] as f64)
+                        .hypot(b - focal * p[1] as f64 / p[2] as f64)
+                })
+                .sum()
+        };
+        let est = estimate_focal(&problem, &pts);
+        let best = (0..20001)
+            .map(|k| 20.0 + 20.0 * k as f64 / 20000.0)
+            .min_by(|a, b| cost(*a).total_cmp(&cost(*b)))
+            .unwrap();
+        assert!((est - best).abs() < 2e-3, "{est} vs brute force {best}");
+    }
+}

@@ -271,12 +271,12 @@ pub fn person_residuals(
     out
 }
 
-/// Chains ∂r/∂J with the body's keypoint Jacobians: ∂r/∂β (2 × nb), ∂r/∂θ_joint (2×3 blocks),
-/// ∂r/∂transl (2×3).
-pub fn body_blocks(
-    residual: &KeypointResidual,
-    jac: &KeypointJacobians,
-) -> (Vec<[f64; 2]>, Vec<(usize, Matrix2x3<f64>)>, Matrix2x3<f64>) {
+/// A residual's derivatives with respect to one body: ∂r/∂β (one 2-vector per beta),
+/// ∂r/∂θ_joint (2×3 blocks), ∂r/∂transl (2×3).
+pub type BodyBlocks = (Vec<[f64; 2]>, Vec<(usize, Matrix2x3<f64>)>, Matrix2x3<f64>);
+
+/// Chains ∂r/∂J with the body's keypoint Jacobians.
+pub fn body_blocks(residual: &KeypointResidual, jac: &KeypointJacobians) -> BodyBlocks {
     let nb = jac.num_betas;
     let db = jac.d_betas_of(residual.row);
     let d_betas = (0..nb)
@@ -373,7 +373,7 @@ mod tests {
             assert!(rel(fd, p.d_alpha) < 1e-6, "alpha");
             // log g = −log f.
             let fp = MetricCamera {
-                focal: cam.focal * (-h as f64).exp(),
+                focal: cam.focal * (-h).exp(),
                 ..cam
             };
             let fm = MetricCamera {

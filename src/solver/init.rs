@@ -72,7 +72,7 @@ struct Placement {
 }
 
 fn params_from_init(init: &BodyInit) -> Result<BodyParams, SolverError> {
-    let mut p = BodyParams::rest(init.betas.len().min(DEFAULT_NUM_BETAS).max(1));
+    let mut p = BodyParams::rest(init.betas.len().clamp(1, DEFAULT_NUM_BETAS));
     for (b, v) in p.betas.iter_mut().zip(&init.betas) {
         *b = *v as f64;
     }
