@@ -402,9 +402,15 @@ impl fmt::Display for SceneBenchReport {
                 "cameras", "pairs", "pointmap", "init s", "fast s", "sweeps", "RRA@10", "s-CCA@10"
             )?;
             for r in &self.scaling {
+                // Two cameras: a similarity fits their centres exactly, s-CCA says nothing.
+                let s_cca = if r.s_cca_at_10pct.is_nan() {
+                    "n/a".to_string()
+                } else {
+                    format!("{:.3}", r.s_cca_at_10pct)
+                };
                 writeln!(
                     f,
-                    "  {:>7} {:>5} {:>9} {:>8.3} {:>8.3} {:>6} {:>7.3} {:>9.3}",
+                    "  {:>7} {:>5} {:>9} {:>8.3} {:>8.3} {:>6} {:>7.3} {:>9}",
                     r.cameras,
                     r.pairs,
                     format!("{}×{}", r.width, r.height),
@@ -412,7 +418,7 @@ impl fmt::Display for SceneBenchReport {
                     r.fast_s,
                     r.sweeps,
                     r.rra_at_10deg,
-                    r.s_cca_at_10pct
+                    s_cca
                 )?;
             }
         }
