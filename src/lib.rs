@@ -3,11 +3,14 @@
 //!
 //! Modules, from the bottom up: [`geometry`] (Lie groups, pinhole camera, Umeyama), [`body`]
 //! (SMPL-X-layout body models, keypoints and their Jacobians) and
-//! [`metrics`] (the paper's evaluation metrics).
+//! [`metrics`] (the paper's evaluation metrics); [`msgs`] (ROS 2 message types, CDR, `.msg`
+//! schemas) and [`bag`] (rosbag2-compatible MCAP reading and writing).
 
+pub mod bag;
 pub mod bench;
 pub mod body;
 pub mod geometry;
 pub mod metrics;
+pub mod msgs;
 pub mod observation;
 pub mod scene;
