@@ -1,1 +1,109 @@
-//! rosbag2-compatible MCAP bags (in progress).
+//! rosbag2-compatible MCAP bags (DESIGN §4): a streaming [`BagWriter`] and a streaming
+//! [`BagReader`], both in memory bounded by one chunk, whatever the bag's length.
+//!
+//! What a written bag holds, as rosbag2's MCAP storage plugin writes it: header profile `ros2`;
+//! one schema per message type (encoding `ros2msg`, name `pkg/msg/Type`, data = the `.msg`
+//! text with every nested definition); one channel per topic (message encoding `cdr`, metadata
+//! `offered_qos_profiles` = the YAML list of QoS profiles rosbag2 writes); messages with
+//! `log_time` = receive time and `publish_time` = send time in nanoseconds since the epoch;
+//! zstd-compressed chunks with CRCs; a `rosbag2` metadata record whose `serialized_metadata` is
+//! the bag's `metadata.yaml` content (version 9); the summary section (schemas, channels,
+//! statistics, chunk and metadata indexes).
+//!
+//! The reader walks the file front to back (it never needs the summary) and yields messages in
+//! file order. Damage is reported as an error naming the byte offset and the record, after every
+//! complete message before it: a truncated file ends the stream with [`BagError::Truncated`]; a
+//! chunk whose CRC or compression is broken yields [`BagError::Corrupt`] and reading goes on
+//! with the next record.
+
+mod qos;
+mod read;
+mod write;
+
+pub use qos::{Durability, History, Qos, Reliability};
+pub use read::{BagMessage, BagReader, ChannelInfo};
+pub use write::{BagWriter, BagWriterOptions};
+
+use crate::msgs::MsgError;
+
+/// The MCAP magic that starts and ends every file.
+pub const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
+
+/// Errors of reading and writing bags.
+#[derive(Debug, thiserror::Error)]
+pub enum BagError {
+    /// The file could not be opened, read or written.
+    #[error("{path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    /// The file does not start with the MCAP magic.
+    #[error("{path}: not an MCAP file (the first 8 bytes are {found:02x?}, not the MCAP magic)")]
+    NotMcap { path: String, found: Vec<u8> },
+    /// The file ends inside a record, or without its footer; every message before is delivered.
+    #[error(
+        "{path}: truncated at byte {file_len}: {record} starting at byte {offset} is incomplete \
+         ({detail}); every message before byte {offset} was read"
+    )]
+    Truncated {
+        path: String,
+        /// Where the incomplete record starts.
+        offset: u64,
+        /// The record, e.g. `Chunk record (opcode 0x06)`.
+        record: String,
+        detail: String,
+        /// Bytes in the file.
+        file_len: u64,
+    },
+    /// A damaged record; reading goes on with the next one.
+    #[error("{path}: {record} at byte {offset} is corrupt: {reason}")]
+    Corrupt {
+        path: String,
+        offset: u64,
+        record: String,
+        reason: String,
+    },
+    /// The MCAP library refused a write.
+    #[error("{path}: writing MCAP: {source}")]
+    Mcap {
+        path: String,
+        source: mcap::McapError,
+    },
+    /// A topic written with two different message types.
+    #[error("topic {topic} was added as {existing}; cannot write a {new} message on it")]
+    TopicTypeConflict {
+        topic: String,
+        existing: String,
+        new: String,
+    },
+    /// A message written on a topic that was not added (raw writes need [`BagWriter::add_topic`]).
+    #[error("topic {0} was not added to the bag (call add_topic first)")]
+    UnknownTopic(String),
+    /// Message encoding or decoding.
+    #[error(transparent)]
+    Msg(#[from] MsgError),
+}
+
+/// A human-readable name of an MCAP record opcode.
+pub fn opcode_name(op: u8) -> String {
+    let name = match op {
+        0x01 => "Header",
+        0x02 => "Footer",
+        0x03 => "Schema",
+        0x04 => "Channel",
+        0x05 => "Message",
+        0x06 => "Chunk",
+        0x07 => "Message Index",
+        0x08 => "Chunk Index",
+        0x09 => "Attachment",
+        0x0A => "Attachment Index",
+        0x0B => "Statistics",
+        0x0C => "Metadata",
+        0x0D => "Metadata Index",
+        0x0E => "Summary Offset",
+        0x0F => "Data End",
+        _ => "unknown",
+    };
+    format!("{name} record (opcode 0x{op:02x})")
+}

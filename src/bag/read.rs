@@ -1,0 +1,609 @@
+//! The streaming bag reader.
+//!
+//! It frames the file's records itself (opcode, u64 length, body) so that every error can name
+//! the exact byte offset of the record, and parses each record with the `mcap` crate's
+//! [`mcap::parse_record`]. A chunk is read whole, its CRC checked, decompressed into a reused
+//! buffer and its records yielded one by one: memory stays at about one chunk. A damaged chunk
+//! is reported and skipped; reading resumes at the next record, whose position the chunk's
+//! length field still gives.
+
+use std::collections::{BTreeMap, HashMap, VecDeque};
+use std::fs::File;
+use std::io::{BufReader, Read};
+use std::path::Path;
+use std::sync::{Arc, OnceLock};
+
+use mcap::records::Record;
+
+use super::{opcode_name, BagError, MCAP_MAGIC};
+use crate::msgs::definition::{self, split_schema_text};
+use crate::msgs::{self, MsgError, RosMessage};
+
+/// Records larger than this are refused as corrupt rather than allocated (1 GiB).
+const RECORD_LIMIT: u64 = 1 << 30;
+
+/// A channel (topic) of the bag.
+#[derive(Debug)]
+pub struct ChannelInfo {
+    pub id: u16,
+    pub topic: String,
+    /// Schema name, `pkg/msg/Type` in a rosbag2 bag; empty for a schemaless channel.
+    pub schema_name: String,
+    /// Schema encoding, `ros2msg` in a rosbag2 bag.
+    pub schema_encoding: String,
+    /// Schema text (the `.msg` definitions).
+    pub schema_data: Arc<str>,
+    /// Message encoding, `cdr` in a rosbag2 bag.
+    pub message_encoding: String,
+    pub metadata: BTreeMap<String, String>,
+    /// Whether the bag's schema has the same fields as the crate's `.msg` definition (checked
+    /// once, on the first typed decode).
+    compatible: OnceLock<Result<(), String>>,
+}
+
+/// One message of a bag.
+#[derive(Debug, Clone)]
+pub struct BagMessage {
+    pub channel: Arc<ChannelInfo>,
+    pub sequence: u32,
+    /// Receive time, ns since the epoch.
+    pub log_time: u64,
+    /// Send time, ns since the epoch.
+    pub publish_time: u64,
+    /// The message bytes (for `cdr`: encapsulation header and CDR body).
+    pub data: Vec<u8>,
+    /// Byte offset of the record that held the message (its chunk when chunked).
+    pub offset: u64,
+}
+
+impl BagMessage {
+    /// The message's topic.
+    pub fn topic(&self) -> &str {
+        &self.channel.topic
+    }
+
+    /// The message's schema name (`pkg/msg/Type`).
+    pub fn schema_name(&self) -> &str {
+        &self.channel.schema_name
+    }
+
+    /// Decodes the message as `T`, after checking that the channel carries `T` (schema name,
+    /// `cdr` encoding, and a schema whose fields match the crate's `.msg` definition). Errors
+    /// name the topic.
+    pub fn decode<T: RosMessage>(&self) -> Result<T, MsgError> {
+        let ch = &self.channel;
+        if ch.schema_name != T::TYPE_NAME {
+            return Err(MsgError::WrongType {
+                topic: ch.topic.clone(),
+                expected: T::TYPE_NAME,
+                found: if ch.schema_name.is_empty() {
+                    "schemaless".into()
+                } else {
+                    ch.schema_name.clone()
+                },
+            });
+        }
+        if ch.message_encoding != "cdr" {
+            return Err(MsgError::WrongType {
+                topic: ch.topic.clone(),
+                expected: T::TYPE_NAME,
+                found: format!("{} in {} encoding, not cdr", ch.schema_name, ch.message_encoding),
+            });
+        }
+        let compatible = ch
+            .compatible
+            .get_or_init(|| schema_matches(&ch.schema_name, &ch.schema_data));
+        if let Err(why) = compatible {
+            return Err(MsgError::WrongType {
+                topic: ch.topic.clone(),
+                expected: T::TYPE_NAME,
+                found: format!("{} with a different definition: {why}", ch.schema_name),
+            });
+        }
+        msgs::decode::<T>(&self.data).map_err(|e| match e {
+            MsgError::Decode {
+                type_name,
+                len,
+                source,
+            } => MsgError::Invalid {
+                context: format!("topic {} ({type_name})", ch.topic),
+                field: "CDR".into(),
+                problem: format!(
+                    "{len}-byte message at log time {} does not decode: {source}",
+                    self.log_time
+                ),
+            },
+            other => other,
+        })
+    }
+}
+
+/// Compares every definition in a bag's schema text that the crate also has with the crate's.
+fn schema_matches(schema_name: &str, schema: &str) -> Result<(), String> {
+    for (i, (name, text)) in split_schema_text(schema).into_iter().enumerate() {
+        let full = if i == 0 { schema_name.to_string() } else { name };
+        let Some((pkg, _)) = definition::split_type_name(&full) else {
+            return Err(format!("section `{full}` has no pkg/Type name"));
+        };
+        let Ok(ours) = definition::definition(&full) else {
+            continue;
+        };
+        let theirs = definition::parse_msg(pkg, &text).map_err(|e| e.to_string())?;
+        if theirs.fields != ours.fields {
+            let names = |d: &definition::MsgDefinition| {
+                d.fields.iter().map(|f| f.name.clone()).collect::<Vec<_>>().join(", ")
+            };
+            return Err(format!(
+                "{full} has fields [{}], this build expects [{}]",
+                names(&theirs),
+                names(&ours)
+            ));
+        }
+    }
+    Ok(())
+}
+
+struct SchemaInfo {
+    name: String,
+    encoding: String,
+    data: Arc<str>,
+}
+
+/// What the records read so far defined.
+#[derive(Default)]
+struct Registry {
+    profile: Option<String>,
+    library: Option<String>,
+    schemas: HashMap<u16, SchemaInfo>,
+    channels: HashMap<u16, Arc<ChannelInfo>>,
+    metadata: Vec<(String, BTreeMap<String, String>)>,
+    seen_footer: bool,
+}
+
+impl Registry {
+    fn register_channel(&mut self, ch: mcap::records::Channel) {
+        if self.channels.contains_key(&ch.id) {
+            return;
+        }
+        let (schema_name, schema_encoding, schema_data) = match self.schemas.get(&ch.schema_id) {
+            Some(s) => (s.name.clone(), s.encoding.clone(), s.data.clone()),
+            None => (String::new(), String::new(), Arc::from("")),
+        };
+        self.channels.insert(
+            ch.id,
+            Arc::new(ChannelInfo {
+                id: ch.id,
+                topic: ch.topic,
+                schema_name,
+                schema_encoding,
+                schema_data,
+                message_encoding: ch.message_encoding,
+                metadata: ch.metadata,
+                compatible: OnceLock::new(),
+            }),
+        );
+    }
+
+    /// Handles one record (top level or inside a chunk); returns a message if it is one.
+    /// `Err` carries the reason; the caller names the record.
+    fn handle(&mut self, op: u8, body: &[u8], offset: u64) -> Result<Option<BagMessage>, String> {
+        let record = mcap::parse_record(op, body).map_err(|e| format!("does not parse: {e}"))?;
+        match record {
+            Record::Header(h) => {
+                self.profile = Some(h.profile);
+                self.library = Some(h.library);
+            }
+            Record::Schema { header, data } => {
+                let data: Arc<str> = String::from_utf8_lossy(&data).into();
+                self.schemas.insert(
+                    header.id,
+                    SchemaInfo {
+                        name: header.name,
+                        encoding: header.encoding,
+                        data,
+                    },
+                );
+            }
+            Record::Channel(ch) => self.register_channel(ch),
+            Record::Message { header, data } => {
+                let channel = self.channels.get(&header.channel_id).cloned().ok_or_else(|| {
+                    format!("message on channel {} that was never defined", header.channel_id)
+                })?;
+                return Ok(Some(BagMessage {
+                    channel,
+                    sequence: header.sequence,
+                    log_time: header.log_time,
+                    publish_time: header.publish_time,
+                    data: data.into_owned(),
+                    offset,
+                }));
+            }
+            Record::Metadata(m) => self.metadata.push((m.name, m.metadata)),
+            Record::Footer(_) => self.seen_footer = true,
+            _ => {}
+        }
+        Ok(None)
+    }
+}
+
+#[derive(PartialEq)]
+enum State {
+    Records,
+    Done,
+}
+
+/// Reads a bag front to back, yielding its messages in file order; see [`crate::bag`].
+///
+/// The iterator yields `Err` for damage: [`BagError::Corrupt`] for a bad record (reading goes
+/// on), [`BagError::Truncated`] or an I/O error at the end.
+pub struct BagReader<R: Read = BufReader<File>> {
+    src: R,
+    name: String,
+    file_len: Option<u64>,
+    /// Offset of the next top-level record.
+    pos: u64,
+    state: State,
+    started: bool,
+    reg: Registry,
+    body: Vec<u8>,
+    chunk: Vec<u8>,
+    chunk_pos: usize,
+    chunk_offset: u64,
+    pending: VecDeque<BagError>,
+}
+
+impl BagReader<BufReader<File>> {
+    /// Opens the bag file at `path`.
+    pub fn open(path: impl AsRef<Path>) -> Result<Self, BagError> {
+        let path = path.as_ref();
+        let io = |source| BagError::Io {
+            path: path.display().to_string(),
+            source,
+        };
+        let file = File::open(path).map_err(io)?;
+        let len = file.metadata().map_err(io)?.len();
+        Ok(Self::new(
+            BufReader::with_capacity(1 << 20, file),
+            &path.display().to_string(),
+            Some(len),
+        ))
+    }
+}
+
+impl<R: Read> BagReader<R> {
+    /// A reader on any byte stream; `name` names it in errors, `len` (when known) lets
+    /// truncation be reported before reading a record that cannot be complete.
+    pub fn new(src: R, name: &str, len: Option<u64>) -> Self {
+        BagReader {
+            src,
+            name: name.to_string(),
+            file_len: len,
+            pos: 0,
+            state: State::Records,
+            started: false,
+            reg: Registry::default(),
+            body: Vec::new(),
+            chunk: Vec::new(),
+            chunk_pos: 0,
+            chunk_offset: 0,
+            pending: VecDeque::new(),
+        }
+    }
+
+    /// The header's profile (`ros2` for a rosbag2 bag), once read.
+    pub fn profile(&self) -> Option<&str> {
+        self.reg.profile.as_deref()
+    }
+
+    /// The header's library string, once read.
+    pub fn library(&self) -> Option<&str> {
+        self.reg.library.as_deref()
+    }
+
+    /// Metadata records read so far (name, key-value map), e.g. `rosbag2`.
+    pub fn metadata(&self) -> &[(String, BTreeMap<String, String>)] {
+        &self.reg.metadata
+    }
+
+    /// Channels seen so far, by id.
+    pub fn channels(&self) -> impl Iterator<Item = &Arc<ChannelInfo>> {
+        self.reg.channels.values()
+    }
+
+    fn io_err(&self, source: std::io::Error) -> BagError {
+        BagError::Io {
+            path: self.name.clone(),
+            source,
+        }
+    }
+
+    fn corrupt(&self, offset: u64, record: String, reason: String) -> BagError {
+        BagError::Corrupt {
+            path: self.name.clone(),
+            offset,
+            record,
+            reason,
+        }
+    }
+
+    fn truncated(&self, offset: u64, record: String, detail: String, got: u64) -> BagError {
+        BagError::Truncated {
+            path: self.name.clone(),
+            offset,
+            record,
+            detail,
+            file_len: self.file_len.unwrap_or(got),
+        }
+    }
+
+        /// Reads `n` bytes into `self.body[..n]` (resized); returns how many were read (fewer
+    /// only at end of file).
+    fn fill(&mut self, n: usize) -> Result<usize, std::io::Error> {
+        self.body.resize(n, 0);
+        let mut got = 0;
+        while got < n {
+            match self.src.read(&mut self.body[got..n]) {
+                Ok(0) => break,
+                Ok(n) => got += n,
+                Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(got)
+    }
+
+    /// Decompresses and checks the chunk in `self.body` into `self.chunk`.
+    fn open_chunk(&mut self, offset: u64) -> Result<(), BagError> {
+        let rec = opcode_name(0x06);
+        let (compression, uncompressed_size, crc, compressed) = match mcap::parse_record(0x06, &self.body) {
+            Ok(Record::Chunk { header, data }) => (
+                header.compression,
+                header.uncompressed_size,
+                header.uncompressed_crc,
+                data,
+            ),
+            Ok(_) => unreachable!("opcode 0x06 parses as a chunk"),
+            Err(e) => return Err(self.corrupt(offset, rec, format!("its header does not parse: {e}"))),
+        };
+        if uncompressed_size > RECORD_LIMIT {
+            return Err(self.corrupt(
+                offset,
+                rec,
+                format!("uncompressed size {uncompressed_size} exceeds the {RECORD_LIMIT}-byte limit"),
+            ));
+        }
+        let size = uncompressed_size as usize;
+        let data = match compression.as_str() {
+            "" => compressed.into_owned(),
+            "zstd" => match zstd::bulk::decompress(&compressed, size) {
+                Ok(d) => d,
+                Err(e) => {
+                    return Err(self.corrupt(
+                        offset,
+                        rec,
+                        format!("zstd decompression failed ({e}); its messages are skipped"),
+                    ))
+                }
+            },
+            other => {
+                return Err(self.corrupt(
+                    offset,
+                    rec,
+                    format!("compression `{other}` is not supported (zstd or none); its messages are skipped"),
+                ))
+            }
+        };
+        if data.len() != size {
+            return Err(self.corrupt(
+                offset,
+                rec,
+                format!("decompressed to {} bytes, its header says {size}; its messages are skipped", data.len()),
+            ));
+        }
+        if crc != 0 {
+            let computed = crc32fast::hash(&data);
+            if computed != crc {
+                return Err(self.corrupt(
+                    offset,
+                    rec,
+                    format!(
+                        "CRC mismatch (stored {crc:08x}, computed {computed:08x}) over its {size} \
+                         uncompressed bytes; its messages are skipped"
+                    ),
+                ));
+            }
+        }
+        self.chunk = data;
+        self.chunk_pos = 0;
+        self.chunk_offset = offset;
+        Ok(())
+    }
+
+    /// The next record inside the open chunk, if any.
+    fn next_in_chunk(&mut self) -> Option<Result<BagMessage, BagError>> {
+        while self.chunk_pos < self.chunk.len() {
+            let at = self.chunk_pos;
+            let left = self.chunk.len() - at;
+            let offset = self.chunk_offset;
+            if left < 9 {
+                self.chunk_pos = self.chunk.len();
+                return Some(Err(self.corrupt(
+                    offset,
+                    opcode_name(0x06),
+                    format!("{left} stray bytes at its end (uncompressed byte {at})"),
+                )));
+            }
+            let op = self.chunk[at];
+            let mut len8 = [0u8; 8];
+            len8.copy_from_slice(&self.chunk[at + 1..at + 9]);
+            let len = u64::from_le_bytes(len8);
+            if len > (left - 9) as u64 {
+                self.chunk_pos = self.chunk.len();
+                return Some(Err(self.corrupt(
+                    offset,
+                    opcode_name(0x06),
+                    format!(
+                        "the {} at uncompressed byte {at} declares {len} bytes, only {} are left; \
+                         the rest of the chunk is skipped",
+                        opcode_name(op),
+                        left - 9
+                    ),
+                )));
+            }
+            let end = at + 9 + len as usize;
+            self.chunk_pos = end;
+            match self.reg.handle(op, &self.chunk[at + 9..end], offset) {
+                Ok(Some(m)) => return Some(Ok(m)),
+                Ok(None) => {}
+                Err(why) => {
+                    return Some(Err(self.corrupt(
+                        offset,
+                        opcode_name(0x06),
+                        format!("its {} at uncompressed byte {at} {why}", opcode_name(op)),
+                    )))
+                }
+            }
+        }
+        None
+    }
+}
+
+impl<R: Read> Iterator for BagReader<R> {
+    type Item = Result<BagMessage, BagError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if let Some(e) = self.pending.pop_front() {
+            return Some(Err(e));
+        }
+        if let Some(m) = self.next_in_chunk() {
+            return Some(m);
+        }
+        if self.state == State::Done {
+            return None;
+        }
+        if !self.started {
+            self.started = true;
+            let mut magic = [0u8; 8];
+            let got = match self.fill(8) {
+                Ok(n) => n,
+                Err(e) => {
+                    self.state = State::Done;
+                    return Some(Err(self.io_err(e)));
+                }
+            };
+            magic[..got].copy_from_slice(&self.body[..got]);
+            if got < 8 || &magic != MCAP_MAGIC {
+                self.state = State::Done;
+                return Some(Err(BagError::NotMcap {
+                    path: self.name.clone(),
+                    found: magic[..got].to_vec(),
+                }));
+            }
+            self.pos = 8;
+        }
+        loop {
+            if self.reg.seen_footer {
+                // The footer is followed by the closing magic, then nothing.
+                self.state = State::Done;
+                    let at = self.pos;
+                return match self.fill(8) {
+                    Err(e) => Some(Err(self.io_err(e))),
+                    Ok(8) if &self.body[..8] == MCAP_MAGIC => None,
+                    Ok(n) => Some(Err(self.truncated(
+                        at,
+                        "closing magic".into(),
+                        format!("{n} of its 8 bytes present or wrong"),
+                        at + n as u64,
+                    ))),
+                };
+            }
+            let offset = self.pos;
+            let got = match self.fill(9) {
+                Ok(n) => n,
+                Err(e) => {
+                    self.state = State::Done;
+                    return Some(Err(self.io_err(e)));
+                }
+            };
+            if got < 9 {
+                self.state = State::Done;
+                let detail = if got == 0 {
+                    "the file ends after a complete record, without its Data End, summary and \
+                     footer (was the writer closed?)"
+                        .to_string()
+                } else {
+                    format!("{got} of the 9 bytes of its opcode and length")
+                };
+                return Some(Err(self.truncated(offset, "record".into(), detail, offset + got as u64)));
+            }
+            let op = self.body[0];
+            let mut len8 = [0u8; 8];
+            len8.copy_from_slice(&self.body[1..9]);
+            let len = u64::from_le_bytes(len8);
+            let end = offset.saturating_add(9).saturating_add(len);
+            if let Some(file_len) = self.file_len {
+                if end > file_len {
+                    self.state = State::Done;
+                    return Some(Err(self.truncated(
+                        offset,
+                        opcode_name(op),
+                        format!("it declares {len} bytes, the file has {} after its header", file_len.saturating_sub(offset + 9)),
+                        file_len,
+                    )));
+                }
+            }
+            if len > RECORD_LIMIT {
+                self.state = State::Done;
+                return Some(Err(self.corrupt(
+                    offset,
+                    opcode_name(op),
+                    format!("declared length {len} exceeds the {RECORD_LIMIT}-byte limit (corrupt length?); reading stops"),
+                )));
+            }
+            let got = match self.fill(len as usize) {
+                Ok(n) => n,
+                Err(e) => {
+                    self.state = State::Done;
+                    return Some(Err(self.io_err(e)));
+                }
+            };
+            if got < len as usize {
+                self.state = State::Done;
+                return Some(Err(self.truncated(
+                    offset,
+                    opcode_name(op),
+                    format!("{got} of its {len} bytes present"),
+                    offset + 9 + got as u64,
+                )));
+            }
+            self.pos = end;
+            if self.reg.profile.is_none() && op != 0x01 {
+                self.pending.push_back(self.corrupt(
+                    offset,
+                    opcode_name(op),
+                    "the file does not start with a Header record".into(),
+                ));
+                self.reg.profile = Some(String::new());
+            }
+            if op == 0x06 {
+                match self.open_chunk(offset) {
+                    Ok(()) => {
+                        if let Some(m) = self.next_in_chunk() {
+                            return Some(m);
+                        }
+                    }
+                    Err(e) => return Some(Err(e)),
+                }
+                continue;
+            }
+            match self.reg.handle(op, &self.body, offset) {
+                Ok(Some(m)) => return Some(Ok(m)),
+                Ok(None) => {}
+                Err(why) => return Some(Err(self.corrupt(offset, opcode_name(op), why))),
+            }
+            if let Some(e) = self.pending.pop_front() {
+                return Some(Err(e));
+            }
+        }
+    }
+}
