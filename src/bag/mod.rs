@@ -107,3 +107,6 @@ pub fn opcode_name(op: u8) -> String {
     };
     format!("{name} record (opcode 0x{op:02x})")
 }
+
+#[cfg(test)]
+mod tests;

@@ -124,7 +124,9 @@ pub(crate) fn bag_metadata_yaml(
     let mut y = String::new();
     y.push_str("version: 9\nstorage_identifier: mcap\n");
     y.push_str(&format!("duration:\n  nanoseconds: {duration_ns}\n"));
-    y.push_str(&format!("starting_time:\n  nanoseconds_since_epoch: {start_ns}\n"));
+    y.push_str(&format!(
+        "starting_time:\n  nanoseconds_since_epoch: {start_ns}\n"
+    ));
     y.push_str(&format!("message_count: {count}\n"));
     if topics.is_empty() {
         y.push_str("topics_with_message_count: []\n");
@@ -143,7 +145,10 @@ pub(crate) fn bag_metadata_yaml(
         }
     }
     y.push_str("compression_format: \"\"\ncompression_mode: \"\"\n");
-    y.push_str(&format!("relative_file_paths:\n  - {}\n", yaml_str(file_name)));
+    y.push_str(&format!(
+        "relative_file_paths:\n  - {}\n",
+        yaml_str(file_name)
+    ));
     y.push_str(&format!(
         "files:\n  - path: {}\n    starting_time:\n      nanoseconds_since_epoch: {start_ns}\n    \
          duration:\n      nanoseconds: {duration_ns}\n    message_count: {count}\n",

@@ -9,7 +9,7 @@
 
 use std::collections::{BTreeMap, HashMap, VecDeque};
 use std::fs::File;
-use std::io::{BufReader, Read};
+use std::io::{BufReader, Read, Seek, SeekFrom};
 use std::path::Path;
 use std::sync::{Arc, OnceLock};
 
@@ -87,7 +87,10 @@ impl BagMessage {
             return Err(MsgError::WrongType {
                 topic: ch.topic.clone(),
                 expected: T::TYPE_NAME,
-                found: format!("{} in {} encoding, not cdr", ch.schema_name, ch.message_encoding),
+                found: format!(
+                    "{} in {} encoding, not cdr",
+                    ch.schema_name, ch.message_encoding
+                ),
             });
         }
         let compatible = ch
@@ -121,7 +124,11 @@ impl BagMessage {
 /// Compares every definition in a bag's schema text that the crate also has with the crate's.
 fn schema_matches(schema_name: &str, schema: &str) -> Result<(), String> {
     for (i, (name, text)) in split_schema_text(schema).into_iter().enumerate() {
-        let full = if i == 0 { schema_name.to_string() } else { name };
+        let full = if i == 0 {
+            schema_name.to_string()
+        } else {
+            name
+        };
         let Some((pkg, _)) = definition::split_type_name(&full) else {
             return Err(format!("section `{full}` has no pkg/Type name"));
         };
@@ -131,7 +138,11 @@ fn schema_matches(schema_name: &str, schema: &str) -> Result<(), String> {
         let theirs = definition::parse_msg(pkg, &text).map_err(|e| e.to_string())?;
         if theirs.fields != ours.fields {
             let names = |d: &definition::MsgDefinition| {
-                d.fields.iter().map(|f| f.name.clone()).collect::<Vec<_>>().join(", ")
+                d.fields
+                    .iter()
+                    .map(|f| f.name.clone())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             };
             return Err(format!(
                 "{full} has fields [{}], this build expects [{}]",
@@ -206,9 +217,16 @@ impl Registry {
             }
             Record::Channel(ch) => self.register_channel(ch),
             Record::Message { header, data } => {
-                let channel = self.channels.get(&header.channel_id).cloned().ok_or_else(|| {
-                    format!("message on channel {} that was never defined", header.channel_id)
-                })?;
+                let channel = self
+                    .channels
+                    .get(&header.channel_id)
+                    .cloned()
+                    .ok_or_else(|| {
+                        format!(
+                            "message on channel {} that was never defined",
+                            header.channel_id
+                        )
+                    })?;
                 return Ok(Some(BagMessage {
                     channel,
                     sequence: header.sequence,
@@ -236,7 +254,7 @@ enum State {
 ///
 /// The iterator yields `Err` for damage: [`BagError::Corrupt`] for a bad record (reading goes
 /// on), [`BagError::Truncated`] or an I/O error at the end.
-pub struct BagReader<R: Read = BufReader<File>> {
+pub struct BagReader<R: Read + Seek = BufReader<File>> {
     src: R,
     name: String,
     file_len: Option<u64>,
@@ -244,6 +262,7 @@ pub struct BagReader<R: Read = BufReader<File>> {
     pos: u64,
     state: State,
     started: bool,
+    summary_loaded: bool,
     reg: Registry,
     body: Vec<u8>,
     chunk: Vec<u8>,
@@ -270,8 +289,10 @@ impl BagReader<BufReader<File>> {
     }
 }
 
-impl<R: Read> BagReader<R> {
-    /// A reader on any byte stream; `name` names it in errors, `len` (when known) lets
+impl<R: Read + Seek> BagReader<R> {
+    /// A reader on any seekable byte stream (seeking is used only to recover channel
+    /// definitions from the summary after a lost chunk); `name` names it in errors, `len` (when
+    /// known) lets
     /// truncation be reported before reading a record that cannot be complete.
     pub fn new(src: R, name: &str, len: Option<u64>) -> Self {
         BagReader {
@@ -281,6 +302,7 @@ impl<R: Read> BagReader<R> {
             pos: 0,
             state: State::Records,
             started: false,
+            summary_loaded: false,
             reg: Registry::default(),
             body: Vec::new(),
             chunk: Vec::new(),
@@ -336,7 +358,7 @@ impl<R: Read> BagReader<R> {
         }
     }
 
-        /// Reads `n` bytes into `self.body[..n]` (resized); returns how many were read (fewer
+    /// Reads `n` bytes into `self.body[..n]` (resized); returns how many were read (fewer
     /// only at end of file).
     fn fill(&mut self, n: usize) -> Result<usize, std::io::Error> {
         self.body.resize(n, 0);
@@ -352,24 +374,116 @@ impl<R: Read> BagReader<R> {
         Ok(got)
     }
 
+    /// After a lost chunk, the schema and channel records it held are missing; the summary
+    /// section at the end of an intact file repeats them all. Loads them once (best effort) and
+    /// returns to where reading was.
+    fn load_summary(&mut self) {
+        if self.summary_loaded {
+            return;
+        }
+        self.summary_loaded = true;
+        let back = self.pos;
+        let _ = self.read_summary();
+        let _ = self.src.seek(SeekFrom::Start(back));
+    }
+
+    fn read_summary(&mut self) -> Result<(), std::io::Error> {
+        // Footer record (opcode, length 20, summary start, summary offset start, CRC) + magic.
+        let end = self.src.seek(SeekFrom::End(0))?;
+        if end < 8 + 37 {
+            return Ok(());
+        }
+        self.src.seek(SeekFrom::Start(end - 37))?;
+        if self.fill(37)? < 37 || self.body[0] != 0x02 || &self.body[29..37] != MCAP_MAGIC {
+            return Ok(());
+        }
+        let mut u = [0u8; 8];
+        u.copy_from_slice(&self.body[9..17]);
+        let summary_start = u64::from_le_bytes(u);
+        if summary_start == 0 || summary_start >= end {
+            return Ok(());
+        }
+        self.src.seek(SeekFrom::Start(summary_start))?;
+        let mut at = summary_start;
+        while at + 9 <= end {
+            if self.fill(9)? < 9 {
+                break;
+            }
+            let op = self.body[0];
+            u.copy_from_slice(&self.body[1..9]);
+            let len = u64::from_le_bytes(u);
+            if op == 0x02 || len > RECORD_LIMIT || at + 9 + len > end {
+                break;
+            }
+            if self.fill(len as usize)? < len as usize {
+                break;
+            }
+            if op == 0x03 || op == 0x04 {
+                let _ = self.reg.handle(op, &self.body, at);
+            }
+            at += 9 + len;
+        }
+        Ok(())
+    }
+
+    /// Handles a record, loading the summary's channels once if it names an unknown one.
+    fn handle_record(
+        &mut self,
+        op: u8,
+        range: Option<(usize, usize)>,
+        offset: u64,
+    ) -> Result<Option<BagMessage>, String> {
+        for attempt in 0..2 {
+            let body = match range {
+                Some((a, b)) => &self.chunk[a..b],
+                None => &self.body[..],
+            };
+            match self.reg.handle(op, body, offset) {
+                Err(why)
+                    if why.contains("never defined") && attempt == 0 && !self.summary_loaded =>
+                {
+                    if range.is_none() {
+                        // The summary loader reuses `body`: keep this record.
+                        let keep = std::mem::take(&mut self.body);
+                        self.load_summary();
+                        self.body = keep;
+                    } else {
+                        self.load_summary();
+                    }
+                }
+                other => return other,
+            }
+        }
+        Err("message on a channel that was never defined".into())
+    }
+
     /// Decompresses and checks the chunk in `self.body` into `self.chunk`.
     fn open_chunk(&mut self, offset: u64) -> Result<(), BagError> {
         let rec = opcode_name(0x06);
-        let (compression, uncompressed_size, crc, compressed) = match mcap::parse_record(0x06, &self.body) {
-            Ok(Record::Chunk { header, data }) => (
-                header.compression,
-                header.uncompressed_size,
-                header.uncompressed_crc,
-                data,
-            ),
-            Ok(_) => unreachable!("opcode 0x06 parses as a chunk"),
-            Err(e) => return Err(self.corrupt(offset, rec, format!("its header does not parse: {e}"))),
-        };
+        let (compression, uncompressed_size, crc, compressed) =
+            match mcap::parse_record(0x06, &self.body) {
+                Ok(Record::Chunk { header, data }) => (
+                    header.compression,
+                    header.uncompressed_size,
+                    header.uncompressed_crc,
+                    data,
+                ),
+                Ok(_) => unreachable!("opcode 0x06 parses as a chunk"),
+                Err(e) => {
+                    return Err(self.corrupt(
+                        offset,
+                        rec,
+                        format!("its header does not parse: {e}"),
+                    ))
+                }
+            };
         if uncompressed_size > RECORD_LIMIT {
             return Err(self.corrupt(
                 offset,
                 rec,
-                format!("uncompressed size {uncompressed_size} exceeds the {RECORD_LIMIT}-byte limit"),
+                format!(
+                    "uncompressed size {uncompressed_size} exceeds the {RECORD_LIMIT}-byte limit"
+                ),
             ));
         }
         let size = uncompressed_size as usize;
@@ -397,7 +511,10 @@ impl<R: Read> BagReader<R> {
             return Err(self.corrupt(
                 offset,
                 rec,
-                format!("decompressed to {} bytes, its header says {size}; its messages are skipped", data.len()),
+                format!(
+                    "decompressed to {} bytes, its header says {size}; its messages are skipped",
+                    data.len()
+                ),
             ));
         }
         if crc != 0 {
@@ -452,7 +569,7 @@ impl<R: Read> BagReader<R> {
             }
             let end = at + 9 + len as usize;
             self.chunk_pos = end;
-            match self.reg.handle(op, &self.chunk[at + 9..end], offset) {
+            match self.handle_record(op, Some((at + 9, end)), offset) {
                 Ok(Some(m)) => return Some(Ok(m)),
                 Ok(None) => {}
                 Err(why) => {
@@ -468,7 +585,7 @@ impl<R: Read> BagReader<R> {
     }
 }
 
-impl<R: Read> Iterator for BagReader<R> {
+impl<R: Read + Seek> Iterator for BagReader<R> {
     type Item = Result<BagMessage, BagError>;
 
     fn next(&mut self) -> Option<Self::Item> {
@@ -505,7 +622,7 @@ impl<R: Read> Iterator for BagReader<R> {
             if self.reg.seen_footer {
                 // The footer is followed by the closing magic, then nothing.
                 self.state = State::Done;
-                    let at = self.pos;
+                let at = self.pos;
                 return match self.fill(8) {
                     Err(e) => Some(Err(self.io_err(e))),
                     Ok(8) if &self.body[..8] == MCAP_MAGIC => None,
@@ -534,7 +651,12 @@ impl<R: Read> Iterator for BagReader<R> {
                 } else {
                     format!("{got} of the 9 bytes of its opcode and length")
                 };
-                return Some(Err(self.truncated(offset, "record".into(), detail, offset + got as u64)));
+                return Some(Err(self.truncated(
+                    offset,
+                    "record".into(),
+                    detail,
+                    offset + got as u64,
+                )));
             }
             let op = self.body[0];
             let mut len8 = [0u8; 8];
@@ -547,7 +669,10 @@ impl<R: Read> Iterator for BagReader<R> {
                     return Some(Err(self.truncated(
                         offset,
                         opcode_name(op),
-                        format!("it declares {len} bytes, the file has {} after its header", file_len.saturating_sub(offset + 9)),
+                        format!(
+                            "it declares {len} bytes, the file has {} after its header",
+                            file_len.saturating_sub(offset + 9)
+                        ),
                         file_len,
                     )));
                 }
@@ -592,11 +717,14 @@ impl<R: Read> Iterator for BagReader<R> {
                             return Some(m);
                         }
                     }
-                    Err(e) => return Some(Err(e)),
+                    Err(e) => {
+                        self.load_summary();
+                        return Some(Err(e));
+                    }
                 }
                 continue;
             }
-            match self.reg.handle(op, &self.body, offset) {
+            match self.handle_record(op, None, offset) {
                 Ok(Some(m)) => return Some(Ok(m)),
                 Ok(None) => {}
                 Err(why) => return Some(Err(self.corrupt(offset, opcode_name(op), why))),

@@ -63,7 +63,10 @@ impl BagWriter<BufWriter<File>> {
     }
 
     /// [`BagWriter::create`] with options.
-    pub fn create_with(path: impl AsRef<Path>, options: BagWriterOptions) -> Result<Self, BagError> {
+    pub fn create_with(
+        path: impl AsRef<Path>,
+        options: BagWriterOptions,
+    ) -> Result<Self, BagError> {
         let path = path.as_ref();
         let file = File::create(path).map_err(|source| BagError::Io {
             path: path.display().to_string(),
@@ -182,7 +185,11 @@ impl<W: Write + Seek> BagWriter<W> {
     }
 
     /// Adds `topic` for messages of type `T` with the given QoS (see [`BagWriter::add_topic`]).
-    pub fn add_typed_topic<T: RosMessage>(&mut self, topic: &str, qos: Qos) -> Result<(), BagError> {
+    pub fn add_typed_topic<T: RosMessage>(
+        &mut self,
+        topic: &str,
+        qos: Qos,
+    ) -> Result<(), BagError> {
         self.add_topic(topic, T::TYPE_NAME, T::schema_text()?, qos)
     }
 
@@ -245,7 +252,11 @@ impl<W: Write + Seek> BagWriter<W> {
 
     /// Writes the `rosbag2` metadata record and the summary, flushes, and returns the sink.
     pub fn finish(mut self) -> Result<W, BagError> {
-        let start = if self.start_ns == u64::MAX { 0 } else { self.start_ns };
+        let start = if self.start_ns == u64::MAX {
+            0
+        } else {
+            self.start_ns
+        };
         let duration = self.end_ns.saturating_sub(start);
         let topics: Vec<TopicSummary<'_>> = self
             .topic_order
@@ -271,7 +282,9 @@ impl<W: Write + Seek> BagWriter<W> {
             path: self.name.clone(),
             source: mcap::McapError::UnexpectedEof,
         })?;
-        inner.write_metadata(&metadata).map_err(|e| self.mcap_err(e))?;
+        inner
+            .write_metadata(&metadata)
+            .map_err(|e| self.mcap_err(e))?;
         inner.finish().map_err(|e| self.mcap_err(e))?;
         let mut w = inner.into_inner();
         w.flush().map_err(|source| BagError::Io {

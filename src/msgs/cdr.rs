@@ -152,7 +152,7 @@ macro_rules! ser_prim {
     };
 }
 
-impl<'a> ser::Serializer for &'a mut Serializer {
+impl ser::Serializer for &mut Serializer {
     type Ok = ();
     type Error = CdrError;
     type SerializeSeq = Self;
