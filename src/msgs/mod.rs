@@ -12,6 +12,7 @@ pub mod convert;
 pub mod definition;
 #[cfg(test)]
 mod reflect;
+pub mod sample;
 pub mod types;
 
 pub use types::{
