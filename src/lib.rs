@@ -4,13 +4,16 @@
 //! Modules, from the bottom up: [`geometry`] (Lie groups, pinhole camera, Umeyama), [`body`]
 //! (SMPL-X-layout body models, keypoints and their Jacobians), [`observation`] (what one
 //! timestamp delivers), [`scene`] (pointmap global alignment, L_Places), [`solver`] (the HSfM
-//! problem), [`metrics`] (the paper's metrics), [`sim`] (synthetic rigs with ground truth) and
+//! problem), [`metrics`] (the paper's metrics), [`sim`] (synthetic rigs with ground truth),
+//! [`msgs`] (ROS 2 message types, CDR, `.msg` schemas), [`bag`] (rosbag2-compatible MCAP) and
 //! [`bench`] (the `hsfm bench` measurements).
 
+pub mod bag;
 pub mod bench;
 pub mod body;
 pub mod geometry;
 pub mod metrics;
+pub mod msgs;
 pub mod observation;
 pub mod scene;
 pub mod sim;
