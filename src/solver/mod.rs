@@ -1,6 +1,7 @@
 //! The HSfM problem: people, places and cameras jointly (DESIGN §5) — the human terms, the
 //! world initialisation, and the solvers.
 
+pub mod bodies;
 pub mod humans;
 pub mod init;
 

@@ -1,0 +1,447 @@
+//! The human block of the fast solver: every person's body (a chosen subset of translation,
+//! betas, global orientation, body pose, hand pose) and optionally the scale α, fitted to the
+//! 2D keypoints with the cameras held, by Levenberg–Marquardt on L_Humans' residuals with a
+//! Schur complement over people (people are independent given the cameras and α). Stage 1 of
+//! HSfM, and a keypoints-only timestamp on the last scene.
+
+use nalgebra::{DMatrix, DVector, Vector3};
+use rayon::prelude::*;
+
+use super::humans::{person_loss, person_residuals, stage_keypoints, MetricCamera, PersonViews};
+use super::SolverError;
+use crate::body::{BodyModel, BodyParams, LEFT_HAND_START, NUM_BODY_JOINTS, NUM_JOINTS};
+
+/// Which body parameters a fit moves.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct BodyParamSet {
+    pub transl: bool,
+    pub betas: bool,
+    pub global_orient: bool,
+    pub body_pose: bool,
+    pub hand_pose: bool,
+}
+
+impl BodyParamSet {
+    /// Stage 1 of the release: translation and betas.
+    pub const STAGE1: Self = Self {
+        transl: true,
+        betas: true,
+        global_orient: false,
+        body_pose: false,
+        hand_pose: false,
+    };
+    /// Everything.
+    pub const ALL: Self = Self {
+        transl: true,
+        betas: true,
+        global_orient: true,
+        body_pose: true,
+        hand_pose: true,
+    };
+
+    /// Joints whose axis-angle is moved, ascending.
+    fn joints(&self) -> Vec<usize> {
+        let mut j = Vec::new();
+        if self.global_orient {
+            j.push(0);
+        }
+        if self.body_pose {
+            j.extend(1..1 + NUM_BODY_JOINTS);
+        }
+        if self.hand_pose {
+            // Both hands: the left's 15 joints, then the right's, to the end of the tree.
+            j.extend(LEFT_HAND_START..NUM_JOINTS);
+        }
+        j
+    }
+}
+
+/// Options of [`fit_bodies`].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BodyFitOptions {
+    pub params: BodyParamSet,
+    pub fit_alpha: bool,
+    /// All 133 keypoints (stage 3) or the 23 body and feet keypoints.
+    pub all_keypoints: bool,
+    /// The stage's factor on L_Humans (5 or 10 in the release).
+    pub weight: f64,
+    pub max_iterations: usize,
+    /// Stop when an accepted step lowers the cost by less than this fraction.
+    pub relative_tolerance: f64,
+}
+
+impl Default for BodyFitOptions {
+    fn default() -> Self {
+        Self {
+            params: BodyParamSet::STAGE1,
+            fit_alpha: true,
+            all_keypoints: false,
+            weight: 5.0,
+            max_iterations: 50,
+            relative_tolerance: 1e-10,
+        }
+    }
+}
+
+/// What a fit did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodyFitReport {
+    pub iterations: usize,
+    pub initial_cost: f64,
+    pub final_cost: f64,
+}
+
+/// weight · (Σ_h L_h + mean over everyone's betas of β²): the stage's human objective.
+pub fn human_objective(
+    model: &BodyModel,
+    people: &[PersonViews],
+    params: &[BodyParams],
+    cameras: &[MetricCamera],
+    alpha: f64,
+    options: &BodyFitOptions,
+) -> Result<f64, SolverError> {
+    let indices = stage_keypoints(options.all_keypoints);
+    let data = people
+        .par_iter()
+        .zip(params.par_iter())
+        .map(|(person, p)| {
+            Ok(person_loss(
+                person,
+                &model.keypoints(p, &indices)?,
+                cameras,
+                alpha,
+                indices.len(),
+            ))
+        })
+        .collect::<Result<Vec<f64>, SolverError>>()?
+        .into_iter()
+        .sum::<f64>();
+    let count: usize = params.iter().map(|p| p.betas.len()).sum();
+    let prior = if count > 0 {
+        params
+            .iter()
+            .flat_map(|p| p.betas.iter())
+            .map(|b| b * b)
+            .sum::<f64>()
+            / count as f64
+    } else {
+        0.0
+    };
+    Ok(options.weight * (data + super::humans::SHAPE_PRIOR_WEIGHT * prior))
+}
+
+/// One person's normal equations: H (p×p), g (p), and the coupling with α.
+struct PersonSystem {
+    h: DMatrix<f64>,
+    g: DVector<f64>,
+    h_alpha: DVector<f64>,
+    g_alpha: f64,
+    h_alpha_alpha: f64,
+}
+
+fn person_system(
+    model: &BodyModel,
+    person: &PersonViews,
+    params: &BodyParams,
+    cameras: &[MetricCamera],
+    alpha: f64,
+    options: &BodyFitOptions,
+    prior_scale: f64,
+) -> Result<PersonSystem, SolverError> {
+    let set = options.params;
+    let nb = if set.betas { params.betas.len() } else { 0 };
+    let joints = set.joints();
+    let nt = if set.transl { 3 } else { 0 };
+    let dim = nt + nb + 3 * joints.len();
+    let mut slot = [usize::MAX; NUM_JOINTS];
+    for (k, &j) in joints.iter().enumerate() {
+        slot[j] = nt + nb + 3 * k;
+    }
+    let indices = stage_keypoints(options.all_keypoints);
+    let (kp, jac) = model.keypoints_with_jacobians(params, &indices)?;
+    let residuals = person_residuals(person, &kp, cameras, alpha, indices.len());
+    let sw = options.weight.sqrt();
+    let mut h = DMatrix::<f64>::zeros(dim, dim);
+    let mut g = DVector::<f64>::zeros(dim);
+    let mut h_alpha = DVector::<f64>::zeros(dim);
+    let (mut g_alpha, mut h_alpha_alpha) = (0.0, 0.0);
+    let mut row = DMatrix::<f64>::zeros(2, dim);
+    for r in &residuals {
+        row.fill(0.0);
+        let (d_betas, d_pose, d_transl) = super::humans::body_blocks(r, &jac);
+        if set.transl {
+            row.view_mut((0, 0), (2, 3)).copy_from(&d_transl);
+        }
+        for (b, d) in d_betas.iter().take(nb).enumerate() {
+            row[(0, nt + b)] = d[0];
+            row[(1, nt + b)] = d[1];
+        }
+        for (j, block) in &d_pose {
+            if slot[*j] != usize::MAX {
+                row.view_mut((0, slot[*j]), (2, 3)).copy_from(block);
+            }
+        }
+        let row_w = sw * &row;
+        let res = sw * r.residual;
+        let da = sw * r.d_alpha;
+        h += row_w.transpose() * &row_w;
+        g += row_w.transpose() * res;
+        h_alpha += row_w.transpose() * da;
+        g_alpha += da.dot(&res);
+        h_alpha_alpha += da.dot(&da);
+    }
+    // Shape prior: weight · mean(β²) = Σ (√(weight/N) β)².
+    for b in 0..nb {
+        h[(nt + b, nt + b)] += prior_scale;
+        g[nt + b] += prior_scale * params.betas[b];
+    }
+    Ok(PersonSystem {
+        h,
+        g,
+        h_alpha,
+        g_alpha,
+        h_alpha_alpha,
+    })
+}
+
+fn apply(params: &BodyParams, set: &BodyParamSet, delta: &DVector<f64>) -> BodyParams {
+    let mut p = params.clone();
+    let mut k = 0;
+    if set.transl {
+        p.transl += Vector3::new(delta[0], delta[1], delta[2]);
+        k = 3;
+    }
+    if set.betas {
+        for b in p.betas.iter_mut() {
+            *b += delta[k];
+            k += 1;
+        }
+    }
+    for j in set.joints() {
+        p.pose[j] += Vector3::new(delta[k], delta[k + 1], delta[k + 2]);
+        k += 3;
+    }
+    p
+}
+
+/// Fits the bodies (and α when asked) to the keypoints with the cameras held.
+pub fn fit_bodies(
+    model: &BodyModel,
+    people: &[PersonViews],
+    params: &mut [BodyParams],
+    cameras: &[MetricCamera],
+    alpha: &mut f64,
+    options: &BodyFitOptions,
+) -> Result<BodyFitReport, SolverError> {
+    let count: usize = params.iter().map(|p| p.betas.len()).sum();
+    // d²/dβ² of weight · SHAPE_PRIOR · Σβ²/N is 2·weight/N; in Gauss–Newton form (½‖r‖²) the
+    // prior contributes weight·SHAPE_PRIOR/N·β to g and to H's diagonal, with the cost ×½ — we
+    // keep the cost unhalved and scale the data terms the same way, so both use J^T J and J^T r.
+    let prior_scale = if count > 0 {
+        options.weight * super::humans::SHAPE_PRIOR_WEIGHT / count as f64
+    } else {
+        0.0
+    };
+    let mut cost = human_objective(model, people, params, cameras, *alpha, options)?;
+    let initial_cost = cost;
+    let mut lambda = 1e-4;
+    let mut iterations = 0;
+    for _ in 0..options.max_iterations {
+        let systems = people
+            .par_iter()
+            .zip(params.par_iter())
+            .map(|(person, p)| {
+                person_system(model, person, p, cameras, *alpha, options, prior_scale)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        let mut improved = false;
+        for _ in 0..10 {
+            // Damped person blocks; Schur complement onto α.
+            let mut s_aa = 0.0;
+            let mut s_a = 0.0;
+            let mut solves = Vec::with_capacity(systems.len());
+            for sys in &systems {
+                let mut hd = sys.h.clone();
+                for k in 0..hd.nrows() {
+                    hd[(k, k)] += lambda * sys.h[(k, k)].max(1e-9);
+                }
+                let Some(chol) = hd.cholesky() else {
+                    solves.push(None);
+                    continue;
+                };
+                let inv_g = chol.solve(&sys.g);
+                let inv_ha = chol.solve(&sys.h_alpha);
+                s_aa += sys.h_alpha_alpha - sys.h_alpha.dot(&inv_ha);
+                s_a += sys.g_alpha - sys.h_alpha.dot(&inv_g);
+                solves.push(Some((inv_g, inv_ha)));
+            }
+            let delta_alpha = if options.fit_alpha {
+                let d = s_aa * (1.0 + lambda);
+                if d > 0.0 {
+                    -s_a / d
+                } else {
+                    0.0
+                }
+            } else {
+                0.0
+            };
+            let new_alpha = *alpha + delta_alpha;
+            let candidate: Vec<BodyParams> = params
+                .iter()
+                .zip(&solves)
+                .map(|(p, s)| match s {
+                    Some((inv_g, inv_ha)) => {
+                        apply(p, &options.params, &(-(inv_g + inv_ha * delta_alpha)))
+                    }
+                    None => p.clone(),
+                })
+                .collect();
+            let new_cost = human_objective(model, people, &candidate, cameras, new_alpha, options)?;
+            if new_cost.is_finite() && new_cost < cost && new_alpha > 0.0 {
+                let gain = cost - new_cost;
+                params.clone_from_slice(&candidate);
+                *alpha = new_alpha;
+                cost = new_cost;
+                lambda = (lambda * 0.3).max(1e-12);
+                improved = gain > options.relative_tolerance * cost;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        iterations += 1;
+        if !improved {
+            break;
+        }
+    }
+    Ok(BodyFitReport {
+        iterations,
+        initial_cost,
+        final_cost: cost,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::So3;
+    use crate::observation::PersonObservation;
+    use crate::solver::humans::view_keypoints;
+    use nalgebra::Vector2;
+
+    /// The assembled gradient J^T r of every parameter (and α) against central differences of
+    /// the objective (= ½ ∇ Σ r²).
+    #[test]
+    fn normal_equation_gradient_matches_finite_differences() {
+        let model = BodyModel::synthetic(300, 12, true, 60);
+        let cameras: Vec<MetricCamera> = (0..2)
+            .map(|c| MetricCamera {
+                rotation: So3::exp(&Vector3::new(0.1, 0.3 * c as f64, 0.0)),
+                centre: Vector3::new(0.4 * c as f64, 0.0, -1.0),
+                focal: 400.0,
+                principal_point: Vector2::new(256.0, 144.0),
+            })
+            .collect();
+        let alpha = 3.0;
+        let mut truth = BodyParams::rest(10);
+        truth.transl = Vector3::new(0.1, 0.0, 1.0);
+        for j in 0..NUM_JOINTS {
+            truth.pose[j] =
+                Vector3::new(0.1 * ((j % 3) as f64 - 1.0), 0.05, -0.03 * (j % 2) as f64);
+        }
+        let indices = stage_keypoints(true);
+        let kp = model.keypoints(&truth, &indices).unwrap();
+        let views: Vec<_> = cameras
+            .iter()
+            .enumerate()
+            .map(|(c, cam)| {
+                let keypoints = kp
+                    .positions
+                    .iter()
+                    .enumerate()
+                    .map(|(k, x)| {
+                        let p = super::super::humans::project(cam, alpha, x)
+                            .map_or(Vector2::new(-1.0, -1.0), |p| p.pixel);
+                        [
+                            (p.x + 3.0 * ((k % 5) as f64 - 2.0)) as f32,
+                            (p.y - 2.0 * ((k % 3) as f64 - 1.0)) as f32,
+                            0.9,
+                        ]
+                    })
+                    .collect();
+                let obs = PersonObservation {
+                    person_id: 1,
+                    bbox: [0.0, 0.0, 100.0, 250.0],
+                    score: 0.9,
+                    keypoints,
+                    body_init: None,
+                };
+                view_keypoints(c, &obs, [1.0, 1.0, 0.0, 0.0], 512, 288)
+            })
+            .collect();
+        let people = vec![PersonViews {
+            person_id: 1,
+            views,
+        }];
+        let mut start = truth.clone();
+        start
+            .betas
+            .iter_mut()
+            .enumerate()
+            .for_each(|(k, b)| *b = 0.1 * k as f64);
+        start.transl.x += 0.02;
+        let options = BodyFitOptions {
+            params: BodyParamSet::ALL,
+            all_keypoints: true,
+            ..BodyFitOptions::default()
+        };
+        let count = start.betas.len();
+        let prior_scale = options.weight * crate::solver::humans::SHAPE_PRIOR_WEIGHT / count as f64;
+        let sys = person_system(
+            &model,
+            &people[0],
+            &start,
+            &cameras,
+            alpha,
+            &options,
+            prior_scale,
+        )
+        .unwrap();
+        let h = 1e-6;
+        let cost = |p: &BodyParams, a: f64| {
+            human_objective(
+                &model,
+                &people,
+                std::slice::from_ref(p),
+                &cameras,
+                a,
+                &options,
+            )
+            .unwrap()
+        };
+        let mut worst: f64 = 0.0;
+        // Entries far below the gradient's size are compared at the gradient's scale.
+        let floor = 1e-3 * sys.g.amax();
+        for k in 0..sys.g.len() {
+            let mut e = DVector::zeros(sys.g.len());
+            e[k] = h;
+            let fd = (cost(&apply(&start, &options.params, &e), alpha)
+                - cost(&apply(&start, &options.params, &(-&e)), alpha))
+                / (2.0 * h)
+                / 2.0;
+            let err = (fd - sys.g[k]).abs() / sys.g[k].abs().max(fd.abs()).max(floor);
+            worst = worst.max(err);
+            assert!(
+                err < 1e-5,
+                "parameter {k}: analytic {} vs fd {fd}",
+                sys.g[k]
+            );
+        }
+        let fd = (cost(&start, alpha + h) - cost(&start, alpha - h)) / (2.0 * h) / 2.0;
+        assert!(
+            (fd - sys.g_alpha).abs() / fd.abs().max(1e-6) < 1e-5,
+            "α: {} vs {fd}",
+            sys.g_alpha
+        );
+        assert!(worst > 0.0);
+    }
+}
