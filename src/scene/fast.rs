@@ -58,7 +58,7 @@ const DEPTH_ITERATIONS: usize = 20;
 const DEPTH_TOLERANCE: f64 = 1e-9;
 
 /// One pass over every residual: the objective, and each pair side's IRLS moments.
-fn moments_pass(
+pub(crate) fn moments_pass(
     problem: &SceneProblem,
     state: &SceneState,
     world: &[Vec<Vector3<f64>>],
@@ -117,7 +117,7 @@ fn moments_pass(
 /// on the ray and h_e its distance, the cost is Σ w_e √(|u|²(d − t_e)² + h_e²): a convex 1-D
 /// problem, solved from the current depth by Newton steps, each replaced by the Weiszfeld step
 /// (a majorise–minimise step, always descending) when it would not lower the cost.
-fn depth_pass(problem: &SceneProblem, state: &SceneState, v: usize) -> Vec<f64> {
+pub(crate) fn depth_pass(problem: &SceneProblem, state: &SceneState, v: usize) -> Vec<f64> {
     let sides: Vec<(usize, usize)> = problem
         .pairs
         .iter()

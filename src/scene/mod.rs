@@ -3,9 +3,9 @@
 //! initialisation and two solvers of the same objective (`reference`: the release's Adam
 //! schedule; `fast`: block-exact closed forms).
 
-mod fast;
+pub(crate) mod fast;
 mod init;
-mod poses;
+pub(crate) mod poses;
 mod problem;
 mod reference;
 

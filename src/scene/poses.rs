@@ -145,7 +145,10 @@ pub(crate) fn block_matrix(view: &ViewParams, pair: &PairParams) -> Matrix3x7 {
 }
 
 /// ∂M/∂θ for the 8 view parameters (δ, C, log κ, log g) and the 7 pair parameters (δ, T, s).
-fn block_derivatives(view: &ViewParams, pair: &PairParams) -> ([Matrix3x7; 8], [Matrix3x7; 7]) {
+pub(crate) fn block_derivatives(
+    view: &ViewParams,
+    pair: &PairParams,
+) -> ([Matrix3x7; 8], [Matrix3x7; 7]) {
     let a = view.rotation.matrix();
     let kappa = view.log_kappa.exp();
     let g = view.log_g.exp();
@@ -192,7 +195,7 @@ pub(crate) struct PairBlock {
     pub sides: [SideMoments; 2],
 }
 
-fn total_cost(views: &[ViewParams], pairs: &[PairParams], blocks: &[PairBlock]) -> f64 {
+pub(crate) fn total_cost(views: &[ViewParams], pairs: &[PairParams], blocks: &[PairBlock]) -> f64 {
     blocks
         .iter()
         .zip(pairs)
@@ -202,7 +205,7 @@ fn total_cost(views: &[ViewParams], pairs: &[PairParams], blocks: &[PairBlock]) 
         .sum()
 }
 
-fn apply_view(v: &ViewParams, d: &[f64]) -> ViewParams {
+pub(crate) fn apply_view(v: &ViewParams, d: &[f64]) -> ViewParams {
     ViewParams {
         rotation: v
             .rotation
@@ -213,7 +216,7 @@ fn apply_view(v: &ViewParams, d: &[f64]) -> ViewParams {
     }
 }
 
-fn apply_pair(p: &PairParams, d: &[f64]) -> PairParams {
+pub(crate) fn apply_pair(p: &PairParams, d: &[f64]) -> PairParams {
     PairParams {
         rotation: p
             .rotation

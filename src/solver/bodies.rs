@@ -130,16 +130,31 @@ pub fn human_objective(
     Ok(options.weight * (data + super::humans::SHAPE_PRIOR_WEIGHT * prior))
 }
 
-/// One person's normal equations: H (p×p), g (p), and the coupling with α.
-struct PersonSystem {
-    h: DMatrix<f64>,
-    g: DVector<f64>,
-    h_alpha: DVector<f64>,
-    g_alpha: f64,
-    h_alpha_alpha: f64,
+/// One person's normal equations: H (p×p), g (p), the coupling with α, and, when asked, with
+/// each camera's 8 pose-block parameters (δ, C, log κ, log g; κ does not enter).
+pub(crate) struct PersonSystem {
+    pub h: DMatrix<f64>,
+    pub g: DVector<f64>,
+    pub h_alpha: DVector<f64>,
+    pub g_alpha: f64,
+    pub h_alpha_alpha: f64,
+    /// Per camera: H_person,camera (p×8), H_camera,camera (8×8), g_camera (8), H_camera,α (8).
+    pub cameras: Vec<Option<CameraCoupling>>,
 }
 
-fn person_system(
+/// A person's coupling with one camera.
+pub(crate) struct CameraCoupling {
+    pub h_pc: DMatrix<f64>,
+    pub h_cc: DMatrix<f64>,
+    pub g_c: DVector<f64>,
+    pub h_ca: DVector<f64>,
+}
+
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the problem data of one person block"
+)]
+pub(crate) fn person_system(
     model: &BodyModel,
     person: &PersonViews,
     params: &BodyParams,
@@ -147,6 +162,7 @@ fn person_system(
     alpha: f64,
     options: &BodyFitOptions,
     prior_scale: f64,
+    with_cameras: bool,
 ) -> Result<PersonSystem, SolverError> {
     let set = options.params;
     let nb = if set.betas { params.betas.len() } else { 0 };
@@ -166,6 +182,7 @@ fn person_system(
     let mut h_alpha = DVector::<f64>::zeros(dim);
     let (mut g_alpha, mut h_alpha_alpha) = (0.0, 0.0);
     let mut row = DMatrix::<f64>::zeros(2, dim);
+    let mut couplings: Vec<Option<CameraCoupling>> = (0..cameras.len()).map(|_| None).collect();
     for r in &residuals {
         row.fill(0.0);
         let (d_betas, d_pose, d_transl) = super::humans::body_blocks(r, &jac);
@@ -189,6 +206,22 @@ fn person_system(
         h_alpha += row_w.transpose() * da;
         g_alpha += da.dot(&res);
         h_alpha_alpha += da.dot(&da);
+        if with_cameras {
+            let mut jc = DMatrix::<f64>::zeros(2, 8);
+            jc.view_mut((0, 0), (2, 3)).copy_from(&(sw * r.d_rotation));
+            jc.view_mut((0, 3), (2, 3)).copy_from(&(sw * r.d_centre));
+            jc.view_mut((0, 7), (2, 1)).copy_from(&(sw * r.d_log_g));
+            let c = couplings[r.camera].get_or_insert_with(|| CameraCoupling {
+                h_pc: DMatrix::zeros(dim, 8),
+                h_cc: DMatrix::zeros(8, 8),
+                g_c: DVector::zeros(8),
+                h_ca: DVector::zeros(8),
+            });
+            c.h_pc += row_w.transpose() * &jc;
+            c.h_cc += jc.transpose() * &jc;
+            c.g_c += jc.transpose() * res;
+            c.h_ca += jc.transpose() * da;
+        }
     }
     // Shape prior: weight · mean(β²) = Σ (√(weight/N) β)².
     for b in 0..nb {
@@ -201,10 +234,11 @@ fn person_system(
         h_alpha,
         g_alpha,
         h_alpha_alpha,
+        cameras: couplings,
     })
 }
 
-fn apply(params: &BodyParams, set: &BodyParamSet, delta: &DVector<f64>) -> BodyParams {
+pub(crate) fn apply(params: &BodyParams, set: &BodyParamSet, delta: &DVector<f64>) -> BodyParams {
     let mut p = params.clone();
     let mut k = 0;
     if set.transl {
@@ -251,7 +285,16 @@ pub fn fit_bodies(
             .par_iter()
             .zip(params.par_iter())
             .map(|(person, p)| {
-                person_system(model, person, p, cameras, *alpha, options, prior_scale)
+                person_system(
+                    model,
+                    person,
+                    p,
+                    cameras,
+                    *alpha,
+                    options,
+                    prior_scale,
+                    false,
+                )
             })
             .collect::<Result<Vec<_>, _>>()?;
         let mut improved = false;
@@ -404,6 +447,7 @@ mod tests {
             alpha,
             &options,
             prior_scale,
+            true,
         )
         .unwrap();
         let h = 1e-6;

@@ -2,8 +2,10 @@
 //! world initialisation, and the solvers.
 
 pub mod bodies;
+pub mod cold;
 pub mod humans;
 pub mod init;
+pub mod joint;
 
 /// Errors at the solver boundary.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

@@ -1,0 +1,167 @@
+//! A cold solve of one timestamp with the fast solver, the release's three stages in order:
+//! scene alignment, world initialisation, stage 1 (bodies and α, cameras held), stage 2 (+ the
+//! scene, cameras, focals, global orientations; body and feet keypoints), stage 3 (+ body and
+//! hand poses; all 133 keypoints).
+
+use nalgebra::Vector2;
+
+use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
+use super::humans::{people_views, PersonViews};
+use super::init::{initialise_world, WorldInit};
+use super::joint::{cameras_of, solve_joint_stage, JointOptions, JointReport};
+use super::SolverError;
+use crate::body::{BodyModel, BodyParams};
+use crate::geometry::{Se3, Sim3};
+use crate::observation::Frame;
+use crate::scene::{align_fast, init_mst, FastOptions, SceneProblem, SceneState};
+
+/// The solution of one timestamp.
+#[derive(Debug, Clone)]
+pub struct ColdSolution {
+    pub problem: SceneProblem,
+    /// The scene at its own scale, in the reference camera's frame; metric = α × scene.
+    pub scene: SceneState,
+    pub alpha: f64,
+    /// Bodies in the metric world, in `person_ids` order.
+    pub person_ids: Vec<u32>,
+    pub bodies: Vec<BodyParams>,
+    pub init: WorldInit,
+    pub init_alpha: f64,
+    pub init_bodies: Vec<BodyParams>,
+    pub stage1: BodyFitReport,
+    pub stage2: JointReport,
+    pub stage3: JointReport,
+}
+
+impl ColdSolution {
+    /// Metric `camera_from_world` per camera.
+    pub fn camera_from_world(&self) -> Vec<Se3> {
+        self.scene
+            .world_from_camera
+            .iter()
+            .map(|c| Se3::new(c.rotation, self.alpha * c.translation).inverse())
+            .collect()
+    }
+}
+
+/// Each camera's crop, from a pair in which it is the first view.
+pub fn crops_from_pointmaps(camera_ids: &[String], frame: &Frame) -> Vec<[f64; 4]> {
+    camera_ids
+        .iter()
+        .map(|id| {
+            frame
+                .pointmaps
+                .iter()
+                .find(|p| &p.camera_i == id)
+                .map_or([1.0, 1.0, 0.0, 0.0], |p| p.crop.map(f64::from))
+        })
+        .collect()
+}
+
+/// Stage options of the release: factor on L_Humans, parameters, keypoints.
+fn stage(params: BodyParamSet, weight: f64, all_keypoints: bool) -> BodyFitOptions {
+    BodyFitOptions {
+        params,
+        fit_alpha: true,
+        all_keypoints,
+        weight,
+        ..BodyFitOptions::default()
+    }
+}
+
+/// Solves one timestamp from scratch with the fast solver.
+pub fn solve_cold(model: &BodyModel, frame: &Frame) -> Result<ColdSolution, SolverError> {
+    let ids: Vec<String> = frame.cameras.iter().map(|c| c.camera_id.clone()).collect();
+    let problem = SceneProblem::new(&ids, &frame.pointmaps)?;
+    let (mut scene, _) = align_fast(&problem, &init_mst(&problem)?, &FastOptions::default())?;
+    let crops = crops_from_pointmaps(&ids, frame);
+    let all_people = people_views(&frame.cameras, &crops, problem.width, problem.height);
+    let (cx, cy) = problem.principal_point();
+    let init = initialise_world(
+        model,
+        &all_people,
+        &scene.focal,
+        Vector2::new(cx, cy),
+        Some(&scene.world_from_camera),
+        0,
+        &ids,
+    )?;
+    // The world frame becomes the reference camera's (a rigid change: L_Places is unchanged).
+    let to_ref = scene.world_from_camera[0].inverse();
+    scene.world_from_camera = scene
+        .world_from_camera
+        .iter()
+        .map(|c| to_ref.compose(c))
+        .collect();
+    scene.world_from_pair = scene
+        .world_from_pair
+        .iter()
+        .map(|t| Sim3::from_se3(&to_ref).compose(t))
+        .collect();
+    let people: Vec<PersonViews> = all_people
+        .into_iter()
+        .filter(|p| init.people.iter().any(|(id, _)| *id == p.person_id))
+        .collect();
+    let person_ids: Vec<u32> = people.iter().map(|p| p.person_id).collect();
+    let mut bodies: Vec<BodyParams> = person_ids
+        .iter()
+        .filter_map(|id| {
+            init.people
+                .iter()
+                .find(|(pid, _)| pid == id)
+                .map(|(_, p)| p.clone())
+        })
+        .collect();
+    let init_bodies = bodies.clone();
+    let mut alpha = init.alpha;
+    let init_alpha = alpha;
+    let stage1 = fit_bodies(
+        model,
+        &people,
+        &mut bodies,
+        &cameras_of(&problem, &scene),
+        &mut alpha,
+        &stage(BodyParamSet::STAGE1, 5.0, false),
+    )?;
+    let joint = |bodies: BodyFitOptions| JointOptions {
+        bodies,
+        max_sweeps: 10,
+        lm_iterations: 20,
+        relative_tolerance: 1e-4,
+    };
+    let stage2_params = BodyParamSet {
+        global_orient: true,
+        ..BodyParamSet::STAGE1
+    };
+    let stage2 = solve_joint_stage(
+        model,
+        &people,
+        &mut bodies,
+        &problem,
+        &mut scene,
+        &mut alpha,
+        &joint(stage(stage2_params, 10.0, false)),
+    )?;
+    let stage3 = solve_joint_stage(
+        model,
+        &people,
+        &mut bodies,
+        &problem,
+        &mut scene,
+        &mut alpha,
+        &joint(stage(BodyParamSet::ALL, 5.0, true)),
+    )?;
+    Ok(ColdSolution {
+        problem,
+        scene,
+        alpha,
+        person_ids,
+        bodies,
+        init,
+        init_alpha,
+        init_bodies,
+        stage1,
+        stage2,
+        stage3,
+    })
+}

@@ -1,0 +1,467 @@
+//! The joint stages of the fast solver (stages 2 and 3 of DESIGN §5.4): weight · L_Humans +
+//! L_Places over cameras, focals, the scene and the bodies at once. Each sweep majorises
+//! L_Places by IRLS (as the scene's fast solver does), then solves one Levenberg–Marquardt
+//! problem over every camera (pose, focal, depth scale), every pair similarity, α and every
+//! body, eliminating pairs and people by Schur complements onto the cameras, α and the gauge
+//! multiplier; then the per-pixel depths in closed form.
+
+use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2, Vector3};
+use rayon::prelude::*;
+
+use super::bodies::{apply, human_objective, person_system, BodyFitOptions};
+use super::humans::{MetricCamera, PersonViews, SHAPE_PRIOR_WEIGHT};
+use super::SolverError;
+use crate::body::{BodyModel, BodyParams};
+use crate::geometry::{Se3, Sim3};
+use crate::scene::fast::{depth_pass, moments_pass};
+use crate::scene::poses::{
+    apply_pair, apply_view, block_derivatives, block_matrix, total_cost, PairBlock, PairParams,
+    ViewParams,
+};
+use crate::scene::{SceneProblem, SceneState, BASE_PAIR_SCALE};
+
+/// Options of a joint stage.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct JointOptions {
+    pub bodies: BodyFitOptions,
+    pub max_sweeps: usize,
+    pub lm_iterations: usize,
+    pub relative_tolerance: f64,
+}
+
+/// What a joint stage did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointReport {
+    pub sweeps: usize,
+    /// weight · L_Humans + L_Places after each sweep (the first entry before any).
+    pub objective_history: Vec<f64>,
+}
+
+fn metric_cameras(views: &[ViewParams], principal_point: Vector2<f64>) -> Vec<MetricCamera> {
+    views
+        .iter()
+        .map(|v| MetricCamera {
+            rotation: v.rotation,
+            centre: v.centre,
+            focal: (-v.log_g).exp(),
+            principal_point,
+        })
+        .collect()
+}
+
+/// The cameras of a scene state for the human terms.
+pub fn cameras_of(problem: &SceneProblem, state: &SceneState) -> Vec<MetricCamera> {
+    let (cx, cy) = problem.principal_point();
+    state
+        .world_from_camera
+        .iter()
+        .zip(&state.focal)
+        .map(|(c, &f)| MetricCamera {
+            rotation: c.rotation,
+            centre: c.translation,
+            focal: f,
+            principal_point: Vector2::new(cx, cy),
+        })
+        .collect()
+}
+
+/// The stage objective weight · L_Humans + L_Places.
+pub fn joint_objective(
+    model: &BodyModel,
+    people: &[PersonViews],
+    params: &[BodyParams],
+    problem: &SceneProblem,
+    state: &SceneState,
+    alpha: f64,
+    options: &BodyFitOptions,
+) -> Result<f64, SolverError> {
+    Ok(problem.objective(state)
+        + human_objective(
+            model,
+            people,
+            params,
+            &cameras_of(problem, state),
+            alpha,
+            options,
+        )?)
+}
+
+#[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
+fn surrogate_cost(
+    model: &BodyModel,
+    people: &[PersonViews],
+    params: &[BodyParams],
+    views: &[ViewParams],
+    pairs: &[PairParams],
+    blocks: &[PairBlock],
+    scene_scale: f64,
+    alpha: f64,
+    pp: Vector2<f64>,
+    options: &BodyFitOptions,
+) -> Result<f64, SolverError> {
+    Ok(scene_scale * total_cost(views, pairs, blocks)
+        + human_objective(
+            model,
+            people,
+            params,
+            &metric_cameras(views, pp),
+            alpha,
+            options,
+        )?)
+}
+
+/// One LM solve of the surrogate over cameras, pairs, α and bodies.
+#[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
+fn solve_block(
+    model: &BodyModel,
+    people: &[PersonViews],
+    params: &mut [BodyParams],
+    views: &mut [ViewParams],
+    pairs: &mut [PairParams],
+    alpha: &mut f64,
+    blocks: &[PairBlock],
+    scene_scale: f64,
+    sum_s: f64,
+    pp: Vector2<f64>,
+    options: &JointOptions,
+) -> Result<(), SolverError> {
+    let nv = views.len();
+    let dim_v = 8 * nv;
+    let ia = dim_v; // α
+    let im = dim_v + 1; // gauge multiplier
+    let count: usize = params.iter().map(|p| p.betas.len()).sum();
+    let bodies = &options.bodies;
+    let prior_scale = if count > 0 {
+        bodies.weight * SHAPE_PRIOR_WEIGHT / count as f64
+    } else {
+        0.0
+    };
+    let mut lambda = 1e-4;
+    let mut cost = surrogate_cost(
+        model,
+        people,
+        params,
+        views,
+        pairs,
+        blocks,
+        scene_scale,
+        *alpha,
+        pp,
+        bodies,
+    )?;
+    let sqrt_s = scene_scale.sqrt();
+    let e_s = SVector::<f64, 7>::from_fn(|k, _| if k == 6 { 1.0 } else { 0.0 });
+    for _ in 0..options.lm_iterations {
+        // Pair terms (scaled by the scene's normaliser).
+        let mut h_vv = DMatrix::<f64>::zeros(dim_v + 2, dim_v + 2);
+        let mut g = DVector::<f64>::zeros(dim_v + 2);
+        let mut pair_terms = Vec::with_capacity(blocks.len());
+        for (b, p) in blocks.iter().zip(pairs.iter()) {
+            let mut h_pp = SMatrix::<f64, 7, 7>::zeros();
+            let mut g_p = SVector::<f64, 7>::zeros();
+            let mut h_pv = [SMatrix::<f64, 7, 8>::zeros(); 2];
+            #[allow(
+                clippy::needless_range_loop,
+                reason = "side indexes the pair's sides and its couplings"
+            )]
+            for side in 0..2 {
+                let v = if side == 0 { b.i } else { b.j };
+                let f = &b.sides[side].factor;
+                let r = sqrt_s * block_matrix(&views[v], p) * f;
+                let (dv, dp) = block_derivatives(&views[v], p);
+                let jv: [SMatrix<f64, 3, 7>; 8] = std::array::from_fn(|k| sqrt_s * dv[k] * f);
+                let jp: [SMatrix<f64, 3, 7>; 7] = std::array::from_fn(|k| sqrt_s * dp[k] * f);
+                for a in 0..7 {
+                    g_p[a] += jp[a].dot(&r);
+                    for c in 0..7 {
+                        h_pp[(a, c)] += jp[a].dot(&jp[c]);
+                    }
+                    for c in 0..8 {
+                        h_pv[side][(a, c)] += jp[a].dot(&jv[c]);
+                    }
+                }
+                for a in 0..8 {
+                    g[8 * v + a] += jv[a].dot(&r);
+                    for c in 0..8 {
+                        h_vv[(8 * v + a, 8 * v + c)] += jv[a].dot(&jv[c]);
+                    }
+                }
+            }
+            pair_terms.push((h_pp, g_p, h_pv));
+        }
+        // Human terms.
+        let cams = metric_cameras(views, pp);
+        let systems = people
+            .par_iter()
+            .zip(params.par_iter())
+            .map(|(person, p)| {
+                person_system(model, person, p, &cams, *alpha, bodies, prior_scale, true)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        for sys in &systems {
+            if bodies.fit_alpha {
+                g[ia] += sys.g_alpha;
+                h_vv[(ia, ia)] += sys.h_alpha_alpha;
+            }
+            for (c, coupling) in sys.cameras.iter().enumerate() {
+                let Some(cp) = coupling else { continue };
+                for a in 0..8 {
+                    g[8 * c + a] += cp.g_c[a];
+                    if bodies.fit_alpha {
+                        h_vv[(8 * c + a, ia)] += cp.h_ca[a];
+                        h_vv[(ia, 8 * c + a)] += cp.h_ca[a];
+                    }
+                    for b in 0..8 {
+                        h_vv[(8 * c + a, 8 * c + b)] += cp.h_cc[(a, b)];
+                    }
+                }
+            }
+        }
+        let current_sum: f64 = pairs.iter().map(|p| p.s).sum();
+        let mut accepted = false;
+        for _ in 0..10 {
+            let mut reduced = h_vv.clone();
+            let mut rhs = -g.clone();
+            for a in 0..=ia {
+                reduced[(a, a)] += lambda * h_vv[(a, a)].max(1e-12) + 1e-12;
+            }
+            if !bodies.fit_alpha {
+                reduced[(ia, ia)] = 1.0;
+                rhs[ia] = 0.0;
+            }
+            rhs[im] = sum_s - current_sum;
+            // Eliminate pairs.
+            let mut pair_inverses = Vec::with_capacity(blocks.len());
+            for (b, (h_pp, g_p, h_pv)) in blocks.iter().zip(&pair_terms) {
+                let mut damped = *h_pp;
+                for k in 0..7 {
+                    damped[(k, k)] += lambda * h_pp[(k, k)].max(1e-12);
+                }
+                let inv = damped
+                    .try_inverse()
+                    .ok_or_else(|| SolverError::Scale("a pair block is singular".into()))?;
+                let vs = [b.i, b.j];
+                for (sa, &va) in vs.iter().enumerate() {
+                    let left = h_pv[sa].transpose() * inv;
+                    for (sb, &vb) in vs.iter().enumerate() {
+                        let block = left * h_pv[sb];
+                        for a in 0..8 {
+                            for c in 0..8 {
+                                reduced[(8 * va + a, 8 * vb + c)] -= block[(a, c)];
+                            }
+                        }
+                    }
+                    let coupling = left * e_s;
+                    let shift = left * g_p;
+                    for a in 0..8 {
+                        reduced[(8 * va + a, im)] -= coupling[a];
+                        reduced[(im, 8 * va + a)] -= coupling[a];
+                        rhs[8 * va + a] += shift[a];
+                    }
+                }
+                reduced[(im, im)] -= (e_s.transpose() * inv * e_s)[(0, 0)];
+                rhs[im] += (e_s.transpose() * inv * g_p)[(0, 0)];
+                pair_inverses.push(inv);
+            }
+            // Eliminate people.
+            let mut person_solves = Vec::with_capacity(systems.len());
+            for sys in &systems {
+                let mut hd = sys.h.clone();
+                for k in 0..hd.nrows() {
+                    hd[(k, k)] += lambda * sys.h[(k, k)].max(1e-9);
+                }
+                let chol = hd
+                    .cholesky()
+                    .ok_or_else(|| SolverError::Scale("a person block is singular".into()))?;
+                // Columns: each coupled camera's 8, then α.
+                let coupled: Vec<usize> = (0..nv).filter(|&c| sys.cameras[c].is_some()).collect();
+                let width = 8 * coupled.len() + 1;
+                let mut h_px = DMatrix::<f64>::zeros(sys.h.nrows(), width);
+                let mut index = Vec::with_capacity(width);
+                for (k, &c) in coupled.iter().enumerate() {
+                    if let Some(cp) = &sys.cameras[c] {
+                        h_px.view_mut((0, 8 * k), (sys.h.nrows(), 8))
+                            .copy_from(&cp.h_pc);
+                    }
+                    index.extend((0..8).map(|a| 8 * c + a));
+                }
+                if bodies.fit_alpha {
+                    h_px.set_column(width - 1, &sys.h_alpha);
+                }
+                index.push(ia);
+                let inv_hpx = chol.solve(&h_px);
+                let inv_g = chol.solve(&sys.g);
+                let schur = h_px.transpose() * &inv_hpx;
+                let shift = h_px.transpose() * &inv_g;
+                for (a, &ra) in index.iter().enumerate() {
+                    rhs[ra] += shift[a];
+                    for (b, &rb) in index.iter().enumerate() {
+                        reduced[(ra, rb)] -= schur[(a, b)];
+                    }
+                }
+                person_solves.push((inv_g, inv_hpx, index));
+            }
+            let Some(solution) = reduced.clone().lu().solve(&rhs) else {
+                lambda *= 10.0;
+                continue;
+            };
+            let dv = solution.rows(0, dim_v).into_owned();
+            let da = if bodies.fit_alpha { solution[ia] } else { 0.0 };
+            let mu = solution[im];
+            let new_views: Vec<ViewParams> = (0..nv)
+                .map(|v| apply_view(&views[v], dv.rows(8 * v, 8).as_slice()))
+                .collect();
+            let new_pairs: Vec<PairParams> = blocks
+                .iter()
+                .zip(&pair_terms)
+                .zip(&pair_inverses)
+                .zip(pairs.iter())
+                .map(|(((b, (_, g_p, h_pv)), inv), p)| {
+                    let dvi = SVector::<f64, 8>::from_column_slice(dv.rows(8 * b.i, 8).as_slice());
+                    let dvj = SVector::<f64, 8>::from_column_slice(dv.rows(8 * b.j, 8).as_slice());
+                    let dp = inv * (-g_p - h_pv[0] * dvi - h_pv[1] * dvj - e_s * mu);
+                    apply_pair(p, dp.as_slice())
+                })
+                .collect();
+            let new_params: Vec<BodyParams> = params
+                .iter()
+                .zip(&person_solves)
+                .map(|(p, (inv_g, inv_hpx, index))| {
+                    let x = DVector::from_iterator(
+                        index.len(),
+                        index
+                            .iter()
+                            .map(|&k| if k == ia { da } else { solution[k] }),
+                    );
+                    let delta = -(inv_g + inv_hpx * x);
+                    apply(p, &bodies.params, &delta)
+                })
+                .collect();
+            let new_alpha = *alpha + da;
+            let new_cost = surrogate_cost(
+                model,
+                people,
+                &new_params,
+                &new_views,
+                &new_pairs,
+                blocks,
+                scene_scale,
+                new_alpha,
+                pp,
+                bodies,
+            )?;
+            if new_cost.is_finite() && new_cost < cost && new_alpha > 0.0 {
+                let gain = cost - new_cost;
+                views.copy_from_slice(&new_views);
+                pairs.copy_from_slice(&new_pairs);
+                params.clone_from_slice(&new_params);
+                *alpha = new_alpha;
+                cost = new_cost;
+                lambda = (lambda * 0.3).max(1e-12);
+                accepted = gain > 1e-12 * cost;
+                break;
+            }
+            lambda *= 10.0;
+        }
+        if !accepted {
+            break;
+        }
+    }
+    Ok(())
+}
+
+/// Runs one joint stage from the given scene state, α and bodies, in place.
+#[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
+pub fn solve_joint_stage(
+    model: &BodyModel,
+    people: &[PersonViews],
+    params: &mut [BodyParams],
+    problem: &SceneProblem,
+    state: &mut SceneState,
+    alpha: &mut f64,
+    options: &JointOptions,
+) -> Result<JointReport, SolverError> {
+    let (cx, cy) = problem.principal_point();
+    let pp = Vector2::new(cx, cy);
+    let sum_s = problem.pairs.len() as f64 * BASE_PAIR_SCALE.ln();
+    // L_Places = Σ w‖r‖/A ≤ (1/A)·½ Σ (ω‖r‖² + w²/ω): the surrogate's variable part is Σω‖r‖²/(2A).
+    let scene_scale = 1.0 / (2.0 * problem.area());
+    let mut history = vec![joint_objective(
+        model,
+        people,
+        params,
+        problem,
+        state,
+        *alpha,
+        &options.bodies,
+    )?];
+    let mut sweeps = 0;
+    while sweeps < options.max_sweeps {
+        sweeps += 1;
+        let world: Vec<Vec<Vector3<f64>>> = (0..problem.num_cameras())
+            .map(|v| problem.world_points(state, v))
+            .collect();
+        let (_, blocks) = moments_pass(problem, state, &world);
+        let mut views: Vec<ViewParams> = (0..problem.num_cameras())
+            .map(|v| ViewParams {
+                rotation: state.world_from_camera[v].rotation,
+                centre: state.world_from_camera[v].translation,
+                log_kappa: 0.0,
+                log_g: -state.focal[v].ln(),
+            })
+            .collect();
+        let mut pairs: Vec<PairParams> = state
+            .world_from_pair
+            .iter()
+            .map(|t| PairParams {
+                rotation: t.rotation,
+                t: t.translation / t.scale,
+                s: t.scale.ln(),
+            })
+            .collect();
+        solve_block(
+            model,
+            people,
+            params,
+            &mut views,
+            &mut pairs,
+            alpha,
+            &blocks,
+            scene_scale,
+            sum_s,
+            pp,
+            options,
+        )?;
+        for (v, p) in views.iter().enumerate() {
+            state.world_from_camera[v] = Se3::new(p.rotation, p.centre);
+            state.focal[v] = (-p.log_g).exp();
+            let kappa = p.log_kappa.exp();
+            state.depth[v].iter_mut().for_each(|d| *d *= kappa);
+        }
+        for (e, p) in pairs.iter().enumerate() {
+            let sigma = p.s.exp();
+            state.world_from_pair[e] = Sim3::new(sigma, p.rotation, sigma * p.t);
+        }
+        state.depth = (0..problem.num_cameras())
+            .map(|v| depth_pass(problem, state, v))
+            .collect();
+        let objective = joint_objective(
+            model,
+            people,
+            params,
+            problem,
+            state,
+            *alpha,
+            &options.bodies,
+        )?;
+        let previous = *history.last().unwrap_or(&objective);
+        history.push(objective);
+        if previous - objective < options.relative_tolerance * previous {
+            break;
+        }
+    }
+    Ok(JointReport {
+        sweeps,
+        objective_history: history,
+    })
+}
