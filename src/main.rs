@@ -151,6 +151,9 @@ struct BenchArgs {
     /// Also run the scaling table (bench scene: 2–16 cameras × three resolutions; minutes).
     #[arg(long)]
     scaling: bool,
+    /// Noise scale of the simulated inputs (bench solve).
+    #[arg(long, value_name = "N", default_value_t = 1.0)]
+    noise: f64,
 }
 
 #[derive(Debug, Args)]
@@ -273,11 +276,6 @@ struct Issue {
     title: &'static str,
 }
 
-const ISSUE_SOLVER: Issue = Issue {
-    number: 5,
-    title:
-        "HSfM: world initialisation, joint optimisation of people, places and cameras, warm start",
-};
 const ISSUE_BAGS: Issue = Issue {
     number: 6,
     title:
@@ -353,10 +351,33 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             print_report(&report, json)?;
             Ok(Outcome::Done)
         }
+        Command::Bench(BenchArgs {
+            target: BenchTarget::Solve,
+            preset,
+            seeds,
+            json,
+            body_model,
+            noise,
+            ..
+        }) => {
+            let body = match body_model {
+                Some(path) => hsfm::body::BodyModel::load(&path)?,
+                None => hsfm::body::BodyModel::open_body()?,
+            };
+            let options = hsfm::bench::SolveBenchOptions {
+                preset: preset.unwrap_or_else(|| "rig4".into()),
+                seeds: seeds.map_or(0..20, |s| s.0),
+                noise,
+            };
+            let report = hsfm::bench::bench_solve(&options, &body)?;
+            print_report(&report, json)?;
+            Ok(Outcome::Done)
+        }
         Command::Bench(BenchArgs { target, .. }) => {
             let issue = match target {
-                BenchTarget::Body | BenchTarget::Scene => unreachable!("handled above"),
-                BenchTarget::Solve => ISSUE_SOLVER,
+                BenchTarget::Body | BenchTarget::Scene | BenchTarget::Solve => {
+                    unreachable!("handled above")
+                }
                 BenchTarget::Replay => ISSUE_BAGS,
                 BenchTarget::Node => ISSUE_NODE,
             };

@@ -59,7 +59,7 @@ fn unbuilt_subcommands_exit_3_and_say_so() {
         ],
         &["eval", "out.mcap", "--json"],
         &[
-            "bench", "solve", "--preset", "rig4", "--seeds", "0..4", "--json",
+            "bench", "replay", "--preset", "rig4", "--seeds", "0..4", "--json",
         ],
         &["node", "--ros-args", "-p", "world_frame:=w"],
         &["feed", "in.mcap", "--transport", "iceoryx2"],

@@ -3,9 +3,11 @@
 
 mod body;
 mod scene;
+mod solve;
 
 pub use body::{bench_body, BodyBenchReport};
 pub use scene::{bench_scene, SceneBenchOptions, SceneBenchReport};
+pub use solve::{bench_solve, SolveBenchOptions, SolveBenchReport};
 
 /// Errors of a benchmark run.
 #[derive(Debug, thiserror::Error)]
@@ -18,6 +20,8 @@ pub enum BenchError {
     Scene(#[from] crate::scene::SceneError),
     #[error(transparent)]
     Metrics(#[from] crate::metrics::MetricsError),
+    #[error(transparent)]
+    Solver(#[from] crate::solver::SolverError),
 }
 
 use std::time::Instant;

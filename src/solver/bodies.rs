@@ -181,46 +181,67 @@ pub(crate) fn person_system(
     let mut g = DVector::<f64>::zeros(dim);
     let mut h_alpha = DVector::<f64>::zeros(dim);
     let (mut g_alpha, mut h_alpha_alpha) = (0.0, 0.0);
-    let mut row = DMatrix::<f64>::zeros(2, dim);
     let mut couplings: Vec<Option<CameraCoupling>> = (0..cameras.len()).map(|_| None).collect();
+    // Each residual touches the translation, the betas and its keypoint's chain of joints only:
+    // accumulate over those columns (a sparse row), not the whole width.
+    let mut cols: Vec<(usize, [f64; 2])> = Vec::with_capacity(3 + nb + 3 * 16);
     for r in &residuals {
-        row.fill(0.0);
+        cols.clear();
         let (d_betas, d_pose, d_transl) = super::humans::body_blocks(r, &jac);
         if set.transl {
-            row.view_mut((0, 0), (2, 3)).copy_from(&d_transl);
+            for k in 0..3 {
+                cols.push((k, [sw * d_transl[(0, k)], sw * d_transl[(1, k)]]));
+            }
         }
         for (b, d) in d_betas.iter().take(nb).enumerate() {
-            row[(0, nt + b)] = d[0];
-            row[(1, nt + b)] = d[1];
+            cols.push((nt + b, [sw * d[0], sw * d[1]]));
         }
         for (j, block) in &d_pose {
             if slot[*j] != usize::MAX {
-                row.view_mut((0, slot[*j]), (2, 3)).copy_from(block);
+                for k in 0..3 {
+                    cols.push((slot[*j] + k, [sw * block[(0, k)], sw * block[(1, k)]]));
+                }
             }
         }
-        let row_w = sw * &row;
         let res = sw * r.residual;
         let da = sw * r.d_alpha;
-        h += row_w.transpose() * &row_w;
-        g += row_w.transpose() * res;
-        h_alpha += row_w.transpose() * da;
+        for &(ca, va) in &cols {
+            g[ca] += va[0] * res.x + va[1] * res.y;
+            h_alpha[ca] += va[0] * da.x + va[1] * da.y;
+            for &(cb, vb) in &cols {
+                h[(ca, cb)] += va[0] * vb[0] + va[1] * vb[1];
+            }
+        }
         g_alpha += da.dot(&res);
         h_alpha_alpha += da.dot(&da);
         if with_cameras {
-            let mut jc = DMatrix::<f64>::zeros(2, 8);
-            jc.view_mut((0, 0), (2, 3)).copy_from(&(sw * r.d_rotation));
-            jc.view_mut((0, 3), (2, 3)).copy_from(&(sw * r.d_centre));
-            jc.view_mut((0, 7), (2, 1)).copy_from(&(sw * r.d_log_g));
+            let mut jc = nalgebra::SMatrix::<f64, 2, 8>::zeros();
+            jc.fixed_view_mut::<2, 3>(0, 0)
+                .copy_from(&(sw * r.d_rotation));
+            jc.fixed_view_mut::<2, 3>(0, 3)
+                .copy_from(&(sw * r.d_centre));
+            jc.fixed_view_mut::<2, 1>(0, 7).copy_from(&(sw * r.d_log_g));
             let c = couplings[r.camera].get_or_insert_with(|| CameraCoupling {
                 h_pc: DMatrix::zeros(dim, 8),
                 h_cc: DMatrix::zeros(8, 8),
                 g_c: DVector::zeros(8),
                 h_ca: DVector::zeros(8),
             });
-            c.h_pc += row_w.transpose() * &jc;
-            c.h_cc += jc.transpose() * &jc;
-            c.g_c += jc.transpose() * res;
-            c.h_ca += jc.transpose() * da;
+            for &(ca, va) in &cols {
+                for k in 0..8 {
+                    c.h_pc[(ca, k)] += va[0] * jc[(0, k)] + va[1] * jc[(1, k)];
+                }
+            }
+            let jtj = jc.transpose() * jc;
+            let jtr = jc.transpose() * res;
+            let jta = jc.transpose() * da;
+            for a in 0..8 {
+                c.g_c[a] += jtr[a];
+                c.h_ca[a] += jta[a];
+                for b in 0..8 {
+                    c.h_cc[(a, b)] += jtj[(a, b)];
+                }
+            }
         }
     }
     // Shape prior: weight · mean(β²) = Σ (√(weight/N) β)².

@@ -15,6 +15,9 @@ use crate::geometry::{Se3, Sim3};
 use crate::observation::Frame;
 use crate::scene::{align_fast, init_mst, FastOptions, SceneProblem, SceneState};
 
+/// Stages 2 and 3 run on every this-many-th pixel and row before a full-resolution pass.
+const COARSE_STRIDE: usize = 4;
+
 /// The solution of one timestamp.
 #[derive(Debug, Clone)]
 pub struct ColdSolution {
@@ -133,24 +136,70 @@ pub fn solve_cold(model: &BodyModel, frame: &Frame) -> Result<ColdSolution, Solv
         global_orient: true,
         ..BodyParamSet::STAGE1
     };
+    // Stages 2 and 3 on every 4th pixel and row (the scene terms still pool ~10⁴ pixels per
+    // pair side), then the full-resolution depths and one last full-resolution sweep.
+    let (coarse, kept) = problem.subsampled(COARSE_STRIDE);
+    let mut coarse_scene = SceneState {
+        depth: scene
+            .depth
+            .iter()
+            .map(|d| kept.iter().map(|&k| d[k]).collect())
+            .collect(),
+        ..scene.clone()
+    };
     let stage2 = solve_joint_stage(
         model,
         &people,
         &mut bodies,
-        &problem,
-        &mut scene,
+        &coarse,
+        &mut coarse_scene,
         &mut alpha,
         &joint(stage(stage2_params, 10.0, false)),
     )?;
-    let stage3 = solve_joint_stage(
+    let mut stage3 = solve_joint_stage(
+        model,
+        &people,
+        &mut bodies,
+        &coarse,
+        &mut coarse_scene,
+        &mut alpha,
+        &joint(stage(BodyParamSet::ALL, 5.0, true)),
+    )?;
+    // Carry the cameras, focals and pairs up; each view's depths keep their coarse change of scale.
+    let depth_scale: Vec<f64> = (0..problem.num_cameras())
+        .map(|v| {
+            let log_ratio: f64 = kept
+                .iter()
+                .enumerate()
+                .map(|(i, &k)| (coarse_scene.depth[v][i] / scene.depth[v][k]).ln())
+                .sum::<f64>()
+                / kept.len() as f64;
+            log_ratio.exp()
+        })
+        .collect();
+    scene.world_from_camera = coarse_scene.world_from_camera;
+    scene.focal = coarse_scene.focal;
+    scene.world_from_pair = coarse_scene.world_from_pair;
+    for (d, s) in scene.depth.iter_mut().zip(&depth_scale) {
+        d.iter_mut().for_each(|x| *x *= s);
+    }
+    scene.depth = (0..problem.num_cameras())
+        .map(|v| crate::scene::fast::depth_pass(&problem, &scene, v))
+        .collect();
+    let last = solve_joint_stage(
         model,
         &people,
         &mut bodies,
         &problem,
         &mut scene,
         &mut alpha,
-        &joint(stage(BodyParamSet::ALL, 5.0, true)),
+        &JointOptions {
+            max_sweeps: 1,
+            ..joint(stage(BodyParamSet::ALL, 5.0, true))
+        },
     )?;
+    stage3.sweeps += last.sweeps;
+    stage3.objective_history.extend(last.objective_history);
     Ok(ColdSolution {
         problem,
         scene,
