@@ -70,3 +70,60 @@ fn cold_solve_improves_on_the_world_initialisation() {
     assert!(w1 < w0, "W-MPJPE {w0} → {w1}");
     assert!(after.rra[0].unwrap() >= 0.95);
 }
+
+#[test]
+fn a_warm_keypoints_only_timestamp_follows_the_people() {
+    let body = BodyModel::open_body().unwrap();
+    let mut config = SimConfig::preset("rig4").unwrap();
+    config.fps = 10.0;
+    config.seconds = 0.25;
+    config.pointmap_every_s = 0.0;
+    config.images = false;
+    config.pointmap_size = PointmapSize::Fixed {
+        width: 256,
+        height: 144,
+    };
+    let sim = Simulation::new(config, &body, 3).unwrap();
+    let first = sim.frame(0).unwrap();
+    let next = sim.frame(1).unwrap();
+    assert!(next.frame.pointmaps.is_empty());
+    let cold = solve_cold(&body, &first.frame).unwrap();
+    let warm =
+        hsfm::solver::warm::solve_keypoints_only(&body, &next.frame, &cold, &cold.bodies).unwrap();
+    assert_eq!(warm.person_ids, cold.person_ids);
+    assert!(
+        warm.report.final_cost < warm.report.initial_cost,
+        "{:?}",
+        warm.report
+    );
+    // W-MPJPE at frame 1 (warm) is close to the cold solve's at frame 0.
+    let coco: Vec<usize> = (0..COCO17_COUNT).collect();
+    let w_mpjpe = |bodies: &[hsfm::body::BodyParams], truth: &hsfm::sim::FrameTruth| {
+        let pred: Vec<_> = bodies
+            .iter()
+            .map(|p| body.keypoints(p, &coco).unwrap().positions)
+            .collect();
+        let true_joints: Vec<_> = warm
+            .person_ids
+            .iter()
+            .map(|id| truth.person(*id).unwrap().coco17())
+            .collect();
+        let e = hsfm::metrics::w_mpjpe_errors(
+            &cold.camera_from_world(),
+            &truth.camera_from_world,
+            &pred,
+            &true_joints,
+        )
+        .unwrap();
+        e.iter().sum::<f64>() / e.len() as f64
+    };
+    let (w0, w1) = (
+        w_mpjpe(&cold.bodies, &first.truth),
+        w_mpjpe(&warm.bodies, &next.truth),
+    );
+    eprintln!("W-MPJPE cold {w0:.4} m, warm {w1:.4} m");
+    assert!(w1 < w0 + 0.05, "warm {w1} vs cold {w0}");
+    // Without the warm solve (last bodies as they were) the error is larger: the people moved.
+    let stale = w_mpjpe(&cold.bodies, &next.truth);
+    assert!(w1 <= stale + 1e-9, "warm {w1} vs stale {stale}");
+}

@@ -14,6 +14,10 @@ use crate::geometry::Se3;
 use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use crate::sim::{SimConfig, Simulation};
 use crate::solver::cold::solve_cold;
+use crate::solver::warm::solve_keypoints_only;
+
+/// Keypoints-only timestamps solved warm after each cold solve.
+const WARM_FRAMES: usize = 10;
 
 /// What to run.
 #[derive(Debug, Clone, PartialEq)]
@@ -39,6 +43,12 @@ pub struct SolveBenchReport {
     pub rows: Vec<MethodRow>,
     pub solve_s_median: f64,
     pub solve_s_max: f64,
+    /// Warm keypoints-only timestamps after each cold solve (10 per seed at 10 Hz).
+    pub warm_timestamps: usize,
+    pub warm_ms_p50: f64,
+    pub warm_ms_p95: f64,
+    /// W-MPJPE over the warm timestamps, cameras from the cold solve.
+    pub warm_w_mpjpe_m: Option<f64>,
     pub peak_memory_mib: Option<f64>,
 }
 
@@ -60,15 +70,46 @@ pub fn bench_solve(
     let (mut init_cams, mut init_joints, mut fast_cams, mut fast_joints) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut times = Vec::new();
+    let (mut warm_ms, mut warm_cams, mut warm_joints, mut warm_truth_cams, mut warm_truth): (
+        Vec<f64>,
+        Vec<Vec<Se3>>,
+        Vec<Vec<Vec<Vector3<f64>>>>,
+        Vec<Vec<Se3>>,
+        Vec<Vec<Vec<Vector3<f64>>>>,
+    ) = Default::default();
     for seed in options.seeds.clone() {
         let mut config = SimConfig::preset(&options.preset)?;
         config.noise = options.noise;
-        config.seconds = 0.0;
+        config.fps = 10.0;
+        config.seconds = (WARM_FRAMES as f64 + 0.5) / config.fps;
+        config.pointmap_every_s = 0.0;
         config.images = false;
-        let frame = Simulation::new(config, body, seed)?.frame(0)?;
+        let sim = Simulation::new(config, body, seed)?;
+        let frame = sim.frame(0)?;
         let t = Instant::now();
         let solution = solve_cold(body, &frame.frame)?;
         times.push(t.elapsed().as_secs_f64());
+        // Warm keypoints-only timestamps on the cold solve's scene.
+        let mut bodies = solution.bodies.clone();
+        for k in 1..=WARM_FRAMES.min(sim.num_frames().saturating_sub(1)) {
+            let next = sim.frame(k)?;
+            let t = Instant::now();
+            let warm = solve_keypoints_only(body, &next.frame, &solution, &bodies)?;
+            warm_ms.push(t.elapsed().as_secs_f64() * 1e3);
+            if warm.person_ids == solution.person_ids {
+                bodies = warm.bodies;
+            }
+            warm_cams.push(solution.camera_from_world());
+            warm_joints.push(joints(body, &bodies)?);
+            warm_truth_cams.push(next.truth.camera_from_world.clone());
+            warm_truth.push(
+                solution
+                    .person_ids
+                    .iter()
+                    .filter_map(|id| next.truth.person(*id).map(|p| p.coco17()))
+                    .collect(),
+            );
+        }
         let metric = |cams: &[Se3], alpha: f64| -> Vec<Se3> {
             cams.iter()
                 .map(|c| Se3::new(c.rotation, alpha * c.translation).inverse())
@@ -113,6 +154,25 @@ pub fn bench_solve(
             metrics: report(&fast_cams, &fast_joints)?,
         },
     ];
+    let warm_frames: Vec<EvalFrame> = (0..warm_cams.len())
+        .map(|k| EvalFrame {
+            pred_camera_from_world: &warm_cams[k],
+            true_camera_from_world: &warm_truth_cams[k],
+            pred_joints: &warm_joints[k],
+            true_joints: &warm_truth[k],
+        })
+        .collect();
+    let warm_w_mpjpe_m = if warm_frames.is_empty() {
+        None
+    } else {
+        MetricsReport::evaluate(&warm_frames, &MetricsConfig::default())?.w_mpjpe_m
+    };
+    warm_ms.sort_by(f64::total_cmp);
+    let pct = |v: &[f64], q: f64| {
+        v.get(((v.len() as f64 * q) as usize).min(v.len().saturating_sub(1)))
+            .copied()
+            .unwrap_or(f64::NAN)
+    };
     let mut sorted = times.clone();
     sorted.sort_by(f64::total_cmp);
     Ok(SolveBenchReport {
@@ -122,6 +182,10 @@ pub fn bench_solve(
         rows,
         solve_s_median: sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN),
         solve_s_max: sorted.last().copied().unwrap_or(f64::NAN),
+        warm_timestamps: warm_ms.len(),
+        warm_ms_p50: pct(&warm_ms, 0.5),
+        warm_ms_p95: pct(&warm_ms, 0.95),
+        warm_w_mpjpe_m,
         peak_memory_mib: peak_memory_mib(),
     })
 }
@@ -170,6 +234,14 @@ impl fmt::Display for SolveBenchReport {
             f,
             "  fast cold solve: median {:.2} s, max {:.2} s per timestamp",
             self.solve_s_median, self.solve_s_max
+        )?;
+        writeln!(
+            f,
+            "  warm keypoints-only timestamps: {} at median {:.1} ms, p95 {:.1} ms; W-MPJPE {}",
+            self.warm_timestamps,
+            self.warm_ms_p50,
+            self.warm_ms_p95,
+            opt(self.warm_w_mpjpe_m)
         )?;
         if let Some(m) = self.peak_memory_mib {
             writeln!(f, "  peak memory: {m:.0} MiB")?;

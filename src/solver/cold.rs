@@ -22,6 +22,8 @@ const COARSE_STRIDE: usize = 4;
 #[derive(Debug, Clone)]
 pub struct ColdSolution {
     pub problem: SceneProblem,
+    /// Each camera's crop (image → pointmap pixels).
+    pub crops: Vec<[f64; 4]>,
     /// The scene at its own scale, in the reference camera's frame; metric = α × scene.
     pub scene: SceneState,
     pub alpha: f64,
@@ -202,6 +204,7 @@ pub fn solve_cold(model: &BodyModel, frame: &Frame) -> Result<ColdSolution, Solv
     stage3.objective_history.extend(last.objective_history);
     Ok(ColdSolution {
         problem,
+        crops,
         scene,
         alpha,
         person_ids,

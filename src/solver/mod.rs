@@ -6,6 +6,7 @@ pub mod cold;
 pub mod humans;
 pub mod init;
 pub mod joint;
+pub mod warm;
 
 /// Errors at the solver boundary.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
