@@ -19,6 +19,9 @@ use crate::solver::warm::solve_keypoints_only;
 /// Keypoints-only timestamps solved warm after each cold solve.
 const WARM_FRAMES: usize = 10;
 
+/// Joints of several people, one list per person.
+type PeopleJoints = Vec<Vec<Vector3<f64>>>;
+
 /// What to run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SolveBenchOptions {
@@ -70,13 +73,11 @@ pub fn bench_solve(
     let (mut init_cams, mut init_joints, mut fast_cams, mut fast_joints) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut times = Vec::new();
-    let (mut warm_ms, mut warm_cams, mut warm_joints, mut warm_truth_cams, mut warm_truth): (
-        Vec<f64>,
-        Vec<Vec<Se3>>,
-        Vec<Vec<Vec<Vector3<f64>>>>,
-        Vec<Vec<Se3>>,
-        Vec<Vec<Vec<Vector3<f64>>>>,
-    ) = Default::default();
+    let mut warm_ms: Vec<f64> = Vec::new();
+    let (mut warm_cams, mut warm_truth_cams): (Vec<Vec<Se3>>, Vec<Vec<Se3>>) =
+        (Vec::new(), Vec::new());
+    let (mut warm_joints, mut warm_truth): (Vec<PeopleJoints>, Vec<PeopleJoints>) =
+        (Vec::new(), Vec::new());
     for seed in options.seeds.clone() {
         let mut config = SimConfig::preset(&options.preset)?;
         config.noise = options.noise;
