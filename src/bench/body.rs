@@ -162,6 +162,10 @@ impl fmt::Display for BodyBenchReport {
                     &m.keypoints_jacobians_1_person,
                 ),
                 (
+                    "23 body+feet keypoints + Jacobians, 1 person",
+                    &m.body_feet_keypoints_jacobians_1_person,
+                ),
+                (
                     "133 keypoints + Jacobians, 4 people",
                     &m.keypoints_jacobians_4_people,
                 ),

@@ -9,10 +9,9 @@
 use nalgebra::{Vector3, Vector6};
 use rayon::prelude::*;
 
-use super::poses::{solve_pose_block, MomentAccumulator, PairBlock, PairParams, ViewParams};
+use super::poses::{params_of, solve_pose_block, write_back, MomentAccumulator, PairBlock};
 use super::problem::{to_f64, SceneProblem, SceneState, BASE_PAIR_SCALE};
 use super::SceneError;
-use crate::geometry::{Se3, Sim3};
 
 /// Options of the fast solver.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -227,23 +226,7 @@ fn sweeps(
             break;
         }
         count += 1;
-        let mut views: Vec<ViewParams> = (0..problem.num_cameras())
-            .map(|v| ViewParams {
-                rotation: state.world_from_camera[v].rotation,
-                centre: state.world_from_camera[v].translation,
-                log_kappa: 0.0,
-                log_g: -state.focal[v].ln(),
-            })
-            .collect();
-        let mut pairs: Vec<PairParams> = state
-            .world_from_pair
-            .iter()
-            .map(|t| PairParams {
-                rotation: t.rotation,
-                t: t.translation / t.scale,
-                s: t.scale.ln(),
-            })
-            .collect();
+        let (mut views, mut pairs) = params_of(state);
         solve_pose_block(
             &mut views,
             &mut pairs,
@@ -251,16 +234,7 @@ fn sweeps(
             sum_s,
             options.pose_iterations,
         );
-        for (v, p) in views.iter().enumerate() {
-            state.world_from_camera[v] = Se3::new(p.rotation, p.centre);
-            state.focal[v] = (-p.log_g).exp();
-            let kappa = p.log_kappa.exp();
-            state.depth[v].iter_mut().for_each(|d| *d *= kappa);
-        }
-        for (e, p) in pairs.iter().enumerate() {
-            let sigma = p.s.exp();
-            state.world_from_pair[e] = Sim3::new(sigma, p.rotation, sigma * p.t);
-        }
+        write_back(state, &views, &pairs);
         state.depth = (0..problem.num_cameras())
             .map(|v| depth_pass(problem, state, v))
             .collect();
@@ -438,26 +412,12 @@ mod brute_force {
         let world: Vec<Vec<Vector3<f64>>> =
             (0..3).map(|v| problem.world_points(&state, v)).collect();
         let (_, blocks) = moments_pass(&problem, &state, &world);
-        let mut views: Vec<ViewParams> = (0..3)
-            .map(|v| ViewParams {
-                rotation: state.world_from_camera[v].rotation,
-                centre: state.world_from_camera[v].translation,
-                log_kappa: 0.0,
-                log_g: -state.focal[v].ln(),
-            })
-            .collect();
-        let mut pairs: Vec<PairParams> = state
-            .world_from_pair
-            .iter()
-            .map(|t| PairParams {
-                rotation: t.rotation,
-                t: t.translation / t.scale,
-                s: t.scale.ln(),
-            })
-            .collect();
+        let (mut views, mut pairs) = params_of(&state);
         let sum_s: f64 = pairs.iter().map(|p| p.s).sum();
         solve_pose_block(&mut views, &mut pairs, &blocks, sum_s, 200);
-        let cost = |views: &[ViewParams], pairs: &[PairParams]| -> f64 {
+        let cost = |views: &[super::super::poses::ViewParams],
+                    pairs: &[super::super::poses::PairParams]|
+         -> f64 {
             blocks
                 .iter()
                 .zip(pairs)

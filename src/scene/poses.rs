@@ -31,6 +31,49 @@ pub(crate) struct PairParams {
     pub s: f64,
 }
 
+/// The block parameters of a scene state (depth scales start at 1).
+pub(crate) fn params_of(state: &crate::scene::SceneState) -> (Vec<ViewParams>, Vec<PairParams>) {
+    let views = state
+        .world_from_camera
+        .iter()
+        .zip(&state.focal)
+        .map(|(c, f)| ViewParams {
+            rotation: c.rotation,
+            centre: c.translation,
+            log_kappa: 0.0,
+            log_g: -f.ln(),
+        })
+        .collect();
+    let pairs = state
+        .world_from_pair
+        .iter()
+        .map(|t| PairParams {
+            rotation: t.rotation,
+            t: t.translation / t.scale,
+            s: t.scale.ln(),
+        })
+        .collect();
+    (views, pairs)
+}
+
+/// Writes block parameters back into a scene state (the depth maps take their scales).
+pub(crate) fn write_back(
+    state: &mut crate::scene::SceneState,
+    views: &[ViewParams],
+    pairs: &[PairParams],
+) {
+    for (v, p) in views.iter().enumerate() {
+        state.world_from_camera[v] = crate::geometry::Se3::new(p.rotation, p.centre);
+        state.focal[v] = (-p.log_g).exp();
+        let kappa = p.log_kappa.exp();
+        state.depth[v].iter_mut().for_each(|d| *d *= kappa);
+    }
+    for (e, p) in pairs.iter().enumerate() {
+        let sigma = p.s.exp();
+        state.world_from_pair[e] = crate::geometry::Sim3::new(sigma, p.rotation, sigma * p.t);
+    }
+}
+
 /// One pair side's weighted moments, factorised: Σ_px ω [u;1][u;1]ᵀ = F Fᵀ.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct SideMoments {

@@ -12,11 +12,10 @@ use super::bodies::{apply, human_objective, person_system, BodyFitOptions};
 use super::humans::{MetricCamera, PersonViews, SHAPE_PRIOR_WEIGHT};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams};
-use crate::geometry::{Se3, Sim3};
 use crate::scene::fast::{depth_pass, moments_pass};
 use crate::scene::poses::{
-    apply_pair, apply_view, block_derivatives, block_matrix, total_cost, PairBlock, PairParams,
-    ViewParams,
+    apply_pair, apply_view, block_derivatives, block_matrix, params_of, total_cost, write_back,
+    PairBlock, PairParams, ViewParams,
 };
 use crate::scene::{SceneProblem, SceneState, BASE_PAIR_SCALE};
 
@@ -402,23 +401,7 @@ pub fn solve_joint_stage(
             .map(|v| problem.world_points(state, v))
             .collect();
         let (_, blocks) = moments_pass(problem, state, &world);
-        let mut views: Vec<ViewParams> = (0..problem.num_cameras())
-            .map(|v| ViewParams {
-                rotation: state.world_from_camera[v].rotation,
-                centre: state.world_from_camera[v].translation,
-                log_kappa: 0.0,
-                log_g: -state.focal[v].ln(),
-            })
-            .collect();
-        let mut pairs: Vec<PairParams> = state
-            .world_from_pair
-            .iter()
-            .map(|t| PairParams {
-                rotation: t.rotation,
-                t: t.translation / t.scale,
-                s: t.scale.ln(),
-            })
-            .collect();
+        let (mut views, mut pairs) = params_of(state);
         solve_block(
             model,
             people,
@@ -432,16 +415,7 @@ pub fn solve_joint_stage(
             pp,
             options,
         )?;
-        for (v, p) in views.iter().enumerate() {
-            state.world_from_camera[v] = Se3::new(p.rotation, p.centre);
-            state.focal[v] = (-p.log_g).exp();
-            let kappa = p.log_kappa.exp();
-            state.depth[v].iter_mut().for_each(|d| *d *= kappa);
-        }
-        for (e, p) in pairs.iter().enumerate() {
-            let sigma = p.s.exp();
-            state.world_from_pair[e] = Sim3::new(sigma, p.rotation, sigma * p.t);
-        }
+        write_back(state, &views, &pairs);
         state.depth = (0..problem.num_cameras())
             .map(|v| depth_pass(problem, state, v))
             .collect();
