@@ -59,8 +59,21 @@ fi
 
 section "cargo test"
 export HSFM_PEER_PYTHON="$VENV/bin/python"
-# Doc tests first (`--all-targets` leaves them out), so the run closes on the main summary.
-cargo test --locked --doc
-cargo test --locked --all-targets
+# Doc tests, then the library, binary and integration tests (examples are built by clippy
+# above; they hold no tests). The run closes on one line with the totals.
+LOG="$(mktemp)"
+trap 'rm -f "$LOG"' EXIT
+set +e
+{ cargo test --locked --doc && cargo test --locked --lib --bins --tests; } 2>&1 | tee "$LOG"
+status=${PIPESTATUS[0]}
+set -e
+passed=$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($(i + 1) ~ /^passed/) s += $i } END { print s + 0 }' "$LOG")
+failed=$(awk '/^test result:/ { for (i = 1; i <= NF; i++) if ($(i + 1) ~ /^failed/) s += $i } END { print s + 0 }' "$LOG")
+if [[ "$status" -ne 0 ]]; then
+    echo "cargo test failed (exit $status)"
+    echo "$passed passed, $failed failed"
+    exit "$status"
+fi
 
 section "all tests passed"
+echo "$passed passed, $failed failed"
