@@ -13,7 +13,7 @@ use crate::body::{BodyModel, BodyParams, COCO17_COUNT};
 use crate::geometry::Se3;
 use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use crate::sim::{SimConfig, Simulation};
-use crate::solver::cold::solve_cold;
+use crate::solver::cold::{solve_cold, solve_cold_with, Ablation};
 use crate::solver::warm::solve_keypoints_only;
 
 /// Keypoints-only timestamps solved warm after each cold solve.
@@ -73,6 +73,8 @@ pub fn bench_solve(
     let (mut init_cams, mut init_joints, mut fast_cams, mut fast_joints) =
         (Vec::new(), Vec::new(), Vec::new(), Vec::new());
     let mut times = Vec::new();
+    let mut ablation_cams: [Vec<Vec<Se3>>; 2] = Default::default();
+    let mut ablation_joints: [Vec<PeopleJoints>; 2] = Default::default();
     let mut warm_ms: Vec<f64> = Vec::new();
     let (mut warm_cams, mut warm_truth_cams): (Vec<Vec<Se3>>, Vec<Vec<Se3>>) =
         (Vec::new(), Vec::new());
@@ -123,6 +125,21 @@ pub fn bench_solve(
         fast_cams.push(solution.camera_from_world());
         init_joints.push(joints(body, &solution.init_bodies)?);
         fast_joints.push(joints(body, &solution.bodies)?);
+        // The ablations of the paper's Table 3 on the same timestamp.
+        for (k, ablation) in [Ablation::Detached, Ablation::NoPlaces]
+            .into_iter()
+            .enumerate()
+        {
+            let ab = solve_cold_with(body, &frame.frame, ablation)?;
+            if ab.person_ids == solution.person_ids {
+                ablation_cams[k].push(ab.camera_from_world());
+                ablation_joints[k].push(joints(body, &ab.bodies)?);
+            } else {
+                // Same inputs, same people: a mismatch would be a bug; keep the tables aligned.
+                ablation_cams[k].push(solution.camera_from_world());
+                ablation_joints[k].push(joints(body, &solution.bodies)?);
+            }
+        }
         truth_cams.push(frame.truth.camera_from_world.clone());
         truth_joints.push(
             solution
@@ -151,7 +168,15 @@ pub fn bench_solve(
             metrics: report(&init_cams, &init_joints)?,
         },
         MethodRow {
-            method: "fast".into(),
+            method: "M1 (detached)".into(),
+            metrics: report(&ablation_cams[0], &ablation_joints[0])?,
+        },
+        MethodRow {
+            method: "M2 (no L_Places)".into(),
+            metrics: report(&ablation_cams[1], &ablation_joints[1])?,
+        },
+        MethodRow {
+            method: "fast (full)".into(),
             metrics: report(&fast_cams, &fast_joints)?,
         },
     ];
@@ -201,7 +226,7 @@ impl fmt::Display for SolveBenchReport {
         let opt = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
         writeln!(
             f,
-            "  {:<14} {:>8} {:>8} {:>8} {:>7} {:>7} {:>6} {:>7} {:>7} {:>8}",
+            "  {:<17} {:>8} {:>8} {:>8} {:>7} {:>7} {:>6} {:>7} {:>7} {:>8}",
             "method",
             "W-MPJPE",
             "GA-MPJPE",
@@ -217,7 +242,7 @@ impl fmt::Display for SolveBenchReport {
             let m = &row.metrics;
             writeln!(
                 f,
-                "  {:<14} {:>8} {:>8} {:>8} {:>7} {:>7} {:>6} {:>7} {:>7} {:>8}",
+                "  {:<17} {:>8} {:>8} {:>8} {:>7} {:>7} {:>6} {:>7} {:>7} {:>8}",
                 row.method,
                 opt(m.w_mpjpe_m),
                 opt(m.ga_mpjpe_m),

@@ -74,8 +74,30 @@ fn stage(params: BodyParamSet, weight: f64, all_keypoints: bool) -> BodyFitOptio
     }
 }
 
+/// The paper's ablations of the joint optimisation (its Table 3).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Ablation {
+    /// The full method.
+    #[default]
+    Full,
+    /// M1: the human loss detached from the scene and cameras: the cameras are the scene
+    /// alignment's, and the bodies and α are fitted to them.
+    Detached,
+    /// M2: no L_Places: the people move the cameras, the pointmaps only initialise them.
+    NoPlaces,
+}
+
 /// Solves one timestamp from scratch with the fast solver.
 pub fn solve_cold(model: &BodyModel, frame: &Frame) -> Result<ColdSolution, SolverError> {
+    solve_cold_with(model, frame, Ablation::Full)
+}
+
+/// [`solve_cold`] with an ablation.
+pub fn solve_cold_with(
+    model: &BodyModel,
+    frame: &Frame,
+    ablation: Ablation,
+) -> Result<ColdSolution, SolverError> {
     let ids: Vec<String> = frame.cameras.iter().map(|c| c.camera_id.clone()).collect();
     let problem = SceneProblem::new(&ids, &frame.pointmaps)?;
     let (mut scene, _) = align_fast(&problem, &init_mst(&problem)?, &FastOptions::default())?;
@@ -133,7 +155,53 @@ pub fn solve_cold(model: &BodyModel, frame: &Frame) -> Result<ColdSolution, Solv
         max_sweeps: 10,
         lm_iterations: 20,
         relative_tolerance: 1e-4,
+        places: ablation != Ablation::NoPlaces,
     };
+    if ablation == Ablation::Detached {
+        // Stages 2–3 on the bodies alone, cameras held where the scene put them.
+        let cameras = cameras_of(&problem, &scene);
+        let s2 = fit_bodies(
+            model,
+            &people,
+            &mut bodies,
+            &cameras,
+            &mut alpha,
+            &stage(
+                BodyParamSet {
+                    global_orient: true,
+                    ..BodyParamSet::STAGE1
+                },
+                10.0,
+                false,
+            ),
+        )?;
+        let s3 = fit_bodies(
+            model,
+            &people,
+            &mut bodies,
+            &cameras,
+            &mut alpha,
+            &stage(BodyParamSet::ALL, 5.0, true),
+        )?;
+        let report = |r: &BodyFitReport| JointReport {
+            sweeps: r.iterations,
+            objective_history: vec![r.initial_cost, r.final_cost],
+        };
+        return Ok(ColdSolution {
+            problem,
+            crops,
+            scene,
+            alpha,
+            person_ids,
+            bodies,
+            init,
+            init_alpha,
+            init_bodies,
+            stage1,
+            stage2: report(&s2),
+            stage3: report(&s3),
+        });
+    }
     let stage2_params = BodyParamSet {
         global_orient: true,
         ..BodyParamSet::STAGE1

@@ -26,6 +26,8 @@ pub struct JointOptions {
     pub max_sweeps: usize,
     pub lm_iterations: usize,
     pub relative_tolerance: f64,
+    /// Include L_Places (false: the ablation M2, cameras moved by the people alone).
+    pub places: bool,
 }
 
 /// What a joint stage did.
@@ -64,7 +66,8 @@ pub fn cameras_of(problem: &SceneProblem, state: &SceneState) -> Vec<MetricCamer
         .collect()
 }
 
-/// The stage objective weight · L_Humans + L_Places.
+/// The stage objective weight · L_Humans + L_Places (without L_Places when `places` is off).
+#[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
 pub fn joint_objective(
     model: &BodyModel,
     people: &[PersonViews],
@@ -73,8 +76,14 @@ pub fn joint_objective(
     state: &SceneState,
     alpha: f64,
     options: &BodyFitOptions,
+    places: bool,
 ) -> Result<f64, SolverError> {
-    Ok(problem.objective(state)
+    let scene = if places {
+        problem.objective(state)
+    } else {
+        0.0
+    };
+    Ok(scene
         + human_objective(
             model,
             people,
@@ -229,6 +238,14 @@ fn solve_block(
                 rhs[ia] = 0.0;
             }
             rhs[im] = sum_s - current_sum;
+            if blocks.is_empty() {
+                // Without L_Places no pair (hence no gauge) and no depth scale enters.
+                reduced[(im, im)] = 1.0;
+                rhs[im] = 0.0;
+                for v in 0..nv {
+                    reduced[(8 * v + 6, 8 * v + 6)] += 1.0;
+                }
+            }
             // Eliminate pairs.
             let mut pair_inverses = Vec::with_capacity(blocks.len());
             for (b, (h_pp, g_p, h_pv)) in blocks.iter().zip(&pair_terms) {
@@ -393,6 +410,7 @@ pub fn solve_joint_stage(
         state,
         *alpha,
         &options.bodies,
+        options.places,
     )?];
     let mut sweeps = 0;
     while sweeps < options.max_sweeps {
@@ -400,25 +418,43 @@ pub fn solve_joint_stage(
         let world: Vec<Vec<Vector3<f64>>> = (0..problem.num_cameras())
             .map(|v| problem.world_points(state, v))
             .collect();
-        let (_, blocks) = moments_pass(problem, state, &world);
         let (mut views, mut pairs) = params_of(state);
-        solve_block(
-            model,
-            people,
-            params,
-            &mut views,
-            &mut pairs,
-            alpha,
-            &blocks,
-            scene_scale,
-            sum_s,
-            pp,
-            options,
-        )?;
+        if options.places {
+            let (_, blocks) = moments_pass(problem, state, &world);
+            solve_block(
+                model,
+                people,
+                params,
+                &mut views,
+                &mut pairs,
+                alpha,
+                &blocks,
+                scene_scale,
+                sum_s,
+                pp,
+                options,
+            )?;
+        } else {
+            solve_block(
+                model,
+                people,
+                params,
+                &mut views,
+                &mut [],
+                alpha,
+                &[],
+                0.0,
+                0.0,
+                pp,
+                options,
+            )?;
+        }
         write_back(state, &views, &pairs);
-        state.depth = (0..problem.num_cameras())
-            .map(|v| depth_pass(problem, state, v))
-            .collect();
+        if options.places {
+            state.depth = (0..problem.num_cameras())
+                .map(|v| depth_pass(problem, state, v))
+                .collect();
+        }
         let objective = joint_objective(
             model,
             people,
@@ -427,6 +463,7 @@ pub fn solve_joint_stage(
             state,
             *alpha,
             &options.bodies,
+            options.places,
         )?;
         let previous = *history.last().unwrap_or(&objective);
         history.push(objective);
