@@ -188,10 +188,7 @@ pub(crate) fn block_matrix(view: &ViewParams, pair: &PairParams) -> Matrix3x7 {
 }
 
 /// ∂M/∂θ for the 8 view parameters (δ, C, log κ, log g) and the 7 pair parameters (δ, T, s).
-pub(crate) fn block_derivatives(
-    view: &ViewParams,
-    pair: &PairParams,
-) -> ([Matrix3x7; 8], [Matrix3x7; 7]) {
+fn block_derivatives(view: &ViewParams, pair: &PairParams) -> ([Matrix3x7; 8], [Matrix3x7; 7]) {
     let a = view.rotation.matrix();
     let kappa = view.log_kappa.exp();
     let g = view.log_g.exp();
@@ -259,7 +256,7 @@ pub(crate) fn apply_view(v: &ViewParams, d: &[f64]) -> ViewParams {
     }
 }
 
-pub(crate) fn apply_pair(p: &PairParams, d: &[f64]) -> PairParams {
+fn apply_pair(p: &PairParams, d: &[f64]) -> PairParams {
     PairParams {
         rotation: p
             .rotation
@@ -267,6 +264,133 @@ pub(crate) fn apply_pair(p: &PairParams, d: &[f64]) -> PairParams {
         t: p.t + Vector3::new(d[3], d[4], d[5]),
         s: p.s + d[6],
     }
+}
+
+/// One pair's linearised surrogate: H_pp (7×7), g_p, and its coupling H_pv with each side's view.
+pub(crate) struct PairTerms {
+    h_pp: SMatrix<f64, 7, 7>,
+    g_p: SVector<f64, 7>,
+    h_pv: [SMatrix<f64, 7, 8>; 2],
+}
+
+/// The unit vector of the log-scale s among a pair's 7 parameters (the gauge constraint's row).
+fn gauge_row() -> SVector<f64, 7> {
+    SVector::<f64, 7>::from_fn(|k, _| if k == 6 { 1.0 } else { 0.0 })
+}
+
+/// Linearises `weight` · Σ ‖M F‖² at (views, pairs): adds each view's own block into `h` and `g`
+/// (rows 8v..8v+8) and returns every pair's terms for [`eliminate_pairs`].
+pub(crate) fn linearise_pairs(
+    views: &[ViewParams],
+    pairs: &[PairParams],
+    blocks: &[PairBlock],
+    weight: f64,
+    h: &mut DMatrix<f64>,
+    g: &mut DVector<f64>,
+) -> Vec<PairTerms> {
+    blocks
+        .iter()
+        .zip(pairs)
+        .map(|(b, p)| {
+            let mut t = PairTerms {
+                h_pp: SMatrix::zeros(),
+                g_p: SVector::zeros(),
+                h_pv: [SMatrix::zeros(); 2],
+            };
+            for (side, (v, moments)) in [b.i, b.j].into_iter().zip(&b.sides).enumerate() {
+                let f = &moments.factor;
+                let r = block_matrix(&views[v], p) * f;
+                let (dv, dp) = block_derivatives(&views[v], p);
+                let jv: [SMatrix<f64, 3, 7>; 8] = std::array::from_fn(|k| dv[k] * f);
+                let jp: [SMatrix<f64, 3, 7>; 7] = std::array::from_fn(|k| dp[k] * f);
+                for a in 0..7 {
+                    t.g_p[a] += weight * jp[a].dot(&r);
+                    for c in 0..7 {
+                        t.h_pp[(a, c)] += weight * jp[a].dot(&jp[c]);
+                    }
+                    for (c, jvc) in jv.iter().enumerate() {
+                        t.h_pv[side][(a, c)] += weight * jp[a].dot(jvc);
+                    }
+                }
+                for a in 0..8 {
+                    g[8 * v + a] += weight * jv[a].dot(&r);
+                    for c in 0..8 {
+                        h[(8 * v + a, 8 * v + c)] += weight * jv[a].dot(&jv[c]);
+                    }
+                }
+            }
+            t
+        })
+        .collect()
+}
+
+/// Eliminates the pairs, damped by Marquardt's λ, from the system over the views (rows
+/// 0..8·n_views) with the gauge multiplier μ at row `gauge`: Δp = H_pp⁻¹ (−g_p − Σ_side H_pv Δv
+/// − e_s μ). Returns the damped inverses for [`step_pairs`]; `None` if a pair block is singular.
+pub(crate) fn eliminate_pairs(
+    terms: &[PairTerms],
+    blocks: &[PairBlock],
+    lambda: f64,
+    reduced: &mut DMatrix<f64>,
+    rhs: &mut DVector<f64>,
+    gauge: usize,
+) -> Option<Vec<SMatrix<f64, 7, 7>>> {
+    let e_s = gauge_row();
+    let mut inverses = Vec::with_capacity(terms.len());
+    for (b, t) in blocks.iter().zip(terms) {
+        let mut damped = t.h_pp;
+        for k in 0..7 {
+            damped[(k, k)] += lambda * t.h_pp[(k, k)].max(1e-12);
+        }
+        let inv = damped.try_inverse()?;
+        let views_of = [b.i, b.j];
+        for (sa, &va) in views_of.iter().enumerate() {
+            let left = t.h_pv[sa].transpose() * inv; // 8 × 7
+            for (sb, &vb) in views_of.iter().enumerate() {
+                let block = left * t.h_pv[sb];
+                for a in 0..8 {
+                    for c in 0..8 {
+                        reduced[(8 * va + a, 8 * vb + c)] -= block[(a, c)];
+                    }
+                }
+            }
+            let coupling = left * e_s;
+            let shift = left * t.g_p;
+            for a in 0..8 {
+                reduced[(8 * va + a, gauge)] -= coupling[a];
+                reduced[(gauge, 8 * va + a)] -= coupling[a];
+                rhs[8 * va + a] += shift[a];
+            }
+        }
+        reduced[(gauge, gauge)] -= (e_s.transpose() * inv * e_s)[(0, 0)];
+        rhs[gauge] += (e_s.transpose() * inv * t.g_p)[(0, 0)];
+        inverses.push(inv);
+    }
+    Some(inverses)
+}
+
+/// The pairs after the step: back-substitution of the views' Δv and the multiplier μ.
+pub(crate) fn step_pairs(
+    terms: &[PairTerms],
+    inverses: &[SMatrix<f64, 7, 7>],
+    blocks: &[PairBlock],
+    pairs: &[PairParams],
+    dv: &DVector<f64>,
+    mu: f64,
+) -> Vec<PairParams> {
+    let e_s = gauge_row();
+    blocks
+        .iter()
+        .zip(terms)
+        .zip(inverses)
+        .zip(pairs)
+        .map(|(((b, t), inv), p)| {
+            let dvi = SVector::<f64, 8>::from_column_slice(dv.rows(8 * b.i, 8).as_slice());
+            let dvj = SVector::<f64, 8>::from_column_slice(dv.rows(8 * b.j, 8).as_slice());
+            let dp = inv * (-t.g_p - t.h_pv[0] * dvi - t.h_pv[1] * dvj - e_s * mu);
+            apply_pair(p, dp.as_slice())
+        })
+        .collect()
 }
 
 /// Minimises Σ ‖M F‖² over views and pairs subject to Σ s_e = `sum_s` by LM; returns the
@@ -284,50 +408,9 @@ pub(crate) fn solve_pose_block(
     let mut cost = total_cost(views, pairs, blocks);
     let mut accepted = 0;
     for _ in 0..max_iterations {
-        // Per pair: J_p (21·2 × 7), J_vi, J_vj (× 8 each), residual r.
         let mut h_vv = DMatrix::<f64>::zeros(dim_v, dim_v);
         let mut g_v = DVector::<f64>::zeros(dim_v);
-        let mut pair_terms = Vec::with_capacity(blocks.len());
-        for (b, p) in blocks.iter().zip(pairs.iter()) {
-            let mut h_pp = SMatrix::<f64, 7, 7>::zeros();
-            let mut g_p = SVector::<f64, 7>::zeros();
-            let mut h_pv = [SMatrix::<f64, 7, 8>::zeros(); 2];
-            let mut h_vv_local = [SMatrix::<f64, 8, 8>::zeros(); 2];
-            let mut g_v_local = [SVector::<f64, 8>::zeros(); 2];
-            for side in 0..2 {
-                let v = if side == 0 { b.i } else { b.j };
-                let f = &b.sides[side].factor;
-                let r = block_matrix(&views[v], p) * f;
-                let (dv, dp) = block_derivatives(&views[v], p);
-                let jv: [SMatrix<f64, 3, 7>; 8] = std::array::from_fn(|k| dv[k] * f);
-                let jp: [SMatrix<f64, 3, 7>; 7] = std::array::from_fn(|k| dp[k] * f);
-                for a in 0..7 {
-                    g_p[a] += jp[a].dot(&r);
-                    for c in 0..7 {
-                        h_pp[(a, c)] += jp[a].dot(&jp[c]);
-                    }
-                    for c in 0..8 {
-                        h_pv[side][(a, c)] += jp[a].dot(&jv[c]);
-                    }
-                }
-                for a in 0..8 {
-                    g_v_local[side][a] += jv[a].dot(&r);
-                    for c in 0..8 {
-                        h_vv_local[side][(a, c)] += jv[a].dot(&jv[c]);
-                    }
-                }
-            }
-            for side in 0..2 {
-                let v = if side == 0 { b.i } else { b.j };
-                for a in 0..8 {
-                    g_v[8 * v + a] += g_v_local[side][a];
-                    for c in 0..8 {
-                        h_vv[(8 * v + a, 8 * v + c)] += h_vv_local[side][(a, c)];
-                    }
-                }
-            }
-            pair_terms.push((h_pp, g_p, h_pv));
-        }
+        let terms = linearise_pairs(views, pairs, blocks, 1.0, &mut h_vv, &mut g_v);
         // Damping (Marquardt: scaled by the diagonal), then the Schur complement over pairs
         // with the gauge multiplier μ as one extra unknown.
         let mut reduced = DMatrix::<f64>::zeros(dim_v + 1, dim_v + 1);
@@ -341,40 +424,10 @@ pub(crate) fn solve_pose_block(
         }
         let current_sum: f64 = pairs.iter().map(|p| p.s).sum();
         rhs[dim_v] = sum_s - current_sum;
-        let mut inverses = Vec::with_capacity(blocks.len());
-        let e_s = SVector::<f64, 7>::from_fn(|k, _| if k == 6 { 1.0 } else { 0.0 });
-        for (b, (h_pp, g_p, h_pv)) in blocks.iter().zip(&pair_terms) {
-            let mut damped = *h_pp;
-            for k in 0..7 {
-                damped[(k, k)] += lambda * h_pp[(k, k)].max(1e-12);
-            }
-            let Some(inv) = damped.try_inverse() else {
-                return accepted;
-            };
-            let views_of = [b.i, b.j];
-            // Δp = inv (−g_p − Σ_side H_pv Δv_side − e_s μ).
-            for (sa, &va) in views_of.iter().enumerate() {
-                let left = h_pv[sa].transpose() * inv; // 8 × 7
-                for (sb, &vb) in views_of.iter().enumerate() {
-                    let block = left * h_pv[sb];
-                    for a in 0..8 {
-                        for c in 0..8 {
-                            reduced[(8 * va + a, 8 * vb + c)] -= block[(a, c)];
-                        }
-                    }
-                }
-                let coupling = left * e_s;
-                let shift = left * g_p;
-                for a in 0..8 {
-                    reduced[(8 * va + a, dim_v)] -= coupling[a];
-                    reduced[(dim_v, 8 * va + a)] -= coupling[a];
-                    rhs[8 * va + a] += shift[a];
-                }
-            }
-            reduced[(dim_v, dim_v)] -= (e_s.transpose() * inv * e_s)[(0, 0)];
-            rhs[dim_v] += (e_s.transpose() * inv * g_p)[(0, 0)];
-            inverses.push(inv);
-        }
+        let Some(inverses) = eliminate_pairs(&terms, blocks, lambda, &mut reduced, &mut rhs, dim_v)
+        else {
+            return accepted;
+        };
         // The world's rotation and position are free: a tiny ridge keeps the system regular.
         for a in 0..dim_v {
             reduced[(a, a)] += 1e-12;
@@ -384,22 +437,10 @@ pub(crate) fn solve_pose_block(
             continue;
         };
         let dv = solution.rows(0, dim_v).into_owned();
-        let mu = solution[dim_v];
         let new_views: Vec<ViewParams> = (0..nv)
             .map(|v| apply_view(&views[v], dv.rows(8 * v, 8).as_slice()))
             .collect();
-        let new_pairs: Vec<PairParams> = blocks
-            .iter()
-            .zip(&pair_terms)
-            .zip(&inverses)
-            .zip(pairs.iter())
-            .map(|(((b, (_, g_p, h_pv)), inv), p)| {
-                let dvi = SVector::<f64, 8>::from_column_slice(dv.rows(8 * b.i, 8).as_slice());
-                let dvj = SVector::<f64, 8>::from_column_slice(dv.rows(8 * b.j, 8).as_slice());
-                let dp = inv * (-g_p - h_pv[0] * dvi - h_pv[1] * dvj - e_s * mu);
-                apply_pair(p, dp.as_slice())
-            })
-            .collect();
+        let new_pairs = step_pairs(&terms, &inverses, blocks, pairs, &dv, solution[dim_v]);
         let new_cost = total_cost(&new_views, &new_pairs, blocks);
         if new_cost.is_finite() && new_cost <= cost {
             let gain = cost - new_cost;

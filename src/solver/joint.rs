@@ -5,7 +5,7 @@
 //! body, eliminating pairs and people by Schur complements onto the cameras, α and the gauge
 //! multiplier; then the per-pixel depths in closed form.
 
-use nalgebra::{DMatrix, DVector, SMatrix, SVector, Vector2, Vector3};
+use nalgebra::{DMatrix, DVector, Vector2, Vector3};
 use rayon::prelude::*;
 
 use super::bodies::{apply, human_objective, person_system, BodyFitOptions};
@@ -14,7 +14,7 @@ use super::SolverError;
 use crate::body::{BodyModel, BodyParams};
 use crate::scene::fast::{depth_pass, moments_pass};
 use crate::scene::poses::{
-    apply_pair, apply_view, block_derivatives, block_matrix, params_of, total_cost, write_back,
+    apply_view, eliminate_pairs, linearise_pairs, params_of, step_pairs, total_cost, write_back,
     PairBlock, PairParams, ViewParams,
 };
 use crate::scene::{SceneProblem, SceneState, BASE_PAIR_SCALE};
@@ -157,46 +157,11 @@ fn solve_block(
         pp,
         bodies,
     )?;
-    let sqrt_s = scene_scale.sqrt();
-    let e_s = SVector::<f64, 7>::from_fn(|k, _| if k == 6 { 1.0 } else { 0.0 });
     for _ in 0..options.lm_iterations {
         // Pair terms (scaled by the scene's normaliser).
         let mut h_vv = DMatrix::<f64>::zeros(dim_v + 2, dim_v + 2);
         let mut g = DVector::<f64>::zeros(dim_v + 2);
-        let mut pair_terms = Vec::with_capacity(blocks.len());
-        for (b, p) in blocks.iter().zip(pairs.iter()) {
-            let mut h_pp = SMatrix::<f64, 7, 7>::zeros();
-            let mut g_p = SVector::<f64, 7>::zeros();
-            let mut h_pv = [SMatrix::<f64, 7, 8>::zeros(); 2];
-            #[allow(
-                clippy::needless_range_loop,
-                reason = "side indexes the pair's sides and its couplings"
-            )]
-            for side in 0..2 {
-                let v = if side == 0 { b.i } else { b.j };
-                let f = &b.sides[side].factor;
-                let r = sqrt_s * block_matrix(&views[v], p) * f;
-                let (dv, dp) = block_derivatives(&views[v], p);
-                let jv: [SMatrix<f64, 3, 7>; 8] = std::array::from_fn(|k| sqrt_s * dv[k] * f);
-                let jp: [SMatrix<f64, 3, 7>; 7] = std::array::from_fn(|k| sqrt_s * dp[k] * f);
-                for a in 0..7 {
-                    g_p[a] += jp[a].dot(&r);
-                    for c in 0..7 {
-                        h_pp[(a, c)] += jp[a].dot(&jp[c]);
-                    }
-                    for c in 0..8 {
-                        h_pv[side][(a, c)] += jp[a].dot(&jv[c]);
-                    }
-                }
-                for a in 0..8 {
-                    g[8 * v + a] += jv[a].dot(&r);
-                    for c in 0..8 {
-                        h_vv[(8 * v + a, 8 * v + c)] += jv[a].dot(&jv[c]);
-                    }
-                }
-            }
-            pair_terms.push((h_pp, g_p, h_pv));
-        }
+        let pair_terms = linearise_pairs(views, pairs, blocks, scene_scale, &mut h_vv, &mut g);
         // Human terms.
         let cams = metric_cameras(views, pp);
         let systems = people
@@ -247,38 +212,9 @@ fn solve_block(
                 }
             }
             // Eliminate pairs.
-            let mut pair_inverses = Vec::with_capacity(blocks.len());
-            for (b, (h_pp, g_p, h_pv)) in blocks.iter().zip(&pair_terms) {
-                let mut damped = *h_pp;
-                for k in 0..7 {
-                    damped[(k, k)] += lambda * h_pp[(k, k)].max(1e-12);
-                }
-                let inv = damped
-                    .try_inverse()
+            let pair_inverses =
+                eliminate_pairs(&pair_terms, blocks, lambda, &mut reduced, &mut rhs, im)
                     .ok_or_else(|| SolverError::Scale("a pair block is singular".into()))?;
-                let vs = [b.i, b.j];
-                for (sa, &va) in vs.iter().enumerate() {
-                    let left = h_pv[sa].transpose() * inv;
-                    for (sb, &vb) in vs.iter().enumerate() {
-                        let block = left * h_pv[sb];
-                        for a in 0..8 {
-                            for c in 0..8 {
-                                reduced[(8 * va + a, 8 * vb + c)] -= block[(a, c)];
-                            }
-                        }
-                    }
-                    let coupling = left * e_s;
-                    let shift = left * g_p;
-                    for a in 0..8 {
-                        reduced[(8 * va + a, im)] -= coupling[a];
-                        reduced[(im, 8 * va + a)] -= coupling[a];
-                        rhs[8 * va + a] += shift[a];
-                    }
-                }
-                reduced[(im, im)] -= (e_s.transpose() * inv * e_s)[(0, 0)];
-                rhs[im] += (e_s.transpose() * inv * g_p)[(0, 0)];
-                pair_inverses.push(inv);
-            }
             // Eliminate people.
             let mut person_solves = Vec::with_capacity(systems.len());
             for sys in &systems {
@@ -327,18 +263,7 @@ fn solve_block(
             let new_views: Vec<ViewParams> = (0..nv)
                 .map(|v| apply_view(&views[v], dv.rows(8 * v, 8).as_slice()))
                 .collect();
-            let new_pairs: Vec<PairParams> = blocks
-                .iter()
-                .zip(&pair_terms)
-                .zip(&pair_inverses)
-                .zip(pairs.iter())
-                .map(|(((b, (_, g_p, h_pv)), inv), p)| {
-                    let dvi = SVector::<f64, 8>::from_column_slice(dv.rows(8 * b.i, 8).as_slice());
-                    let dvj = SVector::<f64, 8>::from_column_slice(dv.rows(8 * b.j, 8).as_slice());
-                    let dp = inv * (-g_p - h_pv[0] * dvi - h_pv[1] * dvj - e_s * mu);
-                    apply_pair(p, dp.as_slice())
-                })
-                .collect();
+            let new_pairs = step_pairs(&pair_terms, &pair_inverses, blocks, pairs, &dv, mu);
             let new_params: Vec<BodyParams> = params
                 .iter()
                 .zip(&person_solves)
