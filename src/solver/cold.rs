@@ -150,64 +150,83 @@ pub fn solve_cold_with(
         &mut alpha,
         &stage(BodyParamSet::STAGE1, 5.0, false),
     )?;
+    let (stage2, stage3) = match ablation {
+        Ablation::Detached => {
+            // Stages 2–3 on the bodies alone, cameras held where the scene put them.
+            let cameras = cameras_of(&problem, &scene);
+            let s2 = fit_bodies(
+                model,
+                &people,
+                &mut bodies,
+                &cameras,
+                &mut alpha,
+                &stage(STAGE2, 10.0, false),
+            )?;
+            let s3 = fit_bodies(
+                model,
+                &people,
+                &mut bodies,
+                &cameras,
+                &mut alpha,
+                &stage(BodyParamSet::ALL, 5.0, true),
+            )?;
+            let report = |r: &BodyFitReport| JointReport {
+                sweeps: r.iterations,
+                objective_history: vec![r.initial_cost, r.final_cost],
+            };
+            (report(&s2), report(&s3))
+        }
+        Ablation::Full | Ablation::NoPlaces => joint_stages(
+            model,
+            &people,
+            &mut bodies,
+            &problem,
+            &mut scene,
+            &mut alpha,
+            ablation != Ablation::NoPlaces,
+        )?,
+    };
+    Ok(ColdSolution {
+        problem,
+        crops,
+        scene,
+        alpha,
+        person_ids,
+        bodies,
+        init,
+        init_alpha,
+        init_bodies,
+        stage1,
+        stage2,
+        stage3,
+    })
+}
+
+/// Stage 2 of the release: stage 1's parameters and the global orientations.
+const STAGE2: BodyParamSet = BodyParamSet {
+    global_orient: true,
+    ..BodyParamSet::STAGE1
+};
+
+/// Stages 2 and 3 of the joint problem (with L_Places unless `places` is off, the ablation M2):
+/// on every 4th pixel and row (the scene terms still pool ~10⁴ pixels per pair side), then the
+/// full-resolution depths and one last full-resolution sweep.
+fn joint_stages(
+    model: &BodyModel,
+    people: &[PersonViews],
+    bodies: &mut [BodyParams],
+    problem: &SceneProblem,
+    scene: &mut SceneState,
+    alpha: &mut f64,
+    places: bool,
+) -> Result<(JointReport, JointReport), SolverError> {
     let joint = |bodies: BodyFitOptions| JointOptions {
         bodies,
         max_sweeps: 10,
         lm_iterations: 20,
         relative_tolerance: 1e-4,
-        places: ablation != Ablation::NoPlaces,
+        places,
     };
-    if ablation == Ablation::Detached {
-        // Stages 2–3 on the bodies alone, cameras held where the scene put them.
-        let cameras = cameras_of(&problem, &scene);
-        let s2 = fit_bodies(
-            model,
-            &people,
-            &mut bodies,
-            &cameras,
-            &mut alpha,
-            &stage(
-                BodyParamSet {
-                    global_orient: true,
-                    ..BodyParamSet::STAGE1
-                },
-                10.0,
-                false,
-            ),
-        )?;
-        let s3 = fit_bodies(
-            model,
-            &people,
-            &mut bodies,
-            &cameras,
-            &mut alpha,
-            &stage(BodyParamSet::ALL, 5.0, true),
-        )?;
-        let report = |r: &BodyFitReport| JointReport {
-            sweeps: r.iterations,
-            objective_history: vec![r.initial_cost, r.final_cost],
-        };
-        return Ok(ColdSolution {
-            problem,
-            crops,
-            scene,
-            alpha,
-            person_ids,
-            bodies,
-            init,
-            init_alpha,
-            init_bodies,
-            stage1,
-            stage2: report(&s2),
-            stage3: report(&s3),
-        });
-    }
-    let stage2_params = BodyParamSet {
-        global_orient: true,
-        ..BodyParamSet::STAGE1
-    };
-    // Stages 2 and 3 on every 4th pixel and row (the scene terms still pool ~10⁴ pixels per
-    // pair side), then the full-resolution depths and one last full-resolution sweep.
     let (coarse, kept) = problem.subsampled(COARSE_STRIDE);
     let mut coarse_scene = SceneState {
         depth: scene
@@ -219,20 +238,20 @@ pub fn solve_cold_with(
     };
     let stage2 = solve_joint_stage(
         model,
-        &people,
-        &mut bodies,
+        people,
+        bodies,
         &coarse,
         &mut coarse_scene,
-        &mut alpha,
-        &joint(stage(stage2_params, 10.0, false)),
+        alpha,
+        &joint(stage(STAGE2, 10.0, false)),
     )?;
     let mut stage3 = solve_joint_stage(
         model,
-        &people,
-        &mut bodies,
+        people,
+        bodies,
         &coarse,
         &mut coarse_scene,
-        &mut alpha,
+        alpha,
         &joint(stage(BodyParamSet::ALL, 5.0, true)),
     )?;
     // Carry the cameras, focals and pairs up; each view's depths keep their coarse change of scale.
@@ -254,15 +273,15 @@ pub fn solve_cold_with(
         d.iter_mut().for_each(|x| *x *= s);
     }
     scene.depth = (0..problem.num_cameras())
-        .map(|v| crate::scene::fast::depth_pass(&problem, &scene, v))
+        .map(|v| crate::scene::fast::depth_pass(problem, scene, v))
         .collect();
     let last = solve_joint_stage(
         model,
-        &people,
-        &mut bodies,
-        &problem,
-        &mut scene,
-        &mut alpha,
+        people,
+        bodies,
+        problem,
+        scene,
+        alpha,
         &JointOptions {
             max_sweeps: 1,
             ..joint(stage(BodyParamSet::ALL, 5.0, true))
@@ -270,18 +289,5 @@ pub fn solve_cold_with(
     )?;
     stage3.sweeps += last.sweeps;
     stage3.objective_history.extend(last.objective_history);
-    Ok(ColdSolution {
-        problem,
-        crops,
-        scene,
-        alpha,
-        person_ids,
-        bodies,
-        init,
-        init_alpha,
-        init_bodies,
-        stage1,
-        stage2,
-        stage3,
-    })
+    Ok((stage2, stage3))
 }
