@@ -267,21 +267,7 @@ pub fn initialise_world(
             .iter()
             .filter_map(|(id, list)| {
                 let best = list.iter().max_by(|a, b| a.score.total_cmp(&b.score))?;
-                let cam = &cameras[best.camera];
-                let pelvis = cam.rotation.act(&best.pelvis) + alpha * cam.translation;
-                let mut params = best.params.clone();
-                params.pose[0] = cam.rotation.compose(&best.body_to_camera).log();
-                let rest_pelvis = model
-                    .forward(
-                        &BodyParams {
-                            transl: Vector3::zeros(),
-                            ..params.clone()
-                        },
-                        false,
-                    )
-                    .ok()?
-                    .joints[0];
-                params.transl = pelvis - rest_pelvis;
+                let (params, pelvis) = body_in_world(model, best, &cameras[best.camera], alpha)?;
                 Some((*id, params, pelvis))
             })
             .collect()
@@ -306,4 +292,58 @@ pub fn initialise_world(
         anchor: anchor_id,
         alpha_bumps: bumps,
     })
+}
+
+/// A placement carried into the world through its camera (`world_from_camera` at the scene's
+/// scale, metric = α × scene): the body's parameters and its pelvis, metres.
+fn body_in_world(
+    model: &BodyModel,
+    placement: &Placement,
+    camera: &Se3,
+    alpha: f64,
+) -> Option<(BodyParams, Vector3<f64>)> {
+    let pelvis = camera.rotation.act(&placement.pelvis) + alpha * camera.translation;
+    let mut params = placement.params.clone();
+    params.pose[0] = camera.rotation.compose(&placement.body_to_camera).log();
+    let rest_pelvis = model
+        .forward(
+            &BodyParams {
+                transl: Vector3::zeros(),
+                ..params.clone()
+            },
+            false,
+        )
+        .ok()?
+        .joints[0];
+    params.transl = pelvis - rest_pelvis;
+    Some((params, pelvis))
+}
+
+/// Places one person the cameras already know (a newcomer at a warm timestamp) by similar
+/// triangles in the most confident view that has a body initialisation, in front of that
+/// camera. `world_from_camera` at the scene's scale, metric = α × scene; focals and the
+/// principal point in pointmap pixels. `None` when no view can place the person.
+pub fn place_person(
+    model: &BodyModel,
+    person: &PersonViews,
+    focals: &[f64],
+    principal_point: Vector2<f64>,
+    world_from_camera: &[Se3],
+    alpha: f64,
+) -> Result<Option<BodyParams>, SolverError> {
+    let mut best: Option<Placement> = None;
+    for view in &person.views {
+        let (Some(&focal), Some(_)) = (focals.get(view.camera), world_from_camera.get(view.camera))
+        else {
+            continue;
+        };
+        if let Some(p) = place(model, view, focal, principal_point)? {
+            if p.pelvis.z > 0.0 && best.as_ref().is_none_or(|b| p.score > b.score) {
+                best = Some(p);
+            }
+        }
+    }
+    Ok(best.and_then(|p| {
+        body_in_world(model, &p, &world_from_camera[p.camera], alpha).map(|(params, _)| params)
+    }))
 }

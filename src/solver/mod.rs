@@ -6,6 +6,7 @@ pub mod cold;
 pub mod humans;
 pub mod init;
 pub mod joint;
+pub mod sequence;
 pub mod warm;
 
 /// Errors at the solver boundary.
@@ -13,6 +14,8 @@ pub mod warm;
 pub enum SolverError {
     #[error("no person is seen in the reference camera `{camera}` and any other view; the world cannot be initialised from people")]
     NoAnchor { camera: String },
+    #[error("no scene yet: a keypoints-only timestamp needs an earlier timestamp with pointmaps")]
+    NoScene,
     #[error("scale recovery failed: {0}")]
     Scale(String),
     #[error("body model: {0}")]

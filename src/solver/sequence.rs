@@ -1,0 +1,624 @@
+//! Sequences of timestamps (DESIGN §2): the state kept between them — cameras, α, the scene
+//! and every person's body by `person_id` — and the two rates: a timestamp with pointmaps
+//! solves the joint problem, a keypoints-only one runs the human terms on the last scene,
+//! newcomers are placed by similar triangles and people unseen for a while are retired.
+
+use std::collections::BTreeMap;
+use std::time::Instant;
+
+use nalgebra::{Vector2, Vector3};
+
+use super::bodies::{fit_bodies, human_objective, BodyFitOptions, BodyParamSet};
+use super::cold::{solve_cold, ColdSolution};
+use super::humans::{people_views, PersonViews};
+use super::init::place_person;
+use super::joint::cameras_of;
+use super::SolverError;
+use crate::body::{BodyModel, BodyParams};
+use crate::geometry::{Se3, Sim3, So3};
+use crate::observation::{CameraObservation, Frame};
+
+/// Options of the sequence solver.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SequenceOptions {
+    /// A person absent from this many consecutive solved timestamps is retired.
+    pub retire_after: usize,
+    /// LM iterations of a keypoints-only timestamp.
+    pub keypoints_iterations: usize,
+}
+
+impl Default for SequenceOptions {
+    fn default() -> Self {
+        Self {
+            retire_after: 30,
+            keypoints_iterations: 10,
+        }
+    }
+}
+
+/// How a timestamp was solved.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SolveKind {
+    /// The first joint solve: world initialisation, then the three stages.
+    Cold,
+    /// New pointmaps with a previous solution: the joint problem again, its world frame tied
+    /// to the previous one.
+    Full,
+    /// Keypoints only: bodies on the last scene, cameras and α held.
+    KeypointsOnly,
+}
+
+/// One camera of a solution, in the image's pixels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CameraSolution {
+    pub camera_id: String,
+    /// Metric pose, world → camera optical frame.
+    pub camera_from_world: Se3,
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    /// Image size, pixels.
+    pub width: u32,
+    pub height: u32,
+}
+
+/// The solution of one timestamp.
+#[derive(Debug, Clone)]
+pub struct FrameSolution {
+    pub stamp_ns: i64,
+    pub kind: SolveKind,
+    pub cameras: Vec<CameraSolution>,
+    /// Metres per unit of the pointmaps' common frame.
+    pub alpha: f64,
+    /// Bodies in the metric world, by person id (ascending).
+    pub people: Vec<(u32, BodyParams)>,
+    /// People first seen at this timestamp.
+    pub new_people: Vec<u32>,
+    /// People retired at this timestamp.
+    pub retired: Vec<u32>,
+    /// People observed but not solved (not placeable yet), with why.
+    pub unsolved: Vec<(u32, String)>,
+    /// Solver iterations (LM iterations or sweeps) run.
+    pub iterations: usize,
+    pub solve_time_s: f64,
+    /// Final L_Humans (weighted as in the last stage) and L_Places (0 at keypoints-only
+    /// timestamps: the scene did not move).
+    pub loss_humans: f64,
+    pub loss_places: f64,
+    /// Why a timestamp with pointmaps fell back to keypoints-only, if it did.
+    pub fallback: Option<String>,
+}
+
+/// A person the sequence knows.
+#[derive(Debug, Clone)]
+struct Tracked {
+    params: BodyParams,
+    /// Consecutive solved timestamps without this person.
+    unseen: usize,
+}
+
+/// The state between timestamps.
+#[derive(Debug, Clone)]
+struct State {
+    /// The last joint solve: its scene, crops and cameras.
+    full: ColdSolution,
+    /// Image sizes per camera of `full`.
+    image_sizes: Vec<(u32, u32)>,
+    people: BTreeMap<u32, Tracked>,
+}
+
+/// The warm-started solver of a sequence of timestamps.
+#[derive(Debug)]
+pub struct SequenceSolver<'m> {
+    model: &'m BodyModel,
+    options: SequenceOptions,
+    state: Option<State>,
+}
+
+impl<'m> SequenceSolver<'m> {
+    pub fn new(model: &'m BodyModel, options: SequenceOptions) -> Self {
+        Self {
+            model,
+            options,
+            state: None,
+        }
+    }
+
+    /// Whether a scene exists, i.e. keypoints-only timestamps can be solved.
+    pub fn has_scene(&self) -> bool {
+        self.state.is_some()
+    }
+
+    /// The last joint solve, if any (its scene gives the point cloud).
+    pub fn last_full(&self) -> Option<&ColdSolution> {
+        self.state.as_ref().map(|s| &s.full)
+    }
+
+    /// Forgets everything: the next timestamp with pointmaps is a cold start.
+    pub fn reset(&mut self) {
+        self.state = None;
+    }
+
+    /// Solves one timestamp. Errors leave the state as it was.
+    pub fn solve(&mut self, frame: &Frame) -> Result<FrameSolution, SolverError> {
+        let start = Instant::now();
+        if !frame.pointmaps.is_empty() {
+            match self.solve_full(frame, start) {
+                Ok(s) => return Ok(s),
+                Err(e) if self.state.is_some() => {
+                    let mut s = self.solve_keypoints(frame, start)?;
+                    s.fallback = Some(e.to_string());
+                    return Ok(s);
+                }
+                Err(e) => return Err(e),
+            }
+        }
+        if self.state.is_none() {
+            return Err(SolverError::NoScene);
+        }
+        self.solve_keypoints(frame, start)
+    }
+
+    fn solve_full(&mut self, frame: &Frame, start: Instant) -> Result<FrameSolution, SolverError> {
+        let frame = scene_frame(frame);
+        let mut full = solve_cold(self.model, &frame)?;
+        let image_sizes: Vec<(u32, u32)> =
+            frame.cameras.iter().map(|c| (c.width, c.height)).collect();
+        let kind = match &self.state {
+            None => SolveKind::Cold,
+            Some(previous) => {
+                // Each cold solve's world is its first camera's frame; tie it to the previous
+                // world through the first camera both know (the identity when that is the
+                // reference camera itself).
+                let before = previous.full.camera_from_world();
+                let after = full.camera_from_world();
+                let shared = full
+                    .problem
+                    .camera_ids
+                    .iter()
+                    .enumerate()
+                    .find_map(|(k, id)| {
+                        let j = previous
+                            .full
+                            .problem
+                            .camera_ids
+                            .iter()
+                            .position(|p| p == id)?;
+                        Some((k, j))
+                    });
+                if let Some((k, j)) = shared {
+                    let old_from_new = before[j].inverse().compose(&after[k]);
+                    transform_world(self.model, &mut full, &old_from_new)?;
+                }
+                SolveKind::Full
+            }
+        };
+        let iterations = full.stage1.iterations + full.stage2.sweeps + full.stage3.sweeps;
+        let loss_total = full
+            .stage3
+            .objective_history
+            .last()
+            .copied()
+            .unwrap_or(f64::NAN);
+        let loss_places = full.problem.objective(&full.scene);
+        let previous_people = self.state.take().map(|s| s.people).unwrap_or_default();
+        let mut people: BTreeMap<u32, Tracked> = BTreeMap::new();
+        for (id, params) in full.person_ids.iter().zip(&full.bodies) {
+            people.insert(
+                *id,
+                Tracked {
+                    params: params.clone(),
+                    unseen: 0,
+                },
+            );
+        }
+        let new_people: Vec<u32> = full
+            .person_ids
+            .iter()
+            .filter(|id| !previous_people.contains_key(id))
+            .copied()
+            .collect();
+        let observed = observed_ids(&frame);
+        let unsolved: Vec<(u32, String)> = observed
+            .iter()
+            .filter(|id| !people.contains_key(id))
+            .map(|id| {
+                (
+                    *id,
+                    "not placeable: no view with a usable body initialisation".into(),
+                )
+            })
+            .collect();
+        // People the new solve did not reconstruct keep their last body until retired.
+        let mut retired = Vec::new();
+        for (id, mut t) in previous_people {
+            if people.contains_key(&id) {
+                continue;
+            }
+            t.unseen += 1;
+            if t.unseen > self.options.retire_after {
+                retired.push(id);
+            } else {
+                people.insert(id, t);
+            }
+        }
+        let state = State {
+            full,
+            image_sizes,
+            people,
+        };
+        let solution = FrameSolution {
+            stamp_ns: frame.stamp_ns,
+            kind,
+            cameras: camera_solutions(&state),
+            alpha: state.full.alpha,
+            people: state
+                .full
+                .person_ids
+                .iter()
+                .zip(&state.full.bodies)
+                .map(|(id, p)| (*id, p.clone()))
+                .collect(),
+            new_people,
+            retired,
+            unsolved,
+            iterations,
+            solve_time_s: start.elapsed().as_secs_f64(),
+            loss_humans: loss_total - loss_places,
+            loss_places,
+            fallback: None,
+        };
+        self.state = Some(state);
+        Ok(solution)
+    }
+
+    fn solve_keypoints(
+        &mut self,
+        frame: &Frame,
+        start: Instant,
+    ) -> Result<FrameSolution, SolverError> {
+        let model = self.model;
+        let options = self.options.clone();
+        let Some(state) = self.state.as_mut() else {
+            return Err(SolverError::NoScene);
+        };
+        let full = &state.full;
+        let cameras = aligned_cameras(frame, &full.problem.camera_ids);
+        let views = people_views(
+            &cameras,
+            &full.crops,
+            full.problem.width,
+            full.problem.height,
+        );
+        let metric = cameras_of(&full.problem, &full.scene);
+        let (cx, cy) = full.problem.principal_point();
+        let world_from_camera: Vec<Se3> = full.scene.world_from_camera.clone();
+        let mut people: Vec<PersonViews> = Vec::new();
+        let mut bodies: Vec<BodyParams> = Vec::new();
+        let mut new_people = Vec::new();
+        let mut unsolved = Vec::new();
+        for person in views {
+            if person.views.iter().all(|v| v.score <= 0.0) {
+                continue;
+            }
+            if let Some(t) = state.people.get(&person.person_id) {
+                bodies.push(t.params.clone());
+                people.push(person);
+                continue;
+            }
+            match place_person(
+                model,
+                &person,
+                &full.scene.focal,
+                Vector2::new(cx, cy),
+                &world_from_camera,
+                full.alpha,
+            )? {
+                Some(p) => {
+                    new_people.push(person.person_id);
+                    bodies.push(p);
+                    people.push(person);
+                }
+                None => unsolved.push((
+                    person.person_id,
+                    "not placeable: no view with a usable body initialisation".to_string(),
+                )),
+            }
+        }
+        let mut alpha = full.alpha;
+        let fit = BodyFitOptions {
+            params: BodyParamSet::ALL,
+            fit_alpha: false,
+            all_keypoints: true,
+            weight: 5.0,
+            max_iterations: options.keypoints_iterations,
+            relative_tolerance: 1e-6,
+        };
+        let report = fit_bodies(model, &people, &mut bodies, &metric, &mut alpha, &fit)?;
+        let loss_humans = if people.is_empty() {
+            0.0
+        } else {
+            human_objective(model, &people, &bodies, &metric, alpha, &fit)?
+        };
+        let solved: Vec<u32> = people.iter().map(|p| p.person_id).collect();
+        for (id, params) in solved.iter().zip(&bodies) {
+            state.people.insert(
+                *id,
+                Tracked {
+                    params: params.clone(),
+                    unseen: 0,
+                },
+            );
+        }
+        let mut retired = Vec::new();
+        state.people.retain(|id, t| {
+            if solved.contains(id) {
+                return true;
+            }
+            t.unseen += 1;
+            let keep = t.unseen <= options.retire_after;
+            if !keep {
+                retired.push(*id);
+            }
+            keep
+        });
+        Ok(FrameSolution {
+            stamp_ns: frame.stamp_ns,
+            kind: SolveKind::KeypointsOnly,
+            cameras: camera_solutions(state),
+            alpha,
+            people: solved.into_iter().zip(bodies).collect(),
+            new_people,
+            retired,
+            unsolved,
+            iterations: report.iterations,
+            solve_time_s: start.elapsed().as_secs_f64(),
+            loss_humans,
+            loss_places: 0.0,
+            fallback: None,
+        })
+    }
+}
+
+/// Person ids observed at a frame.
+fn observed_ids(frame: &Frame) -> Vec<u32> {
+    let mut ids: Vec<u32> = frame
+        .cameras
+        .iter()
+        .flat_map(|c| c.people.iter().map(|p| p.person_id))
+        .collect();
+    ids.sort_unstable();
+    ids.dedup();
+    ids
+}
+
+/// The frame restricted to the cameras its pointmaps cover, in the frame's camera order, with
+/// an empty observation for a camera that has pointmaps but no keypoints message.
+fn scene_frame(frame: &Frame) -> Frame {
+    let mut ids: Vec<&str> = frame
+        .cameras
+        .iter()
+        .map(|c| c.camera_id.as_str())
+        .filter(|id| {
+            frame
+                .pointmaps
+                .iter()
+                .any(|p| p.camera_i == *id || p.camera_j == *id)
+        })
+        .collect();
+    for p in &frame.pointmaps {
+        for id in [p.camera_i.as_str(), p.camera_j.as_str()] {
+            if !ids.contains(&id) {
+                ids.push(id);
+            }
+        }
+    }
+    let ids: Vec<String> = ids.into_iter().map(String::from).collect();
+    let mut out = Frame {
+        stamp_ns: frame.stamp_ns,
+        cameras: aligned_cameras(frame, &ids),
+        pointmaps: frame.pointmaps.clone(),
+    };
+    // A camera without observations: its image size from its pointmap's crop.
+    for cam in &mut out.cameras {
+        if cam.width == 0 {
+            if let Some(p) = frame.pointmaps.iter().find(|p| p.camera_i == cam.camera_id) {
+                let [sx, sy, ox, oy] = p.crop.map(f64::from);
+                cam.width = ((p.width as f64 + 2.0 * ox) / sx).round() as u32;
+                cam.height = ((p.height as f64 + 2.0 * oy) / sy).round() as u32;
+            }
+        }
+    }
+    out
+}
+
+/// The frame's observations in the order of `ids`; an empty one (no people, size 0) for a
+/// camera the frame lacks. Cameras outside `ids` are left out.
+fn aligned_cameras(frame: &Frame, ids: &[String]) -> Vec<CameraObservation> {
+    ids.iter()
+        .map(|id| {
+            frame
+                .cameras
+                .iter()
+                .find(|c| &c.camera_id == id)
+                .cloned()
+                .unwrap_or_else(|| CameraObservation {
+                    camera_id: id.clone(),
+                    width: 0,
+                    height: 0,
+                    people: Vec::new(),
+                    image: None,
+                })
+        })
+        .collect()
+}
+
+/// The cameras of a state in image pixels: pointmap = s · image − o per axis, so
+/// f_image = f / s and c_image = (c + o) / s.
+fn camera_solutions(state: &State) -> Vec<CameraSolution> {
+    let full = &state.full;
+    let (cx, cy) = full.problem.principal_point();
+    full.camera_from_world()
+        .into_iter()
+        .enumerate()
+        .map(|(v, camera_from_world)| {
+            let [sx, sy, ox, oy] = full.crops[v];
+            let f = full.scene.focal[v];
+            let (width, height) = state.image_sizes.get(v).copied().unwrap_or((0, 0));
+            CameraSolution {
+                camera_id: full.problem.camera_ids[v].clone(),
+                camera_from_world,
+                fx: f / sx,
+                fy: f / sy,
+                cx: (cx + ox) / sx,
+                cy: (cy + oy) / sy,
+                width,
+                height,
+            }
+        })
+        .collect()
+}
+
+/// Moves a solution's world by the rigid motion `new_from_old` (metric): cameras, pairs and
+/// bodies, so that every metric quantity is expressed in the new world.
+fn transform_world(
+    model: &BodyModel,
+    solution: &mut ColdSolution,
+    new_from_old: &Se3,
+) -> Result<(), SolverError> {
+    let alpha = solution.alpha;
+    // At the scene's scale the same motion has translation t / α.
+    let scene_motion = Se3::new(new_from_old.rotation, new_from_old.translation / alpha);
+    for c in &mut solution.scene.world_from_camera {
+        *c = scene_motion.compose(c);
+    }
+    for p in &mut solution.scene.world_from_pair {
+        *p = Sim3::from_se3(&scene_motion).compose(p);
+    }
+    for body in solution
+        .bodies
+        .iter_mut()
+        .chain(solution.init_bodies.iter_mut())
+    {
+        *body = transform_body(model, body, new_from_old)?;
+    }
+    Ok(())
+}
+
+/// A body moved rigidly: the global orientation turns about the pelvis J₀(β), so
+/// J₀ + transl' = R (J₀ + transl) + t.
+pub fn transform_body(
+    model: &BodyModel,
+    body: &BodyParams,
+    motion: &Se3,
+) -> Result<BodyParams, SolverError> {
+    let rest = BodyParams {
+        transl: Vector3::zeros(),
+        ..body.clone()
+    };
+    let j0 = model.forward(&rest, false)?.joints[0];
+    let mut out = body.clone();
+    out.pose[0] = motion.rotation.compose(&So3::exp(&body.pose[0])).log();
+    out.transl = motion.act(&(j0 + body.transl)) - j0;
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::{PointmapSize, SimConfig, Simulation};
+
+    fn small_rig(seconds: f64) -> (BodyModel, SimConfig) {
+        let model = BodyModel::open_body().expect("open body");
+        let mut config = SimConfig::preset("rig4").expect("preset");
+        config.pointmap_size = PointmapSize::Fixed {
+            width: 64,
+            height: 36,
+        };
+        config.seconds = seconds;
+        config.fps = 10.0;
+        config.pointmap_every_s = 0.5;
+        config.images = false;
+        (model, config)
+    }
+
+    #[test]
+    fn transform_body_moves_joints_rigidly() {
+        let model = BodyModel::open_body().expect("open body");
+        let mut body = BodyParams::rest(10);
+        body.betas[0] = 0.7;
+        body.pose[0] = Vector3::new(0.3, -0.2, 0.9);
+        body.pose[4] = Vector3::new(0.4, 0.1, 0.0);
+        body.transl = Vector3::new(0.5, -1.0, 3.0);
+        let motion = Se3::new(
+            So3::exp(&Vector3::new(-0.4, 1.1, 0.2)),
+            Vector3::new(2.0, 0.3, -1.5),
+        );
+        let moved = transform_body(&model, &body, &motion).expect("transform");
+        let a = model.forward(&body, false).expect("forward").joints;
+        let b = model.forward(&moved, false).expect("forward").joints;
+        for (x, y) in a.iter().zip(&b) {
+            assert!((motion.act(x) - y).norm() < 1e-9, "{x} -> {y}");
+        }
+    }
+
+    #[test]
+    fn keypoints_only_before_any_scene_is_an_error() {
+        let (model, config) = small_rig(0.3);
+        let sim = Simulation::new(config, &model, 0).expect("sim");
+        let frame = sim.frame(1).expect("frame").frame;
+        assert!(frame.pointmaps.is_empty());
+        let mut solver = SequenceSolver::new(&model, SequenceOptions::default());
+        assert!(matches!(solver.solve(&frame), Err(SolverError::NoScene)));
+    }
+
+    #[test]
+    fn sequence_keeps_identity_world_and_scale() {
+        let (model, config) = small_rig(0.8);
+        let sim = Simulation::new(config, &model, 1).expect("sim");
+        let mut solver = SequenceSolver::new(&model, SequenceOptions::default());
+        let mut alphas = Vec::new();
+        let mut kinds = Vec::new();
+        let mut first_cameras: Option<Vec<CameraSolution>> = None;
+        for k in 0..sim.num_frames() {
+            let f = sim.frame(k).expect("frame");
+            let s = solver.solve(&f.frame).expect("solve");
+            kinds.push(s.kind);
+            // The truth in the estimate's world, through camera 0.
+            let est_from_true = s.cameras[0]
+                .camera_from_world
+                .inverse()
+                .compose(&f.truth.camera_from_world[0]);
+            if let Some(first) = &first_cameras {
+                for (c, c0) in s.cameras.iter().zip(first) {
+                    let moved = (c.camera_from_world.inverse().translation
+                        - c0.camera_from_world.inverse().translation)
+                        .norm();
+                    assert!(
+                        moved < 0.1,
+                        "frame {k}: camera {} moved {moved} m",
+                        c.camera_id
+                    );
+                }
+            } else {
+                first_cameras = Some(s.cameras.clone());
+            }
+            alphas.push(s.alpha);
+            // Every solved person is within 0.35 m (pelvis) of its truth.
+            for (id, params) in &s.people {
+                let truth = f.truth.person(*id).expect("truth person");
+                let est = model.forward(params, false).expect("forward").joints[0];
+                let err = (est - est_from_true.act(&truth.joints[0])).norm();
+                assert!(err < 0.35, "frame {k} person {id}: pelvis error {err}");
+            }
+        }
+        assert_eq!(kinds[0], SolveKind::Cold);
+        assert!(kinds.contains(&SolveKind::KeypointsOnly));
+        assert!(kinds[1..].contains(&SolveKind::Full));
+        let mean = alphas.iter().sum::<f64>() / alphas.len() as f64;
+        for a in &alphas {
+            assert!((a / mean - 1.0).abs() < 0.1, "alpha {a} vs mean {mean}");
+        }
+    }
+}
