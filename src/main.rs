@@ -105,6 +105,15 @@ struct ReplayArgs {
     /// ROS 2 parameter file (YAML).
     #[arg(long, value_name = "FILE")]
     params: Option<PathBuf>,
+    /// Cameras in rig order, comma-separated (default: every /<camera>/keypoints topic, sorted).
+    #[arg(long, value_name = "IDS", value_delimiter = ',')]
+    cameras: Vec<String>,
+    /// Body model in the SMPL-X .npz layout (default: the built-in open body).
+    #[arg(long, value_name = "PATH")]
+    body_model: Option<PathBuf>,
+    /// Print the closing summary as one JSON object on stdout.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Debug, Args)]
@@ -312,7 +321,15 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
     match cli.command {
         Command::Demo(_) => not_implemented("demo", ISSUE_BAGS),
         Command::Simulate(_) => not_implemented("simulate", ISSUE_BAGS),
-        Command::Replay(_) => not_implemented("replay", ISSUE_BAGS),
+        Command::Replay(args) => {
+            let summary = replay(&args)?;
+            if args.json {
+                println!("{}", serde_json::to_string(&summary)?);
+            } else {
+                eprint!("{}", summary.table());
+            }
+            Ok(Outcome::Done)
+        }
         Command::Eval(_) => not_implemented("eval", ISSUE_BAGS),
         Command::Bench(BenchArgs {
             target: BenchTarget::Body,
@@ -387,6 +404,45 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
         Command::Node(_) => not_implemented("node", ISSUE_NODE),
         Command::Feed(_) => not_implemented("feed", ISSUE_NODE),
     }
+}
+
+/// Loads `--body-model` or the built-in open body.
+fn load_body(path: Option<&std::path::Path>) -> Result<hsfm::body::BodyModel, Error> {
+    Ok(match path {
+        Some(path) => hsfm::body::BodyModel::load(path)?,
+        None => hsfm::body::BodyModel::open_body()?,
+    })
+}
+
+/// `hsfm replay`.
+fn replay(args: &ReplayArgs) -> Result<hsfm::pipeline::replay::ReplaySummary, Error> {
+    if args.mode == Mode::Reference {
+        return Err(
+            "--mode reference: the reference solver is not wired into sequences yet \
+                    (issue 5); use --mode fast"
+                .into(),
+        );
+    }
+    if let Some(p) = &args.params {
+        return Err(format!(
+            "--params {}: ROS 2 parameter files are read from issue 7 (the node) on; \
+             give the cameras with --cameras",
+            p.display()
+        )
+        .into());
+    }
+    let model = load_body(args.body_model.as_deref())?;
+    let options = hsfm::pipeline::replay::ReplayOptions {
+        rate: args.rate,
+        cameras: args.cameras.clone(),
+        ..Default::default()
+    };
+    Ok(hsfm::pipeline::replay::replay(
+        &args.input,
+        &args.out,
+        &model,
+        &options,
+    )?)
 }
 
 fn main() -> ExitCode {

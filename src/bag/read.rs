@@ -327,6 +327,15 @@ impl<R: Read + Seek> BagReader<R> {
         &self.reg.metadata
     }
 
+    /// Loads the channel definitions of the summary section (at an intact file's end) before
+    /// reading, so that [`BagReader::channels`] lists every topic up front. Returns whether any
+    /// channel is known afterwards (a file without a readable summary reveals its channels as
+    /// they are read).
+    pub fn preload_summary(&mut self) -> bool {
+        self.load_summary();
+        !self.reg.channels.is_empty()
+    }
+
     /// Channels seen so far, by id.
     pub fn channels(&self) -> impl Iterator<Item = &Arc<ChannelInfo>> {
         self.reg.channels.values()

@@ -222,10 +222,13 @@ impl Synchroniser {
         let Some(k) = self.frame_for(stamp_ns, now_ns, &mut out) else {
             return out;
         };
-        if self.pending[k].keypoints.contains_key(&c) {
-            self.drop_input(DropReason::Duplicate);
-        } else {
-            self.pending[k].keypoints.insert(c, obs);
+        match self.pending[k].keypoints.entry(c) {
+            std::collections::btree_map::Entry::Occupied(_) => {
+                self.drop_input(DropReason::Duplicate)
+            }
+            std::collections::btree_map::Entry::Vacant(slot) => {
+                slot.insert(obs);
+            }
         }
         self.emit_complete(&mut out);
         out
@@ -248,10 +251,13 @@ impl Synchroniser {
         let Some(k) = self.frame_for(stamp_ns, now_ns, &mut out) else {
             return out;
         };
-        if self.pending[k].images.contains_key(&c) {
-            self.drop_input(DropReason::Duplicate);
-        } else {
-            self.pending[k].images.insert(c, image);
+        match self.pending[k].images.entry(c) {
+            std::collections::btree_map::Entry::Occupied(_) => {
+                self.drop_input(DropReason::Duplicate)
+            }
+            std::collections::btree_map::Entry::Vacant(slot) => {
+                slot.insert(image);
+            }
         }
         self.emit_complete(&mut out);
         out

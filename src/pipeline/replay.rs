@@ -1,0 +1,413 @@
+//! Bag replay: the pipeline offline (`hsfm replay`). Reads an input bag, feeds every input
+//! message through [`Ingest`] and [`Solve`] in log-time order — the clock is the bag's log time,
+//! so replay is deterministic — and records every output, plus the input's ground truth, into
+//! an output bag.
+
+use std::collections::BTreeMap;
+use std::io::{IsTerminal, Write};
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use serde::Serialize;
+
+use super::{
+    FrameOutput, Ingest, InputMessage, InputTopic, OutputConfig, Solve, SyncConfig, SyncedFrame,
+};
+use crate::bag::{BagError, BagReader, BagWriter, Qos};
+use crate::body::BodyModel;
+use crate::msgs::hsfm_msgs::{HumanObservations, PairPointmap};
+use crate::msgs::sensor_msgs::Image;
+use crate::solver::sequence::SequenceOptions;
+
+/// Replay settings.
+#[derive(Debug, Clone)]
+pub struct ReplayOptions {
+    /// Pace the input at this multiple of real time; `None`: as fast as possible.
+    pub rate: Option<f64>,
+    /// Cameras (rig order); empty: every `/<cam>/keypoints` topic of the bag, sorted.
+    pub cameras: Vec<String>,
+    /// Synchroniser settings other than the cameras.
+    pub sync: SyncConfig,
+    pub sequence: SequenceOptions,
+    pub outputs: OutputConfig,
+    /// Copy `/ground_truth/*` topics into the output bag (so `hsfm eval` needs one file).
+    pub copy_ground_truth: bool,
+    /// Progress bar on stderr (only drawn when stderr is a terminal).
+    pub progress: bool,
+}
+
+impl Default for ReplayOptions {
+    fn default() -> Self {
+        Self {
+            rate: None,
+            cameras: Vec::new(),
+            sync: SyncConfig::new(Vec::new()),
+            sequence: SequenceOptions::default(),
+            outputs: OutputConfig::default(),
+            copy_ground_truth: true,
+            progress: true,
+        }
+    }
+}
+
+/// Percentiles of a set of durations, milliseconds.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct TimeStats {
+    pub count: usize,
+    pub p50_ms: f64,
+    pub p95_ms: f64,
+    pub max_ms: f64,
+}
+
+impl TimeStats {
+    pub fn of(seconds: &[f64]) -> Self {
+        let mut v: Vec<f64> = seconds
+            .iter()
+            .map(|s| 1e3 * s)
+            .filter(|x| x.is_finite())
+            .collect();
+        v.sort_by(f64::total_cmp);
+        let at = |q: f64| {
+            if v.is_empty() {
+                f64::NAN
+            } else {
+                v[((q * (v.len() - 1) as f64).round() as usize).min(v.len() - 1)]
+            }
+        };
+        Self {
+            count: v.len(),
+            p50_ms: at(0.5),
+            p95_ms: at(0.95),
+            max_ms: v.last().copied().unwrap_or(f64::NAN),
+        }
+    }
+}
+
+/// What a replay did.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct ReplaySummary {
+    pub input: String,
+    pub output: String,
+    pub cameras: Vec<String>,
+    pub input_messages: u64,
+    pub output_messages: u64,
+    /// Frames out of the synchroniser.
+    pub frames: u64,
+    /// Solved frames per kind (`cold`, `full`, `keypoints_only`).
+    pub solved: BTreeMap<String, u64>,
+    /// Frames not solved, by reason.
+    pub unsolved: BTreeMap<String, u64>,
+    /// Solve times per kind.
+    pub solve_time: BTreeMap<String, TimeStats>,
+    /// Inputs dropped, by reason.
+    pub dropped: BTreeMap<String, u64>,
+    /// Values repaired inside accepted inputs.
+    pub repaired: u64,
+    /// Per camera, frames solved without its keypoints.
+    pub missing_per_camera: BTreeMap<String, u64>,
+    /// Damage met in the input bag (every message before it was replayed).
+    pub input_damage: Vec<String>,
+    pub wall_s: f64,
+    pub frames_per_s: f64,
+}
+
+impl ReplaySummary {
+    /// The closing summary as aligned text.
+    pub fn table(&self) -> String {
+        let mut s = String::new();
+        let join = |m: &BTreeMap<String, u64>| {
+            if m.is_empty() {
+                "none".to_string()
+            } else {
+                m.iter()
+                    .map(|(k, v)| format!("{k} {v}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }
+        };
+        s += &format!("replayed  {} -> {}\n", self.input, self.output);
+        s += &format!("cameras   {}\n", self.cameras.join(", "));
+        s += &format!(
+            "messages  {} in, {} out; {} frames in {:.2} s ({:.1} frames/s)\n",
+            self.input_messages, self.output_messages, self.frames, self.wall_s, self.frames_per_s
+        );
+        s += &format!("solved    {}\n", join(&self.solved));
+        s += &format!("unsolved  {}\n", join(&self.unsolved));
+        for (kind, t) in &self.solve_time {
+            s += &format!(
+                "  {kind:<15} solve ms  p50 {:>9.2}  p95 {:>9.2}  max {:>9.2}  (n = {})\n",
+                t.p50_ms, t.p95_ms, t.max_ms, t.count
+            );
+        }
+        s += &format!("dropped   {}\n", join(&self.dropped));
+        s += &format!("repaired  {} values\n", self.repaired);
+        let missing: BTreeMap<String, u64> = self
+            .missing_per_camera
+            .iter()
+            .filter(|(_, v)| **v > 0)
+            .map(|(k, v)| (k.clone(), *v))
+            .collect();
+        s += &format!("missing   {}\n", join(&missing));
+        for d in &self.input_damage {
+            s += &format!("damage    {d}\n");
+        }
+        s
+    }
+}
+
+/// Errors that stop a replay (damage inside the input bag does not: it is summarised).
+#[derive(Debug, thiserror::Error)]
+pub enum ReplayError {
+    #[error(transparent)]
+    Bag(#[from] BagError),
+    #[error("{path}: no camera input: expected topics /<camera>/keypoints of type hsfm_msgs/msg/HumanObservations")]
+    NoCameras { path: String },
+    #[error("outputs: {0}")]
+    Output(#[from] super::OutputError),
+    #[error("{0}")]
+    Msg(#[from] crate::msgs::MsgError),
+}
+
+/// Where messages go: the output bag.
+struct Recorder {
+    writer: BagWriter,
+    count: u64,
+}
+
+impl Recorder {
+    fn write(&mut self, out: &FrameOutput, log_time: u64) -> Result<(), ReplayError> {
+        for m in &out.messages {
+            let qos = if m.topic.ends_with("/rig") {
+                Qos {
+                    durability: crate::bag::Durability::TransientLocal,
+                    depth: 1,
+                    ..Qos::default()
+                }
+            } else {
+                Qos::default()
+            };
+            self.writer.add_topic(
+                &m.topic,
+                m.message.type_name(),
+                m.message.schema_text()?,
+                qos,
+            )?;
+            let data = m.message.encode()?;
+            self.writer
+                .write_cdr(&m.topic, m.message.type_name(), &data, log_time, log_time)?;
+            self.count += 1;
+        }
+        Ok(())
+    }
+}
+
+/// Replays `input` into `output`.
+pub fn replay(
+    input: &Path,
+    output: &Path,
+    model: &BodyModel,
+    options: &ReplayOptions,
+) -> Result<ReplaySummary, ReplayError> {
+    let started = Instant::now();
+    let mut reader = BagReader::open(input)?;
+    reader.preload_summary();
+    let mut cameras = options.cameras.clone();
+    if cameras.is_empty() {
+        cameras = reader
+            .channels()
+            .filter(|c| c.schema_name == <HumanObservations as crate::msgs::RosMessage>::TYPE_NAME)
+            .filter_map(|c| match InputTopic::parse(&c.topic) {
+                Some(InputTopic::Keypoints { camera_id }) => Some(camera_id),
+                _ => None,
+            })
+            .collect();
+        cameras.sort();
+        cameras.dedup();
+    }
+    if cameras.is_empty() {
+        return Err(ReplayError::NoCameras {
+            path: input.display().to_string(),
+        });
+    }
+    let file_len = std::fs::metadata(input).map(|m| m.len()).unwrap_or(0);
+    let mut ingest = Ingest::new(SyncConfig {
+        cameras: cameras.clone(),
+        ..options.sync.clone()
+    });
+    let mut solve = Solve::new(model, options.sequence.clone(), options.outputs.clone())?;
+    let mut recorder = Recorder {
+        writer: BagWriter::create(output)?,
+        count: 0,
+    };
+    let mut summary = ReplaySummary {
+        input: input.display().to_string(),
+        output: output.display().to_string(),
+        cameras: cameras.clone(),
+        ..ReplaySummary::default()
+    };
+    let progress = options.progress && std::io::stderr().is_terminal();
+    let mut bar = Progress::new(progress, file_len);
+    let mut first_log: Option<u64> = None;
+    let mut last_log = 0u64;
+    let handle = |frames: Vec<SyncedFrame>,
+                  ingest: &Ingest,
+                  solve: &mut Solve,
+                  recorder: &mut Recorder,
+                  log_time: u64|
+     -> Result<(), ReplayError> {
+        for synced in frames {
+            let out = solve.process(&synced, &ingest.stats());
+            recorder.write(&out, log_time)?;
+        }
+        Ok(())
+    };
+    for item in &mut reader {
+        let msg = match item {
+            Ok(m) => m,
+            Err(e) => {
+                summary.input_damage.push(e.to_string());
+                continue;
+            }
+        };
+        summary.input_messages += 1;
+        let log_time = msg.log_time;
+        last_log = last_log.max(log_time);
+        if let Some(rate) = options.rate.filter(|r| *r > 0.0 && r.is_finite()) {
+            let first = *first_log.get_or_insert(log_time);
+            let due = Duration::from_secs_f64(log_time.saturating_sub(first) as f64 * 1e-9 / rate);
+            if let Some(wait) = due.checked_sub(started.elapsed()) {
+                std::thread::sleep(wait);
+            }
+        }
+        bar.update(msg.offset, solve.stats().frames);
+        let topic = msg.topic().to_string();
+        if topic.starts_with("/ground_truth/") {
+            if options.copy_ground_truth {
+                let ch = &msg.channel;
+                recorder.writer.add_topic(
+                    &topic,
+                    &ch.schema_name,
+                    &ch.schema_data,
+                    Qos::default(),
+                )?;
+                recorder.writer.write_cdr(
+                    &topic,
+                    &ch.schema_name,
+                    &msg.data,
+                    msg.log_time,
+                    msg.publish_time,
+                )?;
+                recorder.count += 1;
+            }
+            continue;
+        }
+        let now = log_time as i64;
+        let decoded = match InputTopic::parse(&topic) {
+            Some(InputTopic::Keypoints { .. }) => msg
+                .decode::<HumanObservations>()
+                .map(InputMessage::Keypoints),
+            Some(InputTopic::Image { .. }) => msg.decode::<Image>().map(InputMessage::Image),
+            Some(InputTopic::Pointmaps { .. }) => {
+                msg.decode::<PairPointmap>().map(InputMessage::Pointmap)
+            }
+            None => continue,
+        };
+        let frames = match decoded {
+            Ok(m) => ingest.push(&topic, m, now),
+            Err(e) => {
+                let reason = match e {
+                    crate::msgs::MsgError::WrongType { .. } => "wrong_type",
+                    _ => "decode_error",
+                };
+                ingest.refuse(&topic, reason, &e);
+                Vec::new()
+            }
+        };
+        handle(frames, &ingest, &mut solve, &mut recorder, log_time)?;
+        let frames = ingest.poll(now);
+        handle(frames, &ingest, &mut solve, &mut recorder, log_time)?;
+    }
+    let frames = ingest.flush();
+    handle(frames, &ingest, &mut solve, &mut recorder, last_log)?;
+    bar.finish();
+    summary.output_messages = recorder.count;
+    recorder.writer.finish()?;
+    let stats = ingest.stats();
+    let solved = solve.stats();
+    summary.frames = solved.frames;
+    summary.solved = solved
+        .by_kind
+        .iter()
+        .map(|(k, v)| (k.to_string(), *v))
+        .collect();
+    summary.unsolved = solved.unsolved.clone();
+    summary.solve_time = solved
+        .solve_times_s
+        .iter()
+        .map(|(k, v)| (k.to_string(), TimeStats::of(v)))
+        .collect();
+    summary.dropped = stats.dropped.clone();
+    summary.repaired = stats.repaired;
+    summary.missing_per_camera = ingest
+        .synchroniser()
+        .missed_per_camera()
+        .map(|(c, n)| (c.to_string(), n))
+        .collect();
+    summary.wall_s = started.elapsed().as_secs_f64();
+    summary.frames_per_s = summary.frames as f64 / summary.wall_s.max(1e-9);
+    Ok(summary)
+}
+
+/// A one-line progress bar on stderr, by bytes of the input read.
+struct Progress {
+    enabled: bool,
+    total: u64,
+    last_draw: Option<Instant>,
+    started: Instant,
+}
+
+impl Progress {
+    fn new(enabled: bool, total: u64) -> Self {
+        Self {
+            enabled,
+            total,
+            last_draw: None,
+            started: Instant::now(),
+        }
+    }
+
+    fn update(&mut self, at: u64, frames: u64) {
+        if !self.enabled
+            || self
+                .last_draw
+                .is_some_and(|t| t.elapsed() < Duration::from_millis(100))
+        {
+            return;
+        }
+        self.last_draw = Some(Instant::now());
+        let share = if self.total > 0 {
+            (at as f64 / self.total as f64).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        let width = 30;
+        let filled = (share * width as f64) as usize;
+        let secs = self.started.elapsed().as_secs_f64();
+        let mut err = std::io::stderr();
+        let _ = write!(
+            err,
+            "\rreplay [{}{}] {:>3.0}%  {frames} frames  {:.1} frames/s ",
+            "=".repeat(filled),
+            " ".repeat(width - filled),
+            100.0 * share,
+            frames as f64 / secs.max(1e-9)
+        );
+        let _ = err.flush();
+    }
+
+    fn finish(&mut self) {
+        if self.enabled {
+            let _ = writeln!(std::io::stderr());
+        }
+    }
+}
