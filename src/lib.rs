@@ -5,8 +5,9 @@
 //! (SMPL-X-layout body models, keypoints and their Jacobians), [`observation`] (what one
 //! timestamp delivers), [`scene`] (pointmap global alignment, L_Places), [`solver`] (the HSfM
 //! problem), [`metrics`] (the paper's metrics), [`sim`] (synthetic rigs with ground truth),
-//! [`msgs`] (ROS 2 message types, CDR, `.msg` schemas), [`bag`] (rosbag2-compatible MCAP) and
-//! [`bench`] (the `hsfm bench` measurements).
+//! [`msgs`] (ROS 2 message types, CDR, `.msg` schemas), [`bag`] (rosbag2-compatible MCAP),
+//! [`simbag`] (simulated rigs recorded as input bags), [`eval`] (metrics of an output bag against
+//! ground truth) and [`bench`] (the `hsfm bench` measurements).
 
 pub mod bag;
 pub mod bench;
@@ -17,4 +18,5 @@ pub mod msgs;
 pub mod observation;
 pub mod scene;
 pub mod sim;
+pub mod simbag;
 pub mod solver;
