@@ -12,6 +12,7 @@
 pub mod bag;
 pub mod bench;
 pub mod body;
+pub mod eval;
 pub mod geometry;
 pub mod metrics;
 pub mod msgs;

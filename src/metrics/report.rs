@@ -177,7 +177,7 @@ impl MetricsReport {
     }
 
     /// Rows of (name, JSON key, value, unit or note), in the paper's order.
-    fn rows(&self) -> Vec<(String, String, Option<f64>, &'static str)> {
+    pub(crate) fn rows(&self) -> Vec<(String, String, Option<f64>, &'static str)> {
         let tau = |t: f64| {
             if t.fract() == 0.0 {
                 format!("{t:.0}")
@@ -220,7 +220,7 @@ impl MetricsReport {
         rows
     }
 
-    fn not_applicable_reason(&self, key: &str) -> &'static str {
+    pub(crate) fn not_applicable_reason(&self, key: &str) -> &'static str {
         if key.starts_with("s_") && self.cameras == 2 {
             "n/a (2 cameras: a similarity fits them exactly)"
         } else if key.contains("mpjpe") && self.people == 0 {
