@@ -163,6 +163,13 @@ struct BenchArgs {
     /// Noise scale of the simulated inputs (bench solve).
     #[arg(long, value_name = "N", default_value_t = 1.0)]
     noise: f64,
+    /// Length of the throughput bags, seconds (bench replay).
+    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    seconds: f64,
+    /// Lengths of the memory-comparison bags, seconds, comma-separated; `none` skips it
+    /// (bench replay).
+    #[arg(long, value_name = "LIST", default_value = "60,600")]
+    memory_seconds: String,
 }
 
 #[derive(Debug, Args)]
@@ -390,12 +397,48 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             print_report(&report, json)?;
             Ok(Outcome::Done)
         }
+        Command::Bench(BenchArgs {
+            target: BenchTarget::Replay,
+            preset,
+            seeds,
+            json,
+            body_model,
+            seconds,
+            memory_seconds,
+            ..
+        }) => {
+            let body = load_body(body_model.as_deref())?;
+            let memory_seconds = if memory_seconds == "none" {
+                Vec::new()
+            } else {
+                memory_seconds
+                    .split(',')
+                    .map(|x| {
+                        x.trim().parse::<f64>().map_err(|_| {
+                            format!("--memory-seconds: '{x}' is not a number (expected e.g. 60,600 or none)")
+                        })
+                    })
+                    .collect::<Result<Vec<f64>, String>>()?
+            };
+            let options = hsfm::bench::ReplayBenchOptions {
+                preset: preset.unwrap_or_else(|| "rig4".into()),
+                seed: seeds.map_or(0, |s| s.0.start),
+                seconds,
+                memory_seconds,
+                ..Default::default()
+            };
+            let report = hsfm::bench::bench_replay(&options, &body)?;
+            print_report(&report, json)?;
+            Ok(Outcome::Done)
+        }
         Command::Bench(BenchArgs { target, .. }) => {
             let issue = match target {
-                BenchTarget::Body | BenchTarget::Scene | BenchTarget::Solve => {
+                BenchTarget::Body
+                | BenchTarget::Scene
+                | BenchTarget::Solve
+                | BenchTarget::Replay => {
                     unreachable!("handled above")
                 }
-                BenchTarget::Replay => ISSUE_BAGS,
                 BenchTarget::Node => ISSUE_NODE,
             };
             let name = target.to_possible_value().map(|v| v.get_name().to_owned());

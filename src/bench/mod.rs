@@ -2,10 +2,12 @@
 //! a ratio, with peak memory. Timing loops live here, never in tests.
 
 mod body;
+mod replay;
 mod scene;
 mod solve;
 
 pub use body::{bench_body, BodyBenchReport};
+pub use replay::{bench_replay, ReplayBenchOptions, ReplayBenchReport};
 pub use scene::{bench_scene, SceneBenchOptions, SceneBenchReport};
 pub use solve::{bench_solve, SolveBenchOptions, SolveBenchReport};
 
@@ -22,6 +24,8 @@ pub enum BenchError {
     Metrics(#[from] crate::metrics::MetricsError),
     #[error(transparent)]
     Solver(#[from] crate::solver::SolverError),
+    #[error("{0}")]
+    Other(String),
 }
 
 use std::time::Instant;
