@@ -159,6 +159,9 @@ struct RigEntry {
     cameras: Vec<(String, Se3)>,
 }
 
+/// One person at one timestamp: id and COCO-17 keypoints.
+type Person = (u32, Vec<Vector3<f64>>);
+
 /// One side (prediction or truth) of the evaluation, by stamp.
 #[derive(Debug)]
 struct Side {
@@ -166,8 +169,7 @@ struct Side {
     bodies_topic: &'static str,
     path: String,
     rigs: BTreeMap<i64, RigEntry>,
-    /// COCO-17 keypoints per person.
-    bodies: BTreeMap<i64, Vec<(u32, Vec<Vector3<f64>>)>>,
+    bodies: BTreeMap<i64, Vec<Person>>,
     rig_messages: usize,
     body_messages: usize,
     models: BTreeSet<String>,
@@ -232,7 +234,7 @@ impl Side {
         let stamp = msg.header.stamp.as_nanos();
         self.models.insert(msg.model.clone());
         let indices: Vec<usize> = (0..COCO17_COUNT).collect();
-        let mut people: Vec<(u32, Vec<Vector3<f64>>)> = Vec::with_capacity(msg.bodies.len());
+        let mut people: Vec<Person> = Vec::with_capacity(msg.bodies.len());
         for b in &msg.bodies {
             if people.iter().any(|(id, _)| *id == b.person_id) {
                 notes.add(format!("{} duplicate person", self.bodies_topic), || {
@@ -746,12 +748,14 @@ impl fmt::Display for EvalReport {
             "{:<10} {:>10} {:>10} {:>10}  unit",
             "metric", "all", "full", "kp-only"
         )?;
-        let split_rows = |r: &Option<MetricsReport>| r.as_ref().map(MetricsReport::rows);
-        let (full, kp) = (split_rows(&self.full), split_rows(&self.keypoints_only));
-        let cell = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.4}"));
-        let split = |rows: &Option<Vec<(String, String, Option<f64>, &'static str)>>, i: usize| {
-            rows.as_ref().and_then(|r| r.get(i)).and_then(|r| r.2)
+        let values = |r: &Option<MetricsReport>| -> Vec<Option<f64>> {
+            r.as_ref()
+                .map(|r| r.rows().into_iter().map(|row| row.2).collect())
+                .unwrap_or_default()
         };
+        let (full, kp) = (values(&self.full), values(&self.keypoints_only));
+        let cell = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.4}"));
+        let split = |values: &[Option<f64>], i: usize| values.get(i).copied().flatten();
         for (i, (name, key, value, unit)) in self.metrics.rows().into_iter().enumerate() {
             let note = match value {
                 Some(_) => unit.to_string(),

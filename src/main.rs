@@ -65,7 +65,6 @@ struct DemoArgs {
 }
 
 #[derive(Debug, Args)]
-#[allow(dead_code, reason = "read by the subcommand once it lands")]
 struct SimulateArgs {
     /// Name of the rig / scene preset.
     #[arg(long, value_name = "NAME")]
@@ -79,9 +78,15 @@ struct SimulateArgs {
     /// Camera frame rate in Hz (default: the preset's).
     #[arg(long, value_name = "F")]
     fps: Option<f64>,
-    /// Seconds between pointmap messages (default: the preset's).
+    /// Seconds between pointmap messages (default: the preset's; 0: only at the start).
     #[arg(long, value_name = "S")]
     pointmap_every: Option<f64>,
+    /// Do not record images (`/<cam>/image`).
+    #[arg(long)]
+    no_images: bool,
+    /// Body model in the SMPL-X .npz layout (default: the built-in open body).
+    #[arg(long, value_name = "PATH")]
+    body_model: Option<PathBuf>,
     /// Output bag.
     #[arg(long, value_name = "IN.mcap")]
     out: PathBuf,
@@ -108,7 +113,6 @@ struct ReplayArgs {
 }
 
 #[derive(Debug, Args)]
-#[allow(dead_code, reason = "read by the subcommand once it lands")]
 struct EvalArgs {
     /// Output bag of `hsfm replay`.
     #[arg(value_name = "OUT.mcap")]
@@ -119,6 +123,9 @@ struct EvalArgs {
     /// Print one JSON object on stdout instead of a table.
     #[arg(long)]
     json: bool,
+    /// Body model in the SMPL-X .npz layout (default: the built-in open body).
+    #[arg(long, value_name = "PATH")]
+    body_model: Option<PathBuf>,
 }
 
 #[derive(Debug, Args)]
@@ -307,13 +314,106 @@ fn print_report<R: serde::Serialize + fmt::Display>(report: &R, json: bool) -> R
     Ok(())
 }
 
+/// The open body, or the model at `path`.
+fn load_body(path: Option<&std::path::Path>) -> Result<hsfm::body::BodyModel, Error> {
+    Ok(match path {
+        Some(path) => hsfm::body::BodyModel::load(path)?,
+        None => hsfm::body::BodyModel::open_body()?,
+    })
+}
+
+/// A one-line progress bar on stderr, redrawn in place; only when stderr is a terminal.
+struct Progress {
+    enabled: bool,
+    drawn: usize,
+}
+
+impl Progress {
+    fn new() -> Self {
+        use std::io::IsTerminal;
+        Progress {
+            enabled: std::io::stderr().is_terminal(),
+            drawn: usize::MAX,
+        }
+    }
+
+    fn update(&mut self, label: &str, done: usize, total: usize) {
+        use std::io::Write;
+        const WIDTH: usize = 30;
+        if !self.enabled || total == 0 {
+            return;
+        }
+        let filled = WIDTH * done / total;
+        let percent = 100 * done / total;
+        if percent == self.drawn && done != total {
+            return;
+        }
+        self.drawn = percent;
+        let mut err = std::io::stderr().lock();
+        let _ = write!(
+            err,
+            "\r{label} [{}{}] {done}/{total} frames",
+            "#".repeat(filled),
+            " ".repeat(WIDTH - filled)
+        );
+        let _ = err.flush();
+    }
+
+    fn finish(&mut self) {
+        if self.enabled && self.drawn != usize::MAX {
+            eprintln!();
+        }
+    }
+}
+
+/// `hsfm simulate`.
+fn simulate(args: SimulateArgs) -> Result<Outcome, Error> {
+    let mut config = hsfm::sim::SimConfig::preset(&args.preset)?;
+    if let Some(s) = args.seconds {
+        config.seconds = s;
+    }
+    if let Some(f) = args.fps {
+        config.fps = f;
+    }
+    if let Some(p) = args.pointmap_every {
+        config.pointmap_every_s = p;
+    }
+    if args.no_images {
+        config.images = false;
+    }
+    let body = load_body(args.body_model.as_deref())?;
+    let mut progress = Progress::new();
+    let result = hsfm::simbag::record_simulation(config, &body, args.seed, &args.out, |d, n| {
+        progress.update("simulate", d, n)
+    });
+    progress.finish();
+    println!("{}", result?);
+    Ok(Outcome::Done)
+}
+
+/// `hsfm eval`.
+fn eval(args: EvalArgs) -> Result<Outcome, Error> {
+    let body = load_body(args.body_model.as_deref())?;
+    let report = hsfm::eval::evaluate_bags(
+        &args.output,
+        args.truth.as_deref(),
+        &body,
+        &hsfm::metrics::MetricsConfig::default(),
+    )?;
+    for w in &report.warnings {
+        eprintln!("hsfm eval: warning: {w}");
+    }
+    print_report(&report, args.json)?;
+    Ok(Outcome::Done)
+}
+
 /// Dispatches one parsed command line.
 fn run(cli: Cli) -> Result<Outcome, Error> {
     match cli.command {
         Command::Demo(_) => not_implemented("demo", ISSUE_BAGS),
-        Command::Simulate(_) => not_implemented("simulate", ISSUE_BAGS),
+        Command::Simulate(args) => simulate(args),
         Command::Replay(_) => not_implemented("replay", ISSUE_BAGS),
-        Command::Eval(_) => not_implemented("eval", ISSUE_BAGS),
+        Command::Eval(args) => eval(args),
         Command::Bench(BenchArgs {
             target: BenchTarget::Body,
             json,

@@ -48,7 +48,6 @@ fn version_prints_the_crate_version() {
 fn unbuilt_subcommands_exit_3_and_say_so() {
     let cases: &[&[&str]] = &[
         &["demo"],
-        &["simulate", "--preset", "rig4", "--out", "in.mcap"],
         &[
             "replay",
             "in.mcap",
@@ -57,7 +56,6 @@ fn unbuilt_subcommands_exit_3_and_say_so() {
             "--mode",
             "reference",
         ],
-        &["eval", "out.mcap", "--json"],
         &[
             "bench", "replay", "--preset", "rig4", "--seeds", "0..4", "--json",
         ],
