@@ -553,3 +553,42 @@ fn a_recorded_simulation_evaluates_its_own_ground_truth_exactly() {
     std::fs::remove_file(input).ok();
     std::fs::remove_file(out).ok();
 }
+
+#[test]
+fn a_truncated_output_is_evaluated_as_far_as_it_reads() {
+    let truth = temp("cut-truth.mcap");
+    write_bag(&truth, truth_msgs(5));
+    let out = temp("cut-out.mcap");
+    let options = crate::bag::BagWriterOptions {
+        chunk_size: 1, // one chunk per message
+        ..Default::default()
+    };
+    let mut w = BagWriter::create_with(&out, options).unwrap();
+    for k in 1..=5 {
+        let t = k as u64;
+        w.write(TOPIC_RIG, &rig_msg(k * S, &ring(4), "fast", true), t, t)
+            .unwrap();
+        w.write(
+            TOPIC_BODIES,
+            &bodies_msg(k * S, body().name(), &two_people()),
+            t,
+            t,
+        )
+        .unwrap();
+    }
+    w.finish().unwrap();
+    // Cut the file inside the chunk of the 7th message (the rig at 4 s).
+    let seventh = BagReader::open(&out).unwrap().nth(6).unwrap().unwrap();
+    let bytes = std::fs::read(&out).unwrap();
+    std::fs::write(&out, &bytes[..seventh.offset as usize + 10]).unwrap();
+    let r = evaluate_bags(&out, Some(&truth), body(), &MetricsConfig::default()).unwrap();
+    assert_eq!(r.timestamps_evaluated, 3, "{r}");
+    assert_eq!(r.timestamps_missing_in_output, 2, "{r}");
+    assert!(
+        r.warnings.iter().any(|w| w.contains("truncated")),
+        "{:?}",
+        r.warnings
+    );
+    std::fs::remove_file(truth).ok();
+    std::fs::remove_file(out).ok();
+}
