@@ -48,19 +48,6 @@ fn version_prints_the_crate_version() {
 fn unbuilt_subcommands_exit_3_and_say_so() {
     let cases: &[&[&str]] = &[
         &["demo"],
-        &["simulate", "--preset", "rig4", "--out", "in.mcap"],
-        &[
-            "replay",
-            "in.mcap",
-            "--out",
-            "out.mcap",
-            "--mode",
-            "reference",
-        ],
-        &["eval", "out.mcap", "--json"],
-        &[
-            "bench", "replay", "--preset", "rig4", "--seeds", "0..4", "--json",
-        ],
         &["node", "--ros-args", "-p", "world_frame:=w"],
         &["feed", "in.mcap", "--transport", "iceoryx2"],
     ];
@@ -122,6 +109,20 @@ fn bench_body_prints_one_json_object_with_units_in_keys() {
         );
         assert!(m["speedup_vs_central_differences"].as_f64().unwrap() > 1.0);
     }
+}
+
+#[test]
+fn replay_names_a_missing_input_bag_and_exits_1() {
+    let out = hsfm(&[
+        "replay",
+        "/nonexistent/in.mcap",
+        "--out",
+        "/tmp/hsfm-never.mcap",
+    ]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = text(&out.stderr);
+    assert!(err.contains("/nonexistent/in.mcap"), "{err}");
+    assert!(!std::path::Path::new("/tmp/hsfm-never.mcap").exists());
 }
 
 #[test]
