@@ -15,6 +15,7 @@ pub mod geometry;
 pub mod metrics;
 pub mod msgs;
 pub mod observation;
+pub mod render;
 pub mod scene;
 pub mod sim;
 pub mod solver;

@@ -1,0 +1,410 @@
+//! Dependency-light pictures of reconstructions (the paper's Fig. 3): top and camera views of
+//! frusta, skeletons, meshes and point clouds, estimate over ghosted truth, written as PNG.
+
+mod canvas;
+mod font;
+mod glyphs;
+mod png;
+mod view;
+
+#[cfg(test)]
+mod tests;
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::Vector3;
+
+pub use canvas::{Canvas, Rgb, MAX_SIDE};
+pub use font::{text_width, GLYPH_HEIGHT, GLYPH_WIDTH, LINE_HEIGHT};
+pub use glyphs::{
+    palette, smplx_bones, CameraGlyph, Mesh, SceneGlyphs, Skeleton, COCO17_BONES, PALETTE,
+};
+pub use png::{decode_png, encode_png, write_png, PNG_SIGNATURE};
+pub use view::{CameraView, Projector, TopView, View, NEAR_M};
+
+/// Errors of the renderer.
+#[derive(Debug, thiserror::Error)]
+pub enum RenderError {
+    #[error("cannot write {path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("canvas {width} × {height} with {bytes} pixel bytes cannot be encoded (needs sides ≥ 1 and width × height × 3 bytes)")]
+    BadCanvas {
+        width: u32,
+        height: u32,
+        bytes: usize,
+    },
+    #[error("{path}: canvas {width} × {height} with {bytes} pixel bytes cannot be encoded (needs sides ≥ 1 and width × height × 3 bytes)")]
+    BadCanvasAt {
+        path: PathBuf,
+        width: u32,
+        height: u32,
+        bytes: usize,
+    },
+    #[error("PNG compression failed: {message}")]
+    Encode { message: String },
+    #[error("PNG decoding: {message}")]
+    Decode { message: String },
+}
+
+impl RenderError {
+    /// The same error naming the file it concerns.
+    fn at(self, path: &Path) -> RenderError {
+        match self {
+            RenderError::BadCanvas {
+                width,
+                height,
+                bytes,
+            } => RenderError::BadCanvasAt {
+                path: path.to_path_buf(),
+                width,
+                height,
+                bytes,
+            },
+            RenderError::Encode { message } => RenderError::Io {
+                path: path.to_path_buf(),
+                source: std::io::Error::other(message),
+            },
+            e => e,
+        }
+    }
+}
+
+/// Colours and sizes of a panel.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Style {
+    pub background: Rgb,
+    /// Panel area outside a camera view's image.
+    pub letterbox: Rgb,
+    pub text: Rgb,
+    /// Every truth glyph is drawn in this colour, under the estimate.
+    pub truth: Rgb,
+    /// Radius of cloud points, panel pixels.
+    pub point_radius: f64,
+    /// Width of bones and frustum edges, panel pixels.
+    pub line_width: f64,
+    pub joint_radius: f64,
+    /// Integer scale of the title font (the legend and notes use one less, at least 1).
+    pub text_scale: u32,
+    /// Draw a legend (people's labels, "truth") in the top-right corner.
+    pub legend: bool,
+}
+
+impl Default for Style {
+    fn default() -> Self {
+        Self {
+            background: [22, 24, 29],
+            letterbox: [10, 11, 13],
+            text: [235, 235, 235],
+            truth: [150, 150, 150],
+            point_radius: 1.2,
+            line_width: 2.0,
+            joint_radius: 2.5,
+            text_scale: 2,
+            legend: true,
+        }
+    }
+}
+
+fn shade(colour: Rgb, k: f64) -> Rgb {
+    colour.map(|c| (f64::from(c) * k.clamp(0.0, 1.0)).round() as u8)
+}
+
+fn mesh_colour(proj: &Projector, tri: [&Vector3<f64>; 3], colour: Rgb) -> Option<Rgb> {
+    let n = (tri[1] - tri[0]).cross(&(tri[2] - tri[0]));
+    let len = n.norm();
+    if !(len.is_finite() && len > 0.0) {
+        return None;
+    }
+    let centroid = (tri[0] + tri[1] + tri[2]) / 3.0;
+    let d = proj.view_direction(&centroid);
+    Some(shade(colour, 0.3 + 0.7 * (n.dot(&d) / len).abs()))
+}
+
+fn draw_points(
+    canvas: &mut Canvas,
+    proj: &Projector,
+    scene: &SceneGlyphs,
+    r: f64,
+    ghost: Option<Rgb>,
+) {
+    for (p, c) in &scene.points {
+        let p = Vector3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+        if !proj.below_ceiling(&p) {
+            continue;
+        }
+        if let Some(q) = proj.project(&p) {
+            canvas.disc_z([q[0], q[1]], r, q[2], ghost.unwrap_or(*c));
+        }
+    }
+}
+
+fn draw_meshes(canvas: &mut Canvas, proj: &Projector, scene: &SceneGlyphs, ghost: Option<Rgb>) {
+    for m in &scene.meshes {
+        let screen: Vec<Option<[f64; 3]>> = m.vertices.iter().map(|v| proj.project(v)).collect();
+        for f in &m.faces {
+            let idx = f.map(|i| i as usize);
+            if idx.iter().any(|&i| i >= m.vertices.len()) {
+                continue;
+            }
+            let (Some(a), Some(b), Some(c)) = (screen[idx[0]], screen[idx[1]], screen[idx[2]])
+            else {
+                continue;
+            };
+            let tri = idx.map(|i| &m.vertices[i]);
+            if let Some(colour) = mesh_colour(proj, tri, ghost.unwrap_or(m.colour)) {
+                canvas.triangle_z([a, b, c], colour);
+            }
+        }
+    }
+}
+
+fn draw_segment(
+    canvas: &mut Canvas,
+    proj: &Projector,
+    a: &Vector3<f64>,
+    b: &Vector3<f64>,
+    width: f64,
+    colour: Rgb,
+) {
+    if let Some((p, q)) = proj.project_segment(a, b) {
+        canvas.thick_line([p[0], p[1]], [q[0], q[1]], width, colour);
+    }
+}
+
+fn draw_skeletons(
+    canvas: &mut Canvas,
+    proj: &Projector,
+    scene: &SceneGlyphs,
+    style: &Style,
+    ghost: Option<Rgb>,
+) {
+    let width = if ghost.is_some() {
+        style.line_width + 2.0
+    } else {
+        style.line_width
+    };
+    for s in &scene.skeletons {
+        let colour = ghost.unwrap_or(s.colour);
+        for &(a, b) in &s.bones {
+            if let (Some(pa), Some(pb)) = (s.joints.get(a), s.joints.get(b)) {
+                draw_segment(canvas, proj, pa, pb, width, colour);
+            }
+        }
+        if ghost.is_none() {
+            for j in &s.joints {
+                if let Some(q) = proj.project(j) {
+                    canvas.disc([q[0], q[1]], style.joint_radius, colour);
+                }
+            }
+        }
+    }
+}
+
+fn draw_cameras(
+    canvas: &mut Canvas,
+    proj: &Projector,
+    scene: &SceneGlyphs,
+    style: &Style,
+    ghost: Option<Rgb>,
+    labels: bool,
+) {
+    for c in &scene.cameras {
+        let colour = ghost.unwrap_or(c.colour);
+        let width = if ghost.is_some() {
+            style.line_width + 1.0
+        } else {
+            style.line_width
+        };
+        for (a, b) in c.frustum_segments() {
+            draw_segment(canvas, proj, &a, &b, width, colour);
+        }
+        if labels && ghost.is_none() && !c.label.is_empty() {
+            if let Some(q) = proj.project(&c.centre()) {
+                let s = style.text_scale.saturating_sub(1).max(1);
+                canvas.text(q[0] as i64 + 6, q[1] as i64 + 4, &c.label, colour, s);
+            }
+        }
+    }
+}
+
+/// A panel with the default [`Style`] and no notes.
+pub fn render_panel(
+    scene: &SceneGlyphs,
+    truth: Option<&SceneGlyphs>,
+    view: &View,
+    size: (u32, u32),
+    title: &str,
+) -> Canvas {
+    render_panel_with(scene, truth, view, size, title, &[], &Style::default())
+}
+
+/// A panel: the view's content (points and meshes z-buffered, then the truth's skeletons and
+/// frusta in [`Style::truth`], then the estimate's), the title top-left, the legend top-right
+/// and `notes` (one per line, e.g. "W-MPJPE 0.084 m") bottom-left.
+pub fn render_panel_with(
+    scene: &SceneGlyphs,
+    truth: Option<&SceneGlyphs>,
+    view: &View,
+    size: (u32, u32),
+    title: &str,
+    notes: &[String],
+    style: &Style,
+) -> Canvas {
+    let (w, h) = (size.0.clamp(1, MAX_SIDE), size.1.clamp(1, MAX_SIDE));
+    let proj = view.projector(w, h);
+    let mut canvas = match &proj {
+        Projector::Camera { image, .. } => {
+            let mut c = Canvas::new(w, h, style.letterbox);
+            let (x0, y0) = (image[0].round(), image[1].round());
+            let (iw, ih) = (
+                (image[2].round() - x0).max(0.0),
+                (image[3].round() - y0).max(0.0),
+            );
+            c.fill_rect(x0 as i64, y0 as i64, iw as u32, ih as u32, style.background);
+            c
+        }
+        Projector::Top { .. } => Canvas::new(w, h, style.background),
+    };
+    let truth_colour = Some(style.truth);
+    if let Some(t) = truth {
+        draw_points(&mut canvas, &proj, t, style.point_radius, truth_colour);
+        draw_meshes(&mut canvas, &proj, t, truth_colour);
+    }
+    draw_points(&mut canvas, &proj, scene, style.point_radius, None);
+    draw_meshes(&mut canvas, &proj, scene, None);
+    canvas.clear_depth();
+    let top = matches!(proj, Projector::Top { .. });
+    if let Some(t) = truth {
+        draw_cameras(&mut canvas, &proj, t, style, truth_colour, top);
+        draw_skeletons(&mut canvas, &proj, t, style, truth_colour);
+    }
+    draw_cameras(&mut canvas, &proj, scene, style, None, top);
+    draw_skeletons(&mut canvas, &proj, scene, style, None);
+    if let Projector::Camera { image, .. } = &proj {
+        let (x0, y0) = (image[0].round(), image[1].round());
+        let (iw, ih) = (
+            (image[2].round() - x0).max(0.0),
+            (image[3].round() - y0).max(0.0),
+        );
+        canvas.rect(x0 as i64, y0 as i64, iw as u32, ih as u32, [70, 70, 78]);
+    }
+    annotate(&mut canvas, scene, truth.is_some(), title, notes, style);
+    canvas
+}
+
+fn annotate(
+    canvas: &mut Canvas,
+    scene: &SceneGlyphs,
+    with_truth: bool,
+    title: &str,
+    notes: &[String],
+    style: &Style,
+) {
+    let big = style.text_scale.clamp(1, 8);
+    let small = big.saturating_sub(1).max(1);
+    let backdrop = style.letterbox;
+    let pad = i64::from(4 * big);
+    if !title.is_empty() {
+        canvas.label(pad, pad, title, style.text, backdrop, big);
+    }
+    if !notes.is_empty() {
+        let text = notes.join("\n");
+        let lines = notes.len() as u32;
+        let h = (lines * LINE_HEIGHT - (LINE_HEIGHT - GLYPH_HEIGHT)) * small;
+        let y = i64::from(canvas.height) - i64::from(h) - pad;
+        canvas.label(pad, y, &text, style.text, backdrop, small);
+    }
+    if !style.legend {
+        return;
+    }
+    let mut entries: Vec<(String, Rgb)> = scene
+        .skeletons
+        .iter()
+        .filter(|s| !s.label.is_empty())
+        .map(|s| (s.label.clone(), s.colour))
+        .collect();
+    if with_truth {
+        entries.push(("truth".to_string(), style.truth));
+    }
+    if entries.is_empty() {
+        return;
+    }
+    let line = i64::from(LINE_HEIGHT * small);
+    let swatch = i64::from(10 * small);
+    let widest = entries
+        .iter()
+        .map(|(t, _)| text_width(t, small))
+        .max()
+        .unwrap_or(0);
+    let box_w = widest as i64 + swatch + i64::from(4 * small);
+    let x = i64::from(canvas.width) - box_w - pad;
+    let total_h = line * entries.len() as i64 - i64::from((LINE_HEIGHT - GLYPH_HEIGHT) * small);
+    canvas.shade_rect(
+        x - i64::from(2 * small),
+        pad - i64::from(2 * small),
+        (box_w + i64::from(4 * small)) as u32,
+        (total_h + i64::from(4 * small)) as u32,
+        backdrop,
+        0.7,
+    );
+    for (k, (text, colour)) in entries.iter().enumerate() {
+        let y = pad + k as i64 * line;
+        let mid = y as f64 + f64::from(GLYPH_HEIGHT * small) / 2.0;
+        canvas.thick_line(
+            [x as f64, mid],
+            [(x + swatch - i64::from(2 * small)) as f64, mid],
+            f64::from(2 * small),
+            *colour,
+        );
+        canvas.text(
+            x + swatch + i64::from(2 * small),
+            y,
+            text,
+            style.text,
+            small,
+        );
+    }
+}
+
+/// Panels tiled left to right, top to bottom in `columns` columns (at least 1), each cell the
+/// size of the largest panel, 4-pixel gutters; an empty list gives a 1 × 1 canvas.
+pub fn figure(panels: &[Canvas], columns: usize) -> Canvas {
+    const GAP: u32 = 4;
+    let background: Rgb = [0, 0, 0];
+    if panels.is_empty() {
+        return Canvas::new(1, 1, background);
+    }
+    let columns = columns.clamp(1, panels.len());
+    let rows = panels.len().div_ceil(columns);
+    let cw = panels.iter().map(|p| p.width).max().unwrap_or(1);
+    let ch = panels.iter().map(|p| p.height).max().unwrap_or(1);
+    let w = (columns as u32 * (cw + GAP) + GAP).min(MAX_SIDE);
+    let h = (rows as u32 * (ch + GAP) + GAP).min(MAX_SIDE);
+    let mut out = Canvas::new(w, h, background);
+    for (i, p) in panels.iter().enumerate() {
+        let (col, row) = ((i % columns) as u32, (i / columns) as u32);
+        out.blit(
+            p,
+            i64::from(GAP + col * (cw + GAP)),
+            i64::from(GAP + row * (ch + GAP)),
+        );
+    }
+    out
+}
+
+/// A figure with a heading line above it.
+pub fn with_heading(figure: &Canvas, heading: &str, style: &Style) -> Canvas {
+    let s = style.text_scale.clamp(1, 8);
+    let band = (LINE_HEIGHT + 4) * s;
+    let mut out = Canvas::new(
+        figure.width.max(1),
+        (figure.height + band).min(MAX_SIDE),
+        [0, 0, 0],
+    );
+    out.text(i64::from(3 * s), i64::from(3 * s), heading, style.text, s);
+    out.blit(figure, 0, i64::from(band));
+    out
+}
