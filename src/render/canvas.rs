@@ -232,7 +232,7 @@ impl Canvas {
 
     /// A line `width` pixels wide (a square pen stamped along the Bresenham path).
     pub fn thick_line(&mut self, a: [f64; 2], b: [f64; 2], width: f64, colour: Rgb) {
-        if !(width > 1.5) {
+        if width.is_nan() || width <= 1.5 {
             self.line(a, b, colour);
             return;
         }

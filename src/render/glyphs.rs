@@ -106,7 +106,10 @@ impl CameraGlyph {
 
     /// The frustum's far corners in the world, clockwise from the image's top-left.
     pub fn frustum_corners(&self) -> [Vector3<f64>; 4] {
-        let d = self.frustum_depth_m;
+        self.frustum_corners_at(self.frustum_depth_m)
+    }
+
+    fn frustum_corners_at(&self, d: f64) -> [Vector3<f64>; 4] {
         let (w, h) = (f64::from(self.width), f64::from(self.height));
         [(0.0, 0.0), (w, 0.0), (w, h), (0.0, h)].map(|(u, v)| {
             let ray = Vector3::new((u - self.cx) / self.fx, (v - self.cy) / self.fy, 1.0);
@@ -117,8 +120,13 @@ impl CameraGlyph {
     /// The frustum's segments: four edges from the centre, the far rectangle, and a small
     /// triangle over the image's top edge marking "up".
     pub fn frustum_segments(&self) -> Vec<(Vector3<f64>, Vector3<f64>)> {
+        self.frustum_segments_at(self.frustum_depth_m)
+    }
+
+    /// [`Self::frustum_segments`] for a frustum `depth_m` deep.
+    pub fn frustum_segments_at(&self, depth_m: f64) -> Vec<(Vector3<f64>, Vector3<f64>)> {
         let c = self.centre();
-        let k = self.frustum_corners();
+        let k = self.frustum_corners_at(depth_m);
         let mut s: Vec<_> = (0..4).map(|i| (c, k[i])).collect();
         s.extend((0..4).map(|i| (k[i], k[(i + 1) % 4])));
         let mid = (k[0] + k[1]) / 2.0;

@@ -86,10 +86,19 @@ pub struct Style {
     /// Width of bones and frustum edges, panel pixels.
     pub line_width: f64,
     pub joint_radius: f64,
-    /// Integer scale of the title font (the legend and notes use one less, at least 1).
+    /// Integer scale of the font (font pixels per panel pixel side).
     pub text_scale: u32,
     /// Draw a legend (people's labels, "truth") in the top-right corner.
     pub legend: bool,
+    /// Also draw the truth's points (in [`Style::truth`], under the estimate's); off by
+    /// default, as two clouds in one place hide each other.
+    pub truth_points: bool,
+    /// Smallest drawn frustum depth in top views, panel pixels (frusta of the true size are
+    /// specks in a room-sized view).
+    pub min_frustum_px: f64,
+    /// Meshes are drawn this much nearer the viewer than they are, so the cloud's points on
+    /// a body's surface do not speckle it, metres.
+    pub mesh_depth_bias_m: f64,
 }
 
 impl Default for Style {
@@ -99,11 +108,14 @@ impl Default for Style {
             letterbox: [10, 11, 13],
             text: [235, 235, 235],
             truth: [150, 150, 150],
-            point_radius: 1.2,
+            point_radius: 1.5,
             line_width: 2.0,
             joint_radius: 2.5,
             text_scale: 2,
             legend: true,
+            truth_points: false,
+            min_frustum_px: 28.0,
+            mesh_depth_bias_m: 0.15,
         }
     }
 }
@@ -141,9 +153,20 @@ fn draw_points(
     }
 }
 
-fn draw_meshes(canvas: &mut Canvas, proj: &Projector, scene: &SceneGlyphs, ghost: Option<Rgb>) {
+fn draw_meshes(
+    canvas: &mut Canvas,
+    proj: &Projector,
+    scene: &SceneGlyphs,
+    bias: f64,
+    ghost: Option<Rgb>,
+) {
+    let bias = if bias.is_finite() { bias } else { 0.0 };
     for m in &scene.meshes {
-        let screen: Vec<Option<[f64; 3]>> = m.vertices.iter().map(|v| proj.project(v)).collect();
+        let screen: Vec<Option<[f64; 3]>> = m
+            .vertices
+            .iter()
+            .map(|v| proj.project(v).map(|q| [q[0], q[1], q[2] - bias]))
+            .collect();
         for f in &m.faces {
             let idx = f.map(|i| i as usize);
             if idx.iter().any(|&i| i >= m.vertices.len()) {
@@ -212,19 +235,47 @@ fn draw_cameras(
     labels: bool,
 ) {
     for c in &scene.cameras {
+        let centre = c.centre();
+        let depth = match proj {
+            Projector::Top { scale, .. } => c.frustum_depth_m.max(style.min_frustum_px / scale),
+            Projector::Camera {
+                camera_from_world, ..
+            } => {
+                // A camera at (or next to) the viewer would frame the whole panel.
+                let viewer = camera_from_world.camera_centre();
+                if (centre - viewer).norm() < (2.0 * c.frustum_depth_m).max(0.5) {
+                    continue;
+                }
+                c.frustum_depth_m
+            }
+        };
         let colour = ghost.unwrap_or(c.colour);
         let width = if ghost.is_some() {
             style.line_width + 1.0
         } else {
             style.line_width
         };
-        for (a, b) in c.frustum_segments() {
+        for (a, b) in c.frustum_segments_at(depth) {
             draw_segment(canvas, proj, &a, &b, width, colour);
         }
         if labels && ghost.is_none() && !c.label.is_empty() {
-            if let Some(q) = proj.project(&c.centre()) {
-                let s = style.text_scale.saturating_sub(1).max(1);
-                canvas.text(q[0] as i64 + 6, q[1] as i64 + 4, &c.label, colour, s);
+            // Behind the camera, away from its frustum, centred on the viewing axis.
+            let ahead = c.world_from_camera.act(&Vector3::new(0.0, 0.0, depth));
+            if let (Some(q), Some(f)) = (proj.project(&centre), proj.project(&ahead)) {
+                let s = style.text_scale.clamp(1, 8);
+                let (dx, dy) = (f[0] - q[0], f[1] - q[1]);
+                let n = dx.hypot(dy).max(1e-9);
+                let (tw, th) = (
+                    f64::from(text_width(&c.label, s)),
+                    f64::from(GLYPH_HEIGHT * s),
+                );
+                // Far enough back that the label's box clears the apex in any direction.
+                let back = 0.5 * (tw * (dx / n).abs() + th * (dy / n).abs()) + f64::from(3 * s);
+                let (x, y) = (
+                    q[0] - dx / n * back - tw / 2.0,
+                    q[1] - dy / n * back - th / 2.0,
+                );
+                canvas.text(x.round() as i64, y.round() as i64, &c.label, colour, s);
             }
         }
     }
@@ -241,9 +292,11 @@ pub fn render_panel(
     render_panel_with(scene, truth, view, size, title, &[], &Style::default())
 }
 
-/// A panel: the view's content (points and meshes z-buffered, then the truth's skeletons and
-/// frusta in [`Style::truth`], then the estimate's), the title top-left, the legend top-right
-/// and `notes` (one per line, e.g. "W-MPJPE 0.084 m") bottom-left.
+/// A panel: the view's content (the estimate's points and meshes and the truth's meshes
+/// z-buffered, then the truth's frusta and skeletons in [`Style::truth`], then the
+/// estimate's), the title top-left, the legend top-right and `notes` (one per line, e.g.
+/// "W-MPJPE 0.084 m") bottom-left. In camera views, cameras next to the viewer are not
+/// drawn; in top views, frusta are at least [`Style::min_frustum_px`] deep.
 pub fn render_panel_with(
     scene: &SceneGlyphs,
     truth: Option<&SceneGlyphs>,
@@ -269,12 +322,16 @@ pub fn render_panel_with(
         Projector::Top { .. } => Canvas::new(w, h, style.background),
     };
     let truth_colour = Some(style.truth);
-    if let Some(t) = truth {
-        draw_points(&mut canvas, &proj, t, style.point_radius, truth_colour);
-        draw_meshes(&mut canvas, &proj, t, truth_colour);
-    }
+    // The estimate first, so that where its points coincide with the truth's it wins.
+    let bias = style.mesh_depth_bias_m;
     draw_points(&mut canvas, &proj, scene, style.point_radius, None);
-    draw_meshes(&mut canvas, &proj, scene, None);
+    draw_meshes(&mut canvas, &proj, scene, bias, None);
+    if let Some(t) = truth {
+        if style.truth_points {
+            draw_points(&mut canvas, &proj, t, style.point_radius, truth_colour);
+        }
+        draw_meshes(&mut canvas, &proj, t, bias, truth_colour);
+    }
     canvas.clear_depth();
     let top = matches!(proj, Projector::Top { .. });
     if let Some(t) = truth {
@@ -304,7 +361,6 @@ fn annotate(
     style: &Style,
 ) {
     let big = style.text_scale.clamp(1, 8);
-    let small = big.saturating_sub(1).max(1);
     let backdrop = style.letterbox;
     let pad = i64::from(4 * big);
     if !title.is_empty() {
@@ -313,9 +369,9 @@ fn annotate(
     if !notes.is_empty() {
         let text = notes.join("\n");
         let lines = notes.len() as u32;
-        let h = (lines * LINE_HEIGHT - (LINE_HEIGHT - GLYPH_HEIGHT)) * small;
+        let h = (lines * LINE_HEIGHT - (LINE_HEIGHT - GLYPH_HEIGHT)) * big;
         let y = i64::from(canvas.height) - i64::from(h) - pad;
-        canvas.label(pad, y, &text, style.text, backdrop, small);
+        canvas.label(pad, y, &text, style.text, backdrop, big);
     }
     if !style.legend {
         return;
@@ -332,40 +388,34 @@ fn annotate(
     if entries.is_empty() {
         return;
     }
-    let line = i64::from(LINE_HEIGHT * small);
-    let swatch = i64::from(10 * small);
+    let line = i64::from(LINE_HEIGHT * big);
+    let swatch = i64::from(10 * big);
     let widest = entries
         .iter()
-        .map(|(t, _)| text_width(t, small))
+        .map(|(t, _)| text_width(t, big))
         .max()
         .unwrap_or(0);
-    let box_w = widest as i64 + swatch + i64::from(4 * small);
+    let box_w = widest as i64 + swatch + i64::from(4 * big);
     let x = i64::from(canvas.width) - box_w - pad;
-    let total_h = line * entries.len() as i64 - i64::from((LINE_HEIGHT - GLYPH_HEIGHT) * small);
+    let total_h = line * entries.len() as i64 - i64::from((LINE_HEIGHT - GLYPH_HEIGHT) * big);
     canvas.shade_rect(
-        x - i64::from(2 * small),
-        pad - i64::from(2 * small),
-        (box_w + i64::from(4 * small)) as u32,
-        (total_h + i64::from(4 * small)) as u32,
+        x - i64::from(2 * big),
+        pad - i64::from(2 * big),
+        (box_w + i64::from(4 * big)) as u32,
+        (total_h + i64::from(4 * big)) as u32,
         backdrop,
         0.7,
     );
     for (k, (text, colour)) in entries.iter().enumerate() {
         let y = pad + k as i64 * line;
-        let mid = y as f64 + f64::from(GLYPH_HEIGHT * small) / 2.0;
+        let mid = y as f64 + f64::from(GLYPH_HEIGHT * big) / 2.0;
         canvas.thick_line(
             [x as f64, mid],
-            [(x + swatch - i64::from(2 * small)) as f64, mid],
-            f64::from(2 * small),
+            [(x + swatch - i64::from(2 * big)) as f64, mid],
+            f64::from(2 * big),
             *colour,
         );
-        canvas.text(
-            x + swatch + i64::from(2 * small),
-            y,
-            text,
-            style.text,
-            small,
-        );
+        canvas.text(x + swatch + i64::from(2 * big), y, text, style.text, big);
     }
 }
 

@@ -57,7 +57,7 @@ fn filter_row(filter: u8, cur: &[u8], prev: &[u8], out: &mut Vec<u8>) {
 
 /// The filtered scanlines: each row gets the filter with the least sum of absolute
 /// (signed) residuals, the usual heuristic.
-fn filtered_scanlines(canvas: &Canvas) -> Vec<u8> {
+fn filtered_scanlines(canvas: &Canvas, forced: Option<u8>) -> Vec<u8> {
     let stride = canvas.width as usize * BPP;
     let zeros = vec![0u8; stride];
     let mut out = Vec::with_capacity((stride + 1) * canvas.height as usize);
@@ -70,7 +70,11 @@ fn filtered_scanlines(canvas: &Canvas) -> Vec<u8> {
             &canvas.rgb[(y - 1) * stride..y * stride]
         };
         let mut best: Option<(u64, u8, Vec<u8>)> = None;
-        for filter in 0..5u8 {
+        let filters = match forced {
+            Some(f) => f..=f,
+            None => 0..=4,
+        };
+        for filter in filters {
             trial.clear();
             filter_row(filter, cur, prev, &mut trial);
             let cost: u64 = trial
@@ -92,6 +96,14 @@ fn filtered_scanlines(canvas: &Canvas) -> Vec<u8> {
 /// The PNG file of a canvas. Panics never; a canvas whose pixel buffer does not match its
 /// size, or with a zero side, is an error.
 pub fn encode_png(canvas: &Canvas) -> Result<Vec<u8>, RenderError> {
+    encode_with_filter(canvas, None)
+}
+
+/// [`encode_png`] with every row's filter forced to `forced` (0–4) when given (tests).
+pub(super) fn encode_with_filter(
+    canvas: &Canvas,
+    forced: Option<u8>,
+) -> Result<Vec<u8>, RenderError> {
     check_canvas(canvas)?;
     let mut out = Vec::new();
     out.extend_from_slice(&PNG_SIGNATURE);
@@ -101,7 +113,7 @@ pub fn encode_png(canvas: &Canvas) -> Result<Vec<u8>, RenderError> {
     // Bit depth 8, colour type 2 (RGB), deflate, adaptive filtering, no interlace.
     ihdr.extend_from_slice(&[8, 2, 0, 0, 0]);
     chunk(&mut out, b"IHDR", &ihdr);
-    let raw = filtered_scanlines(canvas);
+    let raw = filtered_scanlines(canvas, forced.map(|f| f.min(4)));
     let mut z = ZlibEncoder::new(Vec::new(), Compression::new(6));
     z.write_all(&raw).map_err(|e| RenderError::Encode {
         message: e.to_string(),

@@ -106,6 +106,34 @@ fn render_png_round_trip_uses_every_filter() {
     let bytes = encode_png(&c).expect("encodes");
     let back = decode_png(&bytes).expect("decodes");
     assert_eq!(back.rgb, c.rgb);
+    // Inflate the IDAT stream independently and see which filters the rows use.
+    let mut pos = 8;
+    let mut idat = Vec::new();
+    while pos < bytes.len() {
+        let len = u32::from_be_bytes(bytes[pos..pos + 4].try_into().expect("4")) as usize;
+        if &bytes[pos + 4..pos + 8] == b"IDAT" {
+            idat.extend_from_slice(&bytes[pos + 8..pos + 8 + len]);
+        }
+        pos += 12 + len;
+    }
+    let mut raw = Vec::new();
+    std::io::Read::read_to_end(&mut flate2::read::ZlibDecoder::new(&idat[..]), &mut raw)
+        .expect("inflates");
+    let stride = 64 * 3 + 1;
+    assert_eq!(raw.len(), stride * 40);
+    let mut used: Vec<u8> = (0..40).map(|y| raw[y * stride]).collect();
+    used.sort_unstable();
+    used.dedup();
+    assert!(used.len() >= 3, "adaptive filtering picked only {used:?}");
+    // Each filter on its own decodes to the same pixels.
+    for f in 0..5 {
+        let bytes = super::png::encode_with_filter(&c, Some(f)).expect("encodes");
+        assert_eq!(
+            decode_png(&bytes).expect("decodes").rgb,
+            c.rgb,
+            "filter {f}"
+        );
+    }
 }
 
 #[test]

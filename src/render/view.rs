@@ -208,7 +208,11 @@ impl View {
                     fy: cam.fy,
                     cx: cam.cx,
                     cy: cam.cy,
-                    near: c.near_m,
+                    near: if c.near_m.is_finite() && c.near_m > 0.0 {
+                        c.near_m
+                    } else {
+                        NEAR_M
+                    },
                     scale,
                     offset,
                     image: [
@@ -288,7 +292,7 @@ impl Projector {
                 ..
             } => {
                 let q = camera_from_world.act(p);
-                if !(q.z >= *near) {
+                if q.z.is_nan() || q.z < *near {
                     return None;
                 }
                 self.camera_pixel(&q)
