@@ -10,8 +10,9 @@ pub type Rgb = [u8; 3];
 /// Largest canvas side accepted by [`Canvas::new`] (larger requests are clamped).
 pub const MAX_SIDE: u32 = 16_384;
 
-/// An RGB image, row-major, 3 bytes per pixel, with an optional depth buffer.
-#[derive(Debug, Clone, PartialEq)]
+/// An RGB image, row-major, 3 bytes per pixel, with an optional depth buffer. Drawing on a
+/// canvas whose `rgb` does not hold width × height × 3 bytes draws nothing.
+#[derive(Debug, Clone)]
 pub struct Canvas {
     pub width: u32,
     pub height: u32,
@@ -26,7 +27,19 @@ fn finite2(p: [f64; 2]) -> bool {
     p[0].is_finite() && p[1].is_finite()
 }
 
+/// Canvases are equal when their sizes and pixels are (the depth buffer is scratch).
+impl PartialEq for Canvas {
+    fn eq(&self, other: &Self) -> bool {
+        self.width == other.width && self.height == other.height && self.rgb == other.rgb
+    }
+}
+
 impl Canvas {
+    /// Whether `rgb` holds exactly width × height × 3 bytes.
+    pub fn is_consistent(&self) -> bool {
+        self.rgb.len() == self.width as usize * self.height as usize * 3
+    }
+
     /// A canvas filled with `background`; sides are clamped to [`MAX_SIDE`].
     pub fn new(width: u32, height: u32, background: Rgb) -> Self {
         let (width, height) = (width.min(MAX_SIDE), height.min(MAX_SIDE));
@@ -44,7 +57,12 @@ impl Canvas {
     }
 
     fn index(&self, x: i64, y: i64) -> Option<usize> {
-        if x < 0 || y < 0 || x >= i64::from(self.width) || y >= i64::from(self.height) {
+        if x < 0
+            || y < 0
+            || x >= i64::from(self.width)
+            || y >= i64::from(self.height)
+            || !self.is_consistent()
+        {
             None
         } else {
             Some(y as usize * self.width as usize + x as usize)
@@ -359,6 +377,9 @@ impl Canvas {
 
     /// Copies `src` with its top-left corner at (x, y), clipped.
     pub fn blit(&mut self, src: &Canvas, x: i64, y: i64) {
+        if !self.is_consistent() || !src.is_consistent() {
+            return;
+        }
         for sy in 0..i64::from(src.height) {
             let ty = y + sy;
             if ty < 0 || ty >= i64::from(self.height) {

@@ -135,10 +135,12 @@ pub fn glyph(c: char) -> [u8; 7] {
 
 /// Width in pixels of one line of `text` at integer `scale` (no trailing gap).
 pub fn text_width(text: &str, scale: u32) -> u32 {
-    let n = text.chars().count() as u32;
+    let n = u32::try_from(text.chars().count()).unwrap_or(u32::MAX);
     if n == 0 {
         0
     } else {
-        (n * GLYPH_ADVANCE - (GLYPH_ADVANCE - GLYPH_WIDTH)) * scale.max(1)
+        n.saturating_mul(GLYPH_ADVANCE)
+            .saturating_sub(GLYPH_ADVANCE - GLYPH_WIDTH)
+            .saturating_mul(scale.max(1))
     }
 }

@@ -429,18 +429,34 @@ pub fn figure(panels: &[Canvas], columns: usize) -> Canvas {
     }
     let columns = columns.clamp(1, panels.len());
     let rows = panels.len().div_ceil(columns);
-    let cw = panels.iter().map(|p| p.width).max().unwrap_or(1);
-    let ch = panels.iter().map(|p| p.height).max().unwrap_or(1);
-    let w = (columns as u32 * (cw + GAP) + GAP).min(MAX_SIDE);
-    let h = (rows as u32 * (ch + GAP) + GAP).min(MAX_SIDE);
+    let cw = panels
+        .iter()
+        .map(|p| p.width)
+        .max()
+        .unwrap_or(1)
+        .min(MAX_SIDE);
+    let ch = panels
+        .iter()
+        .map(|p| p.height)
+        .max()
+        .unwrap_or(1)
+        .min(MAX_SIDE);
+    let side = |n: usize, cell: u32| {
+        let total = n as u64 * u64::from(cell + GAP) + u64::from(GAP);
+        total.min(u64::from(MAX_SIDE)) as u32
+    };
+    let (w, h) = (side(columns, cw), side(rows, ch));
     let mut out = Canvas::new(w, h, background);
     for (i, p) in panels.iter().enumerate() {
-        let (col, row) = ((i % columns) as u32, (i / columns) as u32);
-        out.blit(
-            p,
-            i64::from(GAP + col * (cw + GAP)),
-            i64::from(GAP + row * (ch + GAP)),
+        let (col, row) = ((i % columns) as i64, (i / columns) as i64);
+        let (x, y) = (
+            i64::from(GAP) + col * i64::from(cw + GAP),
+            i64::from(GAP) + row * i64::from(ch + GAP),
         );
+        if x >= i64::from(w) || y >= i64::from(h) {
+            continue;
+        }
+        out.blit(p, x, y);
     }
     out
 }
@@ -451,7 +467,7 @@ pub fn with_heading(figure: &Canvas, heading: &str, style: &Style) -> Canvas {
     let band = (LINE_HEIGHT + 4) * s;
     let mut out = Canvas::new(
         figure.width.max(1),
-        (figure.height + band).min(MAX_SIDE),
+        figure.height.saturating_add(band).min(MAX_SIDE),
         [0, 0, 0],
     );
     out.text(i64::from(3 * s), i64::from(3 * s), heading, style.text, s);

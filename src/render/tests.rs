@@ -410,6 +410,17 @@ fn render_skips_nan_and_survives_empty_input() {
     };
     let _ = render_panel(&scene, None, &View::camera(&bad_cam), (0, 0), "x");
     assert_eq!(figure(&[], 3).width, 1);
+    // A canvas whose pixel buffer lies about its size draws and blits nothing.
+    let mut liar = Canvas::new(4, 4, BLACK);
+    liar.width = 1000;
+    liar.line([0.0, 0.0], [999.0, 3.0], WHITE);
+    liar.text(0, 0, "x", WHITE, 1);
+    assert!(liar.rgb.iter().all(|&b| b == 0));
+    let mut c = Canvas::new(4, 4, BLACK);
+    c.blit(&liar, 0, 0);
+    assert!(encode_png(&liar).is_err());
+    let _ = figure(&[liar.clone(), c], 1000);
+    let _ = with_heading(&liar, "h", &Style::default());
 }
 
 #[test]
@@ -526,4 +537,55 @@ fn render_bones_match_the_body_model() {
     assert_eq!(bones.len(), crate::body::NUM_JOINTS - 1);
     assert!(bones.iter().all(|&(p, c)| p < c));
     assert!(COCO17_BONES.iter().all(|&(a, b)| a < 17 && b < 17));
+}
+
+#[test]
+fn render_top_fit_covers_the_content_and_transforms_are_consistent() {
+    let joints: Vec<Vector3<f64>> = (0..17)
+        .map(|k| {
+            Vector3::new(
+                3.0 + 0.3 * (k % 4) as f64,
+                0.1 * k as f64,
+                -2.0 - 0.2 * k as f64,
+            )
+        })
+        .collect();
+    let scene = SceneGlyphs {
+        cameras: vec![axis_camera()],
+        skeletons: vec![Skeleton::coco17(joints, WHITE, "P0")],
+        ..Default::default()
+    };
+    let view = View::top_fit(Vector3::y(), &[&scene]);
+    let (w, h) = (300, 200);
+    for p in scene.skeletons[0]
+        .joints
+        .iter()
+        .chain([&scene.cameras[0].centre()])
+    {
+        let q = view.project(p, w, h).expect("projects");
+        assert!(q[0] >= 20.0 && q[0] <= f64::from(w) - 20.0, "{q:?}");
+        assert!(q[1] >= 20.0 && q[1] <= f64::from(h) - 20.0, "{q:?}");
+    }
+    let View::Top(top) = &view else {
+        panic!("a top view")
+    };
+    // Ceiling just above the highest joint (1.6 m) and camera (0 m).
+    assert!(top.ceiling.is_some_and(|c| (c - 1.9).abs() < 1e-9));
+
+    // Moving everything (camera included) rigidly leaves the camera's picture unchanged.
+    let t = crate::geometry::Sim3::new(
+        1.0,
+        So3::exp(&Vector3::new(0.3, -0.2, 0.5)),
+        Vector3::new(1.0, -2.0, 0.5),
+    );
+    let moved = scene.transformed(&t);
+    let p = Vector3::new(0.2, -0.1, 2.5);
+    let a = View::camera(&scene.cameras[0])
+        .project(&p, 160, 120)
+        .expect("projects");
+    let b = View::camera(&moved.cameras[0])
+        .project(&t.act(&p), 160, 120)
+        .expect("projects");
+    assert!((a[0] - b[0]).abs() < 1e-9 && (a[1] - b[1]).abs() < 1e-9);
+    assert!((moved.cameras[0].centre() - t.act(&scene.cameras[0].centre())).norm() < 1e-12);
 }
