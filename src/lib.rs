@@ -6,8 +6,9 @@
 //! timestamp delivers), [`scene`] (pointmap global alignment, L_Places), [`solver`] (the HSfM
 //! problem), [`metrics`] (the paper's metrics), [`sim`] (synthetic rigs with ground truth),
 //! [`msgs`] (ROS 2 message types, CDR, `.msg` schemas), [`bag`] (rosbag2-compatible MCAP),
-//! [`simbag`] (simulated rigs recorded as input bags), [`eval`] (metrics of an output bag against
-//! ground truth) and [`bench`] (the `hsfm bench` measurements).
+//! [`simbag`] (simulated rigs recorded as input bags), [`pipeline`] (synchroniser, sequence
+//! solver and outputs shared by the node and replay), [`eval`] (metrics of an output bag against
+//! ground truth), [`render`] (pictures) and [`bench`] (the `hsfm bench` measurements).
 
 pub mod bag;
 pub mod bench;
@@ -18,6 +19,7 @@ pub mod metrics;
 pub mod msgs;
 pub mod observation;
 pub mod pipeline;
+pub mod render;
 pub mod scene;
 pub mod sim;
 pub mod simbag;
