@@ -13,6 +13,7 @@
 pub mod bag;
 pub mod bench;
 pub mod body;
+pub mod demo;
 pub mod eval;
 pub mod geometry;
 pub mod metrics;

@@ -57,11 +57,16 @@ enum Command {
 // fields are only parsed.
 
 #[derive(Debug, Args)]
-#[allow(dead_code, reason = "read by the subcommand once it lands")]
 struct DemoArgs {
     /// Folder for the bags, metrics and pictures.
     #[arg(long, value_name = "DIR", default_value = "out/demo")]
     out: PathBuf,
+    /// Seconds of simulated recording.
+    #[arg(long, value_name = "S", default_value_t = 10.0)]
+    seconds: f64,
+    /// Random seed of the simulated rig.
+    #[arg(long, value_name = "N", default_value_t = 0)]
+    seed: u64,
 }
 
 #[derive(Debug, Args)]
@@ -299,11 +304,6 @@ struct Issue {
     title: &'static str,
 }
 
-const ISSUE_BAGS: Issue = Issue {
-    number: 6,
-    title:
-        "Interfaces and bags: hsfm_msgs, rosbag2-compatible MCAP, simulate / replay / eval / demo",
-};
 const ISSUE_NODE: Issue = Issue {
     number: 7,
     title: "The live ROS 2 node: parameters and launch configs, synchronisation, publishing, \
@@ -426,7 +426,7 @@ fn eval(args: EvalArgs) -> Result<Outcome, Error> {
 /// Dispatches one parsed command line.
 fn run(cli: Cli) -> Result<Outcome, Error> {
     match cli.command {
-        Command::Demo(_) => not_implemented("demo", ISSUE_BAGS),
+        Command::Demo(args) => demo(&args),
         Command::Simulate(args) => simulate(args),
         Command::Replay(args) => {
             let summary = replay(&args)?;
@@ -547,6 +547,44 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
         Command::Node(_) => not_implemented("node", ISSUE_NODE),
         Command::Feed(_) => not_implemented("feed", ISSUE_NODE),
     }
+}
+
+/// `hsfm demo`.
+fn demo(args: &DemoArgs) -> Result<Outcome, Error> {
+    let started = std::time::Instant::now();
+    let model = hsfm::body::BodyModel::open_body()?;
+    eprintln!(
+        "hsfm demo: simulating {:.0} s of the rig4 preset (4 cameras, 4 people), replaying it, evaluating, drawing",
+        args.seconds
+    );
+    let report = hsfm::demo::run_demo(
+        &hsfm::demo::DemoOptions {
+            out_dir: args.out.clone(),
+            seconds: args.seconds,
+            seed: args.seed,
+            ..Default::default()
+        },
+        &model,
+    )?;
+    eprintln!("{}", report.record);
+    eprint!("{}", report.replay.table());
+    println!("{}", report.eval);
+    let w = |x: Option<f64>| x.map_or("n/a".to_string(), |v| format!("{v:.3} m"));
+    println!(
+        "pictured timestamp: W-MPJPE {} at the world initialisation -> {} after optimisation",
+        w(report.pictured_w_mpjpe_before_m),
+        w(report.pictured_w_mpjpe_after_m)
+    );
+    println!("outputs ({:.0} s):", started.elapsed().as_secs_f64());
+    println!("  input bag    {}", report.input_bag.display());
+    println!("  output bag   {}", report.output_bag.display());
+    println!("  metrics      {}", report.metrics_json.display());
+    println!("  picture      {}", report.picture.display());
+    println!(
+        "Open the output bag in Foxglove (https://app.foxglove.dev, \"Open local file\", or the desktop \
+         app): a 3D panel with fixed frame hsfm_world shows /hsfm/points, /hsfm/body_meshes, /hsfm/cameras and /tf."
+    );
+    Ok(Outcome::Done)
 }
 
 /// `hsfm replay`.

@@ -47,7 +47,6 @@ fn version_prints_the_crate_version() {
 #[test]
 fn unbuilt_subcommands_exit_3_and_say_so() {
     let cases: &[&[&str]] = &[
-        &["demo"],
         &["node", "--ros-args", "-p", "world_frame:=w"],
         &["feed", "in.mcap", "--transport", "iceoryx2"],
     ];
@@ -109,6 +108,33 @@ fn bench_body_prints_one_json_object_with_units_in_keys() {
         );
         assert!(m["speedup_vs_central_differences"].as_f64().unwrap() > 1.0);
     }
+}
+
+#[test]
+fn demo_writes_its_bags_metrics_and_picture() {
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli_demo");
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = hsfm(&[
+        "demo",
+        "--seconds",
+        "0.4",
+        "--out",
+        dir.to_str().expect("utf-8"),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let stdout = text(&out.stdout);
+    for name in ["in.mcap", "out.mcap", "metrics.json", "demo.png"] {
+        assert!(dir.join(name).is_file(), "{name} missing");
+        assert!(stdout.contains(name), "{stdout}");
+    }
+    assert!(
+        stdout.contains("W-MPJPE") && stdout.contains("Foxglove"),
+        "{stdout}"
+    );
+    let metrics: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("metrics.json")).expect("json"))
+            .expect("parses");
+    assert_eq!(metrics["timestamps_evaluated"], 12);
 }
 
 #[test]

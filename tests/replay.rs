@@ -136,4 +136,19 @@ fn replayed_rig4_has_every_output_and_evaluates_against_its_ground_truth() {
     let w = report.metrics.w_mpjpe_m.expect("W-MPJPE");
     assert!(w < 0.3, "W-MPJPE {w}");
     assert!(report.metrics.rra[0].expect("RRA") > 0.8);
+
+    // The demo's picture of the cold-start timestamp: before (the world initialisation on
+    // /hsfm/init/*) and after, over the truth.
+    let png = scratch("rig4.png");
+    let pictured = hsfm::demo::draw_picture(&output, &model, &png).expect("picture");
+    let before = pictured.w_mpjpe_before_m.expect("before");
+    let after = pictured.w_mpjpe_after_m.expect("after");
+    assert!(after < before, "W-MPJPE {before} -> {after}");
+    let canvas = hsfm::render::decode_png(&std::fs::read(&png).expect("png")).expect("decodes");
+    assert!(
+        canvas.width >= 1000 && canvas.height >= 700,
+        "{}x{}",
+        canvas.width,
+        canvas.height
+    );
 }

@@ -22,7 +22,7 @@ use crate::msgs::visualization_msgs::{Marker, MarkerArray};
 use crate::msgs::{self, MsgError, RosMessage};
 use crate::observation::RgbImage;
 use crate::solver::cold::ColdSolution;
-use crate::solver::sequence::{FrameSolution, SolveKind};
+use crate::solver::sequence::{CameraSolution, FrameSolution, SolveKind};
 
 /// Output settings (the node's parameters of the same names).
 #[derive(Debug, Clone, PartialEq)]
@@ -36,6 +36,9 @@ pub struct OutputConfig {
     pub publish_tf: bool,
     pub publish_cloud: bool,
     pub publish_meshes: bool,
+    /// Publish the world initialisation of each joint solve on `init/rig` and `init/bodies`
+    /// (before-and-after views, debugging the initialisation).
+    pub publish_init: bool,
     /// Every this-many-th pointmap pixel and row goes into the cloud.
     pub cloud_stride: usize,
     /// Pixels whose best DUSt3R confidence is below this are left out of the cloud.
@@ -54,6 +57,7 @@ impl Default for OutputConfig {
             publish_tf: true,
             publish_cloud: true,
             publish_meshes: true,
+            publish_init: true,
             cloud_stride: 2,
             cloud_min_confidence: 3.0,
             mesh_cell_m: 0.04,
@@ -229,6 +233,19 @@ fn transform_msg(parent_from_child: &Se3) -> Transform {
     }
 }
 
+fn camera_estimate(c: &CameraSolution) -> CameraEstimate {
+    CameraEstimate {
+        camera_id: c.camera_id.clone(),
+        camera_to_world: pose_msg(&c.camera_from_world.inverse()),
+        fx: c.fx,
+        fy: c.fy,
+        cx: c.cx,
+        cy: c.cy,
+        width: c.width,
+        height: c.height,
+    }
+}
+
 fn f32s(v: &Vector3<f64>) -> [f32; 3] {
     [v.x as f32, v.y as f32, v.z as f32]
 }
@@ -338,20 +355,10 @@ impl OutputBuilder {
                 }),
             });
         }
-        let mut bodies = Vec::new();
-        for (id, p, body) in &posed {
-            let height_m = self.height(model, *id, p)?;
-            bodies.push(SmplxBody {
-                person_id: *id,
-                betas: p.betas.iter().map(|&b| b as f32).collect(),
-                global_orient: f32s(&p.pose[0]),
-                body_pose: p.pose[1..22].iter().flat_map(f32s).collect(),
-                hand_pose: p.pose[25..55].iter().flat_map(f32s).collect(),
-                transl: f32s(&p.transl),
-                joints: body.joints.iter().flat_map(f32s).collect(),
-                height_m: height_m as f32,
-            });
-        }
+        let bodies = posed
+            .iter()
+            .map(|(id, p, body)| self.smplx_body(model, *id, p, &body.joints))
+            .collect::<Result<Vec<_>, _>>()?;
         out.push(Outgoing {
             topic: self.topic("bodies"),
             message: OutputMessage::Bodies(SmplxBodies {
@@ -360,6 +367,36 @@ impl OutputBuilder {
                 bodies,
             }),
         });
+        if let (true, Some(init)) = (self.config.publish_init, &solution.init) {
+            let bodies = init
+                .people
+                .iter()
+                .map(|(id, p)| {
+                    let joints = model.forward(p, false)?.joints;
+                    self.smplx_body(model, *id, p, &joints)
+                })
+                .collect::<Result<Vec<_>, OutputError>>()?;
+            out.push(Outgoing {
+                topic: self.topic("init/bodies"),
+                message: OutputMessage::Bodies(SmplxBodies {
+                    header: world.clone(),
+                    model: model.name().to_string(),
+                    bodies,
+                }),
+            });
+            out.push(Outgoing {
+                topic: self.topic("init/rig"),
+                message: OutputMessage::Rig(RigEstimate {
+                    header: world.clone(),
+                    cameras: init.cameras.iter().map(camera_estimate).collect(),
+                    scale: init.alpha,
+                    mode: "init".into(),
+                    cold_start: solution.kind == SolveKind::Cold,
+                    used_pointmaps: true,
+                    ..RigEstimate::default()
+                }),
+            });
+        }
         if self.config.publish_meshes {
             let mut markers = Vec::new();
             for (id, _, body) in &posed {
@@ -393,20 +430,7 @@ impl OutputBuilder {
             topic: self.topic("rig"),
             message: OutputMessage::Rig(RigEstimate {
                 header: world,
-                cameras: solution
-                    .cameras
-                    .iter()
-                    .map(|c| CameraEstimate {
-                        camera_id: c.camera_id.clone(),
-                        camera_to_world: pose_msg(&c.camera_from_world.inverse()),
-                        fx: c.fx,
-                        fy: c.fy,
-                        cx: c.cx,
-                        cy: c.cy,
-                        width: c.width,
-                        height: c.height,
-                    })
-                    .collect(),
+                cameras: solution.cameras.iter().map(camera_estimate).collect(),
                 scale: solution.alpha,
                 mode: self.config.mode.clone(),
                 cold_start: solution.kind == SolveKind::Cold,
@@ -419,6 +443,26 @@ impl OutputBuilder {
             }),
         });
         Ok(out)
+    }
+
+    fn smplx_body(
+        &mut self,
+        model: &BodyModel,
+        id: u32,
+        p: &BodyParams,
+        joints: &[Vector3<f64>],
+    ) -> Result<SmplxBody, OutputError> {
+        let height_m = self.height(model, id, p)?;
+        Ok(SmplxBody {
+            person_id: id,
+            betas: p.betas.iter().map(|&b| b as f32).collect(),
+            global_orient: f32s(&p.pose[0]),
+            body_pose: p.pose[1..22].iter().flat_map(f32s).collect(),
+            hand_pose: p.pose[25..55].iter().flat_map(f32s).collect(),
+            transl: f32s(&p.transl),
+            joints: joints.iter().flat_map(f32s).collect(),
+            height_m: height_m as f32,
+        })
     }
 
     /// Standing height: the rest mesh's vertical extent (SMPL-X's y axis), cached per betas.

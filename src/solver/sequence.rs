@@ -88,6 +88,18 @@ pub struct FrameSolution {
     pub loss_places: f64,
     /// Why a timestamp with pointmaps fell back to keypoints-only, if it did.
     pub fallback: Option<String>,
+    /// The world initialisation this joint solve started from (cold and full timestamps).
+    pub init: Option<InitialSolution>,
+}
+
+/// The world initialisation of a joint solve, in the solution's world: the cameras' poses
+/// (intrinsics those of the final solve: the initialisation does not move them), α and the
+/// bodies before any optimisation.
+#[derive(Debug, Clone)]
+pub struct InitialSolution {
+    pub cameras: Vec<CameraSolution>,
+    pub alpha: f64,
+    pub people: Vec<(u32, BodyParams)>,
 }
 
 /// A person the sequence knows.
@@ -268,6 +280,7 @@ impl<'m> SequenceSolver<'m> {
             loss_humans: loss_total - loss_places,
             loss_places,
             fallback: None,
+            init: Some(initial_solution(&state)),
         };
         self.state = Some(state);
         Ok(solution)
@@ -377,6 +390,7 @@ impl<'m> SequenceSolver<'m> {
             loss_humans,
             loss_places: 0.0,
             fallback: None,
+            init: None,
         })
     }
 }
@@ -478,6 +492,30 @@ fn camera_solutions(state: &State) -> Vec<CameraSolution> {
             }
         })
         .collect()
+}
+
+/// The world initialisation of the state's joint solve, in image pixels.
+fn initial_solution(state: &State) -> InitialSolution {
+    let full = &state.full;
+    let alpha = full.init_alpha;
+    let cameras = camera_solutions(state)
+        .into_iter()
+        .zip(&full.init.world_from_camera)
+        .map(|(c, w)| CameraSolution {
+            camera_from_world: Se3::new(w.rotation, alpha * w.translation).inverse(),
+            ..c
+        })
+        .collect();
+    InitialSolution {
+        cameras,
+        alpha,
+        people: full
+            .person_ids
+            .iter()
+            .copied()
+            .zip(full.init_bodies.iter().cloned())
+            .collect(),
+    }
 }
 
 /// Moves a solution's world by the rigid motion `new_from_old` (metric): cameras, pairs and
