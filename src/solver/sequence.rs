@@ -6,13 +6,10 @@
 use std::collections::BTreeMap;
 use std::time::Instant;
 
-use nalgebra::{Vector2, Vector3};
+use nalgebra::Vector3;
 
-use super::bodies::{fit_bodies, human_objective, BodyFitOptions, BodyParamSet};
 use super::cold::{solve_cold, ColdSolution};
-use super::humans::{people_views, PersonViews};
-use super::init::place_person;
-use super::joint::cameras_of;
+use super::warm::{solve_keypoints, WarmOptions};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams};
 use crate::geometry::{Se3, Sim3, So3};
@@ -292,70 +289,19 @@ impl<'m> SequenceSolver<'m> {
         start: Instant,
     ) -> Result<FrameSolution, SolverError> {
         let model = self.model;
-        let options = self.options.clone();
+        let retire_after = self.options.retire_after;
+        let warm_options = WarmOptions {
+            max_iterations: self.options.keypoints_iterations,
+            ..WarmOptions::default()
+        };
         let Some(state) = self.state.as_mut() else {
             return Err(SolverError::NoScene);
         };
-        let full = &state.full;
-        let cameras = aligned_cameras(frame, &full.problem.camera_ids);
-        let views = people_views(
-            &cameras,
-            &full.crops,
-            full.problem.width,
-            full.problem.height,
-        );
-        let metric = cameras_of(&full.problem, &full.scene);
-        let (cx, cy) = full.problem.principal_point();
-        let world_from_camera: Vec<Se3> = full.scene.world_from_camera.clone();
-        let mut people: Vec<PersonViews> = Vec::new();
-        let mut bodies: Vec<BodyParams> = Vec::new();
-        let mut new_people = Vec::new();
-        let mut unsolved = Vec::new();
-        for person in views {
-            if person.views.iter().all(|v| v.score <= 0.0) {
-                continue;
-            }
-            if let Some(t) = state.people.get(&person.person_id) {
-                bodies.push(t.params.clone());
-                people.push(person);
-                continue;
-            }
-            match place_person(
-                model,
-                &person,
-                &full.scene.focal,
-                Vector2::new(cx, cy),
-                &world_from_camera,
-                full.alpha,
-            )? {
-                Some(p) => {
-                    new_people.push(person.person_id);
-                    bodies.push(p);
-                    people.push(person);
-                }
-                None => unsolved.push((
-                    person.person_id,
-                    "not placeable: no view with a usable body initialisation".to_string(),
-                )),
-            }
-        }
-        let mut alpha = full.alpha;
-        let fit = BodyFitOptions {
-            params: BodyParamSet::ALL,
-            fit_alpha: false,
-            all_keypoints: true,
-            weight: 5.0,
-            max_iterations: options.keypoints_iterations,
-            relative_tolerance: 1e-6,
-        };
-        let report = fit_bodies(model, &people, &mut bodies, &metric, &mut alpha, &fit)?;
-        let loss_humans = if people.is_empty() {
-            0.0
-        } else {
-            human_objective(model, &people, &bodies, &metric, alpha, &fit)?
-        };
-        let solved: Vec<u32> = people.iter().map(|p| p.person_id).collect();
-        for (id, params) in solved.iter().zip(&bodies) {
+        let cameras = aligned_cameras(frame, &state.full.problem.camera_ids);
+        let tracked = &state.people;
+        let known = |id: u32| tracked.get(&id).map(|t| t.params.clone());
+        let warm = solve_keypoints(model, &cameras, &state.full, &known, &warm_options)?;
+        for (id, params) in warm.person_ids.iter().zip(&warm.bodies) {
             state.people.insert(
                 *id,
                 Tracked {
@@ -366,11 +312,11 @@ impl<'m> SequenceSolver<'m> {
         }
         let mut retired = Vec::new();
         state.people.retain(|id, t| {
-            if solved.contains(id) {
+            if warm.person_ids.contains(id) {
                 return true;
             }
             t.unseen += 1;
-            let keep = t.unseen <= options.retire_after;
+            let keep = t.unseen <= retire_after;
             if !keep {
                 retired.push(*id);
             }
@@ -380,14 +326,14 @@ impl<'m> SequenceSolver<'m> {
             stamp_ns: frame.stamp_ns,
             kind: SolveKind::KeypointsOnly,
             cameras: camera_solutions(state),
-            alpha,
-            people: solved.into_iter().zip(bodies).collect(),
-            new_people,
+            alpha: state.full.alpha,
+            people: warm.person_ids.into_iter().zip(warm.bodies).collect(),
+            new_people: warm.new_people,
             retired,
-            unsolved,
-            iterations: report.iterations,
+            unsolved: warm.unsolved,
+            iterations: warm.report.iterations,
             solve_time_s: start.elapsed().as_secs_f64(),
-            loss_humans,
+            loss_humans: warm.loss_humans,
             loss_places: 0.0,
             fallback: None,
             init: None,

@@ -1,69 +1,158 @@
 //! Warm keypoints-only timestamps (DESIGN §2, two rates): the human terms on the last scene —
 //! cameras, focals and α held — with every known person's body started from its previous
-//! solution. People are matched by `person_id`; people the previous solution does not know
-//! are left for the next timestamp with pointmaps.
+//! solution. People are matched by `person_id`; people the previous solution does not know are
+//! placed by similar triangles on the known cameras when asked, else left for later.
 
-use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
+use nalgebra::Vector2;
+
+use super::bodies::{fit_bodies, human_objective, BodyFitOptions, BodyFitReport, BodyParamSet};
 use super::cold::ColdSolution;
-use super::humans::people_views;
+use super::humans::{people_views, PersonViews};
+use super::init::place_person;
 use super::joint::cameras_of;
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams};
-use crate::observation::Frame;
+use crate::observation::{CameraObservation, Frame};
+
+/// Options of a keypoints-only timestamp.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WarmOptions {
+    /// LM iterations at most.
+    pub max_iterations: usize,
+    /// Stop when an accepted step lowers the cost by less than this fraction.
+    pub relative_tolerance: f64,
+    /// Place people the scene does not know yet (else they are reported unsolved).
+    pub place_newcomers: bool,
+}
+
+impl Default for WarmOptions {
+    fn default() -> Self {
+        Self {
+            max_iterations: 10,
+            relative_tolerance: 1e-6,
+            place_newcomers: true,
+        }
+    }
+}
 
 /// The bodies of one keypoints-only timestamp.
 #[derive(Debug, Clone)]
 pub struct WarmSolution {
     pub person_ids: Vec<u32>,
     pub bodies: Vec<BodyParams>,
+    /// People placed at this timestamp (not known before).
+    pub new_people: Vec<u32>,
+    /// People observed but not solved, with why.
+    pub unsolved: Vec<(u32, String)>,
     pub report: BodyFitReport,
+    /// L_Humans (stage-3 weighting) after the fit; 0 without people.
+    pub loss_humans: f64,
 }
 
-/// Solves a keypoints-only timestamp on `previous`'s scene, starting from its bodies.
+/// Solves a keypoints-only timestamp on `scene`'s cameras. `cameras` are the observations in
+/// `scene`'s camera order (an empty observation for a silent camera); `known` gives a person's
+/// previous body.
+pub fn solve_keypoints(
+    model: &BodyModel,
+    cameras: &[CameraObservation],
+    scene: &ColdSolution,
+    known: &dyn Fn(u32) -> Option<BodyParams>,
+    options: &WarmOptions,
+) -> Result<WarmSolution, SolverError> {
+    let views = people_views(
+        cameras,
+        &scene.crops,
+        scene.problem.width,
+        scene.problem.height,
+    );
+    let metric = cameras_of(&scene.problem, &scene.scene);
+    let (cx, cy) = scene.problem.principal_point();
+    let mut people: Vec<PersonViews> = Vec::new();
+    let mut bodies = Vec::new();
+    let mut new_people = Vec::new();
+    let mut unsolved = Vec::new();
+    for person in views {
+        if person.views.iter().all(|v| v.score <= 0.0) {
+            continue;
+        }
+        if let Some(body) = known(person.person_id) {
+            bodies.push(body);
+            people.push(person);
+            continue;
+        }
+        let placed = if options.place_newcomers {
+            place_person(
+                model,
+                &person,
+                &scene.scene.focal,
+                Vector2::new(cx, cy),
+                &scene.scene.world_from_camera,
+                scene.alpha,
+            )?
+        } else {
+            None
+        };
+        match placed {
+            Some(p) => {
+                new_people.push(person.person_id);
+                bodies.push(p);
+                people.push(person);
+            }
+            None => unsolved.push((
+                person.person_id,
+                "not placeable: no view with a usable body initialisation".to_string(),
+            )),
+        }
+    }
+    let mut alpha = scene.alpha;
+    let fit = BodyFitOptions {
+        params: BodyParamSet::ALL,
+        fit_alpha: false,
+        all_keypoints: true,
+        weight: 5.0,
+        max_iterations: options.max_iterations,
+        relative_tolerance: options.relative_tolerance,
+    };
+    let report = fit_bodies(model, &people, &mut bodies, &metric, &mut alpha, &fit)?;
+    let loss_humans = if people.is_empty() {
+        0.0
+    } else {
+        human_objective(model, &people, &bodies, &metric, alpha, &fit)?
+    };
+    Ok(WarmSolution {
+        person_ids: people.iter().map(|p| p.person_id).collect(),
+        bodies,
+        new_people,
+        unsolved,
+        report,
+        loss_humans,
+    })
+}
+
+/// Solves a keypoints-only timestamp on `previous`'s scene, starting from `previous_bodies`
+/// (in `previous.person_ids` order); the frame's cameras must be in the scene's order, and
+/// newcomers are left out.
 pub fn solve_keypoints_only(
     model: &BodyModel,
     frame: &Frame,
     previous: &ColdSolution,
     previous_bodies: &[BodyParams],
 ) -> Result<WarmSolution, SolverError> {
-    let views = people_views(
-        &frame.cameras,
-        &previous.crops,
-        previous.problem.width,
-        previous.problem.height,
-    );
-    let mut people = Vec::new();
-    let mut bodies = Vec::new();
-    for person in views {
-        if let Some(k) = previous
+    let known = |id: u32| {
+        previous
             .person_ids
             .iter()
-            .position(|id| *id == person.person_id)
-        {
-            bodies.push(previous_bodies[k].clone());
-            people.push(person);
-        }
-    }
-    let mut alpha = previous.alpha;
-    let options = BodyFitOptions {
-        params: BodyParamSet::ALL,
-        fit_alpha: false,
-        all_keypoints: true,
-        weight: 5.0,
-        max_iterations: 10,
-        relative_tolerance: 1e-6,
+            .position(|p| *p == id)
+            .and_then(|k| previous_bodies.get(k).cloned())
     };
-    let report = fit_bodies(
+    solve_keypoints(
         model,
-        &people,
-        &mut bodies,
-        &cameras_of(&previous.problem, &previous.scene),
-        &mut alpha,
-        &options,
-    )?;
-    Ok(WarmSolution {
-        person_ids: people.iter().map(|p| p.person_id).collect(),
-        bodies,
-        report,
-    })
+        &frame.cameras,
+        previous,
+        &known,
+        &WarmOptions {
+            place_newcomers: false,
+            ..WarmOptions::default()
+        },
+    )
 }
