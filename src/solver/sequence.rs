@@ -558,6 +558,63 @@ mod tests {
     }
 
     #[test]
+    fn newcomers_are_placed_and_the_absent_are_retired() {
+        let (model, config) = small_rig(1.0);
+        let sim = Simulation::new(config, &model, 2).expect("sim");
+        let options = SequenceOptions {
+            retire_after: 2,
+            ..SequenceOptions::default()
+        };
+        let mut solver = SequenceSolver::new(&model, options);
+        let (late, leaving) = (1u32, 2u32);
+        let mut placed_at = None;
+        let mut retired_at = None;
+        for k in 0..sim.num_frames() {
+            let f = sim.frame(k).expect("frame");
+            let mut frame = f.frame.clone();
+            for cam in &mut frame.cameras {
+                // Person 1 is not seen before frame 3 (not even by the cold solve); person 2
+                // leaves after frame 4.
+                cam.people.retain(|p| !(p.person_id == late && k < 3));
+                cam.people.retain(|p| !(p.person_id == leaving && k > 4));
+            }
+            frame.pointmaps.retain(|_| k == 0);
+            let s = solver.solve(&frame).expect("solve");
+            let ids: Vec<u32> = s.people.iter().map(|(id, _)| *id).collect();
+            if k < 3 {
+                assert!(!ids.contains(&late), "frame {k}: {ids:?}");
+            }
+            if s.new_people.contains(&late) {
+                placed_at.get_or_insert(k);
+                // Placed near its truth (pelvis within 0.5 m, in camera 0's frame).
+                let est_from_true = s.cameras[0]
+                    .camera_from_world
+                    .inverse()
+                    .compose(&f.truth.camera_from_world[0]);
+                let (_, body) = s.people.iter().find(|(id, _)| *id == late).expect("placed");
+                let pelvis = model.forward(body, false).expect("forward").joints[0];
+                let truth = est_from_true.act(&f.truth.person(late).expect("truth").joints[0]);
+                assert!(
+                    (pelvis - truth).norm() < 0.5,
+                    "newcomer pelvis {pelvis} vs {truth}"
+                );
+            }
+            if s.retired.contains(&leaving) {
+                retired_at.get_or_insert(k);
+            }
+            if k > 4 {
+                assert!(!ids.contains(&leaving), "frame {k}: {ids:?}");
+            }
+        }
+        assert_eq!(placed_at, Some(3), "placed when first seen");
+        assert_eq!(
+            retired_at,
+            Some(7),
+            "retired after 2 more absent timestamps"
+        );
+    }
+
+    #[test]
     fn sequence_keeps_identity_world_and_scale() {
         let (model, config) = small_rig(0.8);
         let sim = Simulation::new(config, &model, 1).expect("sim");
