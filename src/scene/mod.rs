@@ -7,7 +7,7 @@ pub(crate) mod fast;
 mod init;
 pub(crate) mod poses;
 mod problem;
-mod reference;
+pub(crate) mod reference;
 
 pub use fast::{align_fast, FastOptions, FastReport};
 pub use init::{estimate_focal, init_mst};

@@ -28,16 +28,55 @@ impl Default for ReferenceOptions {
     }
 }
 
-const FOCAL_BREAK: f64 = 20.0;
+/// DUSt3R's `focal_break`: focal = exp(φ / FOCAL_BREAK).
+pub(crate) const FOCAL_BREAK: f64 = 20.0;
 const BETA1: f64 = 0.9;
 const BETA2: f64 = 0.9;
 const ADAM_EPS: f64 = 1e-8;
 
-fn signed_expm1(x: f64) -> f64 {
+/// Adam as PyTorch implements it (bias-corrected moments, `eps` outside the square root), with
+/// the releases' β = (0.9, 0.9), over a flat parameter vector. One instance is one
+/// `torch.optim.Adam`: HSfM's release builds a new one at every stage, so moments and the
+/// bias correction restart there. Entries whose gradient is zero from the instance's first
+/// step on never move (their moments stay zero), which is how a stage leaves out parameters.
+#[derive(Debug, Clone)]
+pub(crate) struct Adam {
+    m: Vec<f64>,
+    v: Vec<f64>,
+    steps: i32,
+}
+
+impl Adam {
+    pub(crate) fn new(len: usize) -> Self {
+        Self {
+            m: vec![0.0; len],
+            v: vec![0.0; len],
+            steps: 0,
+        }
+    }
+
+    /// One step of learning rate `lr`: x ← x − lr · m̂ / (√v̂ + ε).
+    pub(crate) fn step(&mut self, x: &mut [f64], grad: &[f64], lr: f64) {
+        self.steps += 1;
+        let (c1, c2) = (1.0 - BETA1.powi(self.steps), 1.0 - BETA2.powi(self.steps));
+        for (k, (x, &g)) in x.iter_mut().zip(grad).enumerate() {
+            self.m[k] = BETA1 * self.m[k] + (1.0 - BETA1) * g;
+            self.v[k] = BETA2 * self.v[k] + (1.0 - BETA2) * g * g;
+            *x -= lr * (self.m[k] / c1) / ((self.v[k] / c2).sqrt() + ADAM_EPS);
+        }
+    }
+}
+
+/// DUSt3R's linear learning-rate schedule at progress t ∈ [0, 1].
+pub(crate) fn linear_schedule(t: f64, lr_start: f64, lr_end: f64) -> f64 {
+    lr_start + (lr_end - lr_start) * t
+}
+
+pub(crate) fn signed_expm1(x: f64) -> f64 {
     x.signum() * x.abs().exp_m1()
 }
 
-fn signed_log1p(x: f64) -> f64 {
+pub(crate) fn signed_log1p(x: f64) -> f64 {
     x.signum() * x.abs().ln_1p()
 }
 
@@ -56,7 +95,7 @@ pub(crate) struct Params {
     pub pair_s: Vec<f64>,
 }
 
-fn rotation_of(q: &[f64; 4]) -> So3 {
+pub(crate) fn rotation_of(q: &[f64; 4]) -> So3 {
     So3::from_quaternion_xyzw(*q).unwrap_or_default()
 }
 
@@ -101,20 +140,28 @@ impl Params {
             .collect()
     }
 
+    /// Each view's `world_from_camera` (without building the depth maps).
+    pub fn world_from_camera(&self) -> Vec<Se3> {
+        self.view_q
+            .iter()
+            .zip(&self.view_tau)
+            .map(|(q, tau)| Se3::new(rotation_of(q), Vector3::from(*tau).map(signed_expm1)))
+            .collect()
+    }
+
+    /// Each view's focal.
+    pub fn focals(&self) -> Vec<f64> {
+        self.view_phi
+            .iter()
+            .map(|phi| (phi / FOCAL_BREAK).exp())
+            .collect()
+    }
+
     pub fn to_state(&self) -> SceneState {
         let sigma = self.pair_scales();
         SceneState {
-            world_from_camera: self
-                .view_q
-                .iter()
-                .zip(&self.view_tau)
-                .map(|(q, tau)| Se3::new(rotation_of(q), Vector3::from(*tau).map(signed_expm1)))
-                .collect(),
-            focal: self
-                .view_phi
-                .iter()
-                .map(|phi| (phi / FOCAL_BREAK).exp())
-                .collect(),
+            world_from_camera: self.world_from_camera(),
+            focal: self.focals(),
             depth: self
                 .log_depth
                 .iter()
@@ -132,13 +179,14 @@ impl Params {
         }
     }
 
-    fn flat_len(&self) -> usize {
+    pub(crate) fn flat_len(&self) -> usize {
         self.log_depth.iter().map(Vec::len).sum::<usize>()
             + 8 * self.view_q.len()
             + 8 * self.pair_q.len()
     }
 
-    fn visit_mut(&mut self, mut f: impl FnMut(usize, &mut f64)) {
+    /// Visits every parameter in the flat layout's order with its flat index.
+    pub(crate) fn visit_mut(&mut self, mut f: impl FnMut(usize, &mut f64)) {
         let mut k = 0;
         let mut each = |x: &mut f64| {
             f(k, x);
@@ -153,15 +201,33 @@ impl Params {
         self.pair_s.iter_mut().for_each(&mut each);
     }
 
-    fn zeros_like(&self) -> Self {
+    pub(crate) fn zeros_like(&self) -> Self {
         let mut z = self.clone();
         z.visit_mut(|_, x| *x = 0.0);
         z
     }
+
+    /// The parameters as one flat vector (the order of [`Params::visit_mut`]).
+    pub(crate) fn to_flat(&self) -> Vec<f64> {
+        let mut flat = Vec::with_capacity(self.flat_len());
+        flat.extend(self.log_depth.iter().flatten());
+        flat.extend(self.view_q.iter().flatten());
+        flat.extend(self.view_tau.iter().flatten());
+        flat.extend(&self.view_phi);
+        flat.extend(self.pair_q.iter().flatten());
+        flat.extend(self.pair_tau.iter().flatten());
+        flat.extend(&self.pair_s);
+        flat
+    }
+
+    /// Sets the parameters from a flat vector of [`Params::flat_len`] values.
+    pub(crate) fn set_flat(&mut self, flat: &[f64]) {
+        self.visit_mut(|k, x| *x = flat[k]);
+    }
 }
 
 /// ∂R/∂q̂ for a unit quaternion (x, y, z, w), contracted with G: Σ_ab G_ab ∂R_ab/∂q̂_k.
-fn quaternion_gradient(q: &[f64; 4], g: &Matrix3<f64>) -> [f64; 4] {
+pub(crate) fn quaternion_gradient(q: &[f64; 4], g: &Matrix3<f64>) -> [f64; 4] {
     let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
     let [x, y, z, w] = q.map(|c| c / n);
     #[rustfmt::skip]
@@ -301,26 +367,19 @@ pub fn align_reference(
     let mut state0 = init.clone();
     SceneProblem::normalise_gauge(&mut state0);
     let mut params = Params::from_state(&state0);
-    let len = params.flat_len();
-    let mut m = vec![0.0; len];
-    let mut v = vec![0.0; len];
+    let mut flat = params.to_flat();
+    let mut adam = Adam::new(flat.len());
     let mut history = Vec::with_capacity(options.iterations + 1);
     for it in 0..options.iterations {
         let (loss, grad) = objective_and_gradient(problem, &params);
         history.push(loss);
         let t = it as f64 / options.iterations as f64;
-        let lr = (1.0 - t) * options.lr + t * options.lr_min;
-        let step = (it + 1) as i32;
-        let (c1, c2) = (1.0 - BETA1.powi(step), 1.0 - BETA2.powi(step));
-        let mut flat_grad = Vec::with_capacity(len);
-        let mut g = grad;
-        g.visit_mut(|_, x| flat_grad.push(*x));
-        params.visit_mut(|k, x| {
-            let gk = flat_grad[k];
-            m[k] = BETA1 * m[k] + (1.0 - BETA1) * gk;
-            v[k] = BETA2 * v[k] + (1.0 - BETA2) * gk * gk;
-            *x -= lr * (m[k] / c1) / ((v[k] / c2).sqrt() + ADAM_EPS);
-        });
+        adam.step(
+            &mut flat,
+            &grad.to_flat(),
+            linear_schedule(t, options.lr, options.lr_min),
+        );
+        params.set_flat(&flat);
     }
     let state = params.to_state();
     history.push(problem.objective(&state));
@@ -343,6 +402,13 @@ mod tests {
         let (problem, truth) = exact_problem(3, 12, 8, 7, 0.05);
         let params = Params::from_state(&truth);
         let back = params.to_state();
+        // The flat layout is visit_mut's order.
+        let mut flat = params.zeros_like();
+        flat.set_flat(&params.to_flat());
+        assert_eq!(flat, params);
+        let mut order = Vec::new();
+        params.clone().visit_mut(|k, x| order.push((k, *x)));
+        assert!(order.iter().zip(params.to_flat()).all(|(a, b)| a.1 == b));
         let (l, _) = objective_and_gradient(&problem, &params);
         assert!((l - problem.objective(&truth)).abs() < 1e-12 * l.max(1.0));
         assert!((problem.objective(&back) - l).abs() < 1e-10);

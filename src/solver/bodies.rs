@@ -40,7 +40,7 @@ impl BodyParamSet {
     };
 
     /// Joints whose axis-angle is moved, ascending.
-    fn joints(&self) -> Vec<usize> {
+    pub(crate) fn joints(&self) -> Vec<usize> {
         let mut j = Vec::new();
         if self.global_orient {
             j.push(0);

@@ -1,15 +1,16 @@
-//! A cold solve of one timestamp with the fast solver, the release's three stages in order:
-//! scene alignment, world initialisation, stage 1 (bodies and α, cameras held), stage 2 (+ the
-//! scene, cameras, focals, global orientations; body and feet keypoints), stage 3 (+ body and
-//! hand poses; all 133 keypoints).
+//! A cold solve of one timestamp, the release's three stages in order: scene alignment, world
+//! initialisation, stage 1 (bodies and α, cameras held), stage 2 (+ the scene, cameras,
+//! focals, global orientations; body and feet keypoints), stage 3 (+ body and hand poses; all
+//! 133 keypoints) — by the fast solver here, or by the release's Adam schedule
+//! ([`super::reference`]) from the same prefix ([`cold_start`]).
 
 use nalgebra::Vector2;
 
 use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
 use super::humans::{people_views, PersonViews};
-use super::init::{initialise_world, WorldInit};
-use super::joint::{cameras_of, solve_joint_stage, JointOptions, JointReport};
-use super::SolverError;
+use super::init::{initialise_world_with, AlphaInit, WorldInit};
+use super::joint::{cameras_of, joint_objective, solve_joint_stage, JointOptions, JointReport};
+use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
 use crate::geometry::{Se3, Sim3};
 use crate::observation::Frame;
@@ -21,6 +22,14 @@ const COARSE_STRIDE: usize = 4;
 /// The solution of one timestamp.
 #[derive(Debug, Clone)]
 pub struct ColdSolution {
+    /// The solver that produced it.
+    pub mode: SolverMode,
+    /// Work done: reference mode, the Adam iterations; fast mode, stage 1's LM iterations plus
+    /// the joint stages' sweeps.
+    pub iterations: usize,
+    /// The objective both modes end on (stage 3's: 5 · L_Humans over all 133 keypoints +
+    /// L_Places) at the solution, whatever the ablation: the modes' common yardstick.
+    pub final_objective: f64,
     pub problem: SceneProblem,
     /// Each camera's crop (image → pointmap pixels).
     pub crops: Vec<[f64; 4]>,
@@ -64,7 +73,7 @@ pub fn crops_from_pointmaps(camera_ids: &[String], frame: &Frame) -> Vec<[f64; 4
 }
 
 /// Stage options of the release: factor on L_Humans, parameters, keypoints.
-fn stage(params: BodyParamSet, weight: f64, all_keypoints: bool) -> BodyFitOptions {
+pub(crate) fn stage(params: BodyParamSet, weight: f64, all_keypoints: bool) -> BodyFitOptions {
     BodyFitOptions {
         params,
         fit_alpha: true,
@@ -75,7 +84,8 @@ fn stage(params: BodyParamSet, weight: f64, all_keypoints: bool) -> BodyFitOptio
 }
 
 /// The paper's ablations of the joint optimisation (its Table 3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Ablation {
     /// The full method.
     #[default]
@@ -87,9 +97,22 @@ pub enum Ablation {
     NoPlaces,
 }
 
+/// The options of a cold solve.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ColdOptions {
+    pub mode: SolverMode,
+    pub ablation: Ablation,
+    /// α's world initialisation (the paper's Table S.1 ablation).
+    pub alpha_init: AlphaInit,
+    /// Reference mode only: a cap on the Adam iterations (`None`: the release's schedule). The
+    /// stages keep their shares of the capped run; for quick runs and tests, never the
+    /// baseline itself.
+    pub reference_iterations: Option<usize>,
+}
+
 /// Solves one timestamp from scratch with the fast solver.
 pub fn solve_cold(model: &BodyModel, frame: &Frame) -> Result<ColdSolution, SolverError> {
-    solve_cold_with(model, frame, Ablation::Full)
+    solve_cold_with_options(model, frame, &ColdOptions::default())
 }
 
 /// [`solve_cold`] with an ablation.
@@ -98,13 +121,82 @@ pub fn solve_cold_with(
     frame: &Frame,
     ablation: Ablation,
 ) -> Result<ColdSolution, SolverError> {
+    solve_cold_with_options(
+        model,
+        frame,
+        &ColdOptions {
+            ablation,
+            ..ColdOptions::default()
+        },
+    )
+}
+
+/// A cold solve in either mode, with an ablation: the entry point of the replay pipeline.
+pub fn solve_cold_mode(
+    model: &BodyModel,
+    frame: &Frame,
+    mode: SolverMode,
+    ablation: Ablation,
+) -> Result<ColdSolution, SolverError> {
+    solve_cold_with_options(
+        model,
+        frame,
+        &ColdOptions {
+            mode,
+            ablation,
+            ..ColdOptions::default()
+        },
+    )
+}
+
+/// A cold solve with every option.
+pub fn solve_cold_with_options(
+    model: &BodyModel,
+    frame: &Frame,
+    options: &ColdOptions,
+) -> Result<ColdSolution, SolverError> {
+    let start = cold_start(model, frame, options.alpha_init)?;
+    match options.mode {
+        SolverMode::Fast => solve_fast(model, start, options.ablation),
+        SolverMode::Reference => super::reference::solve_reference(
+            model,
+            start,
+            options.ablation,
+            options.reference_iterations,
+        ),
+    }
+}
+
+/// What both modes start from: the scene alignment, re-centred on the reference camera, the
+/// world initialisation, and the people it placed with their bodies.
+#[derive(Debug, Clone)]
+pub(crate) struct ColdStart {
+    pub problem: SceneProblem,
+    pub crops: Vec<[f64; 4]>,
+    /// The aligned scene in the reference camera's frame.
+    pub scene: SceneState,
+    pub init: WorldInit,
+    /// The people the initialisation placed, in `person_ids` order, with their bodies.
+    pub people: Vec<PersonViews>,
+    pub person_ids: Vec<u32>,
+    pub bodies: Vec<BodyParams>,
+}
+
+/// The shared prefix of both modes: scene alignment (the fast solver's: both modes start
+/// from the same scene, so that they differ in the joint optimisation alone), world
+/// initialisation, re-centring.
+pub(crate) fn cold_start(
+    model: &BodyModel,
+    frame: &Frame,
+    alpha_init: AlphaInit,
+) -> Result<ColdStart, SolverError> {
     let ids: Vec<String> = frame.cameras.iter().map(|c| c.camera_id.clone()).collect();
     let problem = SceneProblem::new(&ids, &frame.pointmaps)?;
     let (mut scene, _) = align_fast(&problem, &init_mst(&problem)?, &FastOptions::default())?;
     let crops = crops_from_pointmaps(&ids, frame);
     let all_people = people_views(&frame.cameras, &crops, problem.width, problem.height);
     let (cx, cy) = problem.principal_point();
-    let init = initialise_world(
+    let init = initialise_world_with(
         model,
         &all_people,
         &scene.focal,
@@ -112,6 +204,7 @@ pub fn solve_cold_with(
         Some(&scene.world_from_camera),
         0,
         &ids,
+        alpha_init,
     )?;
     // The world frame becomes the reference camera's (a rigid change: L_Places is unchanged).
     let to_ref = scene.world_from_camera[0].inverse();
@@ -130,7 +223,7 @@ pub fn solve_cold_with(
         .filter(|p| init.people.iter().any(|(id, _)| *id == p.person_id))
         .collect();
     let person_ids: Vec<u32> = people.iter().map(|p| p.person_id).collect();
-    let mut bodies: Vec<BodyParams> = person_ids
+    let bodies: Vec<BodyParams> = person_ids
         .iter()
         .filter_map(|id| {
             init.people
@@ -139,6 +232,55 @@ pub fn solve_cold_with(
                 .map(|(_, p)| p.clone())
         })
         .collect();
+    Ok(ColdStart {
+        problem,
+        crops,
+        scene,
+        init,
+        people,
+        person_ids,
+        bodies,
+    })
+}
+
+/// The objective both modes end on (stage 3's): 5 · L_Humans over all 133 keypoints +
+/// L_Places, at full resolution.
+#[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
+pub(crate) fn final_objective(
+    model: &BodyModel,
+    people: &[PersonViews],
+    bodies: &[BodyParams],
+    problem: &SceneProblem,
+    scene: &SceneState,
+    alpha: f64,
+) -> Result<f64, SolverError> {
+    joint_objective(
+        model,
+        people,
+        bodies,
+        problem,
+        scene,
+        alpha,
+        &stage(BodyParamSet::ALL, 5.0, true),
+        true,
+    )
+}
+
+/// The fast mode from the shared prefix.
+fn solve_fast(
+    model: &BodyModel,
+    start: ColdStart,
+    ablation: Ablation,
+) -> Result<ColdSolution, SolverError> {
+    let ColdStart {
+        problem,
+        crops,
+        mut scene,
+        init,
+        people,
+        person_ids,
+        mut bodies,
+    } = start;
     let init_bodies = bodies.clone();
     let mut alpha = init.alpha;
     let init_alpha = alpha;
@@ -186,7 +328,11 @@ pub fn solve_cold_with(
             ablation != Ablation::NoPlaces,
         )?,
     };
+    let final_objective = final_objective(model, &people, &bodies, &problem, &scene, alpha)?;
     Ok(ColdSolution {
+        mode: SolverMode::Fast,
+        iterations: stage1.iterations + stage2.sweeps + stage3.sweeps,
+        final_objective,
         problem,
         crops,
         scene,
@@ -203,7 +349,7 @@ pub fn solve_cold_with(
 }
 
 /// Stage 2 of the release: stage 1's parameters and the global orientations.
-const STAGE2: BodyParamSet = BodyParamSet {
+pub(crate) const STAGE2: BodyParamSet = BodyParamSet {
     global_orient: true,
     ..BodyParamSet::STAGE1
 };

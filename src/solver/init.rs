@@ -38,6 +38,20 @@ const RIGHT_HIP: usize = 12;
 pub const ALPHA_BUMP: f64 = 1.2;
 pub const MAX_ALPHA_BUMPS: usize = 10;
 
+/// How the world initialisation sets α (the paper's Table S.1 ablation).
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AlphaInit {
+    /// Ours (DESIGN §5.3): the closed form against the human-centric cameras, then grown by
+    /// [`ALPHA_BUMP`] while anyone is behind a camera.
+    #[default]
+    Ours,
+    /// A fixed value instead, no growth: the ablation tests the value itself, and growing it
+    /// would hand it back part of our initialisation. Only used with the scene's cameras
+    /// (the human-centric fallback is metric, α = 1, either way).
+    Fixed(f64),
+}
+
 /// Where the initial cameras come from.
 #[derive(Debug, Clone, PartialEq)]
 pub enum InitSource {
@@ -168,6 +182,33 @@ pub fn initialise_world(
     reference_camera: usize,
     camera_ids: &[String],
 ) -> Result<WorldInit, SolverError> {
+    initialise_world_with(
+        model,
+        people,
+        focals,
+        principal_point,
+        scene_cameras,
+        reference_camera,
+        camera_ids,
+        AlphaInit::Ours,
+    )
+}
+
+/// [`initialise_world`] with a choice of α's initialisation.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "initialise_world's inputs and the ablation's choice"
+)]
+pub fn initialise_world_with(
+    model: &BodyModel,
+    people: &[PersonViews],
+    focals: &[f64],
+    principal_point: Vector2<f64>,
+    scene_cameras: Option<&[Se3]>,
+    reference_camera: usize,
+    camera_ids: &[String],
+    alpha_init: AlphaInit,
+) -> Result<WorldInit, SolverError> {
     let n = focals.len();
     // Every person's placements per camera.
     let mut placements: Vec<(u32, Vec<Placement>)> = Vec::new();
@@ -242,7 +283,9 @@ pub fn initialise_world(
                 .filter(|&c| c != reference_camera)
                 .filter_map(|c| human_cameras[c].map(|h| (recentred[c].translation, h.translation)))
                 .collect();
-            let alpha = if pairs.len() == 1 {
+            let alpha = if let AlphaInit::Fixed(a) = alpha_init {
+                a
+            } else if pairs.len() == 1 {
                 pairs[0].1.norm() / pairs[0].0.norm()
             } else {
                 let num: f64 = pairs.iter().map(|(s, h)| s.dot(h)).sum();
@@ -287,7 +330,10 @@ pub fn initialise_world(
             .collect()
     };
     let mut placed = people_at(&cameras, alpha);
-    while bumps < MAX_ALPHA_BUMPS
+    let grows =
+        matches!(alpha_init, AlphaInit::Ours) || matches!(source, InitSource::HumanCentric { .. });
+    while grows
+        && bumps < MAX_ALPHA_BUMPS
         && placed.iter().any(|(_, _, p)| {
             cameras
                 .iter()

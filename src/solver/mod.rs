@@ -6,7 +6,52 @@ pub mod cold;
 pub mod humans;
 pub mod init;
 pub mod joint;
+pub mod reference;
 pub mod warm;
+
+/// Which solver runs the joint optimisation (DESIGN §5.4): the structured fast solver, or the
+/// release's Adam schedule as the faithful baseline it is measured against. Parses from and
+/// prints as `fast` / `reference` (the command line's `--mode`), the same names in serde.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum SolverMode {
+    /// Closed forms, Gauss–Newton / Levenberg–Marquardt with analytic Jacobians.
+    #[default]
+    Fast,
+    /// The release's Adam schedule over DUSt3R's parametrisation ([`reference`]).
+    Reference,
+}
+
+impl SolverMode {
+    pub const ALL: [SolverMode; 2] = [SolverMode::Fast, SolverMode::Reference];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            SolverMode::Fast => "fast",
+            SolverMode::Reference => "reference",
+        }
+    }
+}
+
+impl std::fmt::Display for SolverMode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for SolverMode {
+    type Err = String;
+
+    /// `fast` or `reference` (case-insensitive), so that clap can take it with `value_parser`.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Self::ALL
+            .into_iter()
+            .find(|m| m.name().eq_ignore_ascii_case(s.trim()))
+            .ok_or_else(|| format!("unknown solver mode `{s}`: expected `fast` or `reference`"))
+    }
+}
 
 /// Errors at the solver boundary.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
