@@ -93,6 +93,11 @@ pub(crate) struct Params {
     pub pair_q: Vec<[f64; 4]>,
     pub pair_tau: Vec<[f64; 3]>,
     pub pair_s: Vec<f64>,
+    /// Camera translations are parametrised in units of 1/`translation_unit` of the scene:
+    /// t = signed_expm1(τ) / unit. DUSt3R's alignment uses 1; HSfM's release runs stages 2–3
+    /// on the scene made metric, i.e. the unit is α (a constant change of variables: the
+    /// objective is unchanged, Adam's steps on the translations are not). Not a parameter.
+    pub translation_unit: f64,
 }
 
 pub(crate) fn rotation_of(q: &[f64; 4]) -> So3 {
@@ -101,7 +106,13 @@ pub(crate) fn rotation_of(q: &[f64; 4]) -> So3 {
 
 impl Params {
     pub fn from_state(state: &SceneState) -> Self {
+        Self::from_state_in(state, 1.0)
+    }
+
+    /// [`Params::from_state`] with camera translations in units of 1/`translation_unit`.
+    pub fn from_state_in(state: &SceneState, translation_unit: f64) -> Self {
         Self {
+            translation_unit,
             log_depth: state
                 .depth
                 .iter()
@@ -115,7 +126,7 @@ impl Params {
             view_tau: state
                 .world_from_camera
                 .iter()
-                .map(|c| c.translation.map(signed_log1p).into())
+                .map(|c| (translation_unit * c.translation).map(signed_log1p).into())
                 .collect(),
             view_phi: state.focal.iter().map(|f| FOCAL_BREAK * f.ln()).collect(),
             pair_q: state
@@ -145,7 +156,12 @@ impl Params {
         self.view_q
             .iter()
             .zip(&self.view_tau)
-            .map(|(q, tau)| Se3::new(rotation_of(q), Vector3::from(*tau).map(signed_expm1)))
+            .map(|(q, tau)| {
+                Se3::new(
+                    rotation_of(q),
+                    Vector3::from(*tau).map(signed_expm1) / self.translation_unit,
+                )
+            })
             .collect()
     }
 
@@ -344,7 +360,8 @@ pub(crate) fn objective_and_gradient(problem: &SceneProblem, params: &Params) ->
         grad.log_depth[v] = d_log;
         grad.view_q[v] = quaternion_gradient(&params.view_q[v], &dr);
         let tau = params.view_tau[v];
-        grad.view_tau[v] = std::array::from_fn(|k| dt[k] * tau[k].abs().exp());
+        grad.view_tau[v] =
+            std::array::from_fn(|k| dt[k] * tau[k].abs().exp() / params.translation_unit);
         grad.view_phi[v] = df * state.focal[v] / FOCAL_BREAK;
     }
     (loss / area, grad)
@@ -417,36 +434,43 @@ mod tests {
     #[test]
     fn gradient_matches_central_differences() {
         let (problem, truth) = exact_problem(3, 10, 6, 8, 0.05);
-        let mut params = Params::from_state(&truth);
-        // Move away from the optimum so that every residual is non-zero and smooth.
-        params.visit_mut(|k, x| *x += 0.01 * ((k * 7919 % 13) as f64 / 13.0 - 0.5));
-        let (_, grad) = objective_and_gradient(&problem, &params);
-        let mut analytic = Vec::new();
-        let mut g = grad;
-        g.visit_mut(|_, x| analytic.push(*x));
-        let h = 1e-6;
-        let total = params.flat_len();
-        let mut checked = 0;
-        for k in (0..total).step_by(7).chain(total - 24..total) {
-            let eval = |delta: f64| {
-                let mut p = params.clone();
-                p.visit_mut(|i, x| {
-                    if i == k {
-                        *x += delta
-                    }
-                });
-                objective_and_gradient(&problem, &p).0
-            };
-            let fd = (eval(h) - eval(-h)) / (2.0 * h);
-            let scale = analytic[k].abs().max(fd.abs()).max(1e-4);
-            assert!(
-                (fd - analytic[k]).abs() / scale < 1e-5,
-                "parameter {k}: analytic {} vs fd {fd}",
-                analytic[k]
-            );
-            checked += 1;
+        // DUSt3R's units, and translations in units of 1/7 (HSfM's metric stages).
+        for unit in [1.0, 7.0] {
+            let mut params = Params::from_state_in(&truth, unit);
+            let back = params.to_state();
+            for (a, b) in back.world_from_camera.iter().zip(&truth.world_from_camera) {
+                assert!((a.translation - b.translation).norm() < 1e-12);
+            }
+            // Move away from the optimum so that every residual is non-zero and smooth.
+            params.visit_mut(|k, x| *x += 0.01 * ((k * 7919 % 13) as f64 / 13.0 - 0.5));
+            let (_, grad) = objective_and_gradient(&problem, &params);
+            let analytic = grad.to_flat();
+            let h = 1e-6;
+            let total = params.flat_len();
+            let depth_len: usize = params.log_depth.iter().map(Vec::len).sum();
+            let views = depth_len..depth_len + 8 * params.view_q.len();
+            let mut checked = 0;
+            for k in (0..total).step_by(7).chain(views).chain(total - 24..total) {
+                let eval = |delta: f64| {
+                    let mut p = params.clone();
+                    p.visit_mut(|i, x| {
+                        if i == k {
+                            *x += delta
+                        }
+                    });
+                    objective_and_gradient(&problem, &p).0
+                };
+                let fd = (eval(h) - eval(-h)) / (2.0 * h);
+                let scale = analytic[k].abs().max(fd.abs()).max(1e-4);
+                assert!(
+                    (fd - analytic[k]).abs() / scale < 1e-5,
+                    "unit {unit}, parameter {k}: analytic {} vs fd {fd}",
+                    analytic[k]
+                );
+                checked += 1;
+            }
+            assert!(checked > 40);
         }
-        assert!(checked > 20);
     }
 
     #[test]

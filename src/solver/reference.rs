@@ -19,7 +19,11 @@
 //!   `BASE_PAIR_SCALE`, the fast mode's gauge (README "What differs"), so both modes minimise
 //!   the same objective. The release instead bakes ρ into the scene at stage 2 and frees the
 //!   scene's scale (`norm_pw_scale = False`), which makes its L_Places α times ours; we keep
-//!   the gauge and let ρ carry the scale through stages 2–3 instead (the same worlds).
+//!   the gauge and let ρ carry the scale through stages 2–3 instead (the same worlds). What
+//!   the release's re-scaling does to Adam we keep: from stage 2 on, camera translations are
+//!   parametrised in metres (`translation_unit` = α at stage 2's start), so Adam's steps of
+//!   ≈ lr move a camera by millimetres as in the release, not by lr scene units (at α ≈ 40,
+//!   decimetres). Depths, pair poses and pair scales are scale-free already.
 //! - **α = α₀ · ρ** with ρ a plain parameter starting at 1.2^bumps and α₀ the closed form:
 //!   the release's `residual_scene_scale` (plain, not a log). A multiplicative parameter makes
 //!   Adam's steps on α relative (≈ lr · α₀ per iteration), much as a log would.
@@ -317,9 +321,10 @@ pub(crate) fn objective_and_gradient(
             for i in 0..4 {
                 grad.scene.view_q[c][i] += dq[i];
             }
-            // C = signed_expm1(τ): dC/dτ = exp(|τ|).
+            // C = signed_expm1(τ) / unit: dC/dτ = exp(|τ|) / unit.
             for i in 0..3 {
-                grad.scene.view_tau[c][i] += 2.0 * g[3 + i] * tau[i].abs().exp();
+                grad.scene.view_tau[c][i] +=
+                    2.0 * g[3 + i] * tau[i].abs().exp() / params.scene.translation_unit;
             }
             // log g = −log f = −φ / FOCAL_BREAK.
             grad.scene.view_phi[c] -= 2.0 * g[7] / FOCAL_BREAK;
@@ -366,6 +371,14 @@ pub(crate) fn solve_reference(
     let mut run = 0;
     let mut diverged = false;
     for (k, stage) in stages(ablation).iter().enumerate() {
+        if k == 1 && !diverged {
+            // The release re-initialises the scene at metric scale here (scene × α); in our
+            // gauge that is camera translations parametrised in metres, α held in the unit.
+            let unit = alpha0 * params.rho;
+            params.scene = Params::from_state_in(&params.scene.to_state(), unit);
+            flat = params.to_flat();
+            last_good.clone_from(&flat);
+        }
         let mask = params.mask(stage);
         let mut adam = Adam::new(flat.len());
         let mut history = Vec::with_capacity(bounds[k + 1] - bounds[k] + 1);
@@ -479,8 +492,9 @@ mod tests {
         let start = cold_start(&model, &frame.frame, AlphaInit::Ours).unwrap();
         let mut scene = start.scene.clone();
         SceneProblem::normalise_gauge(&mut scene);
+        // Translations in metres, as stages 2–3 parametrise them.
         let mut params = JointParams {
-            scene: Params::from_state(&scene),
+            scene: Params::from_state_in(&scene, start.init.alpha),
             rho: 1.1,
             bodies: start.bodies.clone(),
         };
@@ -566,5 +580,71 @@ mod tests {
             assert!(!stage.scene || checked[0] > 50, "{name}: {checked:?}");
             eprintln!("{name}: checked {checked:?} (scene, people)");
         }
+    }
+
+    /// The objective both modes end on, at the world initialisation.
+    fn initial_objective(model: &BodyModel, frame: &crate::observation::Frame) -> f64 {
+        let start = cold_start(model, frame, AlphaInit::Ours).unwrap();
+        final_objective(
+            model,
+            &start.people,
+            &start.bodies,
+            &start.problem,
+            &start.scene,
+            start.init.alpha,
+        )
+        .unwrap()
+    }
+
+    /// The full schedule on a noise-free small rig: every stage lowers its own objective, the
+    /// run ends far below the initialisation, and near the fast mode's objective.
+    #[test]
+    fn reference_converges_near_the_fast_mode() {
+        let (model, frame) = small_frame(0.0, 1);
+        let before = initial_objective(&model, &frame.frame);
+        let t = std::time::Instant::now();
+        let fast = crate::solver::cold::solve_cold(&model, &frame.frame).unwrap();
+        let fast_s = t.elapsed().as_secs_f64();
+        let t = std::time::Instant::now();
+        let reference = crate::solver::cold::solve_cold_mode(
+            &model,
+            &frame.frame,
+            SolverMode::Reference,
+            Ablation::Full,
+        )
+        .unwrap();
+        let reference_s = t.elapsed().as_secs_f64();
+        eprintln!(
+            "initial {before:.5}, fast {:.5} ({fast_s:.1} s), reference {:.5} ({} iterations, \
+             {reference_s:.1} s): fast / reference = {:.4}; α init {:.4}, fast {:.4}, reference {:.4}",
+            fast.final_objective,
+            reference.final_objective,
+            reference.iterations,
+            fast.final_objective / reference.final_objective,
+            reference.init_alpha,
+            fast.alpha,
+            reference.alpha,
+        );
+        eprintln!(
+            "L_Places fast {:.6}, reference {:.6}",
+            fast.problem.objective(&fast.scene),
+            reference.problem.objective(&reference.scene)
+        );
+        assert_eq!(reference.mode, SolverMode::Reference);
+        assert_eq!(
+            reference.iterations,
+            release_iterations(reference.init.alpha, reference.init.alpha_bumps)
+        );
+        let s1 = &reference.stage1;
+        assert!(s1.final_cost < s1.initial_cost, "{s1:?}");
+        for h in [
+            &reference.stage2.objective_history,
+            &reference.stage3.objective_history,
+        ] {
+            let (first, last) = (h[0], h[h.len() - 1]);
+            assert!(last < first, "{first} → {last}");
+        }
+        assert!(reference.final_objective < 0.5 * before);
+        assert!(fast.final_objective <= 1.05 * reference.final_objective);
     }
 }
