@@ -466,11 +466,7 @@ mod tests {
                 .frame(0)
                 .unwrap();
             for mode in SolverMode::ALL {
-                for alpha_init in [
-                    AlphaInit::Ours,
-                    AlphaInit::Fixed(1.0),
-                    AlphaInit::Fixed(100.0),
-                ] {
+                for alpha_init in [AlphaInit::Ours, AlphaInit::Fixed(1.0)] {
                     let solution = solve_cold_with_options(
                         &body,
                         &frame.frame,
@@ -511,11 +507,18 @@ mod tests {
                 }
             }
         }
-        for (name, v) in &table {
-            eprintln!(
-                "{name}: mean W-MPJPE {:.4} m",
-                v.iter().sum::<f64>() / v.len() as f64
+        let mean = |name: &str| {
+            let v = &table.iter().find(|(n, _)| n == name).unwrap().1;
+            v.iter().sum::<f64>() / v.len() as f64
+        };
+        for mode in SolverMode::ALL {
+            let (ours, one) = (
+                mean(&format!("{mode} Ours")),
+                mean(&format!("{mode} Fixed(1.0)")),
             );
+            eprintln!("{mode}: mean W-MPJPE ours {ours:.4} m, α = 1 {one:.4} m");
+            assert!(ours < 0.5 * one, "{mode}: ours {ours} vs α = 1 {one}");
+            assert!(ours < 0.15, "{mode}: {ours}");
         }
     }
 }
