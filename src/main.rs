@@ -145,9 +145,11 @@ struct BenchArgs {
     /// Noise scales of the accuracy table (bench scene), comma-separated.
     #[arg(long, value_name = "LIST", value_delimiter = ',', default_values_t = [0.5, 1.0, 2.0, 4.0])]
     noise_levels: Vec<f64>,
-    /// Iterations of the reference solver (the release's 300 by default).
-    #[arg(long, value_name = "N", default_value_t = 300)]
-    reference_iterations: usize,
+    /// Iterations of the reference solver: bench scene runs this many (default 300, DUSt3R's);
+    /// bench solve caps the reference cold solve at this many, for quick runs (default: no
+    /// cap, the release's schedule).
+    #[arg(long, value_name = "N")]
+    reference_iterations: Option<usize>,
     /// Also run the scaling table (bench scene: 2–16 cameras × three resolutions; minutes).
     #[arg(long)]
     scaling: bool,
@@ -344,7 +346,8 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 preset: preset.unwrap_or_else(|| "rig4".into()),
                 seeds: seeds.map_or(0..10, |s| s.0),
                 noise_levels,
-                reference_iterations,
+                reference_iterations: reference_iterations
+                    .unwrap_or(hsfm::scene::ReferenceOptions::default().iterations),
                 scaling,
             };
             let report = hsfm::bench::bench_scene(&options, &body)?;
@@ -358,6 +361,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             json,
             body_model,
             noise,
+            reference_iterations,
             ..
         }) => {
             let body = match body_model {
@@ -368,6 +372,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 preset: preset.unwrap_or_else(|| "rig4".into()),
                 seeds: seeds.map_or(0..20, |s| s.0),
                 noise,
+                reference_iterations,
             };
             let report = hsfm::bench::bench_solve(&options, &body)?;
             print_report(&report, json)?;

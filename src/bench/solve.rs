@@ -1,6 +1,8 @@
-//! `hsfm bench solve`: cold HSfM solves of simulated timestamps with the fast solver — the
-//! paper's metrics table for the world initialisation, the scene alone and the fast solve,
-//! pooled over seeds, with solve times and peak memory.
+//! `hsfm bench solve`: cold HSfM solves of simulated timestamps — the paper's metrics table
+//! for the world initialisation, the ablations M1 and M2 (its Table 3), the α-initialisation
+//! ablation (its Table S.1: α fixed at 1 and 100), the fast solve and the reference solve (the
+//! release's Adam schedule) of the same timestamps in the same run, pooled over seeds, with the
+//! fast-to-reference ratio of every metric, both solve times and peak memory.
 
 use std::fmt;
 use std::ops::Range;
@@ -13,8 +15,10 @@ use crate::body::{BodyModel, BodyParams, COCO17_COUNT};
 use crate::geometry::Se3;
 use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use crate::sim::{SimConfig, Simulation};
-use crate::solver::cold::{solve_cold, solve_cold_with, Ablation};
+use crate::solver::cold::{solve_cold_with_options, Ablation, ColdOptions, ColdSolution};
+use crate::solver::init::AlphaInit;
 use crate::solver::warm::solve_keypoints_only;
+use crate::solver::SolverMode;
 
 /// Keypoints-only timestamps solved warm after each cold solve.
 const WARM_FRAMES: usize = 10;
@@ -28,6 +32,23 @@ pub struct SolveBenchOptions {
     pub preset: String,
     pub seeds: Range<u64>,
     pub noise: f64,
+    /// A cap on the reference solve's Adam iterations, to make quick runs possible (`None`:
+    /// the release's schedule, the baseline proper).
+    pub reference_iterations: Option<usize>,
+}
+
+/// The fixed α values of the α-initialisation ablation (paper Table S.1).
+pub const ALPHA_ABLATION: [f64; 2] = [1.0, 100.0];
+
+/// Fast over reference for one metric (lower-is-better metrics: < 1 is fast better).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct MetricRatio {
+    pub metric: String,
+    pub fast: Option<f64>,
+    pub reference: Option<f64>,
+    /// fast / reference.
+    pub ratio: Option<f64>,
+    pub lower_is_better: bool,
 }
 
 /// One row of the metrics table.
@@ -44,8 +65,22 @@ pub struct SolveBenchReport {
     pub seeds: usize,
     pub noise: f64,
     pub rows: Vec<MethodRow>,
+    /// The fast cold solve's time per timestamp.
     pub solve_s_median: f64,
     pub solve_s_max: f64,
+    /// The reference cold solve's time per timestamp, and its Adam iterations.
+    pub reference_s_median: f64,
+    pub reference_s_max: f64,
+    pub reference_iterations_median: usize,
+    /// The iteration cap of this run, if any (`None`: the release's schedule).
+    pub reference_iteration_cap: Option<usize>,
+    /// Median over timestamps of reference seconds / fast seconds.
+    pub time_ratio_reference_over_fast: f64,
+    /// Median over timestamps of the final objective (5·L_Humans + L_Places), fast over
+    /// reference (< 1: fast lower).
+    pub objective_ratio_fast_over_reference: f64,
+    /// Every metric of the two full solves, fast over reference.
+    pub ratios: Vec<MetricRatio>,
     /// Warm keypoints-only timestamps after each cold solve (10 per seed at 10 Hz).
     pub warm_timestamps: usize,
     pub warm_ms_p50: f64,
@@ -63,6 +98,49 @@ fn joints(body: &BodyModel, bodies: &[BodyParams]) -> Result<Vec<Vec<Vector3<f64
         .collect::<Result<_, _>>()?)
 }
 
+/// The median and the maximum (NaN when empty).
+fn median_max(values: &[f64]) -> (f64, f64) {
+    let mut sorted = values.to_vec();
+    sorted.sort_by(f64::total_cmp);
+    (
+        sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN),
+        sorted.last().copied().unwrap_or(f64::NAN),
+    )
+}
+
+/// Every metric of the table, fast over reference.
+fn metric_ratios(fast: &MetricsReport, reference: &MetricsReport) -> Vec<MetricRatio> {
+    let first = |v: &[Option<f64>]| v.first().copied().flatten();
+    let rows: [(&str, Option<f64>, Option<f64>, bool); 9] = [
+        ("W-MPJPE", fast.w_mpjpe_m, reference.w_mpjpe_m, true),
+        ("GA-MPJPE", fast.ga_mpjpe_m, reference.ga_mpjpe_m, true),
+        ("PA-MPJPE", fast.pa_mpjpe_m, reference.pa_mpjpe_m, true),
+        ("TE", fast.te_m, reference.te_m, true),
+        ("s-TE", fast.s_te_m, reference.s_te_m, true),
+        ("AE", fast.ae_deg, reference.ae_deg, true),
+        ("RRA@10", first(&fast.rra), first(&reference.rra), false),
+        ("CCA@10", first(&fast.cca), first(&reference.cca), false),
+        (
+            "s-CCA@10",
+            first(&fast.s_cca),
+            first(&reference.s_cca),
+            false,
+        ),
+    ];
+    rows.into_iter()
+        .map(|(metric, f, r, lower_is_better)| MetricRatio {
+            metric: metric.into(),
+            fast: f,
+            reference: r,
+            ratio: match (f, r) {
+                (Some(f), Some(r)) if r != 0.0 => Some(f / r),
+                _ => None,
+            },
+            lower_is_better,
+        })
+        .collect()
+}
+
 /// Runs the solve benchmark.
 pub fn bench_solve(
     options: &SolveBenchOptions,
@@ -70,11 +148,41 @@ pub fn bench_solve(
 ) -> Result<SolveBenchReport, BenchError> {
     let mut truth_cams: Vec<Vec<Se3>> = Vec::new();
     let mut truth_joints: Vec<Vec<Vec<Vector3<f64>>>> = Vec::new();
-    let (mut init_cams, mut init_joints, mut fast_cams, mut fast_joints) =
-        (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let mut times = Vec::new();
-    let mut ablation_cams: [Vec<Vec<Se3>>; 2] = Default::default();
-    let mut ablation_joints: [Vec<PeopleJoints>; 2] = Default::default();
+    let (mut init_cams, mut init_joints) = (Vec::new(), Vec::new());
+    let (mut times, mut reference_times, mut reference_iterations) =
+        (Vec::new(), Vec::new(), Vec::new());
+    let (mut time_ratios, mut objective_ratios) = (Vec::new(), Vec::new());
+    // Per variant (M1, M2, α = 1, α = 100, fast, reference): cameras and joints per timestamp.
+    let variants = [
+        (
+            "M1 (detached)",
+            SolverMode::Fast,
+            Ablation::Detached,
+            AlphaInit::Ours,
+        ),
+        (
+            "M2 (no L_Places)",
+            SolverMode::Fast,
+            Ablation::NoPlaces,
+            AlphaInit::Ours,
+        ),
+        (
+            "α = 1 (fast)",
+            SolverMode::Fast,
+            Ablation::Full,
+            AlphaInit::Fixed(ALPHA_ABLATION[0]),
+        ),
+        (
+            "α = 100 (fast)",
+            SolverMode::Fast,
+            Ablation::Full,
+            AlphaInit::Fixed(ALPHA_ABLATION[1]),
+        ),
+    ];
+    let mut variant_cams: Vec<Vec<Vec<Se3>>> = vec![Vec::new(); variants.len()];
+    let mut variant_joints: Vec<Vec<PeopleJoints>> = vec![Vec::new(); variants.len()];
+    let (mut fast_cams, mut fast_joints) = (Vec::new(), Vec::new());
+    let (mut reference_cams, mut reference_joints) = (Vec::new(), Vec::new());
     let mut warm_ms: Vec<f64> = Vec::new();
     let (mut warm_cams, mut warm_truth_cams): (Vec<Vec<Se3>>, Vec<Vec<Se3>>) =
         (Vec::new(), Vec::new());
@@ -90,8 +198,24 @@ pub fn bench_solve(
         let sim = Simulation::new(config, body, seed)?;
         let frame = sim.frame(0)?;
         let t = Instant::now();
-        let solution = solve_cold(body, &frame.frame)?;
-        times.push(t.elapsed().as_secs_f64());
+        let solution = solve_cold_with_options(body, &frame.frame, &ColdOptions::default())?;
+        let fast_s = t.elapsed().as_secs_f64();
+        times.push(fast_s);
+        let t = Instant::now();
+        let reference = solve_cold_with_options(
+            body,
+            &frame.frame,
+            &ColdOptions {
+                mode: SolverMode::Reference,
+                reference_iterations: options.reference_iterations,
+                ..ColdOptions::default()
+            },
+        )?;
+        let reference_s = t.elapsed().as_secs_f64();
+        reference_times.push(reference_s);
+        reference_iterations.push(reference.iterations);
+        time_ratios.push(reference_s / fast_s);
+        objective_ratios.push(solution.final_objective / reference.final_objective);
         // Warm keypoints-only timestamps on the cold solve's scene.
         let mut bodies = solution.bodies.clone();
         for k in 1..=WARM_FRAMES.min(sim.num_frames().saturating_sub(1)) {
@@ -122,23 +246,36 @@ pub fn bench_solve(
             &solution.init.world_from_camera,
             solution.init_alpha,
         ));
-        fast_cams.push(solution.camera_from_world());
         init_joints.push(joints(body, &solution.init_bodies)?);
-        fast_joints.push(joints(body, &solution.bodies)?);
-        // The ablations of the paper's Table 3 on the same timestamp.
-        for (k, ablation) in [Ablation::Detached, Ablation::NoPlaces]
-            .into_iter()
-            .enumerate()
-        {
-            let ab = solve_cold_with(body, &frame.frame, ablation)?;
-            if ab.person_ids == solution.person_ids {
-                ablation_cams[k].push(ab.camera_from_world());
-                ablation_joints[k].push(joints(body, &ab.bodies)?);
+        // Same inputs, same people: a mismatch would be a bug; keep the tables aligned.
+        let push = |other: &ColdSolution,
+                    cams: &mut Vec<Vec<Se3>>,
+                    joints_out: &mut Vec<PeopleJoints>|
+         -> Result<(), BenchError> {
+            let chosen = if other.person_ids == solution.person_ids {
+                other
             } else {
-                // Same inputs, same people: a mismatch would be a bug; keep the tables aligned.
-                ablation_cams[k].push(solution.camera_from_world());
-                ablation_joints[k].push(joints(body, &solution.bodies)?);
-            }
+                &solution
+            };
+            cams.push(chosen.camera_from_world());
+            joints_out.push(joints(body, &chosen.bodies)?);
+            Ok(())
+        };
+        push(&solution, &mut fast_cams, &mut fast_joints)?;
+        push(&reference, &mut reference_cams, &mut reference_joints)?;
+        // The ablations on the same timestamp.
+        for (k, &(_, mode, ablation, alpha_init)) in variants.iter().enumerate() {
+            let ab = solve_cold_with_options(
+                body,
+                &frame.frame,
+                &ColdOptions {
+                    mode,
+                    ablation,
+                    alpha_init,
+                    reference_iterations: options.reference_iterations,
+                },
+            )?;
+            push(&ab, &mut variant_cams[k], &mut variant_joints[k])?;
         }
         truth_cams.push(frame.truth.camera_from_world.clone());
         truth_joints.push(
@@ -162,24 +299,27 @@ pub fn bench_solve(
             .collect();
         Ok(MetricsReport::evaluate(&frames, &MetricsConfig::default())?)
     };
-    let rows = vec![
-        MethodRow {
-            method: "HSfM (init.)".into(),
-            metrics: report(&init_cams, &init_joints)?,
-        },
-        MethodRow {
-            method: "M1 (detached)".into(),
-            metrics: report(&ablation_cams[0], &ablation_joints[0])?,
-        },
-        MethodRow {
-            method: "M2 (no L_Places)".into(),
-            metrics: report(&ablation_cams[1], &ablation_joints[1])?,
-        },
-        MethodRow {
-            method: "fast (full)".into(),
-            metrics: report(&fast_cams, &fast_joints)?,
-        },
-    ];
+    let mut rows = vec![MethodRow {
+        method: "HSfM (init.)".into(),
+        metrics: report(&init_cams, &init_joints)?,
+    }];
+    for (k, (name, ..)) in variants.iter().enumerate() {
+        rows.push(MethodRow {
+            method: (*name).into(),
+            metrics: report(&variant_cams[k], &variant_joints[k])?,
+        });
+    }
+    let fast = report(&fast_cams, &fast_joints)?;
+    let reference = report(&reference_cams, &reference_joints)?;
+    let ratios = metric_ratios(&fast, &reference);
+    rows.push(MethodRow {
+        method: "HSfM (fast)".into(),
+        metrics: fast,
+    });
+    rows.push(MethodRow {
+        method: "HSfM (reference)".into(),
+        metrics: reference,
+    });
     let warm_frames: Vec<EvalFrame> = (0..warm_cams.len())
         .map(|k| EvalFrame {
             pred_camera_from_world: &warm_cams[k],
@@ -199,15 +339,26 @@ pub fn bench_solve(
             .copied()
             .unwrap_or(f64::NAN)
     };
-    let mut sorted = times.clone();
-    sorted.sort_by(f64::total_cmp);
+    let (solve_s_median, solve_s_max) = median_max(&times);
+    let (reference_s_median, reference_s_max) = median_max(&reference_times);
+    reference_iterations.sort_unstable();
     Ok(SolveBenchReport {
         preset: options.preset.clone(),
         seeds: times.len(),
         noise: options.noise,
         rows,
-        solve_s_median: sorted.get(sorted.len() / 2).copied().unwrap_or(f64::NAN),
-        solve_s_max: sorted.last().copied().unwrap_or(f64::NAN),
+        solve_s_median,
+        solve_s_max,
+        reference_s_median,
+        reference_s_max,
+        reference_iterations_median: reference_iterations
+            .get(reference_iterations.len() / 2)
+            .copied()
+            .unwrap_or(0),
+        reference_iteration_cap: options.reference_iterations,
+        time_ratio_reference_over_fast: median_max(&time_ratios).0,
+        objective_ratio_fast_over_reference: median_max(&objective_ratios).0,
+        ratios,
         warm_timestamps: warm_ms.len(),
         warm_ms_p50: pct(&warm_ms, 0.5),
         warm_ms_p95: pct(&warm_ms, 0.95),
@@ -256,10 +407,41 @@ impl fmt::Display for SolveBenchReport {
             )?;
         }
         writeln!(f, "  (metres and degrees; accuracies are shares)")?;
+        let ratio = |r: &MetricRatio| {
+            r.ratio
+                .map_or("n/a".to_string(), |x| format!("{}={x:.3}", r.metric))
+        };
+        writeln!(
+            f,
+            "  fast / reference (lower-is-better: < 1 fast better; RRA/CCA: > 1 fast better):"
+        )?;
+        writeln!(
+            f,
+            "    {}",
+            self.ratios.iter().map(ratio).collect::<Vec<_>>().join("  ")
+        )?;
+        writeln!(
+            f,
+            "    final objective (5·L_Humans + L_Places): median fast / reference {:.3}",
+            self.objective_ratio_fast_over_reference
+        )?;
         writeln!(
             f,
             "  fast cold solve: median {:.2} s, max {:.2} s per timestamp",
             self.solve_s_median, self.solve_s_max
+        )?;
+        writeln!(
+            f,
+            "  reference cold solve: median {:.1} s, max {:.1} s per timestamp, {} Adam iterations \
+             (median; {}); reference s / fast s: median {:.1}×",
+            self.reference_s_median,
+            self.reference_s_max,
+            self.reference_iterations_median,
+            self.reference_iteration_cap.map_or(
+                "the release's schedule".to_string(),
+                |c| format!("capped at {c} for a quick run, not the baseline")
+            ),
+            self.time_ratio_reference_over_fast
         )?;
         writeln!(
             f,

@@ -446,8 +446,8 @@ mod tests {
 
     /// The paper's Table S.1 trend on rig4 timestamps: α initialised by our closed form gives a
     /// far lower W-MPJPE than α fixed at 1, in both modes (α = 100 is in `hsfm bench solve`).
-    /// Measured (64×36 pointmaps, seeds 0–2): fast 0.041 m vs 2.42 m, reference 0.072 m vs
-    /// 3.13 m; α = 100: fast 0.040 m (it recovers α), reference 1.59 m.
+    /// Measured (64×36 pointmaps, seeds 0–1): fast 0.048 m vs 2.27 m, reference 0.078 m vs
+    /// 3.62 m; with α = 100, fast 0.047 m (LM recovers α), reference 0.16 m.
     #[test]
     fn alpha_initialisation_ablation() {
         let body = BodyModel::open_body().unwrap();

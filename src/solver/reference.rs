@@ -318,8 +318,8 @@ pub(crate) fn objective_and_gradient(
             let g_rot = rotation * hat(&Vector3::new(g[0], g[1], g[2]));
             let dq = quaternion_gradient(&params.scene.view_q[c], &g_rot);
             let tau = params.scene.view_tau[c];
-            for i in 0..4 {
-                grad.scene.view_q[c][i] += dq[i];
+            for (q, d) in grad.scene.view_q[c].iter_mut().zip(dq) {
+                *q += d;
             }
             // C = signed_expm1(τ) / unit: dC/dτ = exp(|τ|) / unit.
             for i in 0..3 {
