@@ -495,6 +495,10 @@ mod tests {
                     )
                     .unwrap();
                     let w = e.iter().sum::<f64>() / e.len() as f64;
+                    if let AlphaInit::Fixed(a) = alpha_init {
+                        // The fixed value as given: no behind-camera growth.
+                        assert_eq!((solution.init_alpha, solution.init.alpha_bumps), (a, 0));
+                    }
                     let name = format!("{mode} {alpha_init:?}");
                     eprintln!(
                         "seed {seed} {name}: W-MPJPE {w:.4} m, α {:.3} → {:.3}, objective {:.5}",

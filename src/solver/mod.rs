@@ -65,3 +65,26 @@ pub enum SolverError {
     #[error("scene: {0}")]
     Scene(#[from] crate::scene::SceneError),
 }
+
+#[cfg(test)]
+mod tests {
+    use super::SolverMode;
+
+    #[test]
+    fn solver_mode_names_round_trip() {
+        for mode in SolverMode::ALL {
+            assert_eq!(mode.name().parse::<SolverMode>(), Ok(mode));
+            assert_eq!(mode.to_string(), mode.name());
+            let json = serde_json::to_string(&mode).unwrap();
+            assert_eq!(json, format!("\"{}\"", mode.name()));
+            assert_eq!(serde_json::from_str::<SolverMode>(&json).unwrap(), mode);
+        }
+        assert_eq!(
+            " Reference ".parse::<SolverMode>(),
+            Ok(SolverMode::Reference)
+        );
+        let err = "slow".parse::<SolverMode>().unwrap_err();
+        assert!(err.contains("`fast` or `reference`"), "{err}");
+        assert_eq!(SolverMode::default(), SolverMode::Fast);
+    }
+}
