@@ -72,11 +72,11 @@ pub(crate) fn linear_schedule(t: f64, lr_start: f64, lr_end: f64) -> f64 {
     lr_start + (lr_end - lr_start) * t
 }
 
-pub(crate) fn signed_expm1(x: f64) -> f64 {
+fn signed_expm1(x: f64) -> f64 {
     x.signum() * x.abs().exp_m1()
 }
 
-pub(crate) fn signed_log1p(x: f64) -> f64 {
+fn signed_log1p(x: f64) -> f64 {
     x.signum() * x.abs().ln_1p()
 }
 
@@ -100,7 +100,7 @@ pub(crate) struct Params {
     pub translation_unit: f64,
 }
 
-pub(crate) fn rotation_of(q: &[f64; 4]) -> So3 {
+fn rotation_of(q: &[f64; 4]) -> So3 {
     So3::from_quaternion_xyzw(*q).unwrap_or_default()
 }
 

@@ -42,6 +42,8 @@ pub struct ColdSolution {
     pub init: WorldInit,
     pub init_alpha: f64,
     pub init_bodies: Vec<BodyParams>,
+    /// The stages' reports. Reference mode: iterations and sweeps count Adam iterations, and
+    /// the histories hold the stage's objective before each iteration and at its end.
     pub stage1: BodyFitReport,
     pub stage2: JointReport,
     pub stage3: JointReport,

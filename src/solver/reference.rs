@@ -32,6 +32,9 @@
 //!   unchanged).
 //! - **A new Adam per stage**, as the release builds a new `torch.optim.Adam` at each stage
 //!   (moments and bias correction restart); parameters a stage leaves out get zero gradient.
+//! - **The scene alignment** before it is the fast mode's (the shared prefix), not DUSt3R's
+//!   own Adam alignment that the release runs first: the two modes then differ in the joint
+//!   optimisation alone (`hsfm bench scene` compares the alignments).
 //! - niter is the release's: 15 · α_init clamped to [500, 2000], and 2000 when the behind-camera
 //!   bumps ran out. Not reproduced: the release also bumps α while it is below 15 (not part of
 //!   DESIGN §5.3's initialisation), and re-runs DUSt3R's PnP initialisation at stage 2 (a
