@@ -166,9 +166,11 @@ struct BenchArgs {
     /// Noise scales of the accuracy table (bench scene), comma-separated.
     #[arg(long, value_name = "LIST", value_delimiter = ',', default_values_t = [0.5, 1.0, 2.0, 4.0])]
     noise_levels: Vec<f64>,
-    /// Iterations of the reference solver (the release's 300 by default).
-    #[arg(long, value_name = "N", default_value_t = 300)]
-    reference_iterations: usize,
+    /// Iterations of the reference solver: bench scene runs this many (default 300, DUSt3R's);
+    /// bench solve caps the reference cold solve at this many, for quick runs (default: no
+    /// cap, the release's schedule).
+    #[arg(long, value_name = "N")]
+    reference_iterations: Option<usize>,
     /// Also run the scaling table (bench scene: 2–16 cameras × three resolutions; minutes).
     #[arg(long)]
     scaling: bool,
@@ -468,7 +470,8 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 preset: preset.unwrap_or_else(|| "rig4".into()),
                 seeds: seeds.map_or(0..10, |s| s.0),
                 noise_levels,
-                reference_iterations,
+                reference_iterations: reference_iterations
+                    .unwrap_or(hsfm::scene::ReferenceOptions::default().iterations),
                 scaling,
             };
             let report = hsfm::bench::bench_scene(&options, &body)?;
@@ -482,6 +485,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             json,
             body_model,
             noise,
+            reference_iterations,
             ..
         }) => {
             let body = match body_model {
@@ -492,6 +496,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 preset: preset.unwrap_or_else(|| "rig4".into()),
                 seeds: seeds.map_or(0..20, |s| s.0),
                 noise,
+                reference_iterations,
             };
             let report = hsfm::bench::bench_solve(&options, &body)?;
             print_report(&report, json)?;
@@ -589,13 +594,6 @@ fn demo(args: &DemoArgs) -> Result<Outcome, Error> {
 
 /// `hsfm replay`.
 fn replay(args: &ReplayArgs) -> Result<hsfm::pipeline::replay::ReplaySummary, Error> {
-    if args.mode == Mode::Reference {
-        return Err(
-            "--mode reference: the reference solver is not wired into sequences yet \
-                    (issue 5); use --mode fast"
-                .into(),
-        );
-    }
     if let Some(p) = &args.params {
         return Err(format!(
             "--params {}: ROS 2 parameter files are read from issue 7 (the node) on; \
@@ -605,11 +603,17 @@ fn replay(args: &ReplayArgs) -> Result<hsfm::pipeline::replay::ReplaySummary, Er
         .into());
     }
     let model = load_body(args.body_model.as_deref())?;
-    let options = hsfm::pipeline::replay::ReplayOptions {
+    let mode = match args.mode {
+        Mode::Fast => hsfm::solver::SolverMode::Fast,
+        Mode::Reference => hsfm::solver::SolverMode::Reference,
+    };
+    let mut options = hsfm::pipeline::replay::ReplayOptions {
         rate: args.rate,
         cameras: args.cameras.clone(),
         ..Default::default()
     };
+    options.sequence.cold.mode = mode;
+    options.outputs.mode = mode.name().to_string();
     Ok(hsfm::pipeline::replay::replay(
         &args.input,
         &args.out,

@@ -152,3 +152,33 @@ fn replayed_rig4_has_every_output_and_evaluates_against_its_ground_truth() {
         canvas.height
     );
 }
+
+#[test]
+fn reference_mode_replays_and_says_so_in_the_rig_estimate() {
+    let model = BodyModel::open_body().expect("open body");
+    let input = scratch("rig4_ref_in.mcap");
+    let output = scratch("rig4_ref_out.mcap");
+    record_simulation(small_rig4(0.3), &model, 1, &input, |_, _| {}).expect("record");
+    let mut options = ReplayOptions {
+        progress: false,
+        ..ReplayOptions::default()
+    };
+    options.sequence.cold.mode = hsfm::solver::SolverMode::Reference;
+    options.outputs.mode = "reference".into();
+    let summary = replay(&input, &output, &model, &options).expect("replay");
+    assert_eq!(summary.solved.get("cold"), Some(&1), "{}", summary.table());
+    let mut modes = Vec::new();
+    for m in BagReader::open(&output).expect("open output") {
+        let m = m.expect("intact");
+        if m.topic() == "/hsfm/rig" {
+            let r: RigEstimate = m.decode().expect("rig");
+            modes.push(r.mode);
+            assert!(
+                !r.cold_start || r.iterations >= 500,
+                "the release's schedule runs at least 500 iterations"
+            );
+        }
+    }
+    assert_eq!(modes.len(), 3);
+    assert!(modes.iter().all(|m| m == "reference"), "{modes:?}");
+}

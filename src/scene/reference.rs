@@ -28,10 +28,49 @@ impl Default for ReferenceOptions {
     }
 }
 
-const FOCAL_BREAK: f64 = 20.0;
+/// DUSt3R's `focal_break`: focal = exp(φ / FOCAL_BREAK).
+pub(crate) const FOCAL_BREAK: f64 = 20.0;
 const BETA1: f64 = 0.9;
 const BETA2: f64 = 0.9;
 const ADAM_EPS: f64 = 1e-8;
+
+/// Adam as PyTorch implements it (bias-corrected moments, `eps` outside the square root), with
+/// the releases' β = (0.9, 0.9), over a flat parameter vector. One instance is one
+/// `torch.optim.Adam`: HSfM's release builds a new one at every stage, so moments and the
+/// bias correction restart there. Entries whose gradient is zero from the instance's first
+/// step on never move (their moments stay zero), which is how a stage leaves out parameters.
+#[derive(Debug, Clone)]
+pub(crate) struct Adam {
+    m: Vec<f64>,
+    v: Vec<f64>,
+    steps: i32,
+}
+
+impl Adam {
+    pub(crate) fn new(len: usize) -> Self {
+        Self {
+            m: vec![0.0; len],
+            v: vec![0.0; len],
+            steps: 0,
+        }
+    }
+
+    /// One step of learning rate `lr`: x ← x − lr · m̂ / (√v̂ + ε).
+    pub(crate) fn step(&mut self, x: &mut [f64], grad: &[f64], lr: f64) {
+        self.steps += 1;
+        let (c1, c2) = (1.0 - BETA1.powi(self.steps), 1.0 - BETA2.powi(self.steps));
+        for (k, (x, &g)) in x.iter_mut().zip(grad).enumerate() {
+            self.m[k] = BETA1 * self.m[k] + (1.0 - BETA1) * g;
+            self.v[k] = BETA2 * self.v[k] + (1.0 - BETA2) * g * g;
+            *x -= lr * (self.m[k] / c1) / ((self.v[k] / c2).sqrt() + ADAM_EPS);
+        }
+    }
+}
+
+/// DUSt3R's linear learning-rate schedule at progress t ∈ [0, 1].
+pub(crate) fn linear_schedule(t: f64, lr_start: f64, lr_end: f64) -> f64 {
+    lr_start + (lr_end - lr_start) * t
+}
 
 fn signed_expm1(x: f64) -> f64 {
     x.signum() * x.abs().exp_m1()
@@ -54,6 +93,11 @@ pub(crate) struct Params {
     pub pair_q: Vec<[f64; 4]>,
     pub pair_tau: Vec<[f64; 3]>,
     pub pair_s: Vec<f64>,
+    /// Camera translations are parametrised in units of 1/`translation_unit` of the scene:
+    /// t = signed_expm1(τ) / unit. DUSt3R's alignment uses 1; HSfM's release runs stages 2–3
+    /// on the scene made metric, i.e. the unit is α (a constant change of variables: the
+    /// objective is unchanged, Adam's steps on the translations are not). Not a parameter.
+    pub translation_unit: f64,
 }
 
 fn rotation_of(q: &[f64; 4]) -> So3 {
@@ -62,7 +106,13 @@ fn rotation_of(q: &[f64; 4]) -> So3 {
 
 impl Params {
     pub fn from_state(state: &SceneState) -> Self {
+        Self::from_state_in(state, 1.0)
+    }
+
+    /// [`Params::from_state`] with camera translations in units of 1/`translation_unit`.
+    pub fn from_state_in(state: &SceneState, translation_unit: f64) -> Self {
         Self {
+            translation_unit,
             log_depth: state
                 .depth
                 .iter()
@@ -76,7 +126,7 @@ impl Params {
             view_tau: state
                 .world_from_camera
                 .iter()
-                .map(|c| c.translation.map(signed_log1p).into())
+                .map(|c| (translation_unit * c.translation).map(signed_log1p).into())
                 .collect(),
             view_phi: state.focal.iter().map(|f| FOCAL_BREAK * f.ln()).collect(),
             pair_q: state
@@ -101,20 +151,33 @@ impl Params {
             .collect()
     }
 
+    /// Each view's `world_from_camera` (without building the depth maps).
+    pub fn world_from_camera(&self) -> Vec<Se3> {
+        self.view_q
+            .iter()
+            .zip(&self.view_tau)
+            .map(|(q, tau)| {
+                Se3::new(
+                    rotation_of(q),
+                    Vector3::from(*tau).map(signed_expm1) / self.translation_unit,
+                )
+            })
+            .collect()
+    }
+
+    /// Each view's focal.
+    pub fn focals(&self) -> Vec<f64> {
+        self.view_phi
+            .iter()
+            .map(|phi| (phi / FOCAL_BREAK).exp())
+            .collect()
+    }
+
     pub fn to_state(&self) -> SceneState {
         let sigma = self.pair_scales();
         SceneState {
-            world_from_camera: self
-                .view_q
-                .iter()
-                .zip(&self.view_tau)
-                .map(|(q, tau)| Se3::new(rotation_of(q), Vector3::from(*tau).map(signed_expm1)))
-                .collect(),
-            focal: self
-                .view_phi
-                .iter()
-                .map(|phi| (phi / FOCAL_BREAK).exp())
-                .collect(),
+            world_from_camera: self.world_from_camera(),
+            focal: self.focals(),
             depth: self
                 .log_depth
                 .iter()
@@ -132,13 +195,14 @@ impl Params {
         }
     }
 
-    fn flat_len(&self) -> usize {
+    pub(crate) fn flat_len(&self) -> usize {
         self.log_depth.iter().map(Vec::len).sum::<usize>()
             + 8 * self.view_q.len()
             + 8 * self.pair_q.len()
     }
 
-    fn visit_mut(&mut self, mut f: impl FnMut(usize, &mut f64)) {
+    /// Visits every parameter in the flat layout's order with its flat index.
+    pub(crate) fn visit_mut(&mut self, mut f: impl FnMut(usize, &mut f64)) {
         let mut k = 0;
         let mut each = |x: &mut f64| {
             f(k, x);
@@ -153,15 +217,33 @@ impl Params {
         self.pair_s.iter_mut().for_each(&mut each);
     }
 
-    fn zeros_like(&self) -> Self {
+    pub(crate) fn zeros_like(&self) -> Self {
         let mut z = self.clone();
         z.visit_mut(|_, x| *x = 0.0);
         z
     }
+
+    /// The parameters as one flat vector (the order of [`Params::visit_mut`]).
+    pub(crate) fn to_flat(&self) -> Vec<f64> {
+        let mut flat = Vec::with_capacity(self.flat_len());
+        flat.extend(self.log_depth.iter().flatten());
+        flat.extend(self.view_q.iter().flatten());
+        flat.extend(self.view_tau.iter().flatten());
+        flat.extend(&self.view_phi);
+        flat.extend(self.pair_q.iter().flatten());
+        flat.extend(self.pair_tau.iter().flatten());
+        flat.extend(&self.pair_s);
+        flat
+    }
+
+    /// Sets the parameters from a flat vector of [`Params::flat_len`] values.
+    pub(crate) fn set_flat(&mut self, flat: &[f64]) {
+        self.visit_mut(|k, x| *x = flat[k]);
+    }
 }
 
 /// ∂R/∂q̂ for a unit quaternion (x, y, z, w), contracted with G: Σ_ab G_ab ∂R_ab/∂q̂_k.
-fn quaternion_gradient(q: &[f64; 4], g: &Matrix3<f64>) -> [f64; 4] {
+pub(crate) fn quaternion_gradient(q: &[f64; 4], g: &Matrix3<f64>) -> [f64; 4] {
     let n = (q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]).sqrt();
     let [x, y, z, w] = q.map(|c| c / n);
     #[rustfmt::skip]
@@ -278,7 +360,8 @@ pub(crate) fn objective_and_gradient(problem: &SceneProblem, params: &Params) ->
         grad.log_depth[v] = d_log;
         grad.view_q[v] = quaternion_gradient(&params.view_q[v], &dr);
         let tau = params.view_tau[v];
-        grad.view_tau[v] = std::array::from_fn(|k| dt[k] * tau[k].abs().exp());
+        grad.view_tau[v] =
+            std::array::from_fn(|k| dt[k] * tau[k].abs().exp() / params.translation_unit);
         grad.view_phi[v] = df * state.focal[v] / FOCAL_BREAK;
     }
     (loss / area, grad)
@@ -301,26 +384,19 @@ pub fn align_reference(
     let mut state0 = init.clone();
     SceneProblem::normalise_gauge(&mut state0);
     let mut params = Params::from_state(&state0);
-    let len = params.flat_len();
-    let mut m = vec![0.0; len];
-    let mut v = vec![0.0; len];
+    let mut flat = params.to_flat();
+    let mut adam = Adam::new(flat.len());
     let mut history = Vec::with_capacity(options.iterations + 1);
     for it in 0..options.iterations {
         let (loss, grad) = objective_and_gradient(problem, &params);
         history.push(loss);
         let t = it as f64 / options.iterations as f64;
-        let lr = (1.0 - t) * options.lr + t * options.lr_min;
-        let step = (it + 1) as i32;
-        let (c1, c2) = (1.0 - BETA1.powi(step), 1.0 - BETA2.powi(step));
-        let mut flat_grad = Vec::with_capacity(len);
-        let mut g = grad;
-        g.visit_mut(|_, x| flat_grad.push(*x));
-        params.visit_mut(|k, x| {
-            let gk = flat_grad[k];
-            m[k] = BETA1 * m[k] + (1.0 - BETA1) * gk;
-            v[k] = BETA2 * v[k] + (1.0 - BETA2) * gk * gk;
-            *x -= lr * (m[k] / c1) / ((v[k] / c2).sqrt() + ADAM_EPS);
-        });
+        adam.step(
+            &mut flat,
+            &grad.to_flat(),
+            linear_schedule(t, options.lr, options.lr_min),
+        );
+        params.set_flat(&flat);
     }
     let state = params.to_state();
     history.push(problem.objective(&state));
@@ -343,6 +419,13 @@ mod tests {
         let (problem, truth) = exact_problem(3, 12, 8, 7, 0.05);
         let params = Params::from_state(&truth);
         let back = params.to_state();
+        // The flat layout is visit_mut's order.
+        let mut flat = params.zeros_like();
+        flat.set_flat(&params.to_flat());
+        assert_eq!(flat, params);
+        let mut order = Vec::new();
+        params.clone().visit_mut(|k, x| order.push((k, *x)));
+        assert!(order.iter().zip(params.to_flat()).all(|(a, b)| a.1 == b));
         let (l, _) = objective_and_gradient(&problem, &params);
         assert!((l - problem.objective(&truth)).abs() < 1e-12 * l.max(1.0));
         assert!((problem.objective(&back) - l).abs() < 1e-10);
@@ -351,36 +434,43 @@ mod tests {
     #[test]
     fn gradient_matches_central_differences() {
         let (problem, truth) = exact_problem(3, 10, 6, 8, 0.05);
-        let mut params = Params::from_state(&truth);
-        // Move away from the optimum so that every residual is non-zero and smooth.
-        params.visit_mut(|k, x| *x += 0.01 * ((k * 7919 % 13) as f64 / 13.0 - 0.5));
-        let (_, grad) = objective_and_gradient(&problem, &params);
-        let mut analytic = Vec::new();
-        let mut g = grad;
-        g.visit_mut(|_, x| analytic.push(*x));
-        let h = 1e-6;
-        let total = params.flat_len();
-        let mut checked = 0;
-        for k in (0..total).step_by(7).chain(total - 24..total) {
-            let eval = |delta: f64| {
-                let mut p = params.clone();
-                p.visit_mut(|i, x| {
-                    if i == k {
-                        *x += delta
-                    }
-                });
-                objective_and_gradient(&problem, &p).0
-            };
-            let fd = (eval(h) - eval(-h)) / (2.0 * h);
-            let scale = analytic[k].abs().max(fd.abs()).max(1e-4);
-            assert!(
-                (fd - analytic[k]).abs() / scale < 1e-5,
-                "parameter {k}: analytic {} vs fd {fd}",
-                analytic[k]
-            );
-            checked += 1;
+        // DUSt3R's units, and translations in units of 1/7 (HSfM's metric stages).
+        for unit in [1.0, 7.0] {
+            let mut params = Params::from_state_in(&truth, unit);
+            let back = params.to_state();
+            for (a, b) in back.world_from_camera.iter().zip(&truth.world_from_camera) {
+                assert!((a.translation - b.translation).norm() < 1e-12);
+            }
+            // Move away from the optimum so that every residual is non-zero and smooth.
+            params.visit_mut(|k, x| *x += 0.01 * ((k * 7919 % 13) as f64 / 13.0 - 0.5));
+            let (_, grad) = objective_and_gradient(&problem, &params);
+            let analytic = grad.to_flat();
+            let h = 1e-6;
+            let total = params.flat_len();
+            let depth_len: usize = params.log_depth.iter().map(Vec::len).sum();
+            let views = depth_len..depth_len + 8 * params.view_q.len();
+            let mut checked = 0;
+            for k in (0..total).step_by(7).chain(views).chain(total - 24..total) {
+                let eval = |delta: f64| {
+                    let mut p = params.clone();
+                    p.visit_mut(|i, x| {
+                        if i == k {
+                            *x += delta
+                        }
+                    });
+                    objective_and_gradient(&problem, &p).0
+                };
+                let fd = (eval(h) - eval(-h)) / (2.0 * h);
+                let scale = analytic[k].abs().max(fd.abs()).max(1e-4);
+                assert!(
+                    (fd - analytic[k]).abs() / scale < 1e-5,
+                    "unit {unit}, parameter {k}: analytic {} vs fd {fd}",
+                    analytic[k]
+                );
+                checked += 1;
+            }
+            assert!(checked > 40);
         }
-        assert!(checked > 20);
     }
 
     #[test]

@@ -1,15 +1,16 @@
-//! A cold solve of one timestamp with the fast solver, the release's three stages in order:
-//! scene alignment, world initialisation, stage 1 (bodies and α, cameras held), stage 2 (+ the
-//! scene, cameras, focals, global orientations; body and feet keypoints), stage 3 (+ body and
-//! hand poses; all 133 keypoints).
+//! A cold solve of one timestamp, the release's three stages in order: scene alignment, world
+//! initialisation, stage 1 (bodies and α, cameras held), stage 2 (+ the scene, cameras,
+//! focals, global orientations; body and feet keypoints), stage 3 (+ body and hand poses; all
+//! 133 keypoints) — by the fast solver here, or by the release's Adam schedule
+//! ([`super::reference`]) from the same prefix ([`cold_start`]).
 
 use nalgebra::Vector2;
 
 use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
 use super::humans::{people_views, PersonViews};
-use super::init::{initialise_world, WorldInit};
-use super::joint::{cameras_of, solve_joint_stage, JointOptions, JointReport};
-use super::SolverError;
+use super::init::{initialise_world_with, AlphaInit, WorldInit};
+use super::joint::{cameras_of, joint_objective, solve_joint_stage, JointOptions, JointReport};
+use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
 use crate::geometry::{Se3, Sim3};
 use crate::observation::Frame;
@@ -21,6 +22,14 @@ const COARSE_STRIDE: usize = 4;
 /// The solution of one timestamp.
 #[derive(Debug, Clone)]
 pub struct ColdSolution {
+    /// The solver that produced it.
+    pub mode: SolverMode,
+    /// Work done: reference mode, the Adam iterations; fast mode, stage 1's LM iterations plus
+    /// the joint stages' sweeps.
+    pub iterations: usize,
+    /// The objective both modes end on (stage 3's: 5 · L_Humans over all 133 keypoints +
+    /// L_Places) at the solution, whatever the ablation: the modes' common yardstick.
+    pub final_objective: f64,
     pub problem: SceneProblem,
     /// Each camera's crop (image → pointmap pixels).
     pub crops: Vec<[f64; 4]>,
@@ -33,6 +42,8 @@ pub struct ColdSolution {
     pub init: WorldInit,
     pub init_alpha: f64,
     pub init_bodies: Vec<BodyParams>,
+    /// The stages' reports. Reference mode: iterations and sweeps count Adam iterations, and
+    /// the histories hold the stage's objective before each iteration and at its end.
     pub stage1: BodyFitReport,
     pub stage2: JointReport,
     pub stage3: JointReport,
@@ -64,7 +75,7 @@ pub fn crops_from_pointmaps(camera_ids: &[String], frame: &Frame) -> Vec<[f64; 4
 }
 
 /// Stage options of the release: factor on L_Humans, parameters, keypoints.
-fn stage(params: BodyParamSet, weight: f64, all_keypoints: bool) -> BodyFitOptions {
+pub(crate) fn stage(params: BodyParamSet, weight: f64, all_keypoints: bool) -> BodyFitOptions {
     BodyFitOptions {
         params,
         fit_alpha: true,
@@ -75,7 +86,8 @@ fn stage(params: BodyParamSet, weight: f64, all_keypoints: bool) -> BodyFitOptio
 }
 
 /// The paper's ablations of the joint optimisation (its Table 3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Ablation {
     /// The full method.
     #[default]
@@ -87,9 +99,22 @@ pub enum Ablation {
     NoPlaces,
 }
 
+/// The options of a cold solve.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ColdOptions {
+    pub mode: SolverMode,
+    pub ablation: Ablation,
+    /// α's world initialisation (the paper's Table S.1 ablation).
+    pub alpha_init: AlphaInit,
+    /// Reference mode only: a cap on the Adam iterations (`None`: the release's schedule). The
+    /// stages keep their shares of the capped run; for quick runs and tests, never the
+    /// baseline itself.
+    pub reference_iterations: Option<usize>,
+}
+
 /// Solves one timestamp from scratch with the fast solver.
 pub fn solve_cold(model: &BodyModel, frame: &Frame) -> Result<ColdSolution, SolverError> {
-    solve_cold_with(model, frame, Ablation::Full)
+    solve_cold_with_options(model, frame, &ColdOptions::default())
 }
 
 /// [`solve_cold`] with an ablation.
@@ -98,13 +123,82 @@ pub fn solve_cold_with(
     frame: &Frame,
     ablation: Ablation,
 ) -> Result<ColdSolution, SolverError> {
+    solve_cold_with_options(
+        model,
+        frame,
+        &ColdOptions {
+            ablation,
+            ..ColdOptions::default()
+        },
+    )
+}
+
+/// A cold solve in either mode, with an ablation: the entry point of the replay pipeline.
+pub fn solve_cold_mode(
+    model: &BodyModel,
+    frame: &Frame,
+    mode: SolverMode,
+    ablation: Ablation,
+) -> Result<ColdSolution, SolverError> {
+    solve_cold_with_options(
+        model,
+        frame,
+        &ColdOptions {
+            mode,
+            ablation,
+            ..ColdOptions::default()
+        },
+    )
+}
+
+/// A cold solve with every option.
+pub fn solve_cold_with_options(
+    model: &BodyModel,
+    frame: &Frame,
+    options: &ColdOptions,
+) -> Result<ColdSolution, SolverError> {
+    let start = cold_start(model, frame, options.alpha_init)?;
+    match options.mode {
+        SolverMode::Fast => solve_fast(model, start, options.ablation),
+        SolverMode::Reference => super::reference::solve_reference(
+            model,
+            start,
+            options.ablation,
+            options.reference_iterations,
+        ),
+    }
+}
+
+/// What both modes start from: the scene alignment, re-centred on the reference camera, the
+/// world initialisation, and the people it placed with their bodies.
+#[derive(Debug, Clone)]
+pub(crate) struct ColdStart {
+    pub problem: SceneProblem,
+    pub crops: Vec<[f64; 4]>,
+    /// The aligned scene in the reference camera's frame.
+    pub scene: SceneState,
+    pub init: WorldInit,
+    /// The people the initialisation placed, in `person_ids` order, with their bodies.
+    pub people: Vec<PersonViews>,
+    pub person_ids: Vec<u32>,
+    pub bodies: Vec<BodyParams>,
+}
+
+/// The shared prefix of both modes: scene alignment (the fast solver's: both modes start
+/// from the same scene, so that they differ in the joint optimisation alone), world
+/// initialisation, re-centring.
+pub(crate) fn cold_start(
+    model: &BodyModel,
+    frame: &Frame,
+    alpha_init: AlphaInit,
+) -> Result<ColdStart, SolverError> {
     let ids: Vec<String> = frame.cameras.iter().map(|c| c.camera_id.clone()).collect();
     let problem = SceneProblem::new(&ids, &frame.pointmaps)?;
     let (mut scene, _) = align_fast(&problem, &init_mst(&problem)?, &FastOptions::default())?;
     let crops = crops_from_pointmaps(&ids, frame);
     let all_people = people_views(&frame.cameras, &crops, problem.width, problem.height);
     let (cx, cy) = problem.principal_point();
-    let init = initialise_world(
+    let init = initialise_world_with(
         model,
         &all_people,
         &scene.focal,
@@ -112,6 +206,7 @@ pub fn solve_cold_with(
         Some(&scene.world_from_camera),
         0,
         &ids,
+        alpha_init,
     )?;
     // The world frame becomes the reference camera's (a rigid change: L_Places is unchanged).
     let to_ref = scene.world_from_camera[0].inverse();
@@ -130,7 +225,7 @@ pub fn solve_cold_with(
         .filter(|p| init.people.iter().any(|(id, _)| *id == p.person_id))
         .collect();
     let person_ids: Vec<u32> = people.iter().map(|p| p.person_id).collect();
-    let mut bodies: Vec<BodyParams> = person_ids
+    let bodies: Vec<BodyParams> = person_ids
         .iter()
         .filter_map(|id| {
             init.people
@@ -139,6 +234,55 @@ pub fn solve_cold_with(
                 .map(|(_, p)| p.clone())
         })
         .collect();
+    Ok(ColdStart {
+        problem,
+        crops,
+        scene,
+        init,
+        people,
+        person_ids,
+        bodies,
+    })
+}
+
+/// The objective both modes end on (stage 3's): 5 · L_Humans over all 133 keypoints +
+/// L_Places, at full resolution.
+#[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
+pub(crate) fn final_objective(
+    model: &BodyModel,
+    people: &[PersonViews],
+    bodies: &[BodyParams],
+    problem: &SceneProblem,
+    scene: &SceneState,
+    alpha: f64,
+) -> Result<f64, SolverError> {
+    joint_objective(
+        model,
+        people,
+        bodies,
+        problem,
+        scene,
+        alpha,
+        &stage(BodyParamSet::ALL, 5.0, true),
+        true,
+    )
+}
+
+/// The fast mode from the shared prefix.
+fn solve_fast(
+    model: &BodyModel,
+    start: ColdStart,
+    ablation: Ablation,
+) -> Result<ColdSolution, SolverError> {
+    let ColdStart {
+        problem,
+        crops,
+        mut scene,
+        init,
+        people,
+        person_ids,
+        mut bodies,
+    } = start;
     let init_bodies = bodies.clone();
     let mut alpha = init.alpha;
     let init_alpha = alpha;
@@ -186,7 +330,11 @@ pub fn solve_cold_with(
             ablation != Ablation::NoPlaces,
         )?,
     };
+    let final_objective = final_objective(model, &people, &bodies, &problem, &scene, alpha)?;
     Ok(ColdSolution {
+        mode: SolverMode::Fast,
+        iterations: stage1.iterations + stage2.sweeps + stage3.sweeps,
+        final_objective,
         problem,
         crops,
         scene,
@@ -203,7 +351,7 @@ pub fn solve_cold_with(
 }
 
 /// Stage 2 of the release: stage 1's parameters and the global orientations.
-const STAGE2: BodyParamSet = BodyParamSet {
+pub(crate) const STAGE2: BodyParamSet = BodyParamSet {
     global_orient: true,
     ..BodyParamSet::STAGE1
 };
@@ -290,4 +438,93 @@ fn joint_stages(
     stage3.sweeps += last.sweeps;
     stage3.objective_history.extend(last.objective_history);
     Ok((stage2, stage3))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::body::COCO17_COUNT;
+    use crate::sim::{PointmapSize, SimConfig, Simulation};
+
+    /// The paper's Table S.1 trend on rig4 timestamps: α initialised by our closed form gives a
+    /// far lower W-MPJPE than α fixed at 1, in both modes (α = 100 is in `hsfm bench solve`).
+    /// Measured (64×36 pointmaps, seeds 0–1): fast 0.048 m vs 2.27 m, reference 0.078 m vs
+    /// 3.62 m; with α = 100, fast 0.047 m (LM recovers α), reference 0.16 m.
+    #[test]
+    fn alpha_initialisation_ablation() {
+        let body = BodyModel::open_body().unwrap();
+        let coco: Vec<usize> = (0..COCO17_COUNT).collect();
+        let mut table: Vec<(String, Vec<f64>)> = Vec::new();
+        for seed in 0..2 {
+            let mut config = SimConfig::preset("rig4").unwrap();
+            config.seconds = 0.0;
+            config.images = false;
+            config.pointmap_size = PointmapSize::Fixed {
+                width: 64,
+                height: 36,
+            };
+            let frame = Simulation::new(config, &body, seed)
+                .unwrap()
+                .frame(0)
+                .unwrap();
+            for mode in SolverMode::ALL {
+                for alpha_init in [AlphaInit::Ours, AlphaInit::Fixed(1.0)] {
+                    let solution = solve_cold_with_options(
+                        &body,
+                        &frame.frame,
+                        &ColdOptions {
+                            mode,
+                            alpha_init,
+                            ..ColdOptions::default()
+                        },
+                    )
+                    .unwrap();
+                    let pred: Vec<_> = solution
+                        .bodies
+                        .iter()
+                        .map(|p| body.keypoints(p, &coco).unwrap().positions)
+                        .collect();
+                    let truth: Vec<_> = solution
+                        .person_ids
+                        .iter()
+                        .map(|id| frame.truth.person(*id).unwrap().coco17())
+                        .collect();
+                    let e = crate::metrics::w_mpjpe_errors(
+                        &solution.camera_from_world(),
+                        &frame.truth.camera_from_world,
+                        &pred,
+                        &truth,
+                    )
+                    .unwrap();
+                    let w = e.iter().sum::<f64>() / e.len() as f64;
+                    if let AlphaInit::Fixed(a) = alpha_init {
+                        // The fixed value as given: no behind-camera growth.
+                        assert_eq!((solution.init_alpha, solution.init.alpha_bumps), (a, 0));
+                    }
+                    let name = format!("{mode} {alpha_init:?}");
+                    eprintln!(
+                        "seed {seed} {name}: W-MPJPE {w:.4} m, α {:.3} → {:.3}, objective {:.5}",
+                        solution.init_alpha, solution.alpha, solution.final_objective
+                    );
+                    match table.iter_mut().find(|(n, _)| *n == name) {
+                        Some((_, v)) => v.push(w),
+                        None => table.push((name, vec![w])),
+                    }
+                }
+            }
+        }
+        let mean = |name: &str| {
+            let v = &table.iter().find(|(n, _)| n == name).unwrap().1;
+            v.iter().sum::<f64>() / v.len() as f64
+        };
+        for mode in SolverMode::ALL {
+            let (ours, one) = (
+                mean(&format!("{mode} Ours")),
+                mean(&format!("{mode} Fixed(1.0)")),
+            );
+            eprintln!("{mode}: mean W-MPJPE ours {ours:.4} m, α = 1 {one:.4} m");
+            assert!(ours < 0.5 * one, "{mode}: ours {ours} vs α = 1 {one}");
+            assert!(ours < 0.15, "{mode}: {ours}");
+        }
+    }
 }

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 
-use super::cold::{solve_cold, ColdSolution};
+use super::cold::{solve_cold_with_options, ColdOptions, ColdSolution};
 use super::warm::{solve_keypoints, WarmOptions};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams};
@@ -22,6 +22,8 @@ pub struct SequenceOptions {
     pub retire_after: usize,
     /// LM iterations of a keypoints-only timestamp.
     pub keypoints_iterations: usize,
+    /// How timestamps with pointmaps are solved (mode, ablation, α initialisation).
+    pub cold: ColdOptions,
 }
 
 impl Default for SequenceOptions {
@@ -29,6 +31,7 @@ impl Default for SequenceOptions {
         Self {
             retire_after: 30,
             keypoints_iterations: 10,
+            cold: ColdOptions::default(),
         }
     }
 }
@@ -171,7 +174,7 @@ impl<'m> SequenceSolver<'m> {
 
     fn solve_full(&mut self, frame: &Frame, start: Instant) -> Result<FrameSolution, SolverError> {
         let frame = scene_frame(frame);
-        let mut full = solve_cold(self.model, &frame)?;
+        let mut full = solve_cold_with_options(self.model, &frame, &self.options.cold)?;
         let image_sizes: Vec<(u32, u32)> =
             frame.cameras.iter().map(|c| (c.width, c.height)).collect();
         let kind = match &self.state {
@@ -203,7 +206,7 @@ impl<'m> SequenceSolver<'m> {
                 SolveKind::Full
             }
         };
-        let iterations = full.stage1.iterations + full.stage2.sweeps + full.stage3.sweeps;
+        let iterations = full.iterations;
         let loss_total = full
             .stage3
             .objective_history
