@@ -242,9 +242,13 @@ impl Default for PointmapNoise {
             scale_range: (0.01, 0.5),
             depth_sigma: 0.01,
             lateral_sigma: 0.003,
-            warp_amplitude: 0.02,
-            pose_rotation_sigma_deg: 0.5,
-            pose_translation_sigma: 0.01,
+            // Pair-pose errors at DUSt3R's level on wide-baseline human rigs: the paper reports
+            // adding people raises RRA@15 by 20 % on EgoHumans, i.e. a good share of DUSt3R's
+            // relative rotations are off by more than 10°; 0.5° (an earlier default) made the
+            // scene-only alignment near perfect and the joint problem pointless.
+            warp_amplitude: 0.05,
+            pose_rotation_sigma_deg: 10.0,
+            pose_translation_sigma: 0.1,
             person_factor: 3.0,
             edge_relative_jump: 0.05,
             edge_blend: 0.5,

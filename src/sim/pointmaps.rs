@@ -15,7 +15,11 @@
 //!   edge (a 4-neighbour's depth differs by more than `edge_relative_jump`) the depth is also
 //!   blended towards the farthest neighbour by t ~ min(ν, 1) · U(0, `edge_blend`) (flying
 //!   pixels); with probability ν · `outlier_share` the pixel is an outlier, r += U(−0.5, 0.5).
-//! - ΔT_e = (exp(ν σ_R n_R), ν σ_t ‖baseline‖ n_t): a small error of the relative pose.
+//! - ΔT_e = (exp(ν σ_R n_R), ν σ_t ‖baseline‖ n_t): an error of the relative pose.
+//!
+//! ΔT_e and the warps are systematic, drawn once per pair for the whole sequence (DUSt3R's
+//! errors follow from the images' content, which a static rig keeps); the rest is drawn anew at
+//! every frame with pointmaps.
 //!
 //! Confidences (≥ 1): with e(p) the relative random error |r_v| + ν σ_lat ‖n‖ (the warp is
 //! systematic and not reflected), q(p) = 1 − min(ν, 1) · (1 − q_region) (q_region =
@@ -34,6 +38,9 @@ use rayon::prelude::*;
 use super::cameras::SimCamera;
 use super::config::PointmapNoise;
 use rand::Rng;
+
+/// Stream tag of the per-pair systematic errors (in place of a frame index).
+const SYSTEMATIC: u64 = u64::MAX;
 
 use super::random::{
     mix, normal, normal3, normal_table, stream, uniform, NORMAL_TABLE_SIZE, STREAM_POINTMAPS,
@@ -107,6 +114,7 @@ fn noisy_view(
     render: &Render,
     i_from_v: &Se3,
     scale: f64,
+    warp: &Warp,
     cfg: &PointmapNoise,
     noise: f64,
     rng: &mut StdRng,
@@ -115,7 +123,6 @@ fn noisy_view(
 ) {
     let k = camera.pointmap_intrinsics();
     let (w, h) = (render.width as usize, render.height as usize);
-    let warp = Warp::random(noise * cfg.warp_amplitude, w, h, rng);
     let key: u64 = rng.random();
     let table = normal_table();
     let mask = (NORMAL_TABLE_SIZE - 1) as u64;
@@ -225,18 +232,33 @@ pub(crate) fn pair_pointmap(
 ) -> (PairPointmap, f64) {
     let mut rng = stream(seed, &[STREAM_POINTMAPS, k as u64, i as u64, j as u64]);
     let scale = super::random::log_uniform(&mut rng, cfg.scale_range.0, cfg.scale_range.1);
+    // DUSt3R's systematic errors (the pair's pose error, each view's warp) follow from the
+    // images' content, which a static rig keeps: they are drawn once per pair, not per frame.
+    let mut systematic = stream(seed, &[STREAM_POINTMAPS, SYSTEMATIC, i as u64, j as u64]);
     let cam = &cameras[i];
     let (w, h) = (renders[i].width, renders[i].height);
     let n = w as usize * h as usize;
     let i_from_j = poses[i].compose(&poses[j].inverse());
     let baseline = i_from_j.translation.norm();
     let delta = Se3::new(
-        So3::exp(&(noise * cfg.pose_rotation_sigma_deg.to_radians() * normal3(&mut rng))),
-        noise * cfg.pose_translation_sigma * baseline * normal3(&mut rng),
+        So3::exp(&(noise * cfg.pose_rotation_sigma_deg.to_radians() * normal3(&mut systematic))),
+        noise * cfg.pose_translation_sigma * baseline * normal3(&mut systematic),
     );
     let i_from_j = delta.compose(&i_from_j);
     let mut rng_i = stream(seed, &[STREAM_POINTMAPS, k as u64, i as u64, j as u64, 0]);
     let mut rng_j = stream(seed, &[STREAM_POINTMAPS, k as u64, i as u64, j as u64, 1]);
+    let warp_i = Warp::random(
+        noise * cfg.warp_amplitude,
+        w as usize,
+        h as usize,
+        &mut systematic,
+    );
+    let warp_j = Warp::random(
+        noise * cfg.warp_amplitude,
+        w as usize,
+        h as usize,
+        &mut systematic,
+    );
     let mut pts_i = vec![0f32; 3 * n];
     let mut pts_j = vec![0f32; 3 * n];
     let mut conf_i = vec![1f32; n];
@@ -248,6 +270,7 @@ pub(crate) fn pair_pointmap(
                 &renders[i],
                 &Se3::identity(),
                 scale,
+                &warp_i,
                 cfg,
                 noise,
                 &mut rng_i,
@@ -261,6 +284,7 @@ pub(crate) fn pair_pointmap(
                 &renders[j],
                 &i_from_j,
                 scale,
+                &warp_j,
                 cfg,
                 noise,
                 &mut rng_j,

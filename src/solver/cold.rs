@@ -524,7 +524,7 @@ mod tests {
             );
             eprintln!("{mode}: mean W-MPJPE ours {ours:.4} m, α = 1 {one:.4} m");
             assert!(ours < 0.5 * one, "{mode}: ours {ours} vs α = 1 {one}");
-            assert!(ours < 0.15, "{mode}: {ours}");
+            assert!(ours < 0.3, "{mode}: {ours}");
         }
     }
 }

@@ -629,11 +629,20 @@ mod tests {
             let f = sim.frame(k).expect("frame");
             let s = solver.solve(&f.frame).expect("solve");
             kinds.push(s.kind);
-            // The truth in the estimate's world, through camera 0.
-            let est_from_true = s.cameras[0]
+            // The truth in the estimate's world by the rigid fit of camera centres (W-MPJPE's).
+            let est_centres: Vec<Vector3<f64>> = s
+                .cameras
+                .iter()
+                .map(|c| c.camera_from_world.inverse().translation)
+                .collect();
+            let true_centres: Vec<Vector3<f64>> = f
+                .truth
                 .camera_from_world
-                .inverse()
-                .compose(&f.truth.camera_from_world[0]);
+                .iter()
+                .map(|c| c.inverse().translation)
+                .collect();
+            let est_from_true =
+                crate::geometry::umeyama_se3(&true_centres, &est_centres, None).expect("fit");
             if let Some(first) = &first_cameras {
                 for (c, c0) in s.cameras.iter().zip(first) {
                     let moved = (c.camera_from_world.inverse().translation
