@@ -23,10 +23,13 @@ use nalgebra::Vector3;
 use serde::ser::{Error as _, Serialize, Serializer};
 
 use crate::bag::{BagError, BagMessage, BagReader};
-use crate::body::{BodyModel, BodyParams, COCO17_COUNT, LEFT_HAND_START, NUM_JOINTS};
-use crate::geometry::{Se3, So3};
+use crate::body::{BodyModel, COCO17_COUNT, NUM_JOINTS};
+use crate::geometry::Se3;
 use crate::metrics::{EvalFrame, MetricsConfig, MetricsError, MetricsReport};
-use crate::msgs::hsfm_msgs::{CameraEstimate, RigEstimate, SmplxBodies, SmplxBody};
+/// The conversions of estimates back to poses and body parameters (in [`crate::msgs::convert`],
+/// beside their builders).
+pub use crate::msgs::convert::{body_params_from_msg, camera_from_world_of};
+use crate::msgs::hsfm_msgs::{RigEstimate, SmplxBodies};
 use crate::msgs::{MsgError, RosMessage};
 pub use crate::simbag::{TOPIC_GROUND_TRUTH_BODIES, TOPIC_GROUND_TRUTH_RIG};
 
@@ -70,59 +73,6 @@ pub enum EvalError {
     /// The metrics refused the matched data.
     #[error("metrics: {0}")]
     Metrics(#[from] MetricsError),
-}
-
-/// A camera estimate's `camera_from_world`, from its `camera_to_world` pose; the error says
-/// what is wrong with it.
-pub fn camera_from_world_of(est: &CameraEstimate) -> Result<Se3, String> {
-    let p = &est.camera_to_world.position;
-    let position = Vector3::new(p.x, p.y, p.z);
-    if !position.iter().all(|v| v.is_finite()) {
-        return Err(format!("position {position:?} is not finite"));
-    }
-    let q = &est.camera_to_world.orientation;
-    let rotation = So3::from_quaternion_xyzw([q.x, q.y, q.z, q.w]).map_err(|e| e.to_string())?;
-    Ok(Se3::new(rotation, position).inverse())
-}
-
-/// The body parameters of a `SmplxBody` (body pose 21×3, hand pose empty or 30×3, all
-/// finite); jaw, eyes and expression are zero. The error says what is wrong.
-pub fn body_params_from_msg(b: &SmplxBody) -> Result<BodyParams, String> {
-    if b.body_pose.len() != 63 {
-        return Err(format!(
-            "body_pose has {} floats, expected 21x3 = 63",
-            b.body_pose.len()
-        ));
-    }
-    if !(b.hand_pose.is_empty() || b.hand_pose.len() == 90) {
-        return Err(format!(
-            "hand_pose has {} floats, expected 0 or 30x3 = 90",
-            b.hand_pose.len()
-        ));
-    }
-    for (name, v) in [
-        ("betas", &b.betas[..]),
-        ("global_orient", &b.global_orient[..]),
-        ("body_pose", &b.body_pose[..]),
-        ("hand_pose", &b.hand_pose[..]),
-        ("transl", &b.transl[..]),
-    ] {
-        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-            return Err(format!("{name}[{i}] is {}", v[i]));
-        }
-    }
-    let v3 = |c: &[f32]| Vector3::new(f64::from(c[0]), f64::from(c[1]), f64::from(c[2]));
-    let mut params = BodyParams::rest(0);
-    params.betas = b.betas.iter().map(|&x| f64::from(x)).collect();
-    params.pose[0] = v3(&b.global_orient);
-    for (j, c) in b.body_pose.chunks_exact(3).enumerate() {
-        params.pose[1 + j] = v3(c);
-    }
-    for (j, c) in b.hand_pose.chunks_exact(3).enumerate() {
-        params.pose[LEFT_HAND_START + j] = v3(c);
-    }
-    params.transl = v3(&b.transl);
-    Ok(params)
 }
 
 /// Warnings grouped by kind: the first message of each kind and how many more.

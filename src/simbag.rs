@@ -38,12 +38,13 @@ use std::time::Instant;
 use serde::Serialize;
 
 use crate::bag::{BagError, BagWriter, Durability, History, Qos, Reliability};
-use crate::body::{BodyError, BodyModel, BodyParams, LEFT_HAND_START, NUM_BODY_JOINTS};
+use crate::body::{BodyError, BodyModel};
 use crate::geometry::{PinholeCamera, Se3};
-use crate::msgs::convert::{camera_to_msg, header, image_to_msg, pointmap_to_msg};
-use crate::msgs::geometry_msgs::{Point, Pose, Quaternion};
+use crate::msgs::convert::{
+    body_to_msg, camera_to_msg, camera_to_world_pose, header, image_to_msg, pointmap_to_msg,
+};
 use crate::msgs::hsfm_msgs::{
-    CameraEstimate, HumanObservations, PairPointmap, RigEstimate, SmplxBodies, SmplxBody,
+    CameraEstimate, HumanObservations, PairPointmap, RigEstimate, SmplxBodies,
 };
 use crate::msgs::sensor_msgs::Image;
 use crate::msgs::MsgError;
@@ -298,10 +299,13 @@ pub fn write_simulation<W: Write + Seek>(
 
     let mut heights = HashMap::new();
     for p in sim.people() {
-        let h = standing_height(sim.body(), &p.betas).map_err(|source| SimBagError::Body {
-            path: name.to_string(),
-            source,
-        })?;
+        let h = sim
+            .body()
+            .standing_height(&p.betas)
+            .map_err(|source| SimBagError::Body {
+                path: name.to_string(),
+                source,
+            })?;
         heights.insert(p.person_id, h);
     }
     let n = cameras.len();
@@ -386,39 +390,6 @@ pub fn write_simulation<W: Write + Seek>(
     Ok(counts)
 }
 
-/// Standing height of a body with these betas: the vertical extent (y) of its rest-pose mesh,
-/// metres.
-pub fn standing_height(body: &BodyModel, betas: &[f64]) -> Result<f64, BodyError> {
-    let params = BodyParams {
-        betas: betas.to_vec(),
-        ..BodyParams::rest(0)
-    };
-    let out = body.forward(&params, true)?;
-    let (lo, hi) = out
-        .vertices
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
-            (lo.min(v.y), hi.max(v.y))
-        });
-    Ok(if hi >= lo { hi - lo } else { 0.0 })
-}
-
-/// A `geometry_msgs/Pose` of a `camera_from_world` transform: the camera's centre and the
-/// rotation from its optical frame to the world (`camera_to_world`).
-pub fn camera_to_world_pose(camera_from_world: &Se3) -> Pose {
-    let world_from_camera = camera_from_world.inverse();
-    let [x, y, z, w] = world_from_camera.rotation.to_quaternion_xyzw();
-    let c = world_from_camera.translation;
-    Pose {
-        position: Point {
-            x: c.x,
-            y: c.y,
-            z: c.z,
-        },
-        orientation: Quaternion { x, y, z, w },
-    }
-}
-
 /// One camera's `CameraEstimate`: pose, pinhole intrinsics in image pixels (fx = fy) and the
 /// image size.
 pub fn camera_estimate(
@@ -459,34 +430,6 @@ pub fn ground_truth_rig(sim: &Simulation<'_>, truth: &FrameTruth) -> Result<RigE
         mode: GROUND_TRUTH_MODE.to_string(),
         ..RigEstimate::default()
     })
-}
-
-fn flat(v: &[nalgebra::Vector3<f64>]) -> Vec<f32> {
-    v.iter()
-        .flat_map(|p| [p.x as f32, p.y as f32, p.z as f32])
-        .collect()
-}
-
-/// The `SmplxBody` of one person: SMPL-X parameters (body pose = joints 1..22, hand pose =
-/// joints 25..55, left hand first; jaw, eyes and expression are not carried), the posed joints
-/// and the standing height.
-pub fn body_to_msg(
-    person_id: u32,
-    params: &BodyParams,
-    joints: &[nalgebra::Vector3<f64>],
-    height_m: f64,
-) -> SmplxBody {
-    let v3 = |v: &nalgebra::Vector3<f64>| [v.x as f32, v.y as f32, v.z as f32];
-    SmplxBody {
-        person_id,
-        betas: params.betas.iter().map(|&b| b as f32).collect(),
-        global_orient: v3(&params.pose[0]),
-        body_pose: flat(&params.pose[1..1 + NUM_BODY_JOINTS]),
-        hand_pose: flat(&params.pose[LEFT_HAND_START..]),
-        transl: v3(&params.transl),
-        joints: flat(joints),
-        height_m: height_m as f32,
-    }
 }
 
 /// The ground-truth `SmplxBodies` of one frame; `model` names the body model, `heights` maps

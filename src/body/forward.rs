@@ -288,6 +288,23 @@ impl BodyModel {
         Ok(BodyOutput { joints, vertices })
     }
 
+    /// Standing height of a body with these betas: the vertical extent (y, SMPL-X's up axis)
+    /// of its rest-pose mesh, metres; 0 for a model without vertices.
+    pub fn standing_height(&self, betas: &[f64]) -> Result<f64, BodyError> {
+        let params = BodyParams {
+            betas: betas.to_vec(),
+            ..BodyParams::rest(0)
+        };
+        let out = self.forward(&params, true)?;
+        let (lo, hi) = out
+            .vertices
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+                (lo.min(v.y), hi.max(v.y))
+            });
+        Ok(if hi >= lo { hi - lo } else { 0.0 })
+    }
+
     /// The forward pass of several people at once, in parallel.
     pub fn forward_batch(
         &self,
@@ -395,5 +412,15 @@ pub(crate) mod tests {
         for (p, b) in people.iter().zip(&batch) {
             assert_eq!(&model.forward(p, true).unwrap(), b);
         }
+    }
+
+    #[test]
+    fn standing_height_of_the_open_body_is_human() {
+        let model = BodyModel::open_body().unwrap();
+        let h = model.standing_height(&[0.0; 10]).unwrap();
+        assert!((1.4..2.1).contains(&h), "{h}");
+        // Betas change it; a rest pose with no betas is the template's height.
+        assert_ne!(model.standing_height(&[2.0; 10]).unwrap(), h);
+        assert_eq!(model.standing_height(&[]).unwrap(), h);
     }
 }

@@ -6,10 +6,12 @@ use std::sync::OnceLock;
 
 use super::*;
 use crate::bag::BagWriter;
+use crate::body::BodyParams;
 use crate::geometry::PinholeCamera;
-use crate::msgs::convert::header;
+use crate::geometry::So3;
+use crate::msgs::convert::{body_to_msg, header};
 use crate::sim::{look_at, PointmapSize, SimConfig, Simulation};
-use crate::simbag::{body_to_msg, camera_estimate, record_simulation};
+use crate::simbag::{camera_estimate, record_simulation};
 
 fn body() -> &'static BodyModel {
     static BODY: OnceLock<BodyModel> = OnceLock::new();

@@ -9,10 +9,21 @@
 //! non-finite pointmap pixel gets confidence 1, i.e. weight log 1 = 0; a person with a non-finite
 //! box or score is dropped; an unusable body initialisation is dropped). Issues are
 //! [`MsgError::Invalid`] values meant for `/diagnostics`.
+//!
+//! The world-frame outputs have their builders here too, each with its inverse: rigid
+//! transforms as `geometry_msgs/Pose` and `Transform` ([`pose_from_se3`], [`se3_from_pose`],
+//! [`camera_to_world_pose`], [`camera_from_world_of`]) and SMPL-X bodies as
+//! `hsfm_msgs/SmplxBody` ([`body_to_msg`], [`body_params_from_msg`]). The pipeline's outputs,
+//! the simulator's ground truth and `hsfm eval` all go through them.
 
+use nalgebra::Vector3;
+
+use crate::body::{BodyParams, LEFT_HAND_START, NUM_BODY_JOINTS};
+use crate::geometry::{Se3, So3};
 use crate::observation::{BodyInit, CameraObservation, PairPointmap, PersonObservation, RgbImage};
 
 use super::builtin_interfaces::Time;
+use super::geometry_msgs::{Point, Pose, Quaternion, Transform, Vector3 as MsgVector3};
 use super::hsfm_msgs;
 use super::sensor_msgs::Image;
 use super::std_msgs::Header;
@@ -534,9 +545,197 @@ pub fn image_to_msg(img: &RgbImage, stamp_ns: i64, frame_id: &str) -> Result<Ima
     })
 }
 
+/// The `geometry_msgs/Pose` of a rigid transform `parent_from_child`: the child frame's origin
+/// and orientation in the parent frame.
+pub fn pose_from_se3(parent_from_child: &Se3) -> Pose {
+    let [x, y, z, w] = parent_from_child.rotation.to_quaternion_xyzw();
+    let t = parent_from_child.translation;
+    Pose {
+        position: Point {
+            x: t.x,
+            y: t.y,
+            z: t.z,
+        },
+        orientation: Quaternion { x, y, z, w },
+    }
+}
+
+/// The `geometry_msgs/Transform` of `parent_from_child` (as `/tf` carries it).
+pub fn transform_from_se3(parent_from_child: &Se3) -> Transform {
+    let p = pose_from_se3(parent_from_child);
+    Transform {
+        translation: MsgVector3 {
+            x: p.position.x,
+            y: p.position.y,
+            z: p.position.z,
+        },
+        rotation: p.orientation,
+    }
+}
+
+/// The rigid transform of a `geometry_msgs/Pose` (inverse of [`pose_from_se3`]); the error
+/// says what is wrong (a non-finite position, a quaternion that is not a rotation).
+pub fn se3_from_pose(pose: &Pose) -> Result<Se3, String> {
+    let p = &pose.position;
+    let position = Vector3::new(p.x, p.y, p.z);
+    if !position.iter().all(|v| v.is_finite()) {
+        return Err(format!("position {position:?} is not finite"));
+    }
+    let q = &pose.orientation;
+    let rotation = So3::from_quaternion_xyzw([q.x, q.y, q.z, q.w]).map_err(|e| e.to_string())?;
+    Ok(Se3::new(rotation, position))
+}
+
+/// A camera's `camera_to_world` pose (its centre and the rotation from its optical frame to
+/// the world) from its `camera_from_world` transform.
+pub fn camera_to_world_pose(camera_from_world: &Se3) -> Pose {
+    pose_from_se3(&camera_from_world.inverse())
+}
+
+/// A camera estimate's `camera_from_world`, from its `camera_to_world` pose (inverse of
+/// [`camera_to_world_pose`]); the error says what is wrong with it.
+pub fn camera_from_world_of(est: &hsfm_msgs::CameraEstimate) -> Result<Se3, String> {
+    Ok(se3_from_pose(&est.camera_to_world)?.inverse())
+}
+
+fn f32x3(v: &Vector3<f64>) -> [f32; 3] {
+    [v.x as f32, v.y as f32, v.z as f32]
+}
+
+fn flat_f32(v: &[Vector3<f64>]) -> Vec<f32> {
+    v.iter().flat_map(f32x3).collect()
+}
+
+/// The `SmplxBody` of one person: SMPL-X parameters (body pose = joints 1..22, hand pose =
+/// joints 25..55, left hand first; jaw, eyes and expression are not carried), the posed joints
+/// and the standing height.
+pub fn body_to_msg(
+    person_id: u32,
+    params: &BodyParams,
+    joints: &[Vector3<f64>],
+    height_m: f64,
+) -> hsfm_msgs::SmplxBody {
+    hsfm_msgs::SmplxBody {
+        person_id,
+        betas: params.betas.iter().map(|&b| b as f32).collect(),
+        global_orient: f32x3(&params.pose[0]),
+        body_pose: flat_f32(&params.pose[1..1 + NUM_BODY_JOINTS]),
+        hand_pose: flat_f32(&params.pose[LEFT_HAND_START..]),
+        transl: f32x3(&params.transl),
+        joints: flat_f32(joints),
+        height_m: height_m as f32,
+    }
+}
+
+/// The body parameters of a `SmplxBody` (inverse of [`body_to_msg`]): body pose 21×3, hand
+/// pose empty or 30×3, all finite; jaw, eyes and expression are zero. The error says what is
+/// wrong.
+pub fn body_params_from_msg(b: &hsfm_msgs::SmplxBody) -> Result<BodyParams, String> {
+    if b.body_pose.len() != BODY_POSE_LEN {
+        return Err(format!(
+            "body_pose has {} floats, expected 21x3 = {BODY_POSE_LEN}",
+            b.body_pose.len()
+        ));
+    }
+    if !(b.hand_pose.is_empty() || b.hand_pose.len() == HAND_POSE_LEN) {
+        return Err(format!(
+            "hand_pose has {} floats, expected 0 or 30x3 = {HAND_POSE_LEN}",
+            b.hand_pose.len()
+        ));
+    }
+    for (name, v) in [
+        ("betas", &b.betas[..]),
+        ("global_orient", &b.global_orient[..]),
+        ("body_pose", &b.body_pose[..]),
+        ("hand_pose", &b.hand_pose[..]),
+        ("transl", &b.transl[..]),
+    ] {
+        if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+            return Err(format!("{name}[{i}] is {}", v[i]));
+        }
+    }
+    let v3 = |c: &[f32]| Vector3::new(f64::from(c[0]), f64::from(c[1]), f64::from(c[2]));
+    let mut params = BodyParams::rest(0);
+    params.betas = b.betas.iter().map(|&x| f64::from(x)).collect();
+    params.pose[0] = v3(&b.global_orient);
+    for (j, c) in b.body_pose.chunks_exact(3).enumerate() {
+        params.pose[1 + j] = v3(c);
+    }
+    for (j, c) in b.hand_pose.chunks_exact(3).enumerate() {
+        params.pose[LEFT_HAND_START + j] = v3(c);
+    }
+    params.transl = v3(&b.transl);
+    Ok(params)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn pose_and_transform_round_trip_a_rigid_transform() {
+        let pose = Se3::new(
+            So3::exp(&Vector3::new(0.2, -1.0, 0.4)),
+            Vector3::new(1.0, 2.0, -3.0),
+        );
+        let m = pose_from_se3(&pose);
+        assert_eq!([m.position.x, m.position.y, m.position.z], [1.0, 2.0, -3.0]);
+        let back = se3_from_pose(&m).unwrap();
+        assert!(back.rotation.angle_to(&pose.rotation) < 1e-12);
+        assert!((back.translation - pose.translation).norm() < 1e-15);
+        let t = transform_from_se3(&pose);
+        assert_eq!(t.rotation, m.orientation);
+        assert_eq!(
+            [t.translation.x, t.translation.y, t.translation.z],
+            [1.0, 2.0, -3.0]
+        );
+        // camera_to_world is the inverse transform, and comes back.
+        let est = hsfm_msgs::CameraEstimate {
+            camera_to_world: camera_to_world_pose(&pose),
+            ..Default::default()
+        };
+        let c = est.camera_to_world.position;
+        let centre = pose.inverse().translation;
+        assert!((Vector3::new(c.x, c.y, c.z) - centre).norm() < 1e-12);
+        let cfw = camera_from_world_of(&est).unwrap();
+        assert!((cfw.translation - pose.translation).norm() < 1e-12);
+        let mut bad = m.clone();
+        bad.position.y = f64::NAN;
+        assert!(se3_from_pose(&bad).unwrap_err().contains("not finite"));
+        bad = m;
+        bad.orientation = Quaternion::default();
+        bad.orientation.w = 0.0;
+        assert!(se3_from_pose(&bad).is_err());
+    }
+
+    #[test]
+    fn bodies_round_trip_through_smplx_body() {
+        let mut p = BodyParams::rest(10);
+        for (j, v) in p.pose.iter_mut().enumerate() {
+            // Jaw and eyes (22..25) are not carried; values exact in f32.
+            if !(22..25).contains(&j) {
+                *v = Vector3::new(0.125 * j as f64, -0.5, 0.25);
+            }
+        }
+        p.betas = (0..10).map(|b| b as f64 * 0.25).collect();
+        p.transl = Vector3::new(1.0, -2.0, 3.5);
+        let joints = vec![Vector3::new(0.5, 1.0, 2.0); 55];
+        let m = body_to_msg(7, &p, &joints, 1.75);
+        assert_eq!(
+            (m.person_id, m.body_pose.len(), m.hand_pose.len()),
+            (7, 63, 90)
+        );
+        assert_eq!((m.joints.len(), m.height_m), (165, 1.75));
+        assert_eq!(body_params_from_msg(&m).unwrap(), p);
+        let mut bad = m.clone();
+        bad.hand_pose.pop();
+        assert!(body_params_from_msg(&bad)
+            .unwrap_err()
+            .contains("hand_pose"));
+        let mut bad = m;
+        bad.transl[1] = f32::INFINITY;
+        assert_eq!(body_params_from_msg(&bad).unwrap_err(), "transl[1] is inf");
+    }
 
     fn person(id: u32, k: usize) -> PersonObservation {
         PersonObservation {

@@ -9,12 +9,10 @@ use nalgebra::Vector3;
 use crate::body::{BodyModel, BodyParams};
 use crate::geometry::{Se3, So3};
 use crate::msgs::builtin_interfaces::Duration;
-use crate::msgs::convert::header;
+use crate::msgs::convert::{body_to_msg, camera_to_world_pose, header, transform_from_se3};
 use crate::msgs::diagnostic_msgs::DiagnosticArray;
-use crate::msgs::geometry_msgs::{
-    Point, Pose, PoseArray, Quaternion, Transform, TransformStamped, Vector3 as MsgVector3,
-};
-use crate::msgs::hsfm_msgs::{CameraEstimate, RigEstimate, SmplxBodies, SmplxBody};
+use crate::msgs::geometry_msgs::{Point, Pose, PoseArray, TransformStamped, Vector3 as MsgVector3};
+use crate::msgs::hsfm_msgs::{CameraEstimate, RigEstimate, SmplxBodies};
 use crate::msgs::sensor_msgs::{CameraInfo, PointCloud2, PointField};
 use crate::msgs::std_msgs::{ColorRGBA, Header};
 use crate::msgs::tf2_msgs::TFMessage;
@@ -204,35 +202,6 @@ pub fn optical_frame(camera_id: &str) -> String {
     format!("{camera_id}_optical_frame")
 }
 
-fn pose_msg(world_from: &Se3) -> Pose {
-    let [x, y, z, w] = world_from.rotation.to_quaternion_xyzw();
-    let t = world_from.translation;
-    Pose {
-        position: Point {
-            x: t.x,
-            y: t.y,
-            z: t.z,
-        },
-        orientation: Quaternion { x, y, z, w },
-    }
-}
-
-fn transform_msg(parent_from_child: &Se3) -> Transform {
-    let p = pose_msg(parent_from_child);
-    Transform {
-        translation: MsgVector3 {
-            x: p.position.x,
-            y: p.position.y,
-            z: p.position.z,
-        },
-        rotation: p.orientation,
-    }
-}
-
-fn f32s(v: &Vector3<f64>) -> [f32; 3] {
-    [v.x as f32, v.y as f32, v.z as f32]
-}
-
 /// Builds the outputs of solved timestamps; remembers which people it has published, so a
 /// person who leaves gets a DELETE marker.
 #[derive(Debug, Clone)]
@@ -294,7 +263,7 @@ impl OutputBuilder {
                 transforms.push(TransformStamped {
                     header: world.clone(),
                     child_frame_id: optical_frame(&c.camera_id),
-                    transform: transform_msg(&c.camera_from_world.inverse()),
+                    transform: transform_from_se3(&c.camera_from_world.inverse()),
                 });
             }
             for (id, p, body) in &posed {
@@ -302,7 +271,7 @@ impl OutputBuilder {
                 transforms.push(TransformStamped {
                     header: world.clone(),
                     child_frame_id: format!("body_{id}"),
-                    transform: transform_msg(&pelvis),
+                    transform: transform_from_se3(&pelvis),
                 });
             }
             out.push(Outgoing {
@@ -317,7 +286,7 @@ impl OutputBuilder {
                 poses: solution
                     .cameras
                     .iter()
-                    .map(|c| pose_msg(&c.camera_from_world.inverse()))
+                    .map(|c| camera_to_world_pose(&c.camera_from_world))
                     .collect(),
             }),
         });
@@ -341,16 +310,7 @@ impl OutputBuilder {
         let mut bodies = Vec::new();
         for (id, p, body) in &posed {
             let height_m = self.height(model, *id, p)?;
-            bodies.push(SmplxBody {
-                person_id: *id,
-                betas: p.betas.iter().map(|&b| b as f32).collect(),
-                global_orient: f32s(&p.pose[0]),
-                body_pose: p.pose[1..22].iter().flat_map(f32s).collect(),
-                hand_pose: p.pose[25..55].iter().flat_map(f32s).collect(),
-                transl: f32s(&p.transl),
-                joints: body.joints.iter().flat_map(f32s).collect(),
-                height_m: height_m as f32,
-            });
+            bodies.push(body_to_msg(*id, p, &body.joints, height_m));
         }
         out.push(Outgoing {
             topic: self.topic("bodies"),
@@ -398,7 +358,7 @@ impl OutputBuilder {
                     .iter()
                     .map(|c| CameraEstimate {
                         camera_id: c.camera_id.clone(),
-                        camera_to_world: pose_msg(&c.camera_from_world.inverse()),
+                        camera_to_world: camera_to_world_pose(&c.camera_from_world),
                         fx: c.fx,
                         fy: c.fy,
                         cx: c.cx,
@@ -421,24 +381,14 @@ impl OutputBuilder {
         Ok(out)
     }
 
-    /// Standing height: the rest mesh's vertical extent (SMPL-X's y axis), cached per betas.
+    /// Standing height ([`BodyModel::standing_height`]), cached per person and betas.
     fn height(&mut self, model: &BodyModel, id: u32, p: &BodyParams) -> Result<f64, OutputError> {
         if let Some((betas, h)) = self.heights.get(&id) {
             if betas == &p.betas {
                 return Ok(*h);
             }
         }
-        let rest = BodyParams {
-            betas: p.betas.clone(),
-            ..BodyParams::rest(p.betas.len())
-        };
-        let v = model.forward(&rest, true)?.vertices;
-        let (lo, hi) = v
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
-                (lo.min(x.y), hi.max(x.y))
-            });
-        let h = if v.is_empty() { 0.0 } else { hi - lo };
+        let h = model.standing_height(&p.betas)?;
         self.heights.insert(id, (p.betas.clone(), h));
         Ok(h)
     }
@@ -582,23 +532,5 @@ mod tests {
             assert!(f.iter().all(|&k| (k as usize) < mesh.vertex_ids.len()));
             assert!(f[0] != f[1] && f[1] != f[2] && f[0] != f[2]);
         }
-    }
-
-    #[test]
-    fn pose_message_round_trips_the_camera_pose() {
-        let pose = Se3::new(
-            So3::exp(&Vector3::new(0.2, -1.0, 0.4)),
-            Vector3::new(1.0, 2.0, -3.0),
-        );
-        let m = pose_msg(&pose);
-        let q = So3::from_quaternion_xyzw([
-            m.orientation.x,
-            m.orientation.y,
-            m.orientation.z,
-            m.orientation.w,
-        ])
-        .expect("unit quaternion");
-        assert!(q.angle_to(&pose.rotation) < 1e-12);
-        assert_eq!([m.position.x, m.position.y, m.position.z], [1.0, 2.0, -3.0]);
     }
 }

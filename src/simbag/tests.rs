@@ -285,9 +285,3 @@ fn log_steps_keep_frames_apart() {
     assert!(step * 10 <= 1000, "{step}");
     assert_eq!(log_step_ns(1e12, 5), 1);
 }
-
-#[test]
-fn standing_height_of_the_open_body_is_human() {
-    let h = standing_height(body(), &[0.0; 10]).unwrap();
-    assert!((1.4..2.1).contains(&h), "{h}");
-}
