@@ -699,7 +699,7 @@ mod tests {
         assert!((Vector3::new(c.x, c.y, c.z) - centre).norm() < 1e-12);
         let cfw = camera_from_world_of(&est).unwrap();
         assert!((cfw.translation - pose.translation).norm() < 1e-12);
-        let mut bad = m.clone();
+        let mut bad = m;
         bad.position.y = f64::NAN;
         assert!(se3_from_pose(&bad).unwrap_err().contains("not finite"));
         bad = m;
