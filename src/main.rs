@@ -1,10 +1,17 @@
 //! The `hsfm` command line (DESIGN §3): argument parsing and dispatch only.
 //!
 //! Exit codes:
-//! - 0: success;
-//! - 1: the command ran and failed (an error is printed on stderr);
+//! - 0: success; for `replay`: done, the input was intact and every message used;
+//! - 1: the command ran and failed (an error is printed on stderr); for `replay`: nothing was
+//!   replayed (the input is unreadable, not an MCAP file, or has no camera topic; the output
+//!   cannot be written);
 //! - 2: usage error (clap's own code: unknown flag, bad value, missing argument);
-//! - 3: the subcommand is not implemented yet: nothing was done.
+//! - 3: the subcommand is not implemented yet: nothing was done;
+//! - 4: `replay` is done and its output written, but the input was not clean: damage in the
+//!   file (a truncated end, a corrupt chunk), messages refused (wrong type, undecodable,
+//!   invalid, late, duplicate, unknown camera), values repaired (NaN keypoints, bad pixels) or
+//!   frames solved without some camera's keypoints. The summary says which; one line on
+//!   stderr sums it up.
 //!
 //! Every subcommand is a variant of [`Command`]; [`run`] dispatches it. A subcommand that is not
 //! built yet returns [`Outcome::NotImplemented`] naming the issue that tracks it, so it never
@@ -22,13 +29,19 @@ use clap::{Args, Parser, Subcommand, ValueEnum};
 const EXIT_NOT_IMPLEMENTED: u8 = 3;
 /// Exit code of a command that ran and failed.
 const EXIT_FAILURE: u8 = 1;
+/// Exit code of a command that did its job on input that was not clean (damaged, partly
+/// refused or repaired); its summary says which.
+const EXIT_INPUT_NOT_CLEAN: u8 = 4;
 
 #[derive(Debug, Parser)]
 #[command(
     name = "hsfm",
     version,
     about = "Humans and Structure from Motion: people, places and cameras in one metric world frame",
-    after_help = "Exit codes: 0 ok, 1 failure, 2 usage error, 3 subcommand not implemented yet."
+    after_help = "Exit codes: 0 ok, 1 failure (for replay: nothing replayed), 2 usage error, \
+                  3 subcommand not implemented yet, 4 replay done but the input was not clean \
+                  (damaged file, messages refused, values repaired or a camera missing; the \
+                  summary says which)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -94,6 +107,15 @@ struct SimulateArgs {
 
 #[derive(Debug, Args)]
 #[allow(dead_code, reason = "read by the subcommand once it lands")]
+#[command(
+    after_help = "Exit codes: 0 done, the input intact and every message used; \
+                        1 nothing replayed (unreadable, not an MCAP file, no camera topic); \
+                        2 usage error; 4 done, but the input was not clean: damage in the \
+                        file (truncated, corrupt chunk; the byte offset is named), messages \
+                        refused (wrong type, undecodable, invalid; topic and field named), \
+                        values repaired (NaN keypoints) or frames solved without a camera. \
+                        The closing summary (stderr, or stdout with --json) says which."
+)]
 struct ReplayArgs {
     /// Input bag.
     #[arg(value_name = "IN.mcap")]
@@ -283,6 +305,13 @@ impl FromStr for SeedRange {
 enum Outcome {
     /// It did its job.
     Done,
+    /// It did its job, but its input was not clean (exit code 4).
+    InputNotClean {
+        /// The subcommand, e.g. `replay`.
+        command: &'static str,
+        /// What was wrong with the input, in one line.
+        problems: String,
+    },
     /// It is not built yet: nothing was done.
     NotImplemented {
         /// The subcommand as typed, e.g. `bench solve`.
@@ -435,7 +464,13 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             } else {
                 eprint!("{}", summary.table());
             }
-            Ok(Outcome::Done)
+            Ok(match summary.input_problems() {
+                None => Outcome::Done,
+                Some(problems) => Outcome::InputNotClean {
+                    command: "replay",
+                    problems,
+                },
+            })
         }
         Command::Eval(args) => eval(args),
         Command::Bench(BenchArgs {
@@ -584,6 +619,13 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     match run(cli) {
         Ok(Outcome::Done) => ExitCode::SUCCESS,
+        Ok(Outcome::InputNotClean { command, problems }) => {
+            eprintln!(
+                "hsfm {command}: done, but the input was not clean (exit code \
+                 {EXIT_INPUT_NOT_CLEAN}): {problems}"
+            );
+            ExitCode::from(EXIT_INPUT_NOT_CLEAN)
+        }
         Ok(Outcome::NotImplemented { command, issue }) => {
             eprintln!(
                 "hsfm {command}: not implemented yet (tracked in issue {} \"{}\"); nothing was done",

@@ -10,6 +10,8 @@ pub mod sync;
 
 use std::collections::BTreeMap;
 
+use serde::Serialize;
+
 use crate::body::BodyModel;
 use crate::msgs::convert::{camera_from_msg, image_from_msg, pointmap_from_msg};
 use crate::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus, KeyValue};
@@ -58,6 +60,19 @@ impl InputTopic {
     }
 }
 
+/// One kind of input problem on one topic: how many, and the first one's message.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct InputProblem {
+    /// A drop reason (`wrong_type`, `decode_error`, `invalid`, `late`, `duplicate`,
+    /// `unknown_camera`) or `repaired`.
+    pub kind: String,
+    pub topic: String,
+    /// Messages refused, or values repaired.
+    pub count: u64,
+    /// The first one's message: it names the topic, the field and what was wrong.
+    pub first: String,
+}
+
 /// Counters of the ingest side, for diagnostics and summaries.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct IngestStats {
@@ -70,12 +85,34 @@ pub struct IngestStats {
     pub repaired: u64,
     /// The last refusal or repair, for the diagnostics message.
     pub last_problem: Option<String>,
+    /// Refusals and repairs by kind and topic, in order of first occurrence. The
+    /// synchroniser's drops that no single message causes (`superseded`, `no_keypoints`) are
+    /// only counted in `dropped`.
+    pub problems: Vec<InputProblem>,
 }
 
 impl IngestStats {
     pub fn drop_reason(&mut self, reason: &str, problem: impl Into<String>) {
         *self.dropped.entry(reason.to_string()).or_default() += 1;
         self.last_problem = Some(problem.into());
+    }
+
+    /// Counts `count` problems of `kind` on `topic`; `first` (called once per kind and topic)
+    /// gives the message kept.
+    pub fn note(&mut self, kind: &str, topic: &str, count: u64, first: impl FnOnce() -> String) {
+        match self
+            .problems
+            .iter_mut()
+            .find(|p| p.kind == kind && p.topic == topic)
+        {
+            Some(p) => p.count += count,
+            None => self.problems.push(InputProblem {
+                kind: kind.to_string(),
+                topic: topic.to_string(),
+                count,
+                first: first(),
+            }),
+        }
     }
 
     pub fn total_dropped(&self) -> u64 {
@@ -113,21 +150,56 @@ impl Ingest {
     /// A message that could not be decoded at all (bad CDR, wrong type on the topic).
     pub fn refuse(&mut self, topic: &str, reason: &str, error: &dyn std::fmt::Display) {
         *self.stats.received.entry(topic.to_string()).or_default() += 1;
-        self.stats.drop_reason(reason, format!("{topic}: {error}"));
+        let text = error.to_string();
+        let text = if text.contains(topic) {
+            text
+        } else {
+            format!("{topic}: {text}")
+        };
+        self.stats.note(reason, topic, 1, || text.clone());
+        self.stats.drop_reason(reason, text);
     }
 
     /// One decoded message; returns the frames it releases.
     pub fn push(&mut self, topic: &str, msg: InputMessage, now_ns: i64) -> Vec<SyncedFrame> {
         *self.stats.received.entry(topic.to_string()).or_default() += 1;
+        let before = self.sync.drops().clone();
+        let stamp = match &msg {
+            InputMessage::Keypoints(m) => m.header.stamp.as_nanos(),
+            InputMessage::Image(m) => m.header.stamp.as_nanos(),
+            InputMessage::Pointmap(m) => m.header.stamp.as_nanos(),
+        };
+        let frames = self.push_checked(topic, msg, now_ns);
+        // Name the topic of the synchroniser's per-message drops.
+        for (reason, n) in self.sync.drops() {
+            let new = n - before.get(reason).copied().unwrap_or(0);
+            if new > 0
+                && matches!(
+                    reason,
+                    DropReason::Late | DropReason::Duplicate | DropReason::UnknownCamera
+                )
+            {
+                self.stats.note(reason.as_str(), topic, new, || {
+                    format!(
+                        "{topic}: message stamped {stamp} ns dropped by the synchroniser: {}",
+                        reason.explain()
+                    )
+                });
+            }
+        }
+        frames
+    }
+
+    fn push_checked(&mut self, topic: &str, msg: InputMessage, now_ns: i64) -> Vec<SyncedFrame> {
         let stamp_of = |h: &crate::msgs::std_msgs::Header| h.stamp.as_nanos();
         match msg {
             InputMessage::Keypoints(m) => match camera_from_msg(&m, topic) {
                 Ok(checked) => {
-                    self.note_issues(&checked.issues);
+                    self.note_issues(topic, &checked.issues);
                     self.sync
                         .push_keypoints(stamp_of(&m.header), checked.value, now_ns)
                 }
-                Err(e) => self.invalid(e),
+                Err(e) => self.invalid(topic, e),
             },
             InputMessage::Image(m) => {
                 let camera_id = match InputTopic::parse(topic) {
@@ -142,28 +214,38 @@ impl Ingest {
                     Ok(img) => self
                         .sync
                         .push_image(stamp_of(&m.header), &camera_id, img, now_ns),
-                    Err(e) => self.invalid(e),
+                    Err(e) => self.invalid(topic, e),
                 }
             }
             InputMessage::Pointmap(m) => match pointmap_from_msg(&m, topic) {
                 Ok(checked) => {
-                    self.note_issues(&checked.issues);
+                    self.note_issues(topic, &checked.issues);
                     self.sync
                         .push_pointmap(stamp_of(&m.header), checked.value, now_ns)
                 }
-                Err(e) => self.invalid(e),
+                Err(e) => {
+                    self.invalid(topic, e);
+                    // Its group completes without it rather than waiting for the timeout.
+                    self.sync
+                        .refuse_pointmap(stamp_of(&m.header), &m.camera_i, &m.camera_j, now_ns)
+                }
             },
         }
     }
 
-    fn invalid(&mut self, e: MsgError) -> Vec<SyncedFrame> {
-        self.stats.drop_reason("invalid", e.to_string());
+    fn invalid(&mut self, topic: &str, e: MsgError) -> Vec<SyncedFrame> {
+        let text = e.to_string();
+        self.stats.note("invalid", topic, 1, || text.clone());
+        self.stats.drop_reason("invalid", text);
         Vec::new()
     }
 
-    fn note_issues(&mut self, issues: &[MsgError]) {
+    fn note_issues(&mut self, topic: &str, issues: &[MsgError]) {
         if let Some(last) = issues.last() {
             self.stats.repaired += issues.len() as u64;
+            self.stats.note("repaired", topic, issues.len() as u64, || {
+                issues[0].to_string()
+            });
             self.stats.last_problem = Some(last.to_string());
         }
     }

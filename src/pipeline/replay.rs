@@ -2,18 +2,35 @@
 //! message through [`Ingest`] and [`Solve`] in log-time order — the clock is the bag's log time,
 //! so replay is deterministic — and records every output, plus the input's ground truth, into
 //! an output bag.
+//!
+//! Bad input degrades the replay, it does not stop it (DESIGN §2). Damage in the file (a
+//! truncated end, a chunk with a bad CRC or compression) is listed in
+//! [`ReplaySummary::input_damage`] with its byte offset, and every message outside the damaged
+//! region is replayed; a message of the wrong type, one that does not decode or fails
+//! validation is refused, and a bad value inside a sound message repaired, each counted by
+//! reason and listed per topic in [`ReplaySummary::problems`] with the first one's message; a
+//! camera that stops publishing leaves frames solved without it
+//! ([`ReplaySummary::missing_per_camera`]). [`ReplaySummary::input_was_clean`] says whether any
+//! of this happened (`hsfm replay` exits 4 when it did). Fatal ([`ReplayError`]): an unreadable
+//! file, a file that is not MCAP, no camera topic, an output that cannot be written.
+//!
+//! Cameras are the `/<cam>/keypoints` topics of type `hsfm_msgs/msg/HumanObservations`, from
+//! the bag's summary; when the summary is unreadable (a truncated file) a first pass over the
+//! file finds them.
 
 use std::collections::BTreeMap;
 use std::io::{IsTerminal, Write};
 use std::path::Path;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use serde::Serialize;
 
 use super::{
-    FrameOutput, Ingest, InputMessage, InputTopic, OutputConfig, Solve, SyncConfig, SyncedFrame,
+    FrameOutput, Ingest, InputMessage, InputProblem, InputTopic, OutputConfig, Solve, SyncConfig,
+    SyncedFrame,
 };
-use crate::bag::{BagError, BagReader, BagWriter, Qos};
+use crate::bag::{BagError, BagReader, BagWriter, ChannelInfo, Qos, MCAP_MAGIC};
 use crate::body::BodyModel;
 use crate::msgs::hsfm_msgs::{HumanObservations, PairPointmap};
 use crate::msgs::sensor_msgs::Image;
@@ -103,15 +120,74 @@ pub struct ReplaySummary {
     pub dropped: BTreeMap<String, u64>,
     /// Values repaired inside accepted inputs.
     pub repaired: u64,
+    /// Refusals and repairs per kind and topic, with the first one's message.
+    pub problems: Vec<InputProblem>,
     /// Per camera, frames solved without its keypoints.
     pub missing_per_camera: BTreeMap<String, u64>,
-    /// Damage met in the input bag (every message before it was replayed).
+    /// Damage met in the input bag, each naming its byte offset (every message outside the
+    /// damaged region was replayed).
     pub input_damage: Vec<String>,
     pub wall_s: f64,
     pub frames_per_s: f64,
 }
 
 impl ReplaySummary {
+    /// Whether the input was intact and every message used: no damage in the file, no message
+    /// refused, no value repaired, no frame without some camera's keypoints.
+    pub fn input_was_clean(&self) -> bool {
+        self.input_problems().is_none()
+    }
+
+    /// What was not clean about the input, in one line; `None` when it was clean.
+    pub fn input_problems(&self) -> Option<String> {
+        let mut parts = Vec::new();
+        if !self.input_damage.is_empty() {
+            parts.push(format!(
+                "{} damaged region{} in the file ({})",
+                self.input_damage.len(),
+                if self.input_damage.len() == 1 {
+                    ""
+                } else {
+                    "s"
+                },
+                self.input_damage[0]
+            ));
+        }
+        let dropped: u64 = self.dropped.values().sum();
+        if dropped > 0 {
+            let reasons: Vec<String> = self
+                .dropped
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect();
+            parts.push(format!(
+                "{dropped} message{} refused ({})",
+                if dropped == 1 { "" } else { "s" },
+                reasons.join(", ")
+            ));
+        }
+        if self.repaired > 0 {
+            parts.push(format!(
+                "{} value{} repaired",
+                self.repaired,
+                if self.repaired == 1 { "" } else { "s" }
+            ));
+        }
+        let missing: Vec<String> = self
+            .missing_per_camera
+            .iter()
+            .filter(|(_, n)| **n > 0)
+            .map(|(c, n)| format!("{c} in {n}"))
+            .collect();
+        if !missing.is_empty() {
+            parts.push(format!(
+                "frames solved without a camera's keypoints ({})",
+                missing.join(", ")
+            ));
+        }
+        (!parts.is_empty()).then(|| parts.join("; "))
+    }
+
     /// The closing summary as aligned text.
     pub fn table(&self) -> String {
         let mut s = String::new();
@@ -141,6 +217,12 @@ impl ReplaySummary {
         }
         s += &format!("dropped   {}\n", join(&self.dropped));
         s += &format!("repaired  {} values\n", self.repaired);
+        for p in &self.problems {
+            s += &format!(
+                "problem   {} on {}: {}; first: {}\n",
+                p.kind, p.topic, p.count, p.first
+            );
+        }
         let missing: BTreeMap<String, u64> = self
             .missing_per_camera
             .iter()
@@ -160,8 +242,14 @@ impl ReplaySummary {
 pub enum ReplayError {
     #[error(transparent)]
     Bag(#[from] BagError),
-    #[error("{path}: no camera input: expected topics /<camera>/keypoints of type hsfm_msgs/msg/HumanObservations")]
-    NoCameras { path: String },
+    #[error("{path}: no camera input: expected topics /<camera>/keypoints of type hsfm_msgs/msg/HumanObservations; topics in the file: {topics}{damage}")]
+    NoCameras {
+        path: String,
+        /// The topics found, with their types.
+        topics: String,
+        /// The damage met while looking, if any.
+        damage: String,
+    },
     #[error("outputs: {0}")]
     Output(#[from] super::OutputError),
     #[error("{0}")]
@@ -209,25 +297,26 @@ pub fn replay(
     options: &ReplayOptions,
 ) -> Result<ReplaySummary, ReplayError> {
     let started = Instant::now();
+    check_magic(input)?;
     let mut reader = BagReader::open(input)?;
-    reader.preload_summary();
+    let have_summary = reader.preload_summary();
     let mut cameras = options.cameras.clone();
     if cameras.is_empty() {
-        cameras = reader
-            .channels()
-            .filter(|c| c.schema_name == <HumanObservations as crate::msgs::RosMessage>::TYPE_NAME)
-            .filter_map(|c| match InputTopic::parse(&c.topic) {
-                Some(InputTopic::Keypoints { camera_id }) => Some(camera_id),
-                _ => None,
-            })
-            .collect();
-        cameras.sort();
-        cameras.dedup();
-    }
-    if cameras.is_empty() {
-        return Err(ReplayError::NoCameras {
-            path: input.display().to_string(),
-        });
+        let (found, topics, damage) = if have_summary {
+            let channels: Vec<&Arc<ChannelInfo>> = reader.channels().collect();
+            let (cameras, topics) = keypoint_cameras(&channels);
+            (cameras, topics, String::new())
+        } else {
+            discover_cameras(input)?
+        };
+        if found.is_empty() {
+            return Err(ReplayError::NoCameras {
+                path: input.display().to_string(),
+                topics,
+                damage,
+            });
+        }
+        cameras = found;
     }
     let file_len = std::fs::metadata(input).map(|m| m.len()).unwrap_or(0);
     let mut ingest = Ingest::new(SyncConfig {
@@ -264,6 +353,7 @@ pub fn replay(
     for item in &mut reader {
         let msg = match item {
             Ok(m) => m,
+            Err(e @ BagError::NotMcap { .. }) => return Err(e.into()),
             Err(e) => {
                 summary.input_damage.push(e.to_string());
                 continue;
@@ -348,6 +438,7 @@ pub fn replay(
         .collect();
     summary.dropped = stats.dropped.clone();
     summary.repaired = stats.repaired;
+    summary.problems = stats.problems.clone();
     summary.missing_per_camera = ingest
         .synchroniser()
         .missed_per_camera()
@@ -356,6 +447,82 @@ pub fn replay(
     summary.wall_s = started.elapsed().as_secs_f64();
     summary.frames_per_s = summary.frames as f64 / summary.wall_s.max(1e-9);
     Ok(summary)
+}
+
+/// Fails with [`BagError::NotMcap`] unless the file starts with the MCAP magic (before the
+/// output is created).
+fn check_magic(input: &Path) -> Result<(), BagError> {
+    let path = input.display().to_string();
+    let io = |source| BagError::Io {
+        path: path.clone(),
+        source,
+    };
+    let mut head = Vec::with_capacity(8);
+    std::io::Read::read_to_end(
+        &mut std::io::Read::take(std::fs::File::open(input).map_err(io)?, 8),
+        &mut head,
+    )
+    .map_err(io)?;
+    if head != MCAP_MAGIC {
+        return Err(BagError::NotMcap { path, found: head });
+    }
+    Ok(())
+}
+
+/// The cameras of `/<cam>/keypoints` channels of type `HumanObservations`, sorted, and every
+/// topic with its type (for the error when there is none).
+fn keypoint_cameras(channels: &[&Arc<ChannelInfo>]) -> (Vec<String>, String) {
+    let mut cameras: Vec<String> = channels
+        .iter()
+        .filter(|c| c.schema_name == <HumanObservations as crate::msgs::RosMessage>::TYPE_NAME)
+        .filter_map(|c| match InputTopic::parse(&c.topic) {
+            Some(InputTopic::Keypoints { camera_id }) => Some(camera_id),
+            _ => None,
+        })
+        .collect();
+    cameras.sort();
+    cameras.dedup();
+    let mut topics: Vec<String> = channels
+        .iter()
+        .map(|c| {
+            let ty = if c.schema_name.is_empty() {
+                "schemaless"
+            } else {
+                &c.schema_name
+            };
+            format!("{} ({ty})", c.topic)
+        })
+        .collect();
+    topics.sort();
+    topics.dedup();
+    let topics = if topics.is_empty() {
+        "none".to_string()
+    } else {
+        topics.join(", ")
+    };
+    (cameras, topics)
+}
+
+/// Without a readable summary (a truncated file), the channels are only known by reading the
+/// file: one pass over it, decoding nothing. Returns the cameras, the topics and the first
+/// damage met.
+fn discover_cameras(input: &Path) -> Result<(Vec<String>, String, String), ReplayError> {
+    let mut reader = BagReader::open(input)?;
+    let mut damage = String::new();
+    for item in &mut reader {
+        match item {
+            Ok(_) => {}
+            Err(e @ (BagError::NotMcap { .. } | BagError::Io { .. })) => return Err(e.into()),
+            Err(e) => {
+                if damage.is_empty() {
+                    damage = format!(" (the file is damaged: {e})");
+                }
+            }
+        }
+    }
+    let channels: Vec<&Arc<ChannelInfo>> = reader.channels().collect();
+    let (cameras, topics) = keypoint_cameras(&channels);
+    Ok((cameras, topics, damage))
 }
 
 /// A one-line progress bar on stderr, by bytes of the input read.

@@ -2,6 +2,13 @@
 //! one [`Frame`] per exposure stamp (exact, or approximate within a slop), bounded queues, a
 //! per-camera timeout; pointmaps grouped by their own stamp and attached to the next frame.
 //!
+//! Degradation (DESIGN §2): a frame a camera never completes is emitted after the camera
+//! timeout with the cameras it has; such a frame also takes a pointmap group that is not
+//! complete yet but already holds every directed pair among the cameras present (a dead
+//! camera's pairs are not waited for). A pair refused upstream of the synchroniser (an
+//! invalid message, [`Synchroniser::refuse_pointmap`]) counts as arrived, so its group still
+//! completes without it.
+//!
 //! It is sans-io and clock-agnostic: every call takes `now_ns` (the receive clock: wall time
 //! live, log time in replay), so replay is deterministic.
 
@@ -75,6 +82,17 @@ impl DropReason {
             DropReason::Superseded => "superseded",
         }
     }
+
+    /// What the reason means, for messages.
+    pub fn explain(&self) -> &'static str {
+        match self {
+            DropReason::Late => "late (its stamp is not newer than a frame already emitted)",
+            DropReason::UnknownCamera => "its camera is not one of the configured cameras",
+            DropReason::Duplicate => "a second message of its camera (or pair) for one stamp",
+            DropReason::NoKeypoints => "a frame with images but no keypoints",
+            DropReason::Superseded => "a pointmap group superseded by a newer complete one",
+        }
+    }
 }
 
 /// One synchronised timestamp.
@@ -101,6 +119,32 @@ struct PendingFrame {
 struct PendingPointmaps {
     first_arrival_ns: i64,
     pairs: Vec<PairPointmap>,
+    /// Directed pairs whose message was refused (they count towards completeness).
+    refused: Vec<(String, String)>,
+}
+
+impl PendingPointmaps {
+    fn has(&self, i: &str, j: &str) -> bool {
+        self.pairs
+            .iter()
+            .any(|p| p.camera_i == i && p.camera_j == j)
+            || self.refused.iter().any(|(a, b)| a == i && b == j)
+    }
+
+    /// Directed pairs arrived (valid or refused), each counted once.
+    fn arrived(&self) -> usize {
+        self.pairs.len()
+            + self
+                .refused
+                .iter()
+                .filter(|(i, j)| {
+                    !self
+                        .pairs
+                        .iter()
+                        .any(|p| &p.camera_i == i && &p.camera_j == j)
+                })
+                .count()
+    }
 }
 
 /// The synchroniser.
@@ -277,19 +321,7 @@ impl Synchroniser {
             self.drop_input(DropReason::UnknownCamera);
             return out;
         }
-        let key = self
-            .pointmap_groups
-            .keys()
-            .copied()
-            .find(|&s| self.matches(s, stamp_ns))
-            .unwrap_or(stamp_ns);
-        let group = self
-            .pointmap_groups
-            .entry(key)
-            .or_insert_with(|| PendingPointmaps {
-                first_arrival_ns: now_ns,
-                pairs: Vec::new(),
-            });
+        let group = self.group_for(stamp_ns, now_ns);
         if group
             .pairs
             .iter()
@@ -302,6 +334,47 @@ impl Synchroniser {
         self.ready_groups(now_ns);
         self.emit_complete(&mut out);
         out
+    }
+
+    /// A directed pair whose message was refused (counted by the caller): its group completes
+    /// without it instead of waiting for the pointmap timeout. Unknown cameras are ignored.
+    pub fn refuse_pointmap(
+        &mut self,
+        stamp_ns: i64,
+        camera_i: &str,
+        camera_j: &str,
+        now_ns: i64,
+    ) -> Vec<SyncedFrame> {
+        let mut out = Vec::new();
+        if self.camera_index(camera_i).is_none() || self.camera_index(camera_j).is_none() {
+            return out;
+        }
+        let group = self.group_for(stamp_ns, now_ns);
+        if !group.has(camera_i, camera_j) {
+            group
+                .refused
+                .push((camera_i.to_string(), camera_j.to_string()));
+        }
+        self.ready_groups(now_ns);
+        self.emit_complete(&mut out);
+        out
+    }
+
+    /// The pending pointmap group a pair stamped `stamp_ns` joins (created when none matches).
+    fn group_for(&mut self, stamp_ns: i64, now_ns: i64) -> &mut PendingPointmaps {
+        let key = self
+            .pointmap_groups
+            .keys()
+            .copied()
+            .find(|&s| self.matches(s, stamp_ns))
+            .unwrap_or(stamp_ns);
+        self.pointmap_groups
+            .entry(key)
+            .or_insert_with(|| PendingPointmaps {
+                first_arrival_ns: now_ns,
+                pairs: Vec::new(),
+                refused: Vec::new(),
+            })
     }
 
     /// Emits what the clock has released: frames past their camera timeout, pointmap groups
@@ -342,12 +415,16 @@ impl Synchroniser {
             .pointmap_groups
             .iter()
             .filter(|(_, g)| {
-                g.pairs.len() >= expected || now_ns.saturating_sub(g.first_arrival_ns) >= timeout
+                g.arrived() >= expected || now_ns.saturating_sub(g.first_arrival_ns) >= timeout
             })
             .map(|(s, _)| *s)
             .collect();
         for stamp in ready {
             if let Some(group) = self.pointmap_groups.remove(&stamp) {
+                if group.pairs.is_empty() {
+                    // Every pair was refused: nothing to attach.
+                    continue;
+                }
                 match &self.ready_pointmaps {
                     Some((s, _)) if *s > stamp => {
                         self.drop_input(DropReason::Superseded);
@@ -417,6 +494,27 @@ impl Synchroniser {
         let (pointmaps_stamp_ns, pointmaps) = if attach {
             match self.ready_pointmaps.take() {
                 Some((s, p)) => (Some(s), p),
+                None => (None, Vec::new()),
+            }
+        } else if !complete {
+            // A camera timed out: a pending group with every pair among the cameras present
+            // (the newest such, not later than this frame) is complete enough for this frame.
+            let present: Vec<&str> = cameras.iter().map(|c| c.camera_id.as_str()).collect();
+            let covering = self
+                .pointmap_groups
+                .iter()
+                .rev()
+                .find(|(&s, g)| {
+                    (s <= f.stamp_ns || self.matches(s, f.stamp_ns))
+                        && !g.pairs.is_empty()
+                        && present.len() >= 2
+                        && present
+                            .iter()
+                            .all(|i| present.iter().all(|j| i == j || g.has(i, j)))
+                })
+                .map(|(&s, _)| s);
+            match covering.and_then(|s| self.pointmap_groups.remove(&s).map(|g| (s, g))) {
+                Some((s, g)) => (Some(s), g.pairs),
                 None => (None, Vec::new()),
             }
         } else {
@@ -631,5 +729,56 @@ mod tests {
             .cameras
             .iter()
             .all(|c| c.image.as_ref() == Some(&img)));
+    }
+
+    #[test]
+    fn a_dead_cameras_pairs_are_not_waited_for_once_its_keypoints_time_out() {
+        let mut s = Synchroniser::new(SyncConfig::new(cams(3)));
+        // cam2 publishes nothing: neither keypoints nor pairs.
+        s.push_pointmap(100, pair(0, 1), 0);
+        s.push_pointmap(100, pair(1, 0), 1);
+        s.push_keypoints(100, obs(0), 2);
+        s.push_keypoints(100, obs(1), 3);
+        let out = s.poll(2 + 500 * MS);
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].missing_cameras, ["cam2"]);
+        assert_eq!(
+            out[0].frame.pointmaps.len(),
+            2,
+            "not the 10 s pointmap timeout"
+        );
+        assert_eq!(out[0].pointmaps_stamp_ns, Some(100));
+        // A group not covering the cameras present waits.
+        s.push_pointmap(200, pair(0, 1), 600 * MS);
+        s.push_keypoints(200, obs(0), 600 * MS);
+        s.push_keypoints(200, obs(1), 600 * MS);
+        let out = s.poll(1200 * MS);
+        assert_eq!(out.len(), 1);
+        assert!(out[0].frame.pointmaps.is_empty());
+        assert!(s.drops().is_empty(), "{:?}", s.drops());
+    }
+
+    #[test]
+    fn a_refused_pair_completes_its_group() {
+        let mut s = Synchroniser::new(SyncConfig::new(cams(2)));
+        s.push_pointmap(100, pair(0, 1), 0);
+        assert!(s.refuse_pointmap(100, "cam1", "cam0", 1).is_empty());
+        // Unknown cameras are ignored.
+        s.refuse_pointmap(100, "cam7", "cam0", 1);
+        s.push_keypoints(100, obs(0), 2);
+        let out = s.push_keypoints(100, obs(1), 3);
+        assert_eq!(out.len(), 1);
+        assert_eq!(
+            out[0].frame.pointmaps.len(),
+            1,
+            "without waiting for the timeout"
+        );
+        // A group of refused pairs only attaches nothing.
+        s.refuse_pointmap(200, "cam0", "cam1", 4);
+        s.refuse_pointmap(200, "cam1", "cam0", 5);
+        s.push_keypoints(200, obs(0), 6);
+        let out = s.push_keypoints(200, obs(1), 7);
+        assert!(out[0].frame.pointmaps.is_empty());
+        assert_eq!(out[0].pointmaps_stamp_ns, None);
     }
 }
