@@ -62,6 +62,7 @@ fn replayed_rig4_has_every_output_and_evaluates_against_its_ground_truth() {
         summary.table()
     );
     assert!(summary.dropped.is_empty(), "{}", summary.table());
+    assert!(summary.input_was_clean(), "{}", summary.table());
 
     // Every DESIGN §4 output topic, with its type.
     let mut per_topic: BTreeMap<String, (String, usize)> = BTreeMap::new();

@@ -1,0 +1,714 @@
+//! Bad input at the replay level (DESIGN §2, "degradation, not failure"): a simulated rig4
+//! recording, damaged in one way per test, replayed through the library and through
+//! `hsfm replay`. Each fault must be named (topic, field or byte offset), everything valid must
+//! still be processed, and the binary must exit with its documented code: 4 when the replay
+//! was done on input that was not clean, 1 when nothing could be replayed.
+//!
+//! Inputs are made by recording a simulation and then rewriting its messages (decode, corrupt,
+//! re-encode, skip) or damaging its bytes.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::{Arc, OnceLock};
+
+use hsfm::bag::{BagMessage, BagReader, BagWriter, BagWriterOptions, ChannelInfo, Qos};
+use hsfm::body::BodyModel;
+use hsfm::msgs::diagnostic_msgs::{DiagnosticArray, DiagnosticStatus};
+use hsfm::msgs::hsfm_msgs::{HumanObservations, PairPointmap, RigEstimate};
+use hsfm::msgs::{encode, RosMessage};
+use hsfm::pipeline::replay::{replay, ReplayError, ReplayOptions, ReplaySummary};
+use hsfm::sim::{PointmapSize, SimConfig};
+use hsfm::simbag::record_simulation;
+
+/// `hsfm replay`'s exit code for a replay done on input that was not clean.
+const EXIT_INPUT_NOT_CLEAN: i32 = 4;
+const EXIT_FAILURE: i32 = 1;
+/// Frames of the recording: 1 s at 10 fps, pointmaps at frames 0 and 5.
+const FRAMES: u64 = 10;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("replay_faults");
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    dir.join(name)
+}
+
+fn model() -> &'static BodyModel {
+    static MODEL: OnceLock<BodyModel> = OnceLock::new();
+    MODEL.get_or_init(|| BodyModel::open_body().expect("open body"))
+}
+
+/// The clean recording, made once: rig4 at 64×36 pointmaps, 10 fps, 1 s, pointmaps every
+/// 0.5 s, written in small chunks (16 KiB) so that byte damage hits a small part of it.
+fn clean_bag() -> &'static Path {
+    static BAG: OnceLock<PathBuf> = OnceLock::new();
+    BAG.get_or_init(|| {
+        let mut config = SimConfig::preset("rig4").expect("preset");
+        config.pointmap_size = PointmapSize::Fixed {
+            width: 64,
+            height: 36,
+        };
+        config.seconds = 1.0;
+        config.fps = 10.0;
+        config.pointmap_every_s = 0.5;
+        let recorded = scratch("clean_big_chunks.mcap");
+        let rec = record_simulation(config, model(), 5, &recorded, |_, _| {}).expect("record");
+        assert_eq!(rec.frames as u64, FRAMES);
+        let out = scratch("clean.mcap");
+        rewrite(&recorded, &out, |_| Edit::Keep);
+        out
+    })
+}
+
+/// What [`rewrite`] does with one message.
+enum Edit {
+    Keep,
+    Skip,
+    /// New CDR bytes of the same type.
+    Replace(Vec<u8>),
+}
+
+/// Copies `src` into `dst` (16 KiB chunks), every channel declared first (so a topic whose
+/// messages are all skipped still exists), each message passed through `edit`.
+fn rewrite(src: &Path, dst: &Path, mut edit: impl FnMut(&BagMessage) -> Edit) {
+    let mut reader = BagReader::open(src).expect("open source");
+    assert!(reader.preload_summary(), "source has a summary");
+    let mut channels: Vec<Arc<ChannelInfo>> = reader.channels().cloned().collect();
+    channels.sort_by(|a, b| a.topic.cmp(&b.topic));
+    let mut w = BagWriter::create_with(
+        dst,
+        BagWriterOptions {
+            chunk_size: 16 << 10,
+            ..Default::default()
+        },
+    )
+    .expect("create");
+    for c in &channels {
+        w.add_topic(&c.topic, &c.schema_name, &c.schema_data, Qos::default())
+            .expect("add topic");
+    }
+    for m in reader {
+        let m = m.expect("intact source");
+        let data = match edit(&m) {
+            Edit::Keep => m.data.clone(),
+            Edit::Skip => continue,
+            Edit::Replace(d) => d,
+        };
+        w.write_cdr(
+            m.topic(),
+            m.schema_name(),
+            &data,
+            m.log_time,
+            m.publish_time,
+        )
+        .expect("write");
+    }
+    w.finish().expect("finish");
+}
+
+/// What our reader delivers from a (possibly damaged) file: the messages and the errors.
+fn read_all(path: &Path) -> (Vec<BagMessage>, Vec<String>) {
+    let mut msgs = Vec::new();
+    let mut errors = Vec::new();
+    for item in BagReader::open(path).expect("open") {
+        match item {
+            Ok(m) => msgs.push(m),
+            Err(e) => errors.push(e.to_string()),
+        }
+    }
+    (msgs, errors)
+}
+
+/// The stamps of the keypoints messages among `msgs`.
+fn keypoint_stamps(msgs: &[BagMessage]) -> BTreeSet<i64> {
+    msgs.iter()
+        .filter(|m| m.topic().ends_with("/keypoints"))
+        .map(|m| {
+            m.decode::<HumanObservations>()
+                .expect("keypoints")
+                .header
+                .stamp
+                .as_nanos()
+        })
+        .collect()
+}
+
+fn replay_lib(input: &Path, output: &Path) -> ReplaySummary {
+    let summary = replay(
+        input,
+        output,
+        model(),
+        &ReplayOptions {
+            progress: false,
+            ..ReplayOptions::default()
+        },
+    )
+    .expect("replay");
+    eprintln!("{}", summary.table());
+    summary
+}
+
+fn solved(s: &ReplaySummary) -> u64 {
+    s.solved.values().sum()
+}
+
+fn hsfm_replay(input: &Path, output: &Path) -> (Option<i32>, String) {
+    let out: Output = Command::new(env!("CARGO_BIN_EXE_hsfm"))
+        .args(["replay".as_ref(), input.as_os_str(), "--out".as_ref()])
+        .arg(output)
+        .output()
+        .expect("run hsfm");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    eprintln!("{err}");
+    (out.status.code(), err)
+}
+
+/// Solved as the clean recording is: one cold start, one full solve at the second pointmap
+/// group, keypoints-only in between.
+fn assert_solved_like_clean(s: &ReplaySummary) {
+    let table = s.table();
+    assert_eq!(s.frames, FRAMES, "{table}");
+    assert_eq!(s.solved.get("cold"), Some(&1), "{table}");
+    assert_eq!(s.solved.get("full"), Some(&1), "{table}");
+    assert_eq!(s.solved.get("keypoints_only"), Some(&8), "{table}");
+    assert!(s.unsolved.is_empty(), "{table}");
+}
+
+#[test]
+fn clean_input_is_clean_and_exits_0() {
+    let out = scratch("clean_out.mcap");
+    let s = replay_lib(clean_bag(), &out);
+    assert_solved_like_clean(&s);
+    assert!(s.input_was_clean(), "{}", s.table());
+    assert_eq!(s.input_problems(), None);
+    assert!(s.problems.is_empty() && s.dropped.is_empty() && s.repaired == 0);
+    assert!(s.missing_per_camera.values().all(|&n| n == 0));
+    let (code, err) = hsfm_replay(clean_bag(), &scratch("clean_out_cli.mcap"));
+    assert_eq!(code, Some(0), "{err}");
+    assert!(!err.contains("not clean"), "{err}");
+}
+
+#[test]
+fn truncated_file_replays_every_message_before_the_cut() {
+    let bytes = std::fs::read(clean_bag()).expect("read");
+    let input = scratch("truncated.mcap");
+    // Cut mid-way through the chunk holding frame 7's keypoints of cam0, as a recorder that
+    // died there would leave the file.
+    let (clean_msgs, _) = read_all(clean_bag());
+    let chunk = clean_msgs
+        .iter()
+        .filter(|m| m.topic() == "/cam0/keypoints")
+        .nth(7)
+        .expect("frame 7")
+        .offset as usize;
+    let (_, _, len) = *records(&bytes)
+        .iter()
+        .find(|r| r.0 == chunk)
+        .expect("chunk record");
+    let cut = chunk + 9 + len / 2;
+    std::fs::write(&input, &bytes[..cut]).expect("write");
+    let (delivered, errors) = read_all(&input);
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert!(errors[0].contains("truncated"), "{errors:?}");
+    let stamps = keypoint_stamps(&delivered);
+    assert!((7..FRAMES as usize).contains(&stamps.len()), "{stamps:?}");
+
+    let s = replay_lib(&input, &scratch("truncated_out.mcap"));
+    let table = s.table();
+    assert_eq!(s.input_damage, errors, "{table}");
+    let offset = match BagReader::open(&input).expect("open").last() {
+        Some(Err(hsfm::bag::BagError::Truncated { offset, .. })) => offset,
+        other => panic!("{other:?}"),
+    };
+    assert!(
+        s.input_damage[0].contains(&format!("starting at byte {offset}")),
+        "{table}"
+    );
+    assert!(
+        s.input_damage[0].contains(&format!("truncated at byte {cut}")),
+        "{table}"
+    );
+    // Every complete message before the cut was replayed; every frame it holds was solved.
+    assert_eq!(s.input_messages, delivered.len() as u64, "{table}");
+    assert_eq!(s.cameras, ["cam0", "cam1", "cam2", "cam3"], "{table}");
+    assert_eq!(s.frames, stamps.len() as u64, "{table}");
+    assert_eq!(solved(&s), s.frames, "{table}");
+    assert_eq!(s.solved.get("cold"), Some(&1), "{table}");
+    assert!(s.dropped.is_empty(), "{table}");
+    assert!(!s.input_was_clean());
+    assert!(
+        s.input_problems().unwrap().contains("1 damaged region"),
+        "{:?}",
+        s.input_problems()
+    );
+
+    let (code, err) = hsfm_replay(&input, &scratch("truncated_out_cli.mcap"));
+    assert_eq!(code, Some(EXIT_INPUT_NOT_CLEAN), "{err}");
+    assert!(
+        err.contains(&format!("truncated at byte {cut}"))
+            && err.contains(&format!("starting at byte {offset}"))
+            && err.contains("not clean"),
+        "{err}"
+    );
+}
+
+/// Top-level records of an MCAP file: (offset, opcode, length of the body).
+fn records(bytes: &[u8]) -> Vec<(usize, u8, usize)> {
+    let mut out = Vec::new();
+    let mut at = 8;
+    while at + 9 <= bytes.len() {
+        let op = bytes[at];
+        let len = u64::from_le_bytes(bytes[at + 1..at + 9].try_into().unwrap()) as usize;
+        out.push((at, op, len));
+        if op == 0x02 {
+            break;
+        }
+        at += 9 + len;
+    }
+    out
+}
+
+#[test]
+fn chunk_with_a_bad_crc_is_skipped_and_named_by_offset() {
+    let clean = clean_bag();
+    let (clean_msgs, _) = read_all(clean);
+    // A chunk holding keypoints of a late frame (after frame 5's pointmaps).
+    let late: BTreeSet<u64> = clean_msgs
+        .iter()
+        .filter(|m| m.topic() == "/cam2/keypoints")
+        .skip(7)
+        .map(|m| m.offset)
+        .collect();
+    let chunk = *late.iter().next().expect("a chunk") as usize;
+    let mut bytes = std::fs::read(clean).expect("read");
+    assert!(
+        records(&bytes)
+            .iter()
+            .any(|&(at, op, _)| at == chunk && op == 0x06),
+        "chunk at {chunk}"
+    );
+    // Chunk body: start time, end time, uncompressed size (8 bytes each), then the CRC.
+    bytes[chunk + 9 + 24] ^= 0x5a;
+    let input = scratch("bad_crc.mcap");
+    std::fs::write(&input, &bytes).expect("write");
+    let (delivered, errors) = read_all(&input);
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    let lost = clean_msgs.len() - delivered.len();
+    assert!(
+        lost > 0
+            && clean_msgs
+                .iter()
+                .filter(|m| m.offset as usize == chunk)
+                .count()
+                == lost
+    );
+    let stamps = keypoint_stamps(&delivered);
+
+    let s = replay_lib(&input, &scratch("bad_crc_out.mcap"));
+    let table = s.table();
+    assert_eq!(s.input_damage, errors, "{table}");
+    assert!(
+        s.input_damage[0].contains(&format!("Chunk record (opcode 0x06) at byte {chunk}"))
+            && s.input_damage[0].contains("CRC mismatch"),
+        "{table}"
+    );
+    // Everything outside the chunk was replayed; frames that lost some cameras' keypoints
+    // were solved without them.
+    assert_eq!(s.input_messages, delivered.len() as u64, "{table}");
+    assert_eq!(s.frames, stamps.len() as u64, "{table}");
+    assert_eq!(solved(&s), s.frames, "{table}");
+    assert_eq!(s.solved.get("cold"), Some(&1), "{table}");
+    assert!(s.dropped.is_empty(), "{table}");
+    assert!(!s.input_was_clean());
+
+    let (code, err) = hsfm_replay(&input, &scratch("bad_crc_out_cli.mcap"));
+    assert_eq!(code, Some(EXIT_INPUT_NOT_CLEAN), "{err}");
+    assert!(
+        err.contains(&format!("at byte {chunk} is corrupt: CRC mismatch")),
+        "{err}"
+    );
+}
+
+/// A `std_msgs/msg/String` message ("not keypoints") as CDR.
+fn string_cdr(text: &str) -> Vec<u8> {
+    let mut v = vec![0, 1, 0, 0];
+    v.extend_from_slice(&(text.len() as u32 + 1).to_le_bytes());
+    v.extend_from_slice(text.as_bytes());
+    v.push(0);
+    v
+}
+
+/// Copies `src` with the raw `mcap` writer, adding a second channel on `/cam1/keypoints` of
+/// type `std_msgs/msg/String` with one message before cam1's keypoints of every frame in
+/// `frames` (rosbag2's writer keeps one type per topic; MCAP allows several).
+fn with_string_channel(src: &Path, dst: &Path, frames: &[usize]) -> usize {
+    let file = std::io::BufWriter::new(std::fs::File::create(dst).expect("create"));
+    let mut w = mcap::WriteOptions::new()
+        .profile("ros2")
+        .chunk_size(Some(16 << 10))
+        .create(file)
+        .expect("mcap writer");
+    let mut reader = BagReader::open(src).expect("open");
+    reader.preload_summary();
+    let mut ids = BTreeMap::new();
+    let mut channels: Vec<Arc<ChannelInfo>> = reader.channels().cloned().collect();
+    channels.sort_by(|a, b| a.topic.cmp(&b.topic));
+    let qos = BTreeMap::from([("offered_qos_profiles".to_string(), String::new())]);
+    for c in &channels {
+        let schema = w
+            .add_schema(&c.schema_name, "ros2msg", c.schema_data.as_bytes())
+            .expect("schema");
+        let id = w
+            .add_channel(schema, &c.topic, "cdr", &qos)
+            .expect("channel");
+        ids.insert(c.topic.clone(), id);
+    }
+    let schema = w
+        .add_schema("std_msgs/msg/String", "ros2msg", b"string data\n")
+        .expect("schema");
+    let wrong = w
+        .add_channel(schema, "/cam1/keypoints", "cdr", &qos)
+        .expect("channel");
+    let (mut frame, mut written, mut seq) = (0usize, 0usize, 0u32);
+    for m in reader {
+        let m = m.expect("intact");
+        if m.topic() == "/cam1/keypoints" {
+            if frames.contains(&frame) {
+                let header = mcap::records::MessageHeader {
+                    channel_id: wrong,
+                    sequence: seq,
+                    log_time: m.log_time,
+                    publish_time: m.publish_time,
+                };
+                seq += 1;
+                w.write_to_known_channel(&header, &string_cdr("not keypoints"))
+                    .expect("write");
+                written += 1;
+            }
+            frame += 1;
+        }
+        let header = mcap::records::MessageHeader {
+            channel_id: ids[m.topic()],
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+        };
+        w.write_to_known_channel(&header, &m.data).expect("write");
+    }
+    w.finish().expect("finish");
+    written
+}
+
+#[test]
+fn wrong_type_messages_are_refused_and_the_topics_valid_messages_still_decode() {
+    let input = scratch("wrong_type.mcap");
+    let n = with_string_channel(clean_bag(), &input, &[1, 4, 7]);
+    assert_eq!(n, 3);
+    let s = replay_lib(&input, &scratch("wrong_type_out.mcap"));
+    let table = s.table();
+    assert_eq!(
+        s.dropped,
+        BTreeMap::from([("wrong_type".into(), 3)]),
+        "{table}"
+    );
+    assert_eq!(s.problems.len(), 1, "{table}");
+    let p = &s.problems[0];
+    assert_eq!(
+        (p.kind.as_str(), p.topic.as_str(), p.count),
+        ("wrong_type", "/cam1/keypoints", 3)
+    );
+    assert!(
+        p.first.contains("std_msgs/msg/String")
+            && p.first.contains("expected hsfm_msgs/msg/HumanObservations"),
+        "{}",
+        p.first
+    );
+    // cam1's real keypoints, on the same topic, still decode: no frame lacks it.
+    assert!(s.input_damage.is_empty(), "{table}");
+    assert!(s.missing_per_camera.values().all(|&n| n == 0), "{table}");
+    assert_solved_like_clean(&s);
+    assert!(!s.input_was_clean());
+
+    let (code, err) = hsfm_replay(&input, &scratch("wrong_type_out_cli.mcap"));
+    assert_eq!(code, Some(EXIT_INPUT_NOT_CLEAN), "{err}");
+    assert!(
+        err.contains("wrong_type on /cam1/keypoints: 3")
+            && err.contains("3 messages refused (wrong_type 3)"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_keypoints_topic_of_another_type_is_refused_and_its_camera_left_out() {
+    // /cam1/keypoints recorded as sensor_msgs/Image throughout (cam1's images on it).
+    let input = scratch("wrong_topic_type.mcap");
+    let mut reader = BagReader::open(clean_bag()).expect("open");
+    reader.preload_summary();
+    let mut w = BagWriter::create(&input).expect("create");
+    w.add_topic(
+        "/cam1/keypoints",
+        hsfm::msgs::sensor_msgs::Image::TYPE_NAME,
+        hsfm::msgs::sensor_msgs::Image::schema_text().expect("schema"),
+        Qos::default(),
+    )
+    .expect("add");
+    let mut images = 0;
+    for m in reader {
+        let m = m.expect("intact");
+        let (topic, data) = match m.topic() {
+            "/cam1/keypoints" => continue,
+            "/cam1/image" => {
+                images += 1;
+                ("/cam1/keypoints", &m.data)
+            }
+            t => (t, &m.data),
+        };
+        w.add_topic(
+            topic,
+            m.schema_name(),
+            &m.channel.schema_data,
+            Qos::default(),
+        )
+        .expect("add");
+        w.write_cdr(topic, m.schema_name(), data, m.log_time, m.publish_time)
+            .expect("write");
+    }
+    w.finish().expect("finish");
+
+    let s = replay_lib(&input, &scratch("wrong_topic_type_out.mcap"));
+    let table = s.table();
+    assert_eq!(s.cameras, ["cam0", "cam2", "cam3"], "{table}");
+    assert_eq!(s.dropped.get("wrong_type"), Some(&images), "{table}");
+    let p = s
+        .problems
+        .iter()
+        .find(|p| p.kind == "wrong_type")
+        .expect("wrong_type noted");
+    assert_eq!(p.topic, "/cam1/keypoints");
+    assert!(p.first.contains("sensor_msgs/msg/Image"), "{}", p.first);
+    // cam1's pairs name a camera outside the rig: counted, the rest solved.
+    assert!(
+        s.dropped.get("unknown_camera").is_some_and(|&n| n > 0),
+        "{table}"
+    );
+    assert_solved_like_clean(&s);
+    assert!(!s.input_was_clean());
+}
+
+#[test]
+fn a_pointmap_of_the_wrong_length_is_refused_by_field_and_its_group_still_solves() {
+    let input = scratch("short_pointmap.mcap");
+    let mut done = false;
+    rewrite(clean_bag(), &input, |m| {
+        if done || m.topic() != "/cam1/pointmaps" {
+            return Edit::Keep;
+        }
+        done = true;
+        let mut p: PairPointmap = m.decode().expect("pointmap");
+        p.pts_i.pop();
+        Edit::Replace(encode(&p).expect("encode"))
+    });
+    let s = replay_lib(&input, &scratch("short_pointmap_out.mcap"));
+    let table = s.table();
+    assert_eq!(
+        s.dropped,
+        BTreeMap::from([("invalid".into(), 1)]),
+        "{table}"
+    );
+    let p = &s.problems[0];
+    assert_eq!(
+        (p.kind.as_str(), p.topic.as_str(), p.count),
+        ("invalid", "/cam1/pointmaps", 1)
+    );
+    assert!(
+        p.first.contains("field `pts_i`")
+            && p.first
+                .contains("6911 floats, expected height x width x 3 = 36x64x3 = 6912"),
+        "{}",
+        p.first
+    );
+    // The first group completes with its 11 valid pairs: the cold start is not delayed.
+    assert_solved_like_clean(&s);
+    assert!(!s.input_was_clean());
+
+    let (code, err) = hsfm_replay(&input, &scratch("short_pointmap_out_cli.mcap"));
+    assert_eq!(code, Some(EXIT_INPUT_NOT_CLEAN), "{err}");
+    assert!(
+        err.contains("invalid on /cam1/pointmaps: 1") && err.contains("pts_i"),
+        "{err}"
+    );
+}
+
+#[test]
+fn nan_keypoints_are_repaired_with_confidence_0_and_counted() {
+    let input = scratch("nan_keypoints.mcap");
+    let mut frame = 0;
+    let mut done = false;
+    rewrite(clean_bag(), &input, |m| {
+        if m.topic() != "/cam2/keypoints" {
+            return Edit::Keep;
+        }
+        frame += 1;
+        let mut k: HumanObservations = m.decode().expect("keypoints");
+        if done || frame < 3 || k.people.is_empty() {
+            return Edit::Keep;
+        }
+        done = true;
+        for v in &mut k.people[0].keypoints[..15] {
+            *v = f32::NAN;
+        }
+        Edit::Replace(encode(&k).expect("encode"))
+    });
+    assert!(done);
+    let s = replay_lib(&input, &scratch("nan_keypoints_out.mcap"));
+    let table = s.table();
+    assert!(s.dropped.is_empty(), "{table}");
+    assert_eq!(s.repaired, 1, "{table}");
+    let p = &s.problems[0];
+    assert_eq!(
+        (p.kind.as_str(), p.topic.as_str(), p.count),
+        ("repaired", "/cam2/keypoints", 1)
+    );
+    assert!(
+        p.first.contains("people[0].keypoints")
+            && p.first.contains("[0, 1, 2, 3, 4]")
+            && p.first.contains("confidence set to 0"),
+        "{}",
+        p.first
+    );
+    assert_solved_like_clean(&s);
+    assert!(!s.input_was_clean());
+
+    let (code, err) = hsfm_replay(&input, &scratch("nan_keypoints_out_cli.mcap"));
+    assert_eq!(code, Some(EXIT_INPUT_NOT_CLEAN), "{err}");
+    assert!(
+        err.contains("repaired on /cam2/keypoints: 1") && err.contains("1 value repaired"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_camera_that_never_publishes_is_solved_around_after_its_timeout() {
+    // cam3 is dead: no image, no keypoints, no pair with it anywhere; its topics exist.
+    let input = scratch("dead_camera.mcap");
+    rewrite(clean_bag(), &input, |m| {
+        if m.topic().starts_with("/cam3/") {
+            return Edit::Skip;
+        }
+        if m.topic().ends_with("/pointmaps") {
+            let p: PairPointmap = m.decode().expect("pointmap");
+            if p.camera_j == "cam3" {
+                return Edit::Skip;
+            }
+        }
+        Edit::Keep
+    });
+    let output = scratch("dead_camera_out.mcap");
+    let s = replay_lib(&input, &output);
+    let table = s.table();
+    assert_eq!(s.cameras, ["cam0", "cam1", "cam2", "cam3"], "{table}");
+    assert_eq!(
+        s.missing_per_camera,
+        BTreeMap::from([
+            ("cam0".into(), 0),
+            ("cam1".into(), 0),
+            ("cam2".into(), 0),
+            ("cam3".into(), FRAMES)
+        ]),
+        "{table}"
+    );
+    assert!(s.dropped.is_empty(), "{table}");
+    // Its pairs are not waited for: scene solves at both pointmap groups, as with four.
+    assert_solved_like_clean(&s);
+    assert!(!s.input_was_clean());
+    assert!(
+        s.input_problems().unwrap().contains("cam3 in 10"),
+        "{:?}",
+        s.input_problems()
+    );
+    // The outputs carry the three cameras; every diagnostics message reports cam3 missing.
+    let (mut rigs, mut diagnostics) = (0, 0);
+    for m in BagReader::open(&output).expect("open output") {
+        let m = m.expect("intact output");
+        match m.topic() {
+            "/hsfm/rig" => {
+                let r: RigEstimate = m.decode().expect("rig");
+                let ids: Vec<&str> = r.cameras.iter().map(|c| c.camera_id.as_str()).collect();
+                assert_eq!(ids, ["cam0", "cam1", "cam2"]);
+                rigs += 1;
+            }
+            "/diagnostics" => {
+                let d: DiagnosticArray = m.decode().expect("diagnostics");
+                let cam3 = d
+                    .status
+                    .iter()
+                    .find(|s| s.name == "hsfm: input cam3")
+                    .expect("cam3 status");
+                assert_eq!(cam3.level, DiagnosticStatus::WARN);
+                assert!(cam3.message.contains("missing"), "{}", cam3.message);
+                diagnostics += 1;
+            }
+            _ => {}
+        }
+    }
+    assert_eq!((rigs, diagnostics), (FRAMES, FRAMES));
+
+    let (code, err) = hsfm_replay(&input, &scratch("dead_camera_out_cli.mcap"));
+    assert_eq!(code, Some(EXIT_INPUT_NOT_CLEAN), "{err}");
+    assert!(
+        err.contains("frames solved without a camera's keypoints (cam3 in 10)"),
+        "{err}"
+    );
+}
+
+#[test]
+fn nothing_replayable_exits_1_and_says_why() {
+    // Not an MCAP file: refused before the output is created.
+    let text = scratch("not_a_bag.mcap");
+    std::fs::write(&text, "hello, this is not a bag\n").expect("write");
+    let out = scratch("not_a_bag_out.mcap");
+    let _ = std::fs::remove_file(&out);
+    match replay(&text, &out, model(), &ReplayOptions::default()) {
+        Err(ReplayError::Bag(hsfm::bag::BagError::NotMcap { .. })) => {}
+        other => panic!("{other:?}"),
+    }
+    let (code, err) = hsfm_replay(&text, &out);
+    assert_eq!(code, Some(EXIT_FAILURE), "{err}");
+    assert!(
+        err.contains("not_a_bag.mcap") && err.contains("not an MCAP file"),
+        "{err}"
+    );
+    assert!(!out.exists());
+
+    // A bag without camera topics (ground truth only): the topics it has are named.
+    let gt = scratch("ground_truth_only.mcap");
+    let mut w = BagWriter::create(&gt).expect("create");
+    for m in BagReader::open(clean_bag()).expect("open") {
+        let m = m.expect("intact");
+        if m.topic() == "/ground_truth/rig" {
+            w.add_topic(
+                m.topic(),
+                m.schema_name(),
+                &m.channel.schema_data,
+                Qos::default(),
+            )
+            .expect("add");
+            w.write_cdr(
+                m.topic(),
+                m.schema_name(),
+                &m.data,
+                m.log_time,
+                m.publish_time,
+            )
+            .expect("write");
+        }
+    }
+    w.finish().expect("finish");
+    let (code, err) = hsfm_replay(&gt, &scratch("ground_truth_only_out.mcap"));
+    assert_eq!(code, Some(EXIT_FAILURE), "{err}");
+    assert!(
+        err.contains("no camera input")
+            && err.contains("topics in the file: /ground_truth/rig (hsfm_msgs/msg/RigEstimate)"),
+        "{err}"
+    );
+}
