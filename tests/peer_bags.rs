@@ -2,16 +2,25 @@
 //! wrote and decode every message on every topic (types taken from the bag's own schemas);
 //! rosbags re-serializes each message with its own CDR serializer and the bytes must equal ours
 //! (golden bytes for every type); decoded PointCloud2 points equal ours; our standard `.msg`
-//! copies match rosbags' ROS 2 Kilted type store; and a bag written by rosbags (with our `.msg`
-//! files registered) is read by our reader into observation types equal to what Python wrote.
+//! copies match rosbags' ROS 2 Kilted type store; a bag written by rosbags (with our `.msg`
+//! files registered) is read by our reader into observation types equal to what Python wrote;
+//! and a simulated rig re-recorded message by message by rosbags is replayed by `hsfm replay`
+//! into every output topic, with the same bodies as the replay of our own recording.
 
 mod common;
 
 use std::ffi::OsStr;
 
+use std::collections::BTreeMap;
+use std::path::Path;
+
 use hsfm::bag::{BagReader, BagWriter, BagWriterOptions};
+use hsfm::body::BodyModel;
 use hsfm::msgs::sample::sample;
 use hsfm::msgs::{convert, encode, hsfm_msgs, sensor_msgs, RosMessage};
+use hsfm::pipeline::replay::{replay, ReplayOptions};
+use hsfm::sim::{PointmapSize, SimConfig};
+use hsfm::simbag::record_simulation;
 use serde_json::Value;
 
 /// Compares JSON values, numbers to f32 precision (rosbags and mcap decode float32 to Python
@@ -335,5 +344,151 @@ fn our_reader_consumes_a_bag_written_by_rosbags() {
     }
     assert_eq!(n, want_msgs.len());
     assert_eq!(n, 6);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// Every topic of a bag with its type and message count.
+fn topics_of(path: &Path) -> BTreeMap<String, (String, u64)> {
+    let mut topics = BTreeMap::new();
+    for m in BagReader::open(path).unwrap() {
+        let m = m.unwrap();
+        topics
+            .entry(m.topic().to_string())
+            .or_insert((m.schema_name().to_string(), 0))
+            .1 += 1;
+    }
+    topics
+}
+
+/// The `/hsfm/bodies` of an output bag, by stamp.
+fn bodies_of(path: &Path) -> BTreeMap<i64, hsfm_msgs::SmplxBodies> {
+    BagReader::open(path)
+        .unwrap()
+        .map(|m| m.unwrap())
+        .filter(|m| m.topic() == "/hsfm/bodies")
+        .map(|m| {
+            let b: hsfm_msgs::SmplxBodies = m.decode().unwrap();
+            (b.header.stamp.as_nanos(), b)
+        })
+        .collect()
+}
+
+#[test]
+fn hsfm_replay_consumes_an_input_bag_written_by_rosbags() {
+    let Some(py) = common::peer_python() else {
+        return;
+    };
+    // A small rig4 recording (6 frames, pointmaps at frames 0 and 5), re-recorded by rosbags.
+    let model = BodyModel::open_body().unwrap();
+    let mut config = SimConfig::preset("rig4").unwrap();
+    config.pointmap_size = PointmapSize::Fixed {
+        width: 64,
+        height: 36,
+    };
+    config.seconds = 0.6;
+    config.fps = 10.0;
+    config.pointmap_every_s = 0.5;
+    let ours = common::temp_path("replay-ours", "mcap");
+    let rec = record_simulation(config, &model, 11, &ours, |_, _| {}).unwrap();
+    assert_eq!(rec.frames, 6);
+    let dir = common::temp_path("replay-rosbags", "bag");
+    let msg_dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("msg");
+    let out = common::run_peer(
+        &py,
+        &common::peer_script("bag_peer.py"),
+        &[
+            OsStr::new("rewrite"),
+            ours.as_os_str(),
+            dir.as_os_str(),
+            msg_dir.as_os_str(),
+        ],
+    );
+    let got: Value = serde_json::from_str(&out).unwrap();
+    let theirs = Path::new(got["bag"].as_str().unwrap()).to_path_buf();
+    // rosbags wrote every message of every input and ground-truth topic.
+    let our_topics = topics_of(&ours);
+    let their_topics = topics_of(&theirs);
+    assert_eq!(their_topics, our_topics);
+    for (topic, (_, n)) in &our_topics {
+        assert_eq!(got["counts"][topic].as_u64(), Some(*n), "{topic}");
+    }
+
+    // `hsfm replay` on rosbags' bag: exit 0 (clean input), every frame solved.
+    let their_out = common::temp_path("replay-rosbags-out", "mcap");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_hsfm"))
+        .arg("replay")
+        .arg(&theirs)
+        .arg("--out")
+        .arg(&their_out)
+        .arg("--json")
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    assert_eq!(run.status.code(), Some(0), "{stderr}");
+    let summary: Value = serde_json::from_slice(&run.stdout).unwrap();
+    assert_eq!(summary["frames"], 6, "{summary}");
+    assert_eq!(
+        summary["solved"],
+        serde_json::json!({"cold": 1, "full": 1, "keypoints_only": 4}),
+        "{summary}"
+    );
+    assert_eq!(summary["dropped"], serde_json::json!({}), "{summary}");
+    assert_eq!(summary["input_damage"], serde_json::json!([]), "{summary}");
+
+    // Every output topic (DESIGN §4), with its type.
+    let outputs = topics_of(&their_out);
+    for (topic, ty) in [
+        ("/tf", "tf2_msgs/msg/TFMessage"),
+        ("/hsfm/cameras", "geometry_msgs/msg/PoseArray"),
+        ("/hsfm/cam0/camera_info", "sensor_msgs/msg/CameraInfo"),
+        ("/hsfm/cam3/camera_info", "sensor_msgs/msg/CameraInfo"),
+        ("/hsfm/points", "sensor_msgs/msg/PointCloud2"),
+        ("/hsfm/body_meshes", "visualization_msgs/msg/MarkerArray"),
+        ("/hsfm/bodies", "hsfm_msgs/msg/SmplxBodies"),
+        ("/hsfm/rig", "hsfm_msgs/msg/RigEstimate"),
+        ("/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
+        ("/ground_truth/rig", "hsfm_msgs/msg/RigEstimate"),
+        ("/ground_truth/bodies", "hsfm_msgs/msg/SmplxBodies"),
+    ] {
+        let (got_ty, n) = outputs
+            .get(topic)
+            .unwrap_or_else(|| panic!("{topic} missing: {outputs:?}"));
+        assert_eq!(got_ty, ty, "{topic}");
+        let want = match topic {
+            "/hsfm/points" => 2,
+            _ => 6,
+        };
+        assert_eq!(*n, want, "{topic}");
+    }
+
+    // The same bodies as the replay of our own recording: nothing was lost in rosbags' CDR.
+    let our_out = common::temp_path("replay-ours-out", "mcap");
+    let s = replay(
+        &ours,
+        &our_out,
+        &model,
+        &ReplayOptions {
+            progress: false,
+            ..ReplayOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(s.input_was_clean(), "{}", s.table());
+    let (a, b) = (bodies_of(&our_out), bodies_of(&their_out));
+    assert_eq!(a.len(), 6);
+    assert_eq!(a.keys().collect::<Vec<_>>(), b.keys().collect::<Vec<_>>());
+    for (stamp, x) in &a {
+        let y = &b[stamp];
+        assert_eq!(x.bodies.len(), y.bodies.len(), "stamp {stamp}");
+        for (p, q) in x.bodies.iter().zip(&y.bodies) {
+            assert_eq!(p.person_id, q.person_id);
+            for (u, v) in p.joints.iter().zip(&q.joints) {
+                assert!((u - v).abs() < 1e-4, "stamp {stamp}: joint {u} vs {v}");
+            }
+        }
+    }
+    for p in [&ours, &their_out, &our_out] {
+        let _ = std::fs::remove_file(p);
+    }
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -12,6 +12,13 @@
                                    MSGDIR registered with its type system) holding
                                    HumanObservations and PairPointmap messages; print as JSON
                                    what was written
+  bag_peer.py rewrite SRC DIR MSGDIR
+                                   re-record every message of the bag SRC with rosbags into a
+                                   rosbag2 MCAP bag in DIR: each message deserialized by rosbags
+                                   (our hsfm_msgs .msg files from MSGDIR registered, the standard
+                                   types from its Kilted store), serialized again by it and
+                                   written by its rosbag2 writer; print the bag and the messages
+                                   per topic as JSON
 """
 
 import dataclasses
@@ -215,6 +222,40 @@ def write(out_dir, msg_dir):
     return {"bag": str(Path(out_dir) / (Path(out_dir).name + ".mcap")), "messages": written}
 
 
+def hsfm_typestore(msg_dir):
+    """The rosbags Kilted type store with every hsfm_msgs .msg file of MSGDIR registered."""
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+
+    store = get_typestore(Stores.ROS2_KILTED)
+    types = {}
+    for path in sorted(Path(msg_dir).glob("*.msg")):
+        types.update(get_types_from_msg(path.read_text(), f"hsfm_msgs/msg/{path.stem}"))
+    store.register(types)
+    return store
+
+
+def rewrite(src, out_dir, msg_dir):
+    from rosbags.highlevel import AnyReader
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+
+    store = hsfm_typestore(msg_dir)
+    counts = {}
+    writer = Writer(out_dir, version=9, storage_plugin=StoragePlugin.MCAP)
+    writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
+    with AnyReader([Path(src)]) as reader, writer:
+        out = {}
+        for conn in sorted(reader.connections, key=lambda c: c.topic):
+            out[conn.id] = writer.add_connection(conn.topic, conn.msgtype, typestore=store)
+        for conn, timestamp, raw in reader.messages():
+            # Decoded and encoded by rosbags' own CDR code, with the type store built from
+            # our .msg files (not the bag's schemas).
+            msg = store.deserialize_cdr(raw, conn.msgtype)
+            writer.write(out[conn.id], timestamp, store.serialize_cdr(msg, conn.msgtype))
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+    return {"bag": str(Path(out_dir) / (Path(out_dir).name + ".mcap")), "counts": counts}
+
+
 def main():
     cmd = sys.argv[1]
     if cmd == "rosbags":
@@ -225,6 +266,8 @@ def main():
         result = check_std(sys.argv[2])
     elif cmd == "write":
         result = write(sys.argv[2], sys.argv[3])
+    elif cmd == "rewrite":
+        result = rewrite(sys.argv[2], sys.argv[3], sys.argv[4])
     else:
         raise SystemExit(f"unknown command {cmd}")
     json.dump(result, sys.stdout)
