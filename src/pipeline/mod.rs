@@ -172,7 +172,7 @@ impl Ingest {
         let frames = self.push_checked(topic, msg, now_ns);
         // Name the topic of the synchroniser's per-message drops.
         for (reason, n) in self.sync.drops() {
-            let new = n - before.get(reason).copied().unwrap_or(0);
+            let new = n.saturating_sub(before.get(reason).copied().unwrap_or(0));
             if new > 0
                 && matches!(
                     reason,
