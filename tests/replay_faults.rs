@@ -712,3 +712,22 @@ fn nothing_replayable_exits_1_and_says_why() {
         "{err}"
     );
 }
+
+#[test]
+fn exit_codes_are_documented_in_help() {
+    for args in [&["--help"][..], &["replay", "--help"][..]] {
+        let out = Command::new(env!("CARGO_BIN_EXE_hsfm"))
+            .args(args)
+            .output()
+            .expect("run hsfm");
+        assert!(out.status.success());
+        let help = String::from_utf8_lossy(&out.stdout);
+        assert!(
+            help.contains("Exit codes: 0")
+                && help.contains("1 ")
+                && help.contains("4 ")
+                && help.contains("not clean"),
+            "hsfm {args:?}:\n{help}"
+        );
+    }
+}
