@@ -1,4 +1,4 @@
-//! The scene global alignment on simulated rigs: camera accuracy at default noise, and the
+//! The scene global alignment on simulated rigs: camera accuracy from near-consistent pairs, and the
 //! fast solver reaching the reference's objective (small pointmaps here; `hsfm bench scene`
 //! measures the full 512×288 problem).
 
@@ -18,6 +18,12 @@ fn problem(
     let body = BodyModel::open_body().unwrap();
     let mut config = SimConfig::preset("rig4").unwrap();
     config.noise = noise;
+    // Near-consistent pairs (the default carries DUSt3R-level pair-pose errors of 10°, which no
+    // alignment can undo; the joint HSfM problem is what corrects them): the alignment itself
+    // must then recover the cameras.
+    config.pointmap_noise.pose_rotation_sigma_deg = 0.5;
+    config.pointmap_noise.pose_translation_sigma = 0.01;
+    config.pointmap_noise.warp_amplitude = 0.02;
     config.seconds = 0.0;
     config.images = false;
     config.pointmap_size = PointmapSize::Fixed { width, height };
@@ -38,7 +44,7 @@ fn problem(
 }
 
 #[test]
-fn rig4_cameras_are_recovered_at_default_noise() {
+fn rig4_cameras_are_recovered_from_consistent_pairs() {
     for seed in 0..3 {
         let (problem, truth) = problem(seed, 256, 144, 1.0);
         let init = init_mst(&problem).unwrap();

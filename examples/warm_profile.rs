@@ -1,0 +1,55 @@
+//! Times warm keypoints-only timestamps on `rig4` (4 cameras × 4 people) after one cold solve,
+//! for a few solver settings: `cargo run --release --example warm_profile`.
+use std::time::Instant;
+
+use hsfm::body::BodyModel;
+use hsfm::sim::{SimConfig, Simulation};
+use hsfm::solver::cold::solve_cold;
+use hsfm::solver::warm::{solve_keypoints, WarmOptions};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let body = BodyModel::open_body()?;
+    let mut config = SimConfig::preset("rig4")?;
+    config.pointmap_every_s = 0.0;
+    config.images = false;
+    config.seconds = 2.0;
+    let sim = Simulation::new(config, &body, 0)?;
+    let cold = solve_cold(&body, &sim.frame(0)?.frame)?;
+    let frames: Vec<_> = (1..40)
+        .map(|k| sim.frame(k).map(|f| f.frame))
+        .collect::<Result<_, _>>()?;
+    for (iters, tol) in [(10, 1e-6), (10, 1e-3), (3, 1e-6), (2, 1e-6), (1, 1e-6)] {
+        let mut bodies = cold.bodies.clone();
+        let mut ms = Vec::new();
+        let mut its = 0;
+        for f in &frames {
+            let ids = cold.person_ids.clone();
+            let known = |id: u32| ids.iter().position(|p| *p == id).map(|k| bodies[k].clone());
+            let t = Instant::now();
+            let w = solve_keypoints(
+                &body,
+                &f.cameras,
+                &cold,
+                &known,
+                &WarmOptions {
+                    max_iterations: iters,
+                    relative_tolerance: tol,
+                    place_newcomers: false,
+                },
+            )?;
+            ms.push(t.elapsed().as_secs_f64() * 1e3);
+            its += w.report.iterations;
+            if w.person_ids == cold.person_ids {
+                bodies = w.bodies;
+            }
+        }
+        ms.sort_by(f64::total_cmp);
+        println!(
+            "iters {iters:>2} tol {tol:e}: median {:.2} ms p95 {:.2} ms, mean iterations {:.1}",
+            ms[ms.len() / 2],
+            ms[ms.len() * 95 / 100],
+            its as f64 / frames.len() as f64
+        );
+    }
+    Ok(())
+}
