@@ -30,7 +30,7 @@ impl Default for SequenceOptions {
     fn default() -> Self {
         Self {
             retire_after: 30,
-            keypoints_iterations: 10,
+            keypoints_iterations: WarmOptions::default().max_iterations,
             cold: ColdOptions::default(),
         }
     }

@@ -26,9 +26,12 @@ pub struct WarmOptions {
 }
 
 impl Default for WarmOptions {
+    /// Two LM iterations: from the previous timestamp's bodies they reach the accuracy of ten
+    /// (rig4, 30 Hz: W-MPJPE 0.2029 m vs 0.2024 m; one iteration 0.2072 m; examples/warm_profile)
+    /// at a fifth of the time.
     fn default() -> Self {
         Self {
-            max_iterations: 10,
+            max_iterations: 2,
             relative_tolerance: 1e-6,
             place_newcomers: true,
         }
