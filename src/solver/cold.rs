@@ -368,10 +368,14 @@ fn joint_stages(
     alpha: &mut f64,
     places: bool,
 ) -> Result<(JointReport, JointReport), SolverError> {
+    // Three coarse sweeps of ten LM iterations reach the metrics of ten sweeps of twenty
+    // (rig4 at DUSt3R-level pair errors, seeds 0–3: W-MPJPE 0.121 vs 0.148 m, s-TE 0.130 vs
+    // 0.165 m; `examples/calibrate`) in 37 % of the time: past that the solve mostly trades
+    // the keypoints against the pairs' systematic errors.
     let joint = |bodies: BodyFitOptions| JointOptions {
         bodies,
-        max_sweeps: 10,
-        lm_iterations: 20,
+        max_sweeps: 3,
+        lm_iterations: 10,
         relative_tolerance: 1e-4,
         places,
     };
