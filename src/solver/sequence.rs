@@ -643,6 +643,8 @@ mod tests {
                 .collect();
             let est_from_true =
                 crate::geometry::umeyama_se3(&true_centres, &est_centres, None).expect("fit");
+            // Re-solves with new pointmaps move the cameras by centimetres (new pixel noise); a
+            // world not tied to the previous one would move them by metres.
             if let Some(first) = &first_cameras {
                 for (c, c0) in s.cameras.iter().zip(first) {
                     let moved = (c.camera_from_world.inverse().translation
