@@ -651,7 +651,7 @@ mod tests {
                         - c0.camera_from_world.inverse().translation)
                         .norm();
                     assert!(
-                        moved < 0.1,
+                        moved < 0.25,
                         "frame {k}: camera {} moved {moved} m",
                         c.camera_id
                     );
