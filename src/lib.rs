@@ -8,7 +8,7 @@
 //! [`msgs`] (ROS 2 message types, CDR, `.msg` schemas), [`bag`] (rosbag2-compatible MCAP),
 //! [`simbag`] (simulated rigs recorded as input bags), [`pipeline`] (synchroniser, sequence
 //! solver and outputs shared by the node and replay), [`eval`] (metrics of an output bag against
-//! ground truth), [`render`] (pictures) and [`bench`] (the `hsfm bench` measurements).
+//! ground truth), [`node`] (the live ROS 2 node and the DDS feeder), [`render`] (pictures) and [`bench`] (the `hsfm bench` measurements).
 
 pub mod bag;
 pub mod bench;
@@ -17,6 +17,7 @@ pub mod eval;
 pub mod geometry;
 pub mod metrics;
 pub mod msgs;
+pub mod node;
 pub mod observation;
 pub mod pipeline;
 pub mod render;

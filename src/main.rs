@@ -180,7 +180,6 @@ struct BenchArgs {
 }
 
 #[derive(Debug, Args)]
-#[allow(dead_code, reason = "read by the subcommand once it lands")]
 struct NodeArgs {
     /// Raw ROS arguments, accepted as given.
     #[arg(
@@ -193,7 +192,6 @@ struct NodeArgs {
 }
 
 #[derive(Debug, Args)]
-#[allow(dead_code, reason = "read by the subcommand once it lands")]
 struct FeedArgs {
     /// Input bag.
     #[arg(value_name = "IN.mcap")]
@@ -204,6 +202,15 @@ struct FeedArgs {
     /// Playback speed relative to the recording.
     #[arg(long, value_name = "R", default_value_t = 1.0)]
     rate: f64,
+    /// Wait up to this long for a subscriber on every input topic before playing, seconds.
+    #[arg(long, value_name = "S", default_value_t = 5.0)]
+    wait: f64,
+    /// QoS of keypoints and images (the node's qos.inputs).
+    #[arg(long, value_name = "QOS", default_value = "sensor_data", value_parser = ["sensor_data", "reliable"])]
+    qos_inputs: String,
+    /// QoS of pointmaps (the node's qos.pointmaps).
+    #[arg(long, value_name = "QOS", default_value = "reliable", value_parser = ["sensor_data", "reliable"])]
+    qos_pointmaps: String,
 }
 
 /// Solver mode of `hsfm replay` (DESIGN §5.4).
@@ -544,9 +551,40 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             let name = target.to_possible_value().map(|v| v.get_name().to_owned());
             not_implemented(format!("bench {}", name.unwrap_or_default()), issue)
         }
-        Command::Node(_) => not_implemented("node", ISSUE_NODE),
-        Command::Feed(_) => not_implemented("feed", ISSUE_NODE),
+        Command::Node(args) => match hsfm::node::run(&args.ros_args) {
+            Ok(summary) => {
+                eprint!("{summary}");
+                Ok(Outcome::Done)
+            }
+            Err(hsfm::node::NodeError::NotImplemented(why)) => {
+                eprintln!("hsfm node: {why}");
+                not_implemented("node", ISSUE_NODE)
+            }
+            Err(e) => Err(e.into()),
+        },
+        Command::Feed(args) => feed(&args),
     }
+}
+
+/// `hsfm feed`.
+fn feed(args: &FeedArgs) -> Result<Outcome, Error> {
+    if args.transport == Transport::Iceoryx2 {
+        return not_implemented("feed --transport iceoryx2", ISSUE_NODE);
+    }
+    let qos = |s: &str| match s {
+        "reliable" => hsfm::node::params::QosChoice::Reliable,
+        _ => hsfm::node::params::QosChoice::SensorData,
+    };
+    let options = hsfm::node::feed::FeedOptions {
+        rate: args.rate,
+        wait_s: args.wait,
+        qos_inputs: qos(&args.qos_inputs),
+        qos_pointmaps: qos(&args.qos_pointmaps),
+        ..Default::default()
+    };
+    let summary = hsfm::node::feed::feed_dds(&args.input, &options)?;
+    eprint!("{summary}");
+    Ok(Outcome::Done)
 }
 
 /// `hsfm replay`.

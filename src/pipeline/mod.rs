@@ -238,6 +238,12 @@ impl<'m> Solve<'m> {
         &self.stats
     }
 
+    /// Counts frames a live driver skipped because solving fell behind (the newest frame
+    /// wins); reported in [`SolveStats::skipped`] and on `/diagnostics`.
+    pub fn add_skipped(&mut self, n: u64) {
+        self.stats.skipped += n;
+    }
+
     pub fn solver(&self) -> &SequenceSolver<'m> {
         &self.solver
     }

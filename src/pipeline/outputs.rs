@@ -61,6 +61,32 @@ impl Default for OutputConfig {
     }
 }
 
+impl OutputConfig {
+    /// Every topic [`OutputBuilder::build`] can publish on with these settings and cameras, with
+    /// its type (`pkg/msg/Type`), in a fixed order: what a live driver declares up front.
+    pub fn topics(&self, cameras: &[String]) -> Vec<(String, &'static str)> {
+        let t = |name: &str| format!("{}/{name}", self.topic_prefix.trim_end_matches('/'));
+        let mut out = Vec::new();
+        if self.publish_tf {
+            out.push(("/tf".to_string(), TFMessage::TYPE_NAME));
+        }
+        out.push((t("cameras"), PoseArray::TYPE_NAME));
+        for c in cameras {
+            out.push((t(&format!("{c}/camera_info")), CameraInfo::TYPE_NAME));
+        }
+        out.push((t("bodies"), SmplxBodies::TYPE_NAME));
+        if self.publish_meshes {
+            out.push((t("body_meshes"), MarkerArray::TYPE_NAME));
+        }
+        if self.publish_cloud {
+            out.push((t("points"), PointCloud2::TYPE_NAME));
+        }
+        out.push((t("rig"), RigEstimate::TYPE_NAME));
+        out.push(("/diagnostics".to_string(), DiagnosticArray::TYPE_NAME));
+        out
+    }
+}
+
 /// One message of any output type.
 #[derive(Debug, Clone, PartialEq)]
 #[allow(

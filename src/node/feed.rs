@@ -1,0 +1,246 @@
+//! `hsfm feed IN.mcap --transport dds`: plays a bag's input topics (`/<cam>/keypoints`,
+//! `/<cam>/image`, `/<cam>/pointmaps`) live over DDS, paced by log time, for tests and
+//! demonstrations. Other topics (ground truth, outputs) are not played.
+//!
+//! It publishes each message's recorded CDR bytes unchanged (re-encoded little-endian when the
+//! bag holds big-endian CDR), on the bag's topic names, with the node's default input QoS:
+//! sensor data for keypoints and images, reliable for pointmaps. Before the first message it
+//! waits (up to `wait_s`) until every input topic has a matched subscriber, so a node started
+//! just before gets the first frame's pointmaps too.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::time::{Duration, Instant};
+
+use ros2_client::{NodeName, NodeOptions, Publisher};
+use serde::Serialize;
+
+use super::params::QosChoice;
+use super::raw::RawCdr;
+use super::{
+    context, install_signal_handlers, qos_profile, raw_publisher, ros_err, spawn_spinner,
+    stop_requested, NodeError,
+};
+use crate::bag::{BagMessage, BagReader};
+use crate::msgs::hsfm_msgs::{HumanObservations, PairPointmap};
+use crate::msgs::sensor_msgs::Image;
+use crate::msgs::{self, RosMessage};
+use crate::pipeline::InputTopic;
+
+/// Feeder settings.
+#[derive(Debug, Clone)]
+pub struct FeedOptions {
+    /// Playback speed relative to the recording (> 0).
+    pub rate: f64,
+    /// Wait up to this long for subscribers before playing, seconds.
+    pub wait_s: f64,
+    /// QoS of keypoints and images, and of pointmaps (the node's `qos.inputs`, `qos.pointmaps`).
+    pub qos_inputs: QosChoice,
+    pub qos_pointmaps: QosChoice,
+    /// Name of the feeder's node.
+    pub node_name: String,
+}
+
+impl Default for FeedOptions {
+    fn default() -> Self {
+        Self {
+            rate: 1.0,
+            wait_s: 5.0,
+            qos_inputs: QosChoice::SensorData,
+            qos_pointmaps: QosChoice::Reliable,
+            node_name: "hsfm_feed".into(),
+        }
+    }
+}
+
+/// What a feed did.
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct FeedSummary {
+    pub input: String,
+    /// Messages published per topic.
+    pub published: BTreeMap<String, u64>,
+    /// Messages that could not be published (or re-encoded), per topic.
+    pub failed: BTreeMap<String, u64>,
+    /// Damage met in the bag.
+    pub input_damage: Vec<String>,
+    /// Topics that had no subscriber when playback started.
+    pub unmatched_topics: Vec<String>,
+    pub waited_s: f64,
+    pub played_s: f64,
+    /// Stopped by SIGINT / SIGTERM before the end of the bag.
+    pub interrupted: bool,
+}
+
+impl std::fmt::Display for FeedSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let total: u64 = self.published.values().sum();
+        let failed: u64 = self.failed.values().sum();
+        writeln!(
+            f,
+            "fed {}: {total} messages on {} topics in {:.2} s (waited {:.2} s for subscribers), \
+             {failed} failed{}",
+            self.input,
+            self.published.len(),
+            self.played_s,
+            self.waited_s,
+            if self.interrupted { ", interrupted" } else { "" }
+        )?;
+        if !self.unmatched_topics.is_empty() {
+            writeln!(f, "no subscriber: {}", self.unmatched_topics.join(", "))?;
+        }
+        for d in &self.input_damage {
+            writeln!(f, "damage    {d}")?;
+        }
+        Ok(())
+    }
+}
+
+/// The CDR body of a bag message, re-encoded little-endian if it was not.
+fn body(msg: &BagMessage, topic: &InputTopic) -> Result<RawCdr, String> {
+    if let Some(raw) = RawCdr::from_message(&msg.data) {
+        return Ok(raw);
+    }
+    let bytes = match topic {
+        InputTopic::Keypoints { .. } => msg
+            .decode::<HumanObservations>()
+            .and_then(|m| msgs::encode(&m)),
+        InputTopic::Image { .. } => msg.decode::<Image>().and_then(|m| msgs::encode(&m)),
+        InputTopic::Pointmaps { .. } => msg.decode::<PairPointmap>().and_then(|m| msgs::encode(&m)),
+    }
+    .map_err(|e| e.to_string())?;
+    RawCdr::from_message(&bytes).ok_or_else(|| "re-encoding failed".to_string())
+}
+
+fn type_of(topic: &InputTopic) -> &'static str {
+    match topic {
+        InputTopic::Keypoints { .. } => HumanObservations::TYPE_NAME,
+        InputTopic::Image { .. } => Image::TYPE_NAME,
+        InputTopic::Pointmaps { .. } => PairPointmap::TYPE_NAME,
+    }
+}
+
+/// Plays `input`'s input topics over DDS.
+pub fn feed_dds(input: &Path, options: &FeedOptions) -> Result<FeedSummary, NodeError> {
+    if !(options.rate > 0.0 && options.rate.is_finite()) {
+        return Err(NodeError::Params(super::params::ParamError::Usage(format!(
+            "--rate {}: expected a positive number",
+            options.rate
+        ))));
+    }
+    install_signal_handlers()?;
+    let mut reader = BagReader::open(input)?;
+    reader.preload_summary();
+    let context = context()?;
+    let mut node = context
+        .new_node(
+            NodeName::new("/", &options.node_name)
+                .map_err(|e| ros_err(&format!("node name {}", options.node_name), e))?,
+            NodeOptions::new().enable_rosout(false),
+        )
+        .map_err(|e| ros_err("feeder node", e))?;
+    let mut publishers: BTreeMap<String, Publisher<RawCdr>> = BTreeMap::new();
+    let create = |node: &mut ros2_client::Node,
+                      publishers: &mut BTreeMap<String, Publisher<RawCdr>>,
+                      topic: &str,
+                      kind: &InputTopic|
+     -> Result<(), NodeError> {
+        if publishers.contains_key(topic) {
+            return Ok(());
+        }
+        let qos = match kind {
+            InputTopic::Pointmaps { .. } => qos_profile(options.qos_pointmaps, 10),
+            _ => qos_profile(options.qos_inputs, 10),
+        };
+        let p = raw_publisher(node, topic, type_of(kind), &qos)?;
+        publishers.insert(topic.to_string(), p);
+        Ok(())
+    };
+    let known: Vec<(String, InputTopic)> = reader
+        .channels()
+        .filter_map(|c| InputTopic::parse(&c.topic).map(|k| (c.topic.clone(), k)))
+        .collect();
+    for (topic, kind) in &known {
+        create(&mut node, &mut publishers, topic, kind)?;
+    }
+    let spinner = spawn_spinner(&mut node)?;
+    let mut summary = FeedSummary {
+        input: input.display().to_string(),
+        ..FeedSummary::default()
+    };
+
+    // Wait for a subscriber on every topic (or the deadline), then let the other side's
+    // readers match our writers too.
+    let started = Instant::now();
+    let deadline = Duration::from_secs_f64(options.wait_s.max(0.0));
+    let unmatched = |node: &ros2_client::Node, publishers: &BTreeMap<String, Publisher<RawCdr>>| {
+        publishers
+            .iter()
+            .filter(|(_, p)| p.get_subscription_count(node) == 0)
+            .map(|(t, _)| t.clone())
+            .collect::<Vec<_>>()
+    };
+    while started.elapsed() < deadline && !stop_requested() {
+        if unmatched(&node, &publishers).is_empty() {
+            std::thread::sleep(Duration::from_millis(300));
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    summary.unmatched_topics = unmatched(&node, &publishers);
+    summary.waited_s = started.elapsed().as_secs_f64();
+
+    let play_start = Instant::now();
+    let mut first_log: Option<u64> = None;
+    for item in &mut reader {
+        if stop_requested() {
+            summary.interrupted = true;
+            break;
+        }
+        let msg = match item {
+            Ok(m) => m,
+            Err(e) => {
+                summary.input_damage.push(e.to_string());
+                continue;
+            }
+        };
+        let topic = msg.topic().to_string();
+        let Some(kind) = InputTopic::parse(&topic) else {
+            continue;
+        };
+        if msg.schema_name() != type_of(&kind) {
+            *summary.failed.entry(topic).or_default() += 1;
+            continue;
+        }
+        let first = *first_log.get_or_insert(msg.log_time);
+        let due =
+            Duration::from_secs_f64(msg.log_time.saturating_sub(first) as f64 * 1e-9 / options.rate);
+        while let Some(wait) = due.checked_sub(play_start.elapsed()) {
+            if stop_requested() {
+                break;
+            }
+            std::thread::sleep(wait.min(Duration::from_millis(50)));
+        }
+        create(&mut node, &mut publishers, &topic, &kind)?;
+        let sent = body(&msg, &kind).and_then(|raw| match publishers.get(&topic) {
+            Some(p) => p.publish(raw).map_err(|e| format!("{e:?}")),
+            None => Err("no publisher".into()),
+        });
+        match sent {
+            Ok(()) => *summary.published.entry(topic).or_default() += 1,
+            Err(e) => {
+                if !summary.failed.contains_key(&topic) {
+                    eprintln!("hsfm feed: {topic}: {e}");
+                }
+                *summary.failed.entry(topic).or_default() += 1;
+            }
+        }
+    }
+    summary.played_s = play_start.elapsed().as_secs_f64();
+    // Let reliable writers deliver what is still unacknowledged.
+    std::thread::sleep(Duration::from_millis(500));
+    node.stop_spinner();
+    drop(publishers);
+    drop(node);
+    let _ = spinner.join();
+    Ok(summary)
+}

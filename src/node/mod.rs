@@ -1,0 +1,759 @@
+//! The live ROS 2 node (`hsfm node`): the second driver of [`crate::pipeline`], on
+//! `ros2-client` (RustDDS).
+//!
+//! - **Identity.** Node `hsfm` (`-r __node:=`), in the namespace of `-r __ns:=`, on the DDS
+//!   domain of `ROS_DOMAIN_ID` (default 0). Its spinner runs on its own thread, so the parameter
+//!   services (`ros2 param list/get/describe`) and graph introspection work.
+//! - **Parameters** ([`params`]): declared with their start-up values; they are read once, so
+//!   setting one at run time is refused with a message saying so.
+//! - **Inputs.** Per camera `{camera}/keypoints` (`hsfm_msgs/msg/HumanObservations`),
+//!   `{camera}/image` (`sensor_msgs/msg/Image`), `{camera}/pointmaps`
+//!   (`hsfm_msgs/msg/PairPointmap`), names from the `topics.*` parameters, resolved in the
+//!   namespace and remapped by `-r`. The bytes are taken raw ([`raw`]) and decoded by
+//!   [`crate::msgs::decode`]: malformed CDR is counted as `decode_error` and reported on
+//!   `/diagnostics`, never a crash.
+//! - **Threads.** The receive loop (this thread) sleeps on a mio poll of every subscription,
+//!   feeds [`Ingest`] and hands synchronised frames to the solver thread through a one-frame
+//!   slot: when the solver falls behind, the newest frame replaces the waiting one (its
+//!   pointmaps and images carried over when the newer frame has none, so a scene update is not
+//!   lost) and the replaced frame is counted in [`crate::pipeline::SolveStats::skipped`]. The
+//!   solver thread runs [`Solve`] and publishes every output. Ingestion never waits on solving.
+//! - **Outputs** (DESIGN §4), namespace-relative: `tf`, `hsfm/cameras`,
+//!   `hsfm/<cam>/camera_info`, `hsfm/bodies`, `hsfm/body_meshes`, `hsfm/points`, `hsfm/rig`,
+//!   `diagnostics` (`/tf` etc. in the root namespace).
+//! - **QoS.** Inputs: the sensor-data profile (best effort, keep last 5) for keypoints and
+//!   images, reliable (keep last 10) for pointmaps (rare, large, expensive to recompute);
+//!   `qos.*` parameters change them. Outputs: reliable, keep last 10 (`/tf` keep last 100, as
+//!   tf2's broadcaster); `hsfm/rig` reliable and transient-local, keep last 1, so a late joiner
+//!   gets the latest rig estimate.
+//! - **Shutdown.** SIGINT and SIGTERM stop the receive loop; the frame being solved finishes,
+//!   the summary goes to stderr and the process exits 0.
+
+pub mod feed;
+pub mod params;
+pub mod raw;
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Condvar, Mutex};
+use std::time::Duration;
+
+use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
+use ros2_client::qos::{Durability, History, WhenFull};
+use ros2_client::{
+    Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue,
+    Publisher, QosProfile, Subscription,
+};
+use serde::Serialize;
+
+use crate::body::{BodyError, BodyModel};
+use crate::msgs::hsfm_msgs::{HumanObservations, PairPointmap};
+use crate::msgs::sensor_msgs::Image;
+use crate::msgs::{self, RosMessage};
+use crate::pipeline::{
+    Ingest, IngestStats, InputMessage, Outgoing, OutputError, Solve, SolveStats, SyncedFrame,
+};
+use params::{NodeParams, ParamError, ParamValue, PointmapTransport, QosChoice, RosArgs, SolverMode};
+use raw::RawCdr;
+
+/// Errors that stop the node or the feeder (faults in the data never do: they are counted and
+/// reported on `/diagnostics`).
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    #[error(transparent)]
+    Params(#[from] ParamError),
+    /// Something this build does not do yet; the command exits with code 3.
+    #[error("{0}")]
+    NotImplemented(String),
+    /// Creating the DDS participant, node, topics, readers or writers failed.
+    #[error("ROS 2: {0}")]
+    Ros(String),
+    #[error("body model: {0}")]
+    Body(#[from] BodyError),
+    #[error("outputs: {0}")]
+    Output(#[from] OutputError),
+    #[error(transparent)]
+    Bag(#[from] crate::bag::BagError),
+    #[error("{0}")]
+    Msg(#[from] crate::msgs::MsgError),
+    #[error("{what}: {source}")]
+    Io {
+        what: String,
+        source: std::io::Error,
+    },
+}
+
+fn ros_err(what: &str, e: impl std::fmt::Debug) -> NodeError {
+    NodeError::Ros(format!("{what}: {e:?}"))
+}
+
+// ---------------------------------------------------------------------------------------------
+// Signals
+
+static STOP: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_signal(_: libc::c_int) {
+    STOP.store(true, Ordering::SeqCst);
+}
+
+/// Makes SIGINT and SIGTERM set the stop flag (checked by the loops at least every 50 ms).
+pub fn install_signal_handlers() -> Result<(), NodeError> {
+    for sig in [libc::SIGINT, libc::SIGTERM] {
+        // SAFETY: `on_signal` only stores to an atomic, which is async-signal-safe; the
+        // sigaction struct is zero-initialised and then filled as sigaction(2) documents.
+        let rc = unsafe {
+            let mut action: libc::sigaction = std::mem::zeroed();
+            action.sa_sigaction = on_signal as extern "C" fn(libc::c_int) as libc::sighandler_t;
+            libc::sigemptyset(&mut action.sa_mask);
+            libc::sigaction(sig, &action, std::ptr::null_mut())
+        };
+        if rc != 0 {
+            return Err(NodeError::Io {
+                what: format!("installing the handler of signal {sig}"),
+                source: std::io::Error::last_os_error(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Whether SIGINT or SIGTERM arrived.
+pub fn stop_requested() -> bool {
+    STOP.load(Ordering::SeqCst)
+}
+
+// ---------------------------------------------------------------------------------------------
+// DDS plumbing shared with the feeder
+
+/// The DDS participant for `ROS_DOMAIN_ID` (0 when unset).
+pub fn context() -> Result<Context, NodeError> {
+    let domain = match std::env::var("ROS_DOMAIN_ID") {
+        Ok(s) if !s.trim().is_empty() => s.trim().parse::<u16>().ok().filter(|d| *d <= 232).ok_or_else(|| {
+            NodeError::Ros(format!("ROS_DOMAIN_ID={s}: expected an integer 0..=232"))
+        })?,
+        _ => 0,
+    };
+    Context::with_options(ContextOptions::new().domain_id(domain))
+        .map_err(|e| ros_err("creating the DDS participant", e))
+}
+
+/// `pkg/msg/Type` → ros2-client's type name (`pkg::msg::dds_::Type_` on the wire).
+pub fn message_type(type_name: &str) -> MessageTypeName {
+    match crate::msgs::definition::split_type_name(type_name) {
+        Some((pkg, name)) => MessageTypeName::new(pkg, name),
+        None => MessageTypeName::new("", type_name),
+    }
+}
+
+/// A QoS profile: sensor data (best effort, keep last 5) or reliable (keep last `depth`).
+pub fn qos_profile(choice: QosChoice, depth: usize) -> QosProfile {
+    match choice {
+        QosChoice::SensorData => QosProfile::subscription_default()
+            .reliability_best_effort()
+            .history(History::KeepLast { depth: 5 }),
+        QosChoice::Reliable => QosProfile::publisher_default()
+            .reliability_reliable(WhenFull::Wait(Duration::from_millis(50)))
+            .history(History::KeepLast { depth }),
+    }
+}
+
+/// The QoS of an output topic.
+fn output_qos(topic: &str, choice: QosChoice) -> QosProfile {
+    if topic.ends_with("/rig") {
+        return qos_profile(QosChoice::Reliable, 1).durability(Durability::TransientLocal);
+    }
+    let depth = if topic.ends_with("/tf") { 100 } else { 10 };
+    qos_profile(choice, depth)
+}
+
+fn ros_name(resolved: &str) -> Result<Name, NodeError> {
+    Name::parse(resolved).map_err(|e| ros_err(&format!("topic name {resolved}"), e))
+}
+
+/// A raw-CDR publisher on an absolute topic.
+pub fn raw_publisher(
+    node: &mut Node,
+    topic: &str,
+    type_name: &str,
+    qos: &QosProfile,
+) -> Result<Publisher<RawCdr>, NodeError> {
+    let t = node
+        .create_topic(&ros_name(topic)?, message_type(type_name), qos)
+        .map_err(|e| ros_err(&format!("topic {topic}"), e))?;
+    node.create_publisher::<RawCdr>(&t, Some(qos.clone()))
+        .map_err(|e| ros_err(&format!("publisher {topic}"), e))
+}
+
+fn raw_subscription(
+    node: &mut Node,
+    topic: &str,
+    type_name: &str,
+    qos: &QosProfile,
+) -> Result<Subscription<RawCdr>, NodeError> {
+    let t = node
+        .create_topic(&ros_name(topic)?, message_type(type_name), qos)
+        .map_err(|e| ros_err(&format!("topic {topic}"), e))?;
+    node.create_subscription::<RawCdr>(&t, Some(qos.clone()))
+        .map_err(|e| ros_err(&format!("subscription {topic}"), e))
+}
+
+/// Runs the node's spinner on its own thread until the node is dropped.
+pub fn spawn_spinner(node: &mut Node) -> Result<std::thread::JoinHandle<()>, NodeError> {
+    let spinner = node.spinner().map_err(|e| ros_err("spinner", e))?;
+    std::thread::Builder::new()
+        .name("ros2-spinner".into())
+        .spawn(move || {
+            if let Err(e) = futures::executor::block_on(spinner.spin()) {
+                eprintln!("hsfm: ROS 2 spinner stopped: {e:?}");
+            }
+        })
+        .map_err(|source| NodeError::Io {
+            what: "starting the spinner thread".into(),
+            source,
+        })
+}
+
+fn to_ros(v: &ParamValue) -> ParameterValue {
+    match v {
+        ParamValue::Bool(b) => ParameterValue::Boolean(*b),
+        ParamValue::Integer(i) => ParameterValue::Integer(*i),
+        ParamValue::Double(d) => ParameterValue::Double(*d),
+        ParamValue::String(s) => ParameterValue::String(s.clone()),
+        ParamValue::BoolArray(v) => ParameterValue::BooleanArray(v.clone()),
+        ParamValue::IntegerArray(v) => ParameterValue::IntegerArray(v.clone()),
+        ParamValue::DoubleArray(v) => ParameterValue::DoubleArray(v.clone()),
+        ParamValue::StringArray(v) => ParameterValue::StringArray(v.clone()),
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Solver hand-off: one slot, the newest frame wins
+
+#[derive(Debug)]
+struct Job {
+    synced: SyncedFrame,
+    ingest: IngestStats,
+}
+
+#[derive(Debug, Default)]
+struct Slot {
+    job: Option<Job>,
+    skipped: u64,
+    closed: bool,
+}
+
+/// The one-frame mailbox between the receive loop and the solver thread.
+#[derive(Debug, Default)]
+struct Handoff {
+    slot: Mutex<Slot>,
+    ready: Condvar,
+}
+
+impl Handoff {
+    /// Offers a frame; a frame still waiting is replaced (and counted as skipped), its pointmaps
+    /// and images carried into the newer frame where that has none.
+    fn offer(&self, mut job: Job) {
+        let mut slot = self.slot.lock().unwrap_or_else(|p| p.into_inner());
+        if let Some(old) = slot.job.take() {
+            slot.skipped += 1;
+            carry_over(old.synced, &mut job.synced);
+        }
+        slot.job = Some(job);
+        self.ready.notify_one();
+    }
+
+    /// The next frame and the frames skipped since the last call; `None` once closed and empty.
+    fn take(&self) -> Option<(Job, u64)> {
+        let mut slot = self.slot.lock().unwrap_or_else(|p| p.into_inner());
+        loop {
+            if let Some(job) = slot.job.take() {
+                let skipped = std::mem::take(&mut slot.skipped);
+                return Some((job, skipped));
+            }
+            if slot.closed {
+                return None;
+            }
+            slot = self
+                .ready
+                .wait_timeout(slot, Duration::from_millis(100))
+                .map(|(g, _)| g)
+                .unwrap_or_else(|p| p.into_inner().0);
+        }
+    }
+
+    fn close(&self) {
+        self.slot.lock().unwrap_or_else(|p| p.into_inner()).closed = true;
+        self.ready.notify_all();
+    }
+}
+
+/// Moves what a skipped frame carried that the newer one lacks: its pointmap group (so a scene
+/// update is solved late rather than never) and its cameras' images.
+fn carry_over(old: SyncedFrame, new: &mut SyncedFrame) {
+    if new.frame.pointmaps.is_empty() && !old.frame.pointmaps.is_empty() {
+        new.frame.pointmaps = old.frame.pointmaps;
+        new.pointmaps_stamp_ns = old.pointmaps_stamp_ns;
+    }
+    for cam in old.frame.cameras {
+        if let Some(img) = cam.image {
+            if let Some(c) = new
+                .frame
+                .cameras
+                .iter_mut()
+                .find(|c| c.camera_id == cam.camera_id && c.image.is_none())
+            {
+                c.image = Some(img);
+            }
+        }
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// The node
+
+/// What an input topic carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum InputKind {
+    Keypoints,
+    Image,
+    Pointmaps,
+}
+
+impl InputKind {
+    fn type_name(self) -> &'static str {
+        match self {
+            InputKind::Keypoints => HumanObservations::TYPE_NAME,
+            InputKind::Image => Image::TYPE_NAME,
+            InputKind::Pointmaps => PairPointmap::TYPE_NAME,
+        }
+    }
+
+    fn suffix(self) -> &'static str {
+        match self {
+            InputKind::Keypoints => "keypoints",
+            InputKind::Image => "image",
+            InputKind::Pointmaps => "pointmaps",
+        }
+    }
+
+    /// Decodes a message body of this kind.
+    fn decode(self, raw: &RawCdr) -> Result<InputMessage, msgs::MsgError> {
+        let bytes = raw.to_message();
+        Ok(match self {
+            InputKind::Keypoints => InputMessage::Keypoints(msgs::decode(&bytes)?),
+            InputKind::Image => InputMessage::Image(msgs::decode(&bytes)?),
+            InputKind::Pointmaps => InputMessage::Pointmap(msgs::decode(&bytes)?),
+        })
+    }
+}
+
+struct Input {
+    sub: Subscription<RawCdr>,
+    kind: InputKind,
+    /// The topic as [`Ingest`] and the diagnostics know it: `/<cam>/<kind>`, whatever it is
+    /// called on the wire.
+    canonical: String,
+}
+
+/// What a node run did (printed on stderr at shutdown).
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct NodeSummary {
+    pub node: String,
+    pub cameras: Vec<String>,
+    pub inputs_received: BTreeMap<String, u64>,
+    pub inputs_dropped: BTreeMap<String, u64>,
+    pub frames_solved: BTreeMap<String, u64>,
+    pub frames_unsolved: BTreeMap<String, u64>,
+    pub frames_skipped: u64,
+    pub messages_published: u64,
+    pub publish_errors: u64,
+}
+
+impl std::fmt::Display for NodeSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let join = |m: &BTreeMap<String, u64>| {
+            if m.is_empty() {
+                "none".to_string()
+            } else {
+                m.iter()
+                    .map(|(k, v)| format!("{k} {v}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            }
+        };
+        writeln!(f, "node      {} ({})", self.node, self.cameras.join(", "))?;
+        writeln!(f, "received  {}", join(&self.inputs_received))?;
+        writeln!(f, "dropped   {}", join(&self.inputs_dropped))?;
+        writeln!(f, "solved    {}", join(&self.frames_solved))?;
+        writeln!(f, "unsolved  {}", join(&self.frames_unsolved))?;
+        writeln!(f, "skipped   {} frames (solver behind; newest won)", self.frames_skipped)?;
+        writeln!(
+            f,
+            "published {} messages, {} publish errors",
+            self.messages_published, self.publish_errors
+        )
+    }
+}
+
+/// Wall clock, nanoseconds since the epoch (the receive clock of the synchroniser).
+fn now_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+        .unwrap_or(0)
+}
+
+/// `hsfm node [--ros-args ...]`: runs until SIGINT or SIGTERM.
+pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
+    let ros_args = RosArgs::parse(args)?;
+    let params = ros_args.node_params()?;
+    params.validate_for_node()?;
+    if params.mode == SolverMode::Reference {
+        return Err(NodeError::NotImplemented(
+            "parameter solver.mode = reference: the reference solver is not wired into \
+             sequences yet (issue 5); use fast"
+                .into(),
+        ));
+    }
+    if params.pointmap_transport == PointmapTransport::Iceoryx2 {
+        return Err(NodeError::NotImplemented(
+            "parameter pointmaps.transport = iceoryx2: iceoryx2 ingestion is not built yet \
+             (issue 7); use dds"
+                .into(),
+        ));
+    }
+    let model = if params.body_model.is_empty() {
+        BodyModel::open_body()?
+    } else {
+        BodyModel::load(Path::new(&params.body_model))?
+    };
+    install_signal_handlers()?;
+
+    let namespace = ros_args.namespace()?;
+    let name = ros_args.node_name()?;
+    let fqn = ros_args.fully_qualified_name()?;
+    let initial: BTreeMap<String, ParameterValue> = params
+        .values()
+        .into_iter()
+        .map(|(n, v)| (n.to_string(), to_ros(&v)))
+        .collect();
+    let mut options = NodeOptions::new()
+        .enable_rosout(true)
+        .start_parameter_services(true);
+    for (n, v) in &initial {
+        if n != "use_sim_time" {
+            options = options.declare_parameter(n, v.clone());
+        }
+    }
+    let frozen = initial.clone();
+    options = options.parameter_validator(Box::new(move |name, value| {
+        if frozen.get(name) == Some(value) {
+            Ok(())
+        } else {
+            Err(format!(
+                "hsfm reads its parameters at start-up: restart the node to change `{name}`"
+            ))
+        }
+    }));
+    let context = context()?;
+    let node_name =
+        NodeName::new(&namespace, &name).map_err(|e| ros_err(&format!("node name {fqn}"), e))?;
+    let mut node = context
+        .new_node(node_name, options)
+        .map_err(|e| ros_err(&format!("node {fqn}"), e))?;
+
+    // Inputs.
+    let mut inputs = Vec::new();
+    for cam in &params.cameras {
+        for (kind, template, qos) in [
+            (InputKind::Keypoints, &params.keypoints_topic, params.qos_inputs),
+            (InputKind::Image, &params.image_topic, params.qos_inputs),
+            (InputKind::Pointmaps, &params.pointmaps_topic, params.qos_pointmaps),
+        ] {
+            let topic = ros_args.resolve_topic(&NodeParams::input_topic(template, cam))?;
+            let sub = raw_subscription(&mut node, &topic, kind.type_name(), &qos_profile(qos, 10))?;
+            inputs.push(Input {
+                sub,
+                kind,
+                canonical: format!("/{cam}/{}", kind.suffix()),
+            });
+        }
+    }
+    // Outputs, declared up front so the graph shows them before the first solve.
+    let output_config = params.output_config();
+    let mut publishers: BTreeMap<String, Publisher<RawCdr>> = BTreeMap::new();
+    let mut wire_names = Vec::new();
+    for (topic, type_name) in output_config.topics(&params.cameras) {
+        let resolved = ros_args.resolve_topic(topic.trim_start_matches('/'))?;
+        let p = raw_publisher(
+            &mut node,
+            &resolved,
+            type_name,
+            &output_qos(&resolved, params.qos_outputs),
+        )?;
+        wire_names.push(format!("{resolved} ({type_name})"));
+        publishers.insert(topic, p);
+    }
+    let spinner = spawn_spinner(&mut node)?;
+    eprintln!(
+        "hsfm node {fqn}: {} cameras ({}), {} input and {} output topics; ros2-client built for \
+         ROS 2 {}",
+        params.cameras.len(),
+        params.cameras.join(", "),
+        inputs.len(),
+        publishers.len(),
+        ros2_client::COMPILED_ROS_DISTRO
+    );
+
+    let handoff = Handoff::default();
+    let mut summary = NodeSummary {
+        node: fqn.clone(),
+        cameras: params.cameras.clone(),
+        ..NodeSummary::default()
+    };
+    let result = std::thread::scope(|scope| -> Result<(), NodeError> {
+        let solver = std::thread::Builder::new()
+            .name("hsfm-solver".into())
+            .spawn_scoped(scope, || solver_loop(&model, &params, &handoff, &publishers))
+            .map_err(|source| NodeError::Io {
+                what: "starting the solver thread".into(),
+                source,
+            })?;
+        let received = receive_loop(&mut inputs, &params, &handoff);
+        handoff.close();
+        let solved = solver
+            .join()
+            .map_err(|_| NodeError::Ros("the solver thread panicked".into()))?;
+        let ingest = received?;
+        let (stats, published, errors) = solved?;
+        summary.inputs_received = ingest.received;
+        summary.inputs_dropped = ingest.dropped;
+        summary.frames_solved = stats
+            .by_kind
+            .iter()
+            .map(|(k, v)| (k.to_string(), *v))
+            .collect();
+        summary.frames_unsolved = stats.unsolved;
+        summary.frames_skipped = stats.skipped;
+        summary.messages_published = published;
+        summary.publish_errors = errors;
+        Ok(())
+    });
+    node.stop_spinner();
+    drop(inputs);
+    drop(publishers);
+    drop(node);
+    let _ = spinner.join();
+    result?;
+    Ok(summary)
+}
+
+/// Takes every message waiting on every input, feeds [`Ingest`], offers the frames released.
+fn receive_loop(
+    inputs: &mut [Input],
+    params: &NodeParams,
+    handoff: &Handoff,
+) -> Result<IngestStats, NodeError> {
+    let mut poll = Poll::new().map_err(|source| NodeError::Io {
+        what: "creating the input poll".into(),
+        source,
+    })?;
+    for (i, input) in inputs.iter_mut().enumerate() {
+        poll.registry()
+            .register(&mut input.sub, Token(i), Interest::READABLE)
+            .map_err(|source| NodeError::Io {
+                what: format!("registering input {}", input.canonical),
+                source,
+            })?;
+    }
+    let mut events = Events::with_capacity(64);
+    let mut ingest = Ingest::new(params.sync_config());
+    let offer = |frames: Vec<SyncedFrame>, ingest: &Ingest| {
+        for synced in frames {
+            handoff.offer(Job {
+                synced,
+                ingest: ingest.stats(),
+            });
+        }
+    };
+    while !stop_requested() {
+        if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(20))) {
+            if e.kind() != std::io::ErrorKind::Interrupted {
+                return Err(NodeError::Io {
+                    what: "polling the inputs".into(),
+                    source: e,
+                });
+            }
+        }
+        // Readiness is edge-triggered and cheap to re-check: sweep every input.
+        for input in inputs.iter() {
+            loop {
+                match input.sub.take() {
+                    Ok(Some((raw, _info))) => {
+                        let now = now_ns();
+                        let frames = match input.kind.decode(&raw) {
+                            Ok(m) => ingest.push(&input.canonical, m, now),
+                            Err(e) => {
+                                ingest.refuse(&input.canonical, "decode_error", &e);
+                                Vec::new()
+                            }
+                        };
+                        offer(frames, &ingest);
+                    }
+                    Ok(None) => break,
+                    Err(e) => {
+                        ingest.refuse(&input.canonical, "decode_error", &format!("{e:?}"));
+                        break;
+                    }
+                }
+            }
+        }
+        let frames = ingest.poll(now_ns());
+        offer(frames, &ingest);
+    }
+    let frames = ingest.flush();
+    offer(frames, &ingest);
+    Ok(ingest.stats())
+}
+
+/// Solves the frames handed over and publishes their outputs.
+fn solver_loop(
+    model: &BodyModel,
+    params: &NodeParams,
+    handoff: &Handoff,
+    publishers: &BTreeMap<String, Publisher<RawCdr>>,
+) -> Result<(SolveStats, u64, u64), NodeError> {
+    let mut solve = Solve::new(model, params.sequence_options(), params.output_config())?;
+    let (mut published, mut errors) = (0u64, 0u64);
+    let mut warned: std::collections::BTreeSet<String> = Default::default();
+    while let Some((job, skipped)) = handoff.take() {
+        solve.add_skipped(skipped);
+        let out = solve.process(&job.synced, &job.ingest);
+        for Outgoing { topic, message } in &out.messages {
+            let Some(p) = publishers.get(topic) else {
+                if warned.insert(topic.clone()) {
+                    eprintln!("hsfm node: no publisher for output topic {topic}; not published");
+                }
+                errors += 1;
+                continue;
+            };
+            let sent = message
+                .encode()
+                .map_err(|e| format!("{e}"))
+                .and_then(|bytes| {
+                    RawCdr::from_message(&bytes)
+                        .ok_or_else(|| "encoder wrote no little-endian CDR header".to_string())
+                })
+                .and_then(|raw| p.publish(raw).map_err(|e| format!("{e:?}")));
+            match sent {
+                Ok(()) => published += 1,
+                Err(e) => {
+                    errors += 1;
+                    if warned.insert(format!("{topic}: {e}")) {
+                        eprintln!("hsfm node: publishing {topic}: {e}");
+                    }
+                }
+            }
+        }
+    }
+    Ok((solve.stats().clone(), published, errors))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observation::{CameraObservation, Frame, RgbImage};
+
+    fn synced(stamp: i64, pointmaps: bool, image: bool) -> SyncedFrame {
+        let pm = crate::observation::PairPointmap {
+            camera_i: "a".into(),
+            camera_j: "b".into(),
+            width: 1,
+            height: 1,
+            crop: [1.0, 1.0, 0.0, 0.0],
+            pts_i: vec![],
+            pts_j: vec![],
+            conf_i: vec![],
+            conf_j: vec![],
+        };
+        SyncedFrame {
+            frame: Frame {
+                stamp_ns: stamp,
+                cameras: vec![CameraObservation {
+                    camera_id: "a".into(),
+                    width: 4,
+                    height: 4,
+                    people: vec![],
+                    image: image.then(|| RgbImage {
+                        width: 1,
+                        height: 1,
+                        data: vec![1, 2, 3],
+                    }),
+                }],
+                pointmaps: if pointmaps { vec![pm] } else { vec![] },
+            },
+            missing_cameras: vec![],
+            pointmaps_stamp_ns: pointmaps.then_some(stamp),
+            complete: true,
+        }
+    }
+
+    fn job(stamp: i64, pointmaps: bool, image: bool) -> Job {
+        Job {
+            synced: synced(stamp, pointmaps, image),
+            ingest: IngestStats::default(),
+        }
+    }
+
+    #[test]
+    fn newest_frame_wins_and_keeps_the_skipped_scene() {
+        let h = Handoff::default();
+        h.offer(job(1, true, true));
+        h.offer(job(2, false, false));
+        h.offer(job(3, false, false));
+        let (j, skipped) = h.take().unwrap();
+        assert_eq!(skipped, 2);
+        assert_eq!(j.synced.frame.stamp_ns, 3);
+        assert_eq!(j.synced.frame.pointmaps.len(), 1, "pointmaps carried over");
+        assert_eq!(j.synced.pointmaps_stamp_ns, Some(1));
+        assert!(j.synced.frame.cameras[0].image.is_some(), "image carried over");
+        h.offer(job(4, false, false));
+        let (j, skipped) = h.take().unwrap();
+        assert_eq!((j.synced.frame.stamp_ns, skipped), (4, 0));
+        assert!(j.synced.frame.pointmaps.is_empty());
+        h.close();
+        assert!(h.take().is_none());
+    }
+
+    #[test]
+    fn a_waiting_solver_wakes_for_a_frame() {
+        use std::sync::Arc;
+        let h = Arc::new(Handoff::default());
+        let h2 = Arc::clone(&h);
+        let t = std::thread::spawn(move || h2.take().map(|(j, _)| j.synced.frame.stamp_ns));
+        std::thread::sleep(Duration::from_millis(30));
+        h.offer(job(7, false, false));
+        assert_eq!(t.join().unwrap(), Some(7));
+    }
+
+    #[test]
+    fn malformed_input_is_a_decode_error() {
+        let e = InputKind::Keypoints.decode(&RawCdr(vec![1, 2, 3])).unwrap_err();
+        assert!(e.to_string().contains("HumanObservations"), "{e}");
+        let e = InputKind::Pointmaps.decode(&RawCdr(vec![0xff; 64])).unwrap_err();
+        assert!(e.to_string().contains("PairPointmap"), "{e}");
+    }
+
+    #[test]
+    fn type_names_map_to_dds() {
+        assert_eq!(
+            message_type("hsfm_msgs/msg/HumanObservations").dds_msg_type(),
+            "hsfm_msgs::msg::dds_::HumanObservations_"
+        );
+        assert_eq!(
+            message_type("sensor_msgs/msg/PointCloud2").dds_msg_type(),
+            "sensor_msgs::msg::dds_::PointCloud2_"
+        );
+    }
+}
