@@ -329,6 +329,15 @@ impl InputKind {
         }
     }
 
+    /// Order of a frame's messages sent at the same instant: pointmaps, images, keypoints.
+    fn rank(self) -> u8 {
+        match self {
+            InputKind::Pointmaps => 0,
+            InputKind::Image => 1,
+            InputKind::Keypoints => 2,
+        }
+    }
+
     fn suffix(self) -> &'static str {
         match self {
             InputKind::Keypoints => "keypoints",
@@ -577,6 +586,7 @@ fn receive_loop(
             });
         }
     };
+    let mut batch: Vec<(i64, u8, usize, usize, RawCdr)> = Vec::new();
     while !stop_requested() {
         if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(20))) {
             if e.kind() != std::io::ErrorKind::Interrupted {
@@ -586,20 +596,20 @@ fn receive_loop(
                 });
             }
         }
-        // Readiness is edge-triggered and cheap to re-check: sweep every input.
-        for input in inputs.iter() {
+        // Readiness is edge-triggered and cheap to re-check: sweep every input, then hand the
+        // messages to the synchroniser in the order they were sent (source timestamps; ties:
+        // pointmaps, images, keypoints, as a bag logs a frame), not in the order of the sweep,
+        // so a frame's pointmaps sent before its last keypoints are not left to the next frame.
+        batch.clear();
+        for (k, input) in inputs.iter().enumerate() {
             loop {
                 match input.sub.take() {
-                    Ok(Some((raw, _info))) => {
-                        let now = now_ns();
-                        let frames = match input.kind.decode(&raw) {
-                            Ok(m) => ingest.push(&input.canonical, m, now),
-                            Err(e) => {
-                                ingest.refuse(&input.canonical, "decode_error", &e);
-                                Vec::new()
-                            }
-                        };
-                        offer(frames, &ingest);
+                    Ok(Some((raw, info))) => {
+                        let sent = info
+                            .source_timestamp()
+                            .map(|t| t.to_nanos())
+                            .unwrap_or_else(now_ns);
+                        batch.push((sent, input.kind.rank(), batch.len(), k, raw));
                     }
                     Ok(None) => break,
                     Err(e) => {
@@ -608,6 +618,18 @@ fn receive_loop(
                     }
                 }
             }
+        }
+        batch.sort_by_key(|(sent, rank, seq, _, _)| (*sent, *rank, *seq));
+        for (_, _, _, k, raw) in batch.drain(..) {
+            let input = &inputs[k];
+            let frames = match input.kind.decode(&raw) {
+                Ok(m) => ingest.push(&input.canonical, m, now_ns()),
+                Err(e) => {
+                    ingest.refuse(&input.canonical, "decode_error", &e);
+                    Vec::new()
+                }
+            };
+            offer(frames, &ingest);
         }
         let frames = ingest.poll(now_ns());
         offer(frames, &ingest);

@@ -1,0 +1,243 @@
+"""ROS 2 peer for tests/node_interop.rs: a real rclpy node (PyPI ROS 2 Kilted wheels, Fast DDS)
+looking at `hsfm node`.
+
+  rclpy_peer.py listen --node /hsfm --cameras cam0,cam1 [--timeout S] [--param NAME ...]
+
+1. subscribes (reliable, keep last 10) to /hsfm/cameras (PoseArray), /hsfm/points
+   (PointCloud2), /hsfm/<cam>/camera_info (CameraInfo), /hsfm/body_meshes (MarkerArray) and
+   /diagnostics (DiagnosticArray);
+2. waits until the node is in the graph and every one of those topics has a publisher, then
+   prints the line READY on stdout;
+3. reads the --param parameters through the node's parameter service;
+4. prints `DIAG <stamp_ns>` on stdout for every /diagnostics message;
+5. keeps receiving until its standard input closes (or a line `stop` arrives, or --timeout),
+   then prints one JSON object on stdout: what arrived per topic (counts, stamps, a digest of
+   the first and last message), the graph as rclpy sees it (nodes, topics and types, the
+   node's publishers), and the parameters read.
+
+Diagnostics go to stderr.
+"""
+
+import argparse
+import json
+import sys
+import threading
+import time
+
+import rclpy
+from rclpy.node import Node
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, DurabilityPolicy
+
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseArray
+from sensor_msgs.msg import CameraInfo, PointCloud2
+from visualization_msgs.msg import MarkerArray
+
+
+def log(*a):
+    print("rclpy_peer:", *a, file=sys.stderr, flush=True)
+
+
+def stamp_ns(header):
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+def digest(msg):
+    """A small JSON summary of a message."""
+    if isinstance(msg, PoseArray):
+        return {
+            "stamp_ns": stamp_ns(msg.header),
+            "frame_id": msg.header.frame_id,
+            "positions": [[p.position.x, p.position.y, p.position.z] for p in msg.poses],
+            "orientations": [
+                [p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w]
+                for p in msg.poses
+            ],
+        }
+    if isinstance(msg, PointCloud2):
+        return {
+            "stamp_ns": stamp_ns(msg.header),
+            "frame_id": msg.header.frame_id,
+            "width": msg.width,
+            "height": msg.height,
+            "point_step": msg.point_step,
+            "fields": [f.name for f in msg.fields],
+            "data_len": len(msg.data),
+        }
+    if isinstance(msg, CameraInfo):
+        return {
+            "stamp_ns": stamp_ns(msg.header),
+            "frame_id": msg.header.frame_id,
+            "width": msg.width,
+            "height": msg.height,
+            "k": list(msg.k),
+        }
+    if isinstance(msg, MarkerArray):
+        return {
+            "markers": [
+                {
+                    "id": m.id,
+                    "ns": m.ns,
+                    "type": m.type,
+                    "action": m.action,
+                    "frame_id": m.header.frame_id,
+                    "points": len(m.points),
+                }
+                for m in msg.markers
+            ]
+        }
+    if isinstance(msg, DiagnosticArray):
+        return {
+            "stamp_ns": stamp_ns(msg.header),
+            "status": [
+                {
+                    "name": s.name,
+                    "level": int.from_bytes(s.level, "little")
+                    if isinstance(s.level, bytes)
+                    else int(s.level),
+                    "message": s.message,
+                    "values": {kv.key: kv.value for kv in s.values},
+                }
+                for s in msg.status
+            ],
+        }
+    return {}
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    p = sub.add_parser("listen")
+    p.add_argument("--node", default="/hsfm")
+    p.add_argument("--cameras", required=True)
+    p.add_argument("--timeout", type=float, default=120.0)
+    p.add_argument("--param", action="append", default=[])
+    args = ap.parse_args()
+
+    cameras = [c for c in args.cameras.split(",") if c]
+    ns, _, name = args.node.rpartition("/")
+    ns = ns or "/"
+
+    rclpy.init()
+    node = Node("hsfm_test_peer")
+    qos = QoSProfile(
+        reliability=ReliabilityPolicy.RELIABLE,
+        history=HistoryPolicy.KEEP_LAST,
+        depth=10,
+        durability=DurabilityPolicy.VOLATILE,
+    )
+    streams = {
+        "/hsfm/cameras": PoseArray,
+        "/hsfm/points": PointCloud2,
+        "/hsfm/body_meshes": MarkerArray,
+        "/diagnostics": DiagnosticArray,
+    }
+    for c in cameras:
+        streams[f"/hsfm/{c}/camera_info"] = CameraInfo
+    received = {t: {"count": 0, "stamps": [], "first": None, "last": None} for t in streams}
+
+    def callback(topic):
+        def on(msg):
+            r = received[topic]
+            r["count"] += 1
+            d = digest(msg)
+            if "stamp_ns" in d:
+                r["stamps"].append(d["stamp_ns"])
+                if topic == "/diagnostics":
+                    print(f"DIAG {d['stamp_ns']}", flush=True)
+            if r["first"] is None:
+                r["first"] = d
+            r["last"] = d
+
+        return on
+
+    subs = [node.create_subscription(t, topic, callback(topic), qos) for topic, t in streams.items()]
+
+    stop = threading.Event()
+
+    def watch_stdin():
+        for line in sys.stdin:
+            if line.strip() == "stop":
+                break
+        stop.set()
+
+    threading.Thread(target=watch_stdin, daemon=True).start()
+
+    started = time.monotonic()
+
+    def expired():
+        return time.monotonic() - started > args.timeout
+
+    # 1. the node and every topic in the graph.
+    ready = False
+    while not stop.is_set() and not expired():
+        rclpy.spin_once(node, timeout_sec=0.05)
+        nodes = node.get_node_names_and_namespaces()
+        have_node = (name, ns) in nodes
+        missing = [t for t in streams if node.count_publishers(t) == 0]
+        if have_node and not missing:
+            ready = True
+            break
+    if ready:
+        log(f"graph ready after {time.monotonic() - started:.2f} s")
+        print("READY", flush=True)
+    else:
+        log("graph not ready before timeout or stop")
+
+    # 2. parameters through the parameter service.
+    params = {}
+    param_error = None
+    if args.param and ready:
+        client = AsyncParameterClient(node, args.node)
+        if not client.wait_for_services(timeout_sec=10.0):
+            param_error = "parameter services not available within 10 s"
+        else:
+            future = client.get_parameters(args.param)
+            rclpy.spin_until_future_complete(node, future, timeout_sec=10.0)
+            if not future.done():
+                param_error = "get_parameters did not answer within 10 s"
+            else:
+                result = future.result()
+                from rclpy.parameter import parameter_value_to_python
+
+                for pname, value in zip(args.param, result.values):
+                    params[pname] = {
+                        "type": int(value.type),
+                        "value": parameter_value_to_python(value),
+                    }
+        listed = client.list_parameters([], 10)
+        rclpy.spin_until_future_complete(node, listed, timeout_sec=10.0)
+        if listed.done():
+            params["__list__"] = sorted(listed.result().result.names)
+
+    # 3. keep receiving until told to stop.
+    while not stop.is_set() and not expired():
+        rclpy.spin_once(node, timeout_sec=0.05)
+
+    topics = {t: types for t, types in node.get_topic_names_and_types()}
+    try:
+        by_node = {
+            t: types for t, types in node.get_publisher_names_and_types_by_node(name, ns)
+        }
+    except Exception as e:  # noqa: BLE001 - reported to the test
+        by_node = {"__error__": [str(e)]}
+    out = {
+        "ready": ready,
+        "timed_out": expired(),
+        "received": received,
+        "nodes": [[n, s] for n, s in node.get_node_names_and_namespaces()],
+        "topics": topics,
+        "publishers_by_node": by_node,
+        "params": params,
+        "param_error": param_error,
+    }
+    print(json.dumps(out), flush=True)
+    for s in subs:
+        node.destroy_subscription(s)
+    node.destroy_node()
+    rclpy.shutdown()
+
+
+if __name__ == "__main__":
+    main()
