@@ -48,7 +48,14 @@ fn version_prints_the_crate_version() {
 fn unbuilt_subcommands_exit_3_and_say_so() {
     let cases: &[&[&str]] = &[
         &["demo"],
-        &["node", "--ros-args", "-p", "world_frame:=w"],
+        &[
+            "node",
+            "--ros-args",
+            "-p",
+            "cameras:=[cam0]",
+            "-p",
+            "pointmaps.transport:=iceoryx2",
+        ],
         &["feed", "in.mcap", "--transport", "iceoryx2"],
     ];
     for args in cases {
@@ -67,6 +74,45 @@ fn unbuilt_subcommands_exit_3_and_say_so() {
     }
     // Nothing was written.
     assert!(!std::path::Path::new("in.mcap").exists());
+}
+
+#[test]
+fn node_and_feed_refuse_bad_parameters_before_touching_the_network() {
+    // Each fails before a DDS participant exists (no traffic), exit 1, naming what is wrong.
+    let cases: &[(&[&str], &[&str])] = &[
+        (
+            &["node", "--ros-args", "-p", "world_frame:=w"],
+            &["cameras", "-p cameras:="],
+        ),
+        (
+            &[
+                "node",
+                "--ros-args",
+                "-p",
+                "cameras:=[cam0]",
+                "-p",
+                "sync.policy:=fuzzy",
+            ],
+            &["sync.policy", "fuzzy", "exact, approximate"],
+        ),
+        (
+            &["node", "--ros-args", "--params-file", "/nonexistent/p.yaml"],
+            &["/nonexistent/p.yaml"],
+        ),
+        (&["node", "stray"], &["stray", "--ros-args"]),
+        (
+            &["feed", "/nonexistent/in.mcap", "--transport", "dds"],
+            &["/nonexistent/in.mcap"],
+        ),
+    ];
+    for (args, needles) in cases {
+        let out = hsfm(args);
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "hsfm {args:?}: {err}");
+        for n in *needles {
+            assert!(err.contains(n), "hsfm {args:?}: `{err}` lacks `{n}`");
+        }
+    }
 }
 
 #[test]

@@ -61,7 +61,10 @@ fn enter_private_netns(test: &str) -> bool {
         .env(INSIDE, "1")
         .status()
         .expect("run the test inside unshare -n");
-    assert!(status.success(), "the test inside the private network namespace failed ({status})");
+    assert!(
+        status.success(),
+        "the test inside the private network namespace failed ({status})"
+    );
     false
 }
 
@@ -119,11 +122,13 @@ fn spawn(name: &'static str, cmd: &mut Command, stdin: bool, stdout: bool) -> Pr
     let stderr = scratch(&format!("{name}.stderr"));
     let file = std::fs::File::create(&stderr).expect("stderr file");
     cmd.stdin(if stdin { Stdio::piped() } else { Stdio::null() })
-        .stdout(if stdout { Stdio::piped() } else { Stdio::null() })
+        .stdout(if stdout {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        })
         .stderr(file);
-    let child = cmd
-        .spawn()
-        .unwrap_or_else(|e| panic!("start {name}: {e}"));
+    let child = cmd.spawn().unwrap_or_else(|e| panic!("start {name}: {e}"));
     Proc {
         name,
         child,
@@ -301,7 +306,10 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
         let left = deadline.saturating_duration_since(Instant::now());
         match rx.recv_timeout(left) {
             Ok(line) => {
-                if let Some(s) = line.strip_prefix("DIAG ").and_then(|s| s.parse::<i64>().ok()) {
+                if let Some(s) = line
+                    .strip_prefix("DIAG ")
+                    .and_then(|s| s.parse::<i64>().ok())
+                {
                     diag_stamps.push(s);
                 }
             }
@@ -319,15 +327,24 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
         let _ = stdin.write_all(b"stop\n");
     }
     let json = loop {
-        let line = rx.recv_timeout(Duration::from_secs(60)).unwrap_or_else(|e| {
-            panic!("no JSON from the rclpy peer ({e}){}", report(&[&node, &peer]))
-        });
+        let line = rx
+            .recv_timeout(Duration::from_secs(60))
+            .unwrap_or_else(|e| {
+                panic!(
+                    "no JSON from the rclpy peer ({e}){}",
+                    report(&[&node, &peer])
+                )
+            });
         if !line.starts_with("DIAG ") {
             break line;
         }
     };
-    let seen: Value = serde_json::from_str(&json)
-        .unwrap_or_else(|e| panic!("peer output is not JSON ({e}): {json}{}", report(&[&node, &peer])));
+    let seen: Value = serde_json::from_str(&json).unwrap_or_else(|e| {
+        panic!(
+            "peer output is not JSON ({e}): {json}{}",
+            report(&[&node, &peer])
+        )
+    });
 
     // SIGTERM: the node shuts down cleanly and prints its summary.
     let pid = node.child.id().to_string();
@@ -340,7 +357,10 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
         "hsfm node did not exit 0 on SIGTERM within 20 s ({status:?}){}",
         report(&[&node])
     );
-    assert!(node_text.contains("solved"), "no summary on stderr: {node_text}");
+    assert!(
+        node_text.contains("solved"),
+        "no summary on stderr: {node_text}"
+    );
 
     let ctx = || format!("\npeer saw: {seen:#}{}", report(&[&node, &peer]));
     assert_eq!(seen["ready"], true, "{}", ctx());
@@ -355,13 +375,19 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
         ("/tf".into(), "tf2_msgs/msg/TFMessage"),
         ("/hsfm/cameras".into(), "geometry_msgs/msg/PoseArray"),
         ("/hsfm/points".into(), "sensor_msgs/msg/PointCloud2"),
-        ("/hsfm/body_meshes".into(), "visualization_msgs/msg/MarkerArray"),
+        (
+            "/hsfm/body_meshes".into(),
+            "visualization_msgs/msg/MarkerArray",
+        ),
         ("/hsfm/bodies".into(), "hsfm_msgs/msg/SmplxBodies"),
         ("/hsfm/rig".into(), "hsfm_msgs/msg/RigEstimate"),
         ("/diagnostics".into(), "diagnostic_msgs/msg/DiagnosticArray"),
     ];
     for c in cameras {
-        expect.push((format!("/hsfm/{c}/camera_info"), "sensor_msgs/msg/CameraInfo"));
+        expect.push((
+            format!("/hsfm/{c}/camera_info"),
+            "sensor_msgs/msg/CameraInfo",
+        ));
     }
     for (topic, ty) in &expect {
         for key in ["topics", "publishers_by_node"] {
@@ -392,17 +418,33 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
 
     // Parameters through the parameter service.
     assert_eq!(seen["param_error"], Value::Null, "{}", ctx());
-    assert_eq!(seen["params"]["world_frame"]["value"], "interop_world", "{}", ctx());
+    assert_eq!(
+        seen["params"]["world_frame"]["value"],
+        "interop_world",
+        "{}",
+        ctx()
+    );
     assert_eq!(
         seen["params"]["cameras"]["value"],
         serde_json::json!(cameras),
         "{}",
         ctx()
     );
-    assert_eq!(seen["params"]["sync.camera_timeout_s"]["value"], 0.5, "{}", ctx());
-    let listed = seen["params"]["__list__"].as_array().cloned().unwrap_or_default();
+    assert_eq!(
+        seen["params"]["sync.camera_timeout_s"]["value"],
+        0.5,
+        "{}",
+        ctx()
+    );
+    let listed = seen["params"]["__list__"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
     for p in ["sync.policy", "qos.inputs", "publish.tf", "cloud.stride"] {
-        assert!(listed.iter().any(|x| x == p), "ros2 param list lacks {p}: {listed:?}");
+        assert!(
+            listed.iter().any(|x| x == p),
+            "ros2 param list lacks {p}: {listed:?}"
+        );
     }
 
     // The streams.
@@ -420,7 +462,12 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     let poses = &rx_of("/hsfm/cameras");
     let first = &poses["first"];
     assert_eq!(first["frame_id"], "interop_world", "{}", ctx());
-    assert_eq!(first["positions"].as_array().map(Vec::len), Some(4), "{}", ctx());
+    assert_eq!(
+        first["positions"].as_array().map(Vec::len),
+        Some(4),
+        "{}",
+        ctx()
+    );
     let stamps: Vec<i64> = poses["stamps"]
         .as_array()
         .expect("stamps")
@@ -431,19 +478,36 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
         stamps.iter().all(|s| frame_stamps.contains(s)),
         "PoseArray stamps {stamps:?} are not the bag's frame stamps {frame_stamps:?}"
     );
-    assert!(stamps.windows(2).all(|w| w[0] < w[1]), "stamps in order: {stamps:?}");
+    assert!(
+        stamps.windows(2).all(|w| w[0] < w[1]),
+        "stamps in order: {stamps:?}"
+    );
     let cloud = &rx_of("/hsfm/points")["first"];
     assert!(cloud["width"].as_u64().unwrap_or(0) > 50, "cloud: {cloud}");
-    assert_eq!(cloud["fields"], serde_json::json!(["x", "y", "z", "rgb"]), "cloud: {cloud}");
+    assert_eq!(
+        cloud["fields"],
+        serde_json::json!(["x", "y", "z", "rgb"]),
+        "cloud: {cloud}"
+    );
     assert_eq!(cloud["frame_id"], "interop_world");
     let info = &rx_of("/hsfm/cam0/camera_info")["first"];
-    assert_eq!(info["frame_id"], "cam0_optical_frame", "camera info: {info}");
-    assert!(info["k"][0].as_f64().unwrap_or(0.0) > 0.0, "camera info: {info}");
+    assert_eq!(
+        info["frame_id"], "cam0_optical_frame",
+        "camera info: {info}"
+    );
+    assert!(
+        info["k"][0].as_f64().unwrap_or(0.0) > 0.0,
+        "camera info: {info}"
+    );
     let markers = rx_of("/hsfm/body_meshes")["first"]["markers"]
         .as_array()
         .cloned()
         .unwrap_or_default();
-    assert_eq!(markers.len(), rec.people, "one mesh per person: {markers:?}");
+    assert_eq!(
+        markers.len(),
+        rec.people,
+        "one mesh per person: {markers:?}"
+    );
     assert!(
         markers
             .iter()

@@ -83,7 +83,11 @@ impl std::fmt::Display for FeedSummary {
             self.published.len(),
             self.played_s,
             self.waited_s,
-            if self.interrupted { ", interrupted" } else { "" }
+            if self.interrupted {
+                ", interrupted"
+            } else {
+                ""
+            }
         )?;
         if !self.unmatched_topics.is_empty() {
             writeln!(f, "no subscriber: {}", self.unmatched_topics.join(", "))?;
@@ -122,10 +126,9 @@ fn type_of(topic: &InputTopic) -> &'static str {
 /// Plays `input`'s input topics over DDS.
 pub fn feed_dds(input: &Path, options: &FeedOptions) -> Result<FeedSummary, NodeError> {
     if !(options.rate > 0.0 && options.rate.is_finite()) {
-        return Err(NodeError::Params(super::params::ParamError::Usage(format!(
-            "--rate {}: expected a positive number",
-            options.rate
-        ))));
+        return Err(NodeError::Params(super::params::ParamError::Usage(
+            format!("--rate {}: expected a positive number", options.rate),
+        )));
     }
     install_signal_handlers()?;
     let mut reader = BagReader::open(input)?;
@@ -140,9 +143,9 @@ pub fn feed_dds(input: &Path, options: &FeedOptions) -> Result<FeedSummary, Node
         .map_err(|e| ros_err("feeder node", e))?;
     let mut publishers: BTreeMap<String, Publisher<RawCdr>> = BTreeMap::new();
     let create = |node: &mut ros2_client::Node,
-                      publishers: &mut BTreeMap<String, Publisher<RawCdr>>,
-                      topic: &str,
-                      kind: &InputTopic|
+                  publishers: &mut BTreeMap<String, Publisher<RawCdr>>,
+                  topic: &str,
+                  kind: &InputTopic|
      -> Result<(), NodeError> {
         if publishers.contains_key(topic) {
             return Ok(());
@@ -212,8 +215,9 @@ pub fn feed_dds(input: &Path, options: &FeedOptions) -> Result<FeedSummary, Node
             continue;
         }
         let first = *first_log.get_or_insert(msg.log_time);
-        let due =
-            Duration::from_secs_f64(msg.log_time.saturating_sub(first) as f64 * 1e-9 / options.rate);
+        let due = Duration::from_secs_f64(
+            msg.log_time.saturating_sub(first) as f64 * 1e-9 / options.rate,
+        );
         while let Some(wait) = due.checked_sub(play_start.elapsed()) {
             if stop_requested() {
                 break;

@@ -54,7 +54,9 @@ use crate::msgs::{self, RosMessage};
 use crate::pipeline::{
     Ingest, IngestStats, InputMessage, Outgoing, OutputError, Solve, SolveStats, SyncedFrame,
 };
-use params::{NodeParams, ParamError, ParamValue, PointmapTransport, QosChoice, RosArgs, SolverMode};
+use params::{
+    NodeParams, ParamError, ParamValue, PointmapTransport, QosChoice, RosArgs, SolverMode,
+};
 use raw::RawCdr;
 
 /// Errors that stop the node or the feeder (faults in the data never do: they are counted and
@@ -129,9 +131,14 @@ pub fn stop_requested() -> bool {
 /// The DDS participant for `ROS_DOMAIN_ID` (0 when unset).
 pub fn context() -> Result<Context, NodeError> {
     let domain = match std::env::var("ROS_DOMAIN_ID") {
-        Ok(s) if !s.trim().is_empty() => s.trim().parse::<u16>().ok().filter(|d| *d <= 232).ok_or_else(|| {
-            NodeError::Ros(format!("ROS_DOMAIN_ID={s}: expected an integer 0..=232"))
-        })?,
+        Ok(s) if !s.trim().is_empty() => s
+            .trim()
+            .parse::<u16>()
+            .ok()
+            .filter(|d| *d <= 232)
+            .ok_or_else(|| {
+                NodeError::Ros(format!("ROS_DOMAIN_ID={s}: expected an integer 0..=232"))
+            })?,
         _ => 0,
     };
     Context::with_options(ContextOptions::new().domain_id(domain))
@@ -396,7 +403,11 @@ impl std::fmt::Display for NodeSummary {
         writeln!(f, "dropped   {}", join(&self.inputs_dropped))?;
         writeln!(f, "solved    {}", join(&self.frames_solved))?;
         writeln!(f, "unsolved  {}", join(&self.frames_unsolved))?;
-        writeln!(f, "skipped   {} frames (solver behind; newest won)", self.frames_skipped)?;
+        writeln!(
+            f,
+            "skipped   {} frames (solver behind; newest won)",
+            self.frames_skipped
+        )?;
         writeln!(
             f,
             "published {} messages, {} publish errors",
@@ -476,9 +487,17 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
     let mut inputs = Vec::new();
     for cam in &params.cameras {
         for (kind, template, qos) in [
-            (InputKind::Keypoints, &params.keypoints_topic, params.qos_inputs),
+            (
+                InputKind::Keypoints,
+                &params.keypoints_topic,
+                params.qos_inputs,
+            ),
             (InputKind::Image, &params.image_topic, params.qos_inputs),
-            (InputKind::Pointmaps, &params.pointmaps_topic, params.qos_pointmaps),
+            (
+                InputKind::Pointmaps,
+                &params.pointmaps_topic,
+                params.qos_pointmaps,
+            ),
         ] {
             let topic = ros_args.resolve_topic(&NodeParams::input_topic(template, cam))?;
             let sub = raw_subscription(&mut node, &topic, kind.type_name(), &qos_profile(qos, 10))?;
@@ -524,7 +543,9 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
     let result = std::thread::scope(|scope| -> Result<(), NodeError> {
         let solver = std::thread::Builder::new()
             .name("hsfm-solver".into())
-            .spawn_scoped(scope, || solver_loop(&model, &params, &handoff, &publishers))
+            .spawn_scoped(scope, || {
+                solver_loop(&model, &params, &handoff, &publishers)
+            })
             .map_err(|source| NodeError::Io {
                 what: "starting the solver thread".into(),
                 source,
@@ -739,7 +760,10 @@ mod tests {
         assert_eq!(j.synced.frame.stamp_ns, 3);
         assert_eq!(j.synced.frame.pointmaps.len(), 1, "pointmaps carried over");
         assert_eq!(j.synced.pointmaps_stamp_ns, Some(1));
-        assert!(j.synced.frame.cameras[0].image.is_some(), "image carried over");
+        assert!(
+            j.synced.frame.cameras[0].image.is_some(),
+            "image carried over"
+        );
         h.offer(job(4, false, false));
         let (j, skipped) = h.take().unwrap();
         assert_eq!((j.synced.frame.stamp_ns, skipped), (4, 0));
@@ -761,9 +785,13 @@ mod tests {
 
     #[test]
     fn malformed_input_is_a_decode_error() {
-        let e = InputKind::Keypoints.decode(&RawCdr(vec![1, 2, 3])).unwrap_err();
+        let e = InputKind::Keypoints
+            .decode(&RawCdr(vec![1, 2, 3]))
+            .unwrap_err();
         assert!(e.to_string().contains("HumanObservations"), "{e}");
-        let e = InputKind::Pointmaps.decode(&RawCdr(vec![0xff; 64])).unwrap_err();
+        let e = InputKind::Pointmaps
+            .decode(&RawCdr(vec![0xff; 64]))
+            .unwrap_err();
         assert!(e.to_string().contains("PairPointmap"), "{e}");
     }
 

@@ -201,11 +201,9 @@ impl fmt::Display for ParamValue {
             ParamValue::BoolArray(v) => list(v),
             ParamValue::IntegerArray(v) => list(v),
             ParamValue::DoubleArray(v) => list(v),
-            ParamValue::StringArray(v) => list(
-                &v.iter()
-                    .map(|s| format!("{s:?}"))
-                    .collect::<Vec<String>>(),
-            ),
+            ParamValue::StringArray(v) => {
+                list(&v.iter().map(|s| format!("{s:?}")).collect::<Vec<String>>())
+            }
         };
         write!(f, "{text} ({})", self.type_name())
     }
@@ -332,9 +330,9 @@ impl RosArgs {
                 | "--disable-external-lib-logs" => {}
                 other => {
                     return usage(format!(
-                        "unknown ROS argument `{other}` (known: --params-file FILE, -p NAME:=VALUE, \
+                    "unknown ROS argument `{other}` (known: --params-file FILE, -p NAME:=VALUE, \
                          -r FROM:=TO, --log-level LEVEL, --)"
-                    ))
+                ))
                 }
             }
         }
@@ -419,7 +417,10 @@ impl RosArgs {
             }
             if resolve_name(&r.from, &ns, &node).as_deref() == Some(resolved.as_str()) {
                 out = resolve_name(&r.to, &ns, &node).ok_or_else(|| {
-                    ParamError::Usage(format!("-r {}:={}: `{}` is not a topic name", r.from, r.to, r.to))
+                    ParamError::Usage(format!(
+                        "-r {}:={}: `{}` is not a topic name",
+                        r.from, r.to, r.to
+                    ))
                 })?;
             }
         }
@@ -443,7 +444,13 @@ fn valid_name_tokens(s: &str) -> bool {
 /// Resolves `name` in namespace `ns` (`/` or `/a/b`) of node `node`: `/x` stays, `~/x` is
 /// `ns/node/x`, `x` is `ns/x`. `None` for an invalid name.
 pub fn resolve_name(name: &str, ns: &str, node: &str) -> Option<String> {
-    let base = |ns: &str| if ns == "/" { String::new() } else { ns.to_string() };
+    let base = |ns: &str| {
+        if ns == "/" {
+            String::new()
+        } else {
+            ns.to_string()
+        }
+    };
     let full = if let Some(rest) = name.strip_prefix("~/") {
         format!("{}/{node}/{rest}", base(ns))
     } else if name.starts_with('/') {
@@ -779,33 +786,121 @@ impl Kind {
 
 /// Every parameter: name, kind, what it sets.
 const SPECS: &[(&str, Kind, &str)] = &[
-    ("cameras", Kind::Cameras, "the rig's camera ids, rig order; the first is the reference camera"),
-    ("topics.keypoints", Kind::Topic, "keypoints input topic per camera ({camera} = id)"),
+    (
+        "cameras",
+        Kind::Cameras,
+        "the rig's camera ids, rig order; the first is the reference camera",
+    ),
+    (
+        "topics.keypoints",
+        Kind::Topic,
+        "keypoints input topic per camera ({camera} = id)",
+    ),
     ("topics.image", Kind::Topic, "image input topic per camera"),
-    ("topics.pointmaps", Kind::Topic, "pointmaps input topic per camera (pairs whose first view is the camera)"),
-    ("topics.output_prefix", Kind::Topic, "prefix of the hsfm output topics"),
-    ("world_frame", Kind::String, "frame_id of every world-frame output"),
-    ("body_model", Kind::String, "SMPL-X-layout .npz body model; empty: the built-in open body"),
-    ("solver.mode", Kind::Choice(&["fast", "reference"]), "solver mode"),
-    ("solver.retire_after", Kind::Int(1), "a person unseen for this many solved timestamps is retired"),
-    ("solver.keypoints_iterations", Kind::Int(1), "LM iterations of a keypoints-only timestamp"),
-    ("sync.policy", Kind::Choice(&["exact", "approximate"]), "stamp matching across cameras"),
-    ("sync.slop_s", Kind::Double(0.0, false), "approximate policy: stamps this close join one frame"),
-    ("sync.camera_timeout_s", Kind::Double(0.0, true), "a frame is solved this long after its first message even with cameras missing"),
-    ("sync.pointmap_timeout_s", Kind::Double(0.0, true), "a pointmap group is used this long after its first pair even if incomplete"),
+    (
+        "topics.pointmaps",
+        Kind::Topic,
+        "pointmaps input topic per camera (pairs whose first view is the camera)",
+    ),
+    (
+        "topics.output_prefix",
+        Kind::Topic,
+        "prefix of the hsfm output topics",
+    ),
+    (
+        "world_frame",
+        Kind::String,
+        "frame_id of every world-frame output",
+    ),
+    (
+        "body_model",
+        Kind::String,
+        "SMPL-X-layout .npz body model; empty: the built-in open body",
+    ),
+    (
+        "solver.mode",
+        Kind::Choice(&["fast", "reference"]),
+        "solver mode",
+    ),
+    (
+        "solver.retire_after",
+        Kind::Int(1),
+        "a person unseen for this many solved timestamps is retired",
+    ),
+    (
+        "solver.keypoints_iterations",
+        Kind::Int(1),
+        "LM iterations of a keypoints-only timestamp",
+    ),
+    (
+        "sync.policy",
+        Kind::Choice(&["exact", "approximate"]),
+        "stamp matching across cameras",
+    ),
+    (
+        "sync.slop_s",
+        Kind::Double(0.0, false),
+        "approximate policy: stamps this close join one frame",
+    ),
+    (
+        "sync.camera_timeout_s",
+        Kind::Double(0.0, true),
+        "a frame is solved this long after its first message even with cameras missing",
+    ),
+    (
+        "sync.pointmap_timeout_s",
+        Kind::Double(0.0, true),
+        "a pointmap group is used this long after its first pair even if incomplete",
+    ),
     ("sync.queue_size", Kind::Int(1), "frames waiting at most"),
-    ("sync.require_images", Kind::Bool, "a frame also waits for every camera's image"),
-    ("pointmaps.transport", Kind::Choice(&["dds", "iceoryx2"]), "how pointmaps arrive"),
-    ("qos.inputs", Kind::Choice(&["sensor_data", "reliable"]), "QoS of the keypoints and image subscriptions"),
-    ("qos.pointmaps", Kind::Choice(&["sensor_data", "reliable"]), "QoS of the pointmaps subscriptions"),
-    ("qos.outputs", Kind::Choice(&["reliable", "sensor_data"]), "QoS of the output publishers (/hsfm rig estimate: always reliable, transient local)"),
+    (
+        "sync.require_images",
+        Kind::Bool,
+        "a frame also waits for every camera's image",
+    ),
+    (
+        "pointmaps.transport",
+        Kind::Choice(&["dds", "iceoryx2"]),
+        "how pointmaps arrive",
+    ),
+    (
+        "qos.inputs",
+        Kind::Choice(&["sensor_data", "reliable"]),
+        "QoS of the keypoints and image subscriptions",
+    ),
+    (
+        "qos.pointmaps",
+        Kind::Choice(&["sensor_data", "reliable"]),
+        "QoS of the pointmaps subscriptions",
+    ),
+    (
+        "qos.outputs",
+        Kind::Choice(&["reliable", "sensor_data"]),
+        "QoS of the output publishers (/hsfm rig estimate: always reliable, transient local)",
+    ),
     ("publish.tf", Kind::Bool, "publish /tf"),
     ("publish.cloud", Kind::Bool, "publish the point cloud"),
     ("publish.meshes", Kind::Bool, "publish the body meshes"),
-    ("cloud.stride", Kind::Int(1), "every this-many-th pointmap pixel and row goes into the cloud"),
-    ("cloud.min_confidence", Kind::Double(0.0, false), "pixels below this DUSt3R confidence are left out of the cloud"),
-    ("mesh.cell_m", Kind::Double(0.0, false), "mesh decimation grid, metres; 0 keeps the full mesh"),
-    ("use_sim_time", Kind::Bool, "ROS 2's own; the node runs on the receive clock"),
+    (
+        "cloud.stride",
+        Kind::Int(1),
+        "every this-many-th pointmap pixel and row goes into the cloud",
+    ),
+    (
+        "cloud.min_confidence",
+        Kind::Double(0.0, false),
+        "pixels below this DUSt3R confidence are left out of the cloud",
+    ),
+    (
+        "mesh.cell_m",
+        Kind::Double(0.0, false),
+        "mesh decimation grid, metres; 0 keeps the full mesh",
+    ),
+    (
+        "use_sim_time",
+        Kind::Bool,
+        "ROS 2's own; the node runs on the receive clock",
+    ),
 ];
 
 /// Parameter names and what they set, for documentation and errors.
@@ -1009,7 +1104,8 @@ impl NodeParams {
                 origin: "parameters".into(),
                 name: "cameras".into(),
                 value: ParamValue::StringArray(Vec::new()).to_string(),
-                expected: Kind::Cameras.expected() + " (set it in a parameter file or with \
+                expected: Kind::Cameras.expected()
+                    + " (set it in a parameter file or with \
                                                       -p cameras:=[cam0,cam1,cam2,cam3])",
             });
         }
@@ -1043,7 +1139,11 @@ impl NodeParams {
                     }),
                     "solver.retire_after" => i(self.retire_after),
                     "solver.keypoints_iterations" => i(self.keypoints_iterations),
-                    "sync.policy" => s(if self.approximate { "approximate" } else { "exact" }),
+                    "sync.policy" => s(if self.approximate {
+                        "approximate"
+                    } else {
+                        "exact"
+                    }),
                     "sync.slop_s" => ParamValue::Double(self.slop_s),
                     "sync.camera_timeout_s" => ParamValue::Double(self.camera_timeout_s),
                     "sync.pointmap_timeout_s" => ParamValue::Double(self.pointmap_timeout_s),
@@ -1137,12 +1237,18 @@ mod tests {
         );
         assert_eq!(ParamValue::parse_cli("0.5"), Some(ParamValue::Double(0.5)));
         assert_eq!(ParamValue::parse_cli("3"), Some(ParamValue::Integer(3)));
-        assert_eq!(ParamValue::parse_cli("false"), Some(ParamValue::Bool(false)));
+        assert_eq!(
+            ParamValue::parse_cli("false"),
+            Some(ParamValue::Bool(false))
+        );
         assert_eq!(
             ParamValue::parse_cli("map"),
             Some(ParamValue::String("map".into()))
         );
-        assert_eq!(ParamValue::parse_cli(""), Some(ParamValue::String("".into())));
+        assert_eq!(
+            ParamValue::parse_cli(""),
+            Some(ParamValue::String("".into()))
+        );
         assert_eq!(
             ParamValue::parse_cli("[1, 2.5]"),
             Some(ParamValue::DoubleArray(vec![1.0, 2.5]))
@@ -1159,7 +1265,10 @@ mod tests {
              --log-level info -- --ros-args -p publish.tf:=false",
         ))
         .unwrap();
-        assert_eq!(a.params_files, [PathBuf::from("a.yaml"), PathBuf::from("b.yaml")]);
+        assert_eq!(
+            a.params_files,
+            [PathBuf::from("a.yaml"), PathBuf::from("b.yaml")]
+        );
         assert_eq!(
             a.overrides,
             [
@@ -1206,10 +1315,19 @@ mod tests {
 
     #[test]
     fn topics_resolve_in_the_namespace_and_remap() {
-        assert_eq!(resolve_name("cam0/keypoints", "/", "hsfm").unwrap(), "/cam0/keypoints");
-        assert_eq!(resolve_name("cam0/keypoints", "/rig", "hsfm").unwrap(), "/rig/cam0/keypoints");
+        assert_eq!(
+            resolve_name("cam0/keypoints", "/", "hsfm").unwrap(),
+            "/cam0/keypoints"
+        );
+        assert_eq!(
+            resolve_name("cam0/keypoints", "/rig", "hsfm").unwrap(),
+            "/rig/cam0/keypoints"
+        );
         assert_eq!(resolve_name("/tf", "/rig", "hsfm").unwrap(), "/tf");
-        assert_eq!(resolve_name("~/state", "/rig", "hsfm").unwrap(), "/rig/hsfm/state");
+        assert_eq!(
+            resolve_name("~/state", "/rig", "hsfm").unwrap(),
+            "/rig/hsfm/state"
+        );
         assert_eq!(resolve_name("a//b", "/", "hsfm"), None);
         assert_eq!(resolve_name("a/", "/", "hsfm"), None);
         assert_eq!(resolve_name("9a", "/", "hsfm"), None);
@@ -1236,7 +1354,10 @@ hsfm:
 ";
         let a = parse_params_yaml(text, "t.yaml", "/hsfm").unwrap();
         let names: Vec<&str> = a.iter().map(|x| x.name.as_str()).collect();
-        assert_eq!(names, ["cameras", "sync.policy", "sync.slop_s", "cloud.stride"]);
+        assert_eq!(
+            names,
+            ["cameras", "sync.policy", "sync.slop_s", "cloud.stride"]
+        );
         let p = NodeParams::from_assignments(&a).unwrap();
         assert_eq!(p.cameras, ["cam0", "cam1"]);
         assert!(p.approximate);
@@ -1244,7 +1365,9 @@ hsfm:
         assert_eq!(p.cloud_stride, 4);
         assert_eq!(
             p.sync_config().policy,
-            SyncPolicy::Approximate { slop_ns: 10_000_000 }
+            SyncPolicy::Approximate {
+                slop_ns: 10_000_000
+            }
         );
     }
 
@@ -1324,7 +1447,10 @@ other_node:
         let p = a.node_params().unwrap();
         assert_eq!(p.world_frame, "cli_last");
         assert_eq!(p.cloud_stride, 5, "the later file wins");
-        assert_eq!(p.mesh_cell_m, 0.2, "a later file's wildcard beats an earlier file");
+        assert_eq!(
+            p.mesh_cell_m, 0.2,
+            "a later file's wildcard beats an earlier file"
+        );
         // Within one file the section naming the node beats the wildcard.
         let t = "hsfm:\n  ros__parameters:\n    cloud: {stride: 9}\n/**:\n  ros__parameters:\n    cloud: {stride: 4}\n";
         let p = NodeParams::from_assignments(&parse_params_yaml(t, "t", "/hsfm").unwrap()).unwrap();
@@ -1335,19 +1461,71 @@ other_node:
     #[test]
     fn bad_values_name_the_parameter_value_and_what_is_allowed() {
         let cases: &[(&str, ParamValue, &[&str])] = &[
-            ("sync.policy", ParamValue::String("fuzzy".into()), &["sync.policy", "fuzzy", "exact, approximate"]),
-            ("cloud.stride", ParamValue::String("two".into()), &["cloud.stride", "two", "(string)", "integer >= 1"]),
-            ("cloud.stride", ParamValue::Integer(0), &["cloud.stride", "0 (integer)", ">= 1"]),
-            ("sync.camera_timeout_s", ParamValue::Double(0.0), &["camera_timeout_s", "> 0"]),
-            ("sync.slop_s", ParamValue::Double(f64::NAN), &["slop_s", "finite"]),
-            ("publish.tf", ParamValue::Integer(1), &["publish.tf", "bool"]),
-            ("cameras", ParamValue::String("cam0".into()), &["cameras", "string array"]),
-            ("cameras", ParamValue::StringArray(vec!["a".into(), "a".into()]), &["cameras", "distinct"]),
-            ("cameras", ParamValue::StringArray(vec!["bad id".into()]), &["cameras", "bad id"]),
-            ("topics.keypoints", ParamValue::String("a//b".into()), &["topics.keypoints", "topic name"]),
-            ("qos.inputs", ParamValue::String("fast".into()), &["qos.inputs", "sensor_data, reliable"]),
-            ("pointmaps.transport", ParamValue::String("zenoh".into()), &["dds, iceoryx2"]),
-            ("solver.mode", ParamValue::Bool(true), &["solver.mode", "true (bool)", "fast, reference"]),
+            (
+                "sync.policy",
+                ParamValue::String("fuzzy".into()),
+                &["sync.policy", "fuzzy", "exact, approximate"],
+            ),
+            (
+                "cloud.stride",
+                ParamValue::String("two".into()),
+                &["cloud.stride", "two", "(string)", "integer >= 1"],
+            ),
+            (
+                "cloud.stride",
+                ParamValue::Integer(0),
+                &["cloud.stride", "0 (integer)", ">= 1"],
+            ),
+            (
+                "sync.camera_timeout_s",
+                ParamValue::Double(0.0),
+                &["camera_timeout_s", "> 0"],
+            ),
+            (
+                "sync.slop_s",
+                ParamValue::Double(f64::NAN),
+                &["slop_s", "finite"],
+            ),
+            (
+                "publish.tf",
+                ParamValue::Integer(1),
+                &["publish.tf", "bool"],
+            ),
+            (
+                "cameras",
+                ParamValue::String("cam0".into()),
+                &["cameras", "string array"],
+            ),
+            (
+                "cameras",
+                ParamValue::StringArray(vec!["a".into(), "a".into()]),
+                &["cameras", "distinct"],
+            ),
+            (
+                "cameras",
+                ParamValue::StringArray(vec!["bad id".into()]),
+                &["cameras", "bad id"],
+            ),
+            (
+                "topics.keypoints",
+                ParamValue::String("a//b".into()),
+                &["topics.keypoints", "topic name"],
+            ),
+            (
+                "qos.inputs",
+                ParamValue::String("fast".into()),
+                &["qos.inputs", "sensor_data, reliable"],
+            ),
+            (
+                "pointmaps.transport",
+                ParamValue::String("zenoh".into()),
+                &["dds, iceoryx2"],
+            ),
+            (
+                "solver.mode",
+                ParamValue::Bool(true),
+                &["solver.mode", "true (bool)", "fast, reference"],
+            ),
         ];
         for (name, value, needles) in cases {
             let e = NodeParams::from_pairs(&[(name, value.clone())]).expect_err(name);
@@ -1358,14 +1536,20 @@ other_node:
         }
         let e = NodeParams::from_pairs(&[("sync.slop", ParamValue::Double(0.1))]).unwrap_err();
         assert!(matches!(e, ParamError::Unknown { .. }));
-        assert!(e.to_string().contains("sync.slop_s"), "lists the known names: {e}");
+        assert!(
+            e.to_string().contains("sync.slop_s"),
+            "lists the known names: {e}"
+        );
         // Unknown names in a wildcard section belong to other nodes.
         let t = "/**:\n  ros__parameters:\n    other_nodes_param: 1\n";
         NodeParams::from_assignments(&parse_params_yaml(t, "t", "/hsfm").unwrap()).unwrap();
         let t = "hsfm:\n  ros__parameters:\n    other_nodes_param: 1\n";
-        let e = NodeParams::from_assignments(&parse_params_yaml(t, "t", "/hsfm").unwrap())
-            .unwrap_err();
-        assert!(e.to_string().contains("parameter file t (section /hsfm)"), "{e}");
+        let e =
+            NodeParams::from_assignments(&parse_params_yaml(t, "t", "/hsfm").unwrap()).unwrap_err();
+        assert!(
+            e.to_string().contains("parameter file t (section /hsfm)"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -1389,7 +1573,10 @@ other_node:
             ("ros__parameters:\n  a: 1\n", "top level"),
             ("hsfm: 3\n", "not a node section"),
             ("hsfm:\n  ros__parameters: 3\n", "not a mapping"),
-            ("hsfm:\n  ros__parameters:\n    cameras: [a, {b: 1}]\n", "mixed"),
+            (
+                "hsfm:\n  ros__parameters:\n    cameras: [a, {b: 1}]\n",
+                "mixed",
+            ),
         ] {
             let e = parse_params_yaml(text, "t.yaml", "/hsfm").expect_err(text);
             assert!(e.to_string().contains(needle), "{text}: {e}");
@@ -1406,14 +1593,15 @@ other_node:
         assert_eq!(p.output_config(), OutputConfig::default());
         let seq = p.sequence_options();
         let d = SequenceOptions::default();
-        assert_eq!((seq.retire_after, seq.keypoints_iterations), (d.retire_after, d.keypoints_iterations));
+        assert_eq!(
+            (seq.retire_after, seq.keypoints_iterations),
+            (d.retire_after, d.keypoints_iterations)
+        );
         assert!(p.validate_for_node().is_err(), "the node needs cameras");
         // Every declared value reads back into the same parameters.
-        let mut q = NodeParams::from_pairs(&[(
-            "cameras",
-            ParamValue::StringArray(vec!["cam0".into()]),
-        )])
-        .unwrap();
+        let mut q =
+            NodeParams::from_pairs(&[("cameras", ParamValue::StringArray(vec!["cam0".into()]))])
+                .unwrap();
         q.validate_for_node().unwrap();
         let vals = q.values();
         assert_eq!(vals.len(), SPECS.len());
@@ -1443,20 +1631,30 @@ mod launch_config_tests {
         let mut seen = Vec::new();
         for entry in std::fs::read_dir(dir()).expect("launch_configs/") {
             let path = entry.expect("entry").path();
-            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("").to_string();
+            let name = path
+                .file_name()
+                .and_then(|n| n.to_str())
+                .unwrap_or("")
+                .to_string();
             if !name.ends_with(".yaml") || name.ends_with(".launch.yaml") {
                 continue;
             }
             for fqn in ["/hsfm", "/rig_a/hsfm"] {
                 let a = load_params_file(&path, fqn).unwrap_or_else(|e| panic!("{e}"));
                 // Strict: every name in the file is a parameter of the node.
-                let strict: Vec<Assignment> =
-                    a.into_iter().map(|x| Assignment { strict: true, ..x }).collect();
+                let strict: Vec<Assignment> = a
+                    .into_iter()
+                    .map(|x| Assignment { strict: true, ..x })
+                    .collect();
                 let p = NodeParams::from_assignments(&strict).unwrap_or_else(|e| panic!("{e}"));
                 if fqn == "/hsfm" {
-                    p.validate_for_node().unwrap_or_else(|e| panic!("{name}: {e}"));
+                    p.validate_for_node()
+                        .unwrap_or_else(|e| panic!("{name}: {e}"));
                     assert!(
-                        p.cameras.iter().enumerate().all(|(i, c)| *c == format!("cam{i}")),
+                        p.cameras
+                            .iter()
+                            .enumerate()
+                            .all(|(i, c)| *c == format!("cam{i}")),
                         "{name}: the simulator's camera ids: {:?}",
                         p.cameras
                     );
@@ -1477,17 +1675,33 @@ mod launch_config_tests {
     }
 
     #[test]
+    fn the_readme_documents_every_parameter() {
+        let readme = std::fs::read_to_string(dir().join("README.md")).expect("README.md");
+        for (name, _, _) in parameter_docs() {
+            assert!(
+                readme.contains(&format!("| `{name}` |")),
+                "launch_configs/README.md has no row for `{name}`"
+            );
+        }
+    }
+
+    #[test]
     fn every_launch_file_starts_the_node_with_an_existing_parameter_file() {
         let mut n = 0;
         for entry in std::fs::read_dir(dir()).expect("launch_configs/") {
             let path = entry.expect("entry").path();
-            let name = path.file_name().and_then(|n| n.to_str()).unwrap_or("").to_string();
+            let name = path
+                .file_name()
+                .and_then(|n| n.to_str())
+                .unwrap_or("")
+                .to_string();
             if !name.ends_with(".launch.yaml") {
                 continue;
             }
             n += 1;
             let text = std::fs::read_to_string(&path).expect("read");
-            let doc: Value = serde_norway::from_str(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
+            let doc: Value =
+                serde_norway::from_str(&text).unwrap_or_else(|e| panic!("{name}: {e}"));
             let actions = doc
                 .get("launch")
                 .and_then(Value::as_sequence)
@@ -1500,7 +1714,11 @@ mod launch_config_tests {
                     let v = arg.get("default").and_then(Value::as_str).unwrap_or("");
                     defaults.insert(k.to_string(), v.to_string());
                 }
-                if let Some(cmd) = a.get("executable").and_then(|e| e.get("cmd")).and_then(Value::as_str) {
+                if let Some(cmd) = a
+                    .get("executable")
+                    .and_then(|e| e.get("cmd"))
+                    .and_then(Value::as_str)
+                {
                     cmds.push(cmd.to_string());
                 }
             }
@@ -1512,7 +1730,10 @@ mod launch_config_tests {
             for (k, v) in &defaults {
                 cmd = cmd.replace(&format!("$(var {k})"), v);
             }
-            assert!(!cmd.contains("$("), "{name}: unresolved substitution in {cmd}");
+            assert!(
+                !cmd.contains("$("),
+                "{name}: unresolved substitution in {cmd}"
+            );
             let words: Vec<String> = cmd.split_whitespace().map(String::from).collect();
             let args = RosArgs::parse(&words[2..]).unwrap_or_else(|e| panic!("{name}: {e}"));
             assert_eq!(args.params_files.len(), 1, "{name}");
@@ -1521,8 +1742,11 @@ mod launch_config_tests {
                 params_files: vec![file],
                 ..args
             };
-            let p = resolved.node_params().unwrap_or_else(|e| panic!("{name}: {e}"));
-            p.validate_for_node().unwrap_or_else(|e| panic!("{name}: {e}"));
+            let p = resolved
+                .node_params()
+                .unwrap_or_else(|e| panic!("{name}: {e}"));
+            p.validate_for_node()
+                .unwrap_or_else(|e| panic!("{name}: {e}"));
         }
         assert!(n >= 4, "{n} launch files");
     }

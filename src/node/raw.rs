@@ -105,7 +105,10 @@ mod tests {
 
     fn through_rustdds(raw: &RawCdr) -> RawCdr {
         let bytes = CDRSerializerAdapter::<RawCdr>::to_bytes(raw).expect("rustdds serializes");
-        assert_eq!(CDRSerializerAdapter::<RawCdr>::output_encoding(), RepresentationIdentifier::CDR_LE);
+        assert_eq!(
+            CDRSerializerAdapter::<RawCdr>::output_encoding(),
+            RepresentationIdentifier::CDR_LE
+        );
         CDRDeserializerAdapter::<RawCdr>::from_bytes_with(
             &bytes,
             RepresentationIdentifier::CDR_LE,
@@ -144,7 +147,10 @@ mod tests {
 
     #[test]
     fn headers() {
-        assert_eq!(RawCdr::from_message(&[0, 1, 0, 0, 9]), Some(RawCdr(vec![9])));
+        assert_eq!(
+            RawCdr::from_message(&[0, 1, 0, 0, 9]),
+            Some(RawCdr(vec![9]))
+        );
         assert_eq!(RawCdr::from_message(&[0, 0, 0, 0, 9]), None);
         assert_eq!(RawCdr::from_message(&[0, 1]), None);
         assert_eq!(RawCdr(vec![5]).to_message(), [0, 1, 0, 0, 5]);
