@@ -5,7 +5,9 @@
 //! receives the node's PoseArray, PointCloud2, CameraInfo, MarkerArray and DiagnosticArray,
 //! sees the node `/hsfm` and every output topic with its type in the graph, and reads
 //! parameters through the node's parameter service. The camera poses of the first (cold)
-//! timestamp equal those of `hsfm replay` on the same bag; the node shuts down cleanly on
+//! timestamp equal those of `hsfm replay` on the same bag. A second bag then feeds malformed
+//! CDR and one more frame: the node counts the bad message (`decode_error` on `/diagnostics`,
+//! naming the topic), stays up and solves the frame. Last, the node shuts down cleanly on
 //! SIGTERM.
 //!
 //! Network rule (DESIGN §6): the test body runs inside a private network namespace that has
@@ -159,6 +161,55 @@ fn ros_env(cmd: &mut Command) -> &mut Command {
         .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
 }
 
+/// A bag with one malformed HumanObservations on `/cam0/keypoints`, then the keypoints of the
+/// frame at `from_stamp` of `input` again, restamped to `to_stamp`.
+fn write_fault_bag(input: &Path, out: &Path, from_stamp: i64, to_stamp: i64) {
+    use hsfm::msgs::hsfm_msgs::HumanObservations;
+    use hsfm::msgs::RosMessage;
+    let mut frame = Vec::new();
+    for m in BagReader::open(input).expect("open bag") {
+        let m = m.expect("intact bag");
+        if m.topic().ends_with("/keypoints") {
+            let mut k: HumanObservations = m.decode().expect("keypoints");
+            if k.header.stamp.as_nanos() == from_stamp {
+                k.header.stamp =
+                    hsfm::msgs::builtin_interfaces::Time::from_nanos(to_stamp).expect("stamp");
+                frame.push((m.topic().to_string(), k));
+            }
+        }
+    }
+    assert_eq!(frame.len(), 4, "the last frame's keypoints");
+    let mut w = hsfm::bag::BagWriter::create(out).expect("create fault bag");
+    let qos = hsfm::simbag::SENSOR_DATA_QOS;
+    let ty = HumanObservations::TYPE_NAME;
+    w.add_topic(
+        "/cam0/keypoints",
+        ty,
+        HumanObservations::schema_text().expect("schema"),
+        qos,
+    )
+    .expect("topic");
+    let t0 = u64::try_from(to_stamp).expect("positive stamp");
+    // A valid header, then a string length far past the end of the message.
+    let garbage = [
+        0x00, 0x01, 0x00, 0x00, 1, 0, 0, 0, 2, 0, 0, 0, 0xff, 0xff, 0xff, 0x7f,
+    ];
+    w.write_cdr("/cam0/keypoints", ty, &garbage, t0, t0)
+        .expect("garbage");
+    for (i, (topic, k)) in frame.iter().enumerate() {
+        let t = t0 + 1_000_000 * (i as u64 + 1);
+        w.add_topic(
+            topic,
+            ty,
+            HumanObservations::schema_text().expect("schema"),
+            qos,
+        )
+        .expect("topic");
+        w.write(topic, k, t, t).expect("keypoints");
+    }
+    w.finish().expect("finish fault bag");
+}
+
 /// The camera poses of a replay of `bag`, per stamp.
 fn replay_poses(bag: &Path, model: &BodyModel) -> BTreeMap<i64, PoseArray> {
     let out = scratch("replay_out.mcap");
@@ -300,7 +351,7 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
 
     // Wait until the node has published the last frame: the peer prints `DIAG <stamp>` for
     // every /diagnostics message it receives.
-    let deadline = Instant::now() + Duration::from_secs(90);
+    let mut deadline = Instant::now() + Duration::from_secs(90);
     let mut diag_stamps = Vec::new();
     while !diag_stamps.contains(&last_stamp) {
         let left = deadline.saturating_duration_since(Instant::now());
@@ -317,6 +368,49 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
                 "the last frame ({last_stamp}) was not published within 90 s after the feed; \
                  diagnostics seen for {diag_stamps:?}{}",
                 report(&[&node, &peer])
+            ),
+        }
+    }
+
+    // A fault: malformed CDR on an input, then one more valid frame. The node counts the bad
+    // message (`decode_error` on /diagnostics), stays up and solves the frame.
+    let fault_bag = scratch("fault.mcap");
+    let fault_stamp = last_stamp + 1_000_000_000;
+    write_fault_bag(&bag, &fault_bag, last_stamp, fault_stamp);
+    deadline = Instant::now() + Duration::from_secs(60);
+    frame_stamps.push(fault_stamp);
+    let mut fault_feed = spawn(
+        "hsfm feed (fault)",
+        ros_env(Command::new(hsfm).args([
+            "feed",
+            fault_bag.to_str().expect("utf-8 path"),
+            "--transport",
+            "dds",
+        ])),
+        false,
+        false,
+    );
+    let fed = fault_feed.wait(Duration::from_secs(60));
+    assert!(
+        fed.is_some_and(|s| s.success()),
+        "hsfm feed (fault bag) failed ({fed:?}){}",
+        report(&[&node, &fault_feed])
+    );
+    while !diag_stamps.contains(&fault_stamp) {
+        let left = deadline.saturating_duration_since(Instant::now());
+        match rx.recv_timeout(left) {
+            Ok(line) => {
+                if let Some(s) = line
+                    .strip_prefix("DIAG ")
+                    .and_then(|s| s.parse::<i64>().ok())
+                {
+                    diag_stamps.push(s);
+                }
+            }
+            Err(_) => panic!(
+                "the frame after the malformed message ({fault_stamp}) was not published; \
+                 diagnostics seen for {diag_stamps:?}{}",
+                report(&[&node, &peer, &fault_feed])
             ),
         }
     }
@@ -521,6 +615,21 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
         .unwrap_or_default();
     assert!(names.contains(&"hsfm: solver"), "diagnostics: {diag}");
     assert!(names.contains(&"hsfm: input cam3"), "diagnostics: {diag}");
+    let dropped = diag
+        .as_array()
+        .and_then(|s| s.iter().find(|x| x["name"] == "hsfm: inputs dropped"))
+        .unwrap_or_else(|| panic!("no input drops status: {diag}"));
+    assert_eq!(
+        dropped["values"]["decode_error"], "1",
+        "the malformed message is counted: {dropped}"
+    );
+    assert!(
+        dropped["message"]
+            .as_str()
+            .is_some_and(|m| m.contains("/cam0/keypoints") && m.contains("HumanObservations")),
+        "the last problem names the topic and type: {dropped}"
+    );
+    assert_eq!(rx_of("/diagnostics")["last"]["stamp_ns"], fault_stamp);
 
     // The same numbers as hsfm replay at the same stamps (the node may skip frames when the
     // solver falls behind; skipped frames change warm starts, so the first frame — the cold
