@@ -181,7 +181,8 @@ struct BenchArgs {
 
 #[derive(Debug, Args)]
 struct NodeArgs {
-    /// Raw ROS arguments, accepted as given.
+    /// ROS arguments: `--ros-args --params-file FILE -p NAME:=VALUE -r __ns:=/NS
+    /// -r __node:=NAME -r FROM:=TO` (parameters: launch_configs/README.md).
     #[arg(
         value_name = "ROS_ARGS",
         trailing_var_arg = true,
