@@ -298,6 +298,8 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
                     "cameras",
                     "--param",
                     "sync.camera_timeout_s",
+                    "--publish-image",
+                    "/cam0/image",
                 ]),
         ),
         true,
@@ -454,6 +456,27 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     assert!(
         node_text.contains("solved"),
         "no summary on stderr: {node_text}"
+    );
+    // Fast DDS → RustDDS: the rclpy peer's Images arrived (2 fed + up to 5 from rclpy).
+    assert_eq!(
+        seen["image_published"],
+        true,
+        "the peer could not publish its Image{}",
+        report(&[&peer])
+    );
+    let images: u64 = node_text
+        .lines()
+        .find_map(|l| l.strip_prefix("received"))
+        .and_then(|l| {
+            l.split(", ")
+                .find_map(|x| x.trim().strip_prefix("/cam0/image "))
+        })
+        .and_then(|n| n.parse().ok())
+        .unwrap_or(0);
+    assert!(
+        (3..=7).contains(&images),
+        "the node received {images} images on /cam0/image, expected the 2 fed and at least one \
+         of the rclpy peer's: {node_text}"
     );
 
     let ctx = || format!("\npeer saw: {seen:#}{}", report(&[&node, &peer]));

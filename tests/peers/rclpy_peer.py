@@ -9,6 +9,7 @@ looking at `hsfm node`.
 2. waits until the node is in the graph and every one of those topics has a publisher, then
    prints the line READY on stdout;
 3. reads the --param parameters through the node's parameter service;
+   and, with --publish-image TOPIC, publishes a small sensor_msgs/Image into the node (five times);
 4. prints `DIAG <stamp_ns>` on stdout for every /diagnostics message;
 5. keeps receiving until its standard input closes (or a line `stop` arrives, or --timeout),
    then prints one JSON object on stdout: what arrived per topic (counts, stamps, a digest of
@@ -31,7 +32,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, DurabilityPo
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseArray
-from sensor_msgs.msg import CameraInfo, PointCloud2
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from visualization_msgs.msg import MarkerArray
 
 
@@ -113,6 +114,11 @@ def main():
     p.add_argument("--cameras", required=True)
     p.add_argument("--timeout", type=float, default=120.0)
     p.add_argument("--param", action="append", default=[])
+    p.add_argument(
+        "--publish-image",
+        default=None,
+        help="after READY, publish a 2x2 rgb8 sensor_msgs/Image (stamp 1 s) five times on this topic",
+    )
     args = ap.parse_args()
 
     cameras = [c for c in args.cameras.split(",") if c]
@@ -211,6 +217,29 @@ def main():
         if listed.done():
             params["__list__"] = sorted(listed.result().result.names)
 
+    # 2b. the other direction: an rclpy publisher into the node.
+    image_published = False
+    if args.publish_image and ready:
+        pub = node.create_publisher(Image, args.publish_image, qos)
+        until = time.monotonic() + 10.0
+        while pub.get_subscription_count() == 0 and time.monotonic() < until:
+            rclpy.spin_once(node, timeout_sec=0.05)
+        if pub.get_subscription_count() > 0:
+            img = Image()
+            img.header.stamp.sec = 1
+            img.header.frame_id = "cam0_optical_frame"
+            img.height, img.width, img.encoding, img.step = 2, 2, "rgb8", 6
+            img.data = bytes(range(12))
+            # Discovery is not symmetric: our side may match before the node's reader has
+            # matched us, so send a few copies (the node counts every one it receives).
+            for _ in range(5):
+                pub.publish(img)
+                t = time.monotonic() + 0.1
+                while time.monotonic() < t:
+                    rclpy.spin_once(node, timeout_sec=0.02)
+            image_published = True
+            log(f"published an Image on {args.publish_image}")
+
     # 3. keep receiving until told to stop.
     while not stop.is_set() and not expired():
         rclpy.spin_once(node, timeout_sec=0.05)
@@ -231,6 +260,7 @@ def main():
         "publishers_by_node": by_node,
         "params": params,
         "param_error": param_error,
+        "image_published": image_published,
     }
     print(json.dumps(out), flush=True)
     for s in subs:
