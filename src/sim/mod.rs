@@ -245,7 +245,11 @@ impl<'m> Simulation<'m> {
     }
     /// Whether timestamp k carries pointmaps (k = 0 and every `pointmap_every_s`).
     pub fn has_pointmaps(&self, k: usize) -> bool {
-        k == 0 || self.config.pointmap_step().is_some_and(|s| k % s == 0)
+        k == 0
+            || self
+                .config
+                .pointmap_step()
+                .is_some_and(|s| k.is_multiple_of(s))
     }
 
     /// The people posed at timestamp k (world frame, on the floor), with every mesh vertex.
