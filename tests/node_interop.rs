@@ -44,15 +44,21 @@ fn enter_private_netns(test: &str) -> bool {
         return true;
     }
     let probe = Command::new("unshare")
-        .args(["-n", "true"])
+        .args(["-n", "bash", "-c", NETNS_SCRIPT, "_", "true"])
         .stdout(Stdio::null())
         .stderr(Stdio::null())
         .status();
     if !probe.is_ok_and(|s| s.success()) {
         if std::env::var_os("CI").is_some() {
-            panic!("`unshare -n` is not available (CI runs as root and must run this test)");
+            panic!(
+                "cannot make a private network namespace (`unshare -n` as root, `ip` from \
+                 iproute2); CI must run this test"
+            );
         }
-        eprintln!("SKIPPED: `unshare -n` is not available (needs root); DDS tests run only in a private network namespace");
+        eprintln!(
+            "SKIPPED: cannot make a private network namespace (needs root for `unshare -n` and \
+             `ip` from iproute2); DDS tests run only inside one"
+        );
         return false;
     }
     let exe = std::env::current_exe().expect("test binary path");
@@ -456,6 +462,10 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     assert!(
         node_text.contains("solved"),
         "no summary on stderr: {node_text}"
+    );
+    assert!(
+        node_text.contains(", 0 publish errors") && !node_text.contains("no publisher"),
+        "every output had its publisher: {node_text}"
     );
     // Fast DDS → RustDDS: the rclpy peer's Images arrived (2 fed + up to 5 from rclpy).
     assert_eq!(
