@@ -36,6 +36,19 @@ cargo fmt --all --check
 section "cargo clippy"
 cargo clippy --all-targets --locked -- -D warnings
 
+section "system tools for the DDS tests"
+# DDS tests run in a private loopback-only network namespace (DESIGN §6): unshare (util-linux)
+# and ip (iproute2). Installed from Debian's packages when missing (CI runs as root).
+if ! command -v ip >/dev/null 2>&1; then
+    if [[ "$(id -u)" -eq 0 ]] && command -v apt-get >/dev/null 2>&1; then
+        echo "installing iproute2"
+        apt-get update -qq && apt-get install -y -qq iproute2 >/dev/null
+    else
+        echo "warning: 'ip' (iproute2) missing and not root: the DDS tests will be skipped or fail" >&2
+    fi
+fi
+command -v unshare ip
+
 section "python peer venv (tests/.venv)"
 VENV="$ROOT/tests/.venv"
 REQ="$ROOT/tests/requirements.txt"
