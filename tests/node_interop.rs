@@ -699,3 +699,117 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
         seen["params"]["world_frame"]
     );
 }
+
+#[test]
+fn a_namespaced_node_from_a_launch_config_is_seen_under_its_namespace() {
+    if !enter_private_netns("a_namespaced_node_from_a_launch_config_is_seen_under_its_namespace") {
+        return;
+    }
+    let Some(python) = common::peer_python() else {
+        return;
+    };
+    let params = Path::new(env!("CARGO_MANIFEST_DIR")).join("launch_configs/replay.yaml");
+    let node = spawn(
+        "hsfm node (namespaced)",
+        ros_env(Command::new(env!("CARGO_BIN_EXE_hsfm")).args([
+            "node",
+            "--ros-args",
+            "--params-file",
+            params.to_str().expect("utf-8 path"),
+            "-r",
+            "__ns:=/rig_a",
+            "-r",
+            "__node:=solver",
+            "-p",
+            "world_frame:=rig_a_world",
+        ])),
+        false,
+        false,
+    );
+    let mut peer = spawn(
+        "rclpy peer (namespaced)",
+        ros_env(
+            Command::new(&python)
+                .arg(common::peer_script("rclpy_peer.py"))
+                .args([
+                    "listen",
+                    "--node",
+                    "/rig_a/solver",
+                    "--ns",
+                    "/rig_a",
+                    "--cameras",
+                    "cam0,cam1,cam2,cam3",
+                    "--timeout",
+                    "90",
+                    "--param",
+                    "world_frame",
+                    "--param",
+                    "cameras",
+                    "--param",
+                    "sync.camera_timeout_s",
+                ]),
+        ),
+        true,
+        true,
+    );
+    let stdout = peer.child.stdout.take().expect("peer stdout");
+    let mut lines = BufReader::new(stdout).lines();
+    let ready = lines.next().and_then(Result::ok);
+    assert_eq!(
+        ready.as_deref(),
+        Some("READY"),
+        "the rclpy peer did not see /rig_a/solver and its outputs{}",
+        report(&[&node, &peer])
+    );
+    {
+        let mut stdin = peer.child.stdin.take().expect("peer stdin");
+        let _ = stdin.write_all(b"stop\n");
+    }
+    let json = lines
+        .find_map(|l| l.ok().filter(|l| !l.starts_with("DIAG ")))
+        .unwrap_or_else(|| panic!("no JSON from the peer{}", report(&[&node, &peer])));
+    let seen: Value = serde_json::from_str(&json).expect("peer JSON");
+    let ctx = || format!("\npeer saw: {seen:#}{}", report(&[&node, &peer]));
+    assert!(
+        seen["nodes"]
+            .as_array()
+            .is_some_and(|n| n.contains(&serde_json::json!(["solver", "/rig_a"]))),
+        "node /rig_a/solver not in the graph{}",
+        ctx()
+    );
+    for (topic, ty) in [
+        ("/rig_a/tf", "tf2_msgs/msg/TFMessage"),
+        ("/rig_a/hsfm/cameras", "geometry_msgs/msg/PoseArray"),
+        ("/rig_a/hsfm/rig", "hsfm_msgs/msg/RigEstimate"),
+        ("/rig_a/diagnostics", "diagnostic_msgs/msg/DiagnosticArray"),
+        ("/rig_a/cam0/keypoints", "hsfm_msgs/msg/HumanObservations"),
+        ("/rig_a/cam3/pointmaps", "hsfm_msgs/msg/PairPointmap"),
+    ] {
+        assert!(
+            seen["topics"][topic]
+                .as_array()
+                .is_some_and(|t| t.iter().any(|x| x == ty)),
+            "{topic} should be in the graph as {ty}{}",
+            ctx()
+        );
+    }
+    // -p beats the file; the rest comes from the file's `/**` section.
+    assert_eq!(
+        seen["params"]["world_frame"]["value"],
+        "rig_a_world",
+        "{}",
+        ctx()
+    );
+    assert_eq!(
+        seen["params"]["cameras"]["value"],
+        serde_json::json!(["cam0", "cam1", "cam2", "cam3"]),
+        "{}",
+        ctx()
+    );
+    assert_eq!(
+        seen["params"]["sync.camera_timeout_s"]["value"],
+        0.5,
+        "{}",
+        ctx()
+    );
+}

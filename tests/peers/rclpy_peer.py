@@ -1,9 +1,10 @@
 """ROS 2 peer for tests/node_interop.rs: a real rclpy node (PyPI ROS 2 Kilted wheels, Fast DDS)
 looking at `hsfm node`.
 
-  rclpy_peer.py listen --node /hsfm --cameras cam0,cam1 [--timeout S] [--param NAME ...]
+  rclpy_peer.py listen --node /hsfm --cameras cam0,cam1 [--ns /NS] [--timeout S] [--param NAME ...]
+                      [--publish-image TOPIC]
 
-1. subscribes (reliable, keep last 10) to /hsfm/cameras (PoseArray), /hsfm/points
+1. subscribes (reliable, keep last 10, below the namespace --ns) to /hsfm/cameras (PoseArray), /hsfm/points
    (PointCloud2), /hsfm/<cam>/camera_info (CameraInfo), /hsfm/body_meshes (MarkerArray) and
    /diagnostics (DiagnosticArray);
 2. waits until the node is in the graph and every one of those topics has a publisher, then
@@ -111,6 +112,7 @@ def main():
     sub = ap.add_subparsers(dest="cmd", required=True)
     p = sub.add_parser("listen")
     p.add_argument("--node", default="/hsfm")
+    p.add_argument("--ns", default="/", help="the namespace the node's outputs are in")
     p.add_argument("--cameras", required=True)
     p.add_argument("--timeout", type=float, default=120.0)
     p.add_argument("--param", action="append", default=[])
@@ -133,14 +135,15 @@ def main():
         depth=10,
         durability=DurabilityPolicy.VOLATILE,
     )
+    pre = "" if args.ns == "/" else args.ns.rstrip("/")
     streams = {
-        "/hsfm/cameras": PoseArray,
-        "/hsfm/points": PointCloud2,
-        "/hsfm/body_meshes": MarkerArray,
-        "/diagnostics": DiagnosticArray,
+        f"{pre}/hsfm/cameras": PoseArray,
+        f"{pre}/hsfm/points": PointCloud2,
+        f"{pre}/hsfm/body_meshes": MarkerArray,
+        f"{pre}/diagnostics": DiagnosticArray,
     }
     for c in cameras:
-        streams[f"/hsfm/{c}/camera_info"] = CameraInfo
+        streams[f"{pre}/hsfm/{c}/camera_info"] = CameraInfo
     received = {t: {"count": 0, "stamps": [], "first": None, "last": None} for t in streams}
 
     def callback(topic):
@@ -150,7 +153,7 @@ def main():
             d = digest(msg)
             if "stamp_ns" in d:
                 r["stamps"].append(d["stamp_ns"])
-                if topic == "/diagnostics":
+                if topic == f"{pre}/diagnostics":
                     print(f"DIAG {d['stamp_ns']}", flush=True)
             if r["first"] is None:
                 r["first"] = d
