@@ -448,6 +448,8 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
     } else {
         BodyModel::load(Path::new(&params.body_model))?
     };
+    // Built before any DDS entity exists, so a bad body model or output setting fails early.
+    let solve = Solve::new(&model, params.sequence_options(), params.output_config())?;
     install_signal_handlers()?;
 
     let namespace = ros_args.namespace()?;
@@ -543,14 +545,12 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
     let result = std::thread::scope(|scope| -> Result<(), NodeError> {
         let solver = std::thread::Builder::new()
             .name("hsfm-solver".into())
-            .spawn_scoped(scope, || {
-                solver_loop(&model, &params, &handoff, &publishers)
-            })
+            .spawn_scoped(scope, || solver_loop(solve, &handoff, &publishers))
             .map_err(|source| NodeError::Io {
                 what: "starting the solver thread".into(),
                 source,
             })?;
-        let received = receive_loop(&mut inputs, &params, &handoff);
+        let received = receive_loop(&mut inputs, &params, &handoff, &|| !solver.is_finished());
         handoff.close();
         let solved = solver
             .join()
@@ -579,11 +579,13 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
     Ok(summary)
 }
 
-/// Takes every message waiting on every input, feeds [`Ingest`], offers the frames released.
+/// Takes every message waiting on every input, feeds [`Ingest`], offers the frames released;
+/// until SIGINT / SIGTERM, or the solver thread ends.
 fn receive_loop(
     inputs: &mut [Input],
     params: &NodeParams,
     handoff: &Handoff,
+    solver_alive: &dyn Fn() -> bool,
 ) -> Result<IngestStats, NodeError> {
     let mut poll = Poll::new().map_err(|source| NodeError::Io {
         what: "creating the input poll".into(),
@@ -609,6 +611,10 @@ fn receive_loop(
     };
     let mut batch: Vec<(i64, u8, usize, usize, RawCdr)> = Vec::new();
     while !stop_requested() {
+        if !solver_alive() {
+            eprintln!("hsfm node: the solver thread stopped; shutting down");
+            break;
+        }
         if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(20))) {
             if e.kind() != std::io::ErrorKind::Interrupted {
                 return Err(NodeError::Io {
@@ -662,12 +668,10 @@ fn receive_loop(
 
 /// Solves the frames handed over and publishes their outputs.
 fn solver_loop(
-    model: &BodyModel,
-    params: &NodeParams,
+    mut solve: Solve<'_>,
     handoff: &Handoff,
     publishers: &BTreeMap<String, Publisher<RawCdr>>,
 ) -> Result<(SolveStats, u64, u64), NodeError> {
-    let mut solve = Solve::new(model, params.sequence_options(), params.output_config())?;
     let (mut published, mut errors) = (0u64, 0u64);
     let mut warned: std::collections::BTreeSet<String> = Default::default();
     while let Some((job, skipped)) = handoff.take() {
