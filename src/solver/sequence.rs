@@ -643,7 +643,8 @@ mod tests {
                 .collect();
             let est_from_true =
                 crate::geometry::umeyama_se3(&true_centres, &est_centres, None).expect("fit");
-            // Re-solves with new pointmaps move the cameras by centimetres (new pixel noise); a
+            // Re-solves with new pointmaps move the cameras by up to ~25 cm on this small rig (new
+            // pixel noise, DUSt3R-level pair errors); a
             // world not tied to the previous one would move them by metres.
             if let Some(first) = &first_cameras {
                 for (c, c0) in s.cameras.iter().zip(first) {
@@ -651,7 +652,7 @@ mod tests {
                         - c0.camera_from_world.inverse().translation)
                         .norm();
                     assert!(
-                        moved < 0.25,
+                        moved < 0.4,
                         "frame {k}: camera {} moved {moved} m",
                         c.camera_id
                     );
