@@ -1202,6 +1202,7 @@ impl NodeParams {
                 mode: self.mode,
                 ..ColdOptions::default()
             },
+            ..SequenceOptions::default()
         }
     }
 

@@ -117,6 +117,18 @@ pub(crate) fn moments_pass(
 /// problem, solved from the current depth by Newton steps, each replaced by the Weiszfeld step
 /// (a majorise–minimise step, always descending) when it would not lower the cost.
 pub(crate) fn depth_pass(problem: &SceneProblem, state: &SceneState, v: usize) -> Vec<f64> {
+    depth_pass_with(problem, state, v, DEPTH_ITERATIONS, DEPTH_TOLERANCE)
+}
+
+/// [`depth_pass`] with its own iteration cap and relative step tolerance: a warm start from
+/// nearby depths needs a few iterations to land far inside the noise.
+pub(crate) fn depth_pass_with(
+    problem: &SceneProblem,
+    state: &SceneState,
+    v: usize,
+    max_iterations: usize,
+    tolerance: f64,
+) -> Vec<f64> {
     let sides: Vec<(usize, usize)> = problem
         .pairs
         .iter()
@@ -169,7 +181,7 @@ pub(crate) fn depth_pass(problem: &SceneProblem, state: &SceneState, v: usize) -
                     .map(|&(t, h2, w)| w * (uu * (d - t) * (d - t) + h2).sqrt())
                     .sum::<f64>()
             };
-            for _ in 0..DEPTH_ITERATIONS {
+            for _ in 0..max_iterations {
                 // One loop gives the cost, its derivatives and the Weiszfeld step.
                 let (mut f, mut g, mut hess, mut num, mut den) = (0.0, 0.0, 0.0, 0.0, 0.0);
                 for &(t, h2, w) in all.clone() {
@@ -190,7 +202,7 @@ pub(crate) fn depth_pass(problem: &SceneProblem, state: &SceneState, v: usize) -
                 };
                 let step = (next - d).abs();
                 d = next;
-                if step <= DEPTH_TOLERANCE * d.abs() {
+                if step <= tolerance * d.abs() {
                     break;
                 }
             }

@@ -328,6 +328,7 @@ fn solve_fast(
             &mut scene,
             &mut alpha,
             ablation != Ablation::NoPlaces,
+            &JointSchedule::COLD,
         )?,
     };
     let final_objective = final_objective(model, &people, &bodies, &problem, &scene, alpha)?;
@@ -356,10 +357,43 @@ pub(crate) const STAGE2: BodyParamSet = BodyParamSet {
     ..BodyParamSet::STAGE1
 };
 
+/// How much work the joint stages do.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct JointSchedule {
+    /// Run stage 2 (global orientations, body and feet keypoints) before stage 3.
+    pub stage2: bool,
+    /// Sweeps of each stage on the coarse grid, at most.
+    pub coarse_sweeps: usize,
+    /// LM iterations of the camera–α–body block per sweep.
+    pub lm_iterations: usize,
+    /// One last stage-3 sweep at full resolution.
+    pub full_resolution_sweep: bool,
+    /// The full-resolution depth pass after the coarse stages: Newton iterations per pixel at
+    /// most, and the relative step that ends them.
+    pub depth_iterations: usize,
+    pub depth_tolerance: f64,
+}
+
+impl JointSchedule {
+    /// A cold solve's. Three coarse sweeps of ten LM iterations reach the metrics of ten
+    /// sweeps of twenty (rig4 at DUSt3R-level pair errors, seeds 0–3: W-MPJPE 0.121 vs
+    /// 0.148 m, s-TE 0.130 vs 0.165 m; `examples/calibrate`) in 37 % of the time: past that
+    /// the solve mostly trades the keypoints against the pairs' systematic errors.
+    pub const COLD: Self = Self {
+        stage2: true,
+        coarse_sweeps: 3,
+        lm_iterations: 10,
+        full_resolution_sweep: true,
+        depth_iterations: 20,
+        depth_tolerance: 1e-9,
+    };
+}
+
 /// Stages 2 and 3 of the joint problem (with L_Places unless `places` is off, the ablation M2):
 /// on every 4th pixel and row (the scene terms still pool ~10⁴ pixels per pair side), then the
 /// full-resolution depths and one last full-resolution sweep.
-fn joint_stages(
+#[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
+pub(crate) fn joint_stages(
     model: &BodyModel,
     people: &[PersonViews],
     bodies: &mut [BodyParams],
@@ -367,15 +401,12 @@ fn joint_stages(
     scene: &mut SceneState,
     alpha: &mut f64,
     places: bool,
+    schedule: &JointSchedule,
 ) -> Result<(JointReport, JointReport), SolverError> {
-    // Three coarse sweeps of ten LM iterations reach the metrics of ten sweeps of twenty
-    // (rig4 at DUSt3R-level pair errors, seeds 0–3: W-MPJPE 0.121 vs 0.148 m, s-TE 0.130 vs
-    // 0.165 m; `examples/calibrate`) in 37 % of the time: past that the solve mostly trades
-    // the keypoints against the pairs' systematic errors.
     let joint = |bodies: BodyFitOptions| JointOptions {
         bodies,
-        max_sweeps: 3,
-        lm_iterations: 10,
+        max_sweeps: schedule.coarse_sweeps,
+        lm_iterations: schedule.lm_iterations,
         relative_tolerance: 1e-4,
         places,
     };
@@ -388,15 +419,22 @@ fn joint_stages(
             .collect(),
         ..scene.clone()
     };
-    let stage2 = solve_joint_stage(
-        model,
-        people,
-        bodies,
-        &coarse,
-        &mut coarse_scene,
-        alpha,
-        &joint(stage(STAGE2, 10.0, false)),
-    )?;
+    let stage2 = if schedule.stage2 {
+        solve_joint_stage(
+            model,
+            people,
+            bodies,
+            &coarse,
+            &mut coarse_scene,
+            alpha,
+            &joint(stage(STAGE2, 10.0, false)),
+        )?
+    } else {
+        JointReport {
+            sweeps: 0,
+            objective_history: Vec::new(),
+        }
+    };
     let mut stage3 = solve_joint_stage(
         model,
         people,
@@ -425,22 +463,32 @@ fn joint_stages(
         d.iter_mut().for_each(|x| *x *= s);
     }
     scene.depth = (0..problem.num_cameras())
-        .map(|v| crate::scene::fast::depth_pass(problem, scene, v))
+        .map(|v| {
+            crate::scene::fast::depth_pass_with(
+                problem,
+                scene,
+                v,
+                schedule.depth_iterations,
+                schedule.depth_tolerance,
+            )
+        })
         .collect();
-    let last = solve_joint_stage(
-        model,
-        people,
-        bodies,
-        problem,
-        scene,
-        alpha,
-        &JointOptions {
-            max_sweeps: 1,
-            ..joint(stage(BodyParamSet::ALL, 5.0, true))
-        },
-    )?;
-    stage3.sweeps += last.sweeps;
-    stage3.objective_history.extend(last.objective_history);
+    if schedule.full_resolution_sweep {
+        let last = solve_joint_stage(
+            model,
+            people,
+            bodies,
+            problem,
+            scene,
+            alpha,
+            &JointOptions {
+                max_sweeps: 1,
+                ..joint(stage(BodyParamSet::ALL, 5.0, true))
+            },
+        )?;
+        stage3.sweeps += last.sweeps;
+        stage3.objective_history.extend(last.objective_history);
+    }
     Ok((stage2, stage3))
 }
 

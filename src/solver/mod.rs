@@ -9,6 +9,7 @@ pub mod joint;
 pub mod reference;
 pub mod sequence;
 pub mod warm;
+pub mod warm_full;
 
 /// Which solver runs the joint optimisation (DESIGN §5.4): the structured fast solver, or the
 /// release's Adam schedule as the faithful baseline it is measured against. Parses from and
@@ -61,6 +62,8 @@ pub enum SolverError {
     NoAnchor { camera: String },
     #[error("no scene yet: a keypoints-only timestamp needs an earlier timestamp with pointmaps")]
     NoScene,
+    #[error("warm start not possible ({0}); the timestamp needs a cold solve")]
+    WarmStart(String),
     #[error("scale recovery failed: {0}")]
     Scale(String),
     #[error("body model: {0}")]

@@ -10,7 +10,8 @@ use nalgebra::Vector3;
 
 use super::cold::{solve_cold_with_options, ColdOptions, ColdSolution};
 use super::warm::{solve_keypoints, WarmOptions};
-use super::SolverError;
+use super::warm_full::{solve_warm_full, WarmFullOptions};
+use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
 use crate::geometry::{Se3, Sim3, So3};
 use crate::observation::{CameraObservation, Frame};
@@ -24,6 +25,9 @@ pub struct SequenceOptions {
     pub keypoints_iterations: usize,
     /// How timestamps with pointmaps are solved (mode, ablation, α initialisation).
     pub cold: ColdOptions,
+    /// Fast mode: new pointmaps on a known rig are solved warm with this budget (`None`: every
+    /// timestamp with pointmaps is solved cold, its world tied to the previous one).
+    pub warm_full: Option<WarmFullOptions>,
 }
 
 impl Default for SequenceOptions {
@@ -32,6 +36,7 @@ impl Default for SequenceOptions {
             retire_after: 30,
             keypoints_iterations: WarmOptions::default().max_iterations,
             cold: ColdOptions::default(),
+            warm_full: Some(WarmFullOptions::default()),
         }
     }
 }
@@ -41,8 +46,9 @@ impl Default for SequenceOptions {
 pub enum SolveKind {
     /// The first joint solve: world initialisation, then the three stages.
     Cold,
-    /// New pointmaps with a previous solution: the joint problem again, its world frame tied
-    /// to the previous one.
+    /// New pointmaps with a previous solution: a warm joint solve from it
+    /// ([`super::warm_full`]), or, when that is not possible (or in reference mode), a cold
+    /// solve whose world is tied to the previous one (`fallback` says why).
     Full,
     /// Keypoints only: bodies on the last scene, cameras and α held.
     KeypointsOnly,
@@ -86,7 +92,8 @@ pub struct FrameSolution {
     /// timestamps: the scene did not move).
     pub loss_humans: f64,
     pub loss_places: f64,
-    /// Why a timestamp with pointmaps fell back to keypoints-only, if it did.
+    /// Why a timestamp with pointmaps fell back (to keypoints-only, or from a warm to a cold
+    /// joint solve), if it did.
     pub fallback: Option<String>,
     /// The world initialisation this joint solve started from (cold and full timestamps).
     pub init: Option<InitialSolution>,
@@ -174,6 +181,29 @@ impl<'m> SequenceSolver<'m> {
 
     fn solve_full(&mut self, frame: &Frame, start: Instant) -> Result<FrameSolution, SolverError> {
         let frame = scene_frame(frame);
+        // A warm joint solve when the rig is known (fast mode); a cold one when that is not
+        // possible, its reason kept.
+        let mut warm_failure = None;
+        if let (Some(previous), Some(options), SolverMode::Fast) =
+            (&self.state, self.options.warm_full, self.options.cold.mode)
+        {
+            let cameras = aligned_cameras(&frame, &previous.full.problem.camera_ids);
+            let known = |id: u32| previous.people.get(&id).map(|t| t.params.clone());
+            match solve_warm_full(
+                self.model,
+                &cameras,
+                &frame.pointmaps,
+                &previous.full,
+                &known,
+                &options,
+            ) {
+                Ok(warm) => {
+                    let image_sizes = previous.image_sizes.clone();
+                    return Ok(self.finish_full(&frame, warm.full, image_sizes, true, start, None));
+                }
+                Err(e) => warm_failure = Some(e.to_string()),
+            }
+        }
         let mut full = solve_cold_with_options(self.model, &frame, &self.options.cold)?;
         let image_sizes: Vec<(u32, u32)> =
             frame.cameras.iter().map(|c| (c.width, c.height)).collect();
@@ -206,6 +236,26 @@ impl<'m> SequenceSolver<'m> {
                 SolveKind::Full
             }
         };
+        let warm_failure = warm_failure.map(|why| format!("solved cold: {why}"));
+        let solution = self.finish_full(&frame, full, image_sizes, false, start, warm_failure);
+        Ok(FrameSolution { kind, ..solution })
+    }
+
+    /// The state and the solution after a joint solve (cold, re-solved or warm).
+    fn finish_full(
+        &mut self,
+        frame: &Frame,
+        full: ColdSolution,
+        image_sizes: Vec<(u32, u32)>,
+        warm: bool,
+        start: Instant,
+        fallback: Option<String>,
+    ) -> FrameSolution {
+        let kind = if self.state.is_none() {
+            SolveKind::Cold
+        } else {
+            SolveKind::Full
+        };
         let iterations = full.iterations;
         let loss_total = full
             .stage3
@@ -231,7 +281,7 @@ impl<'m> SequenceSolver<'m> {
             .filter(|id| !previous_people.contains_key(id))
             .copied()
             .collect();
-        let observed = observed_ids(&frame);
+        let observed = observed_ids(frame);
         let unsolved: Vec<(u32, String)> = observed
             .iter()
             .filter(|id| !people.contains_key(id))
@@ -279,11 +329,11 @@ impl<'m> SequenceSolver<'m> {
             solve_time_s: start.elapsed().as_secs_f64(),
             loss_humans: loss_total - loss_places,
             loss_places,
-            fallback: None,
-            init: Some(initial_solution(&state)),
+            fallback,
+            init: (!warm).then(|| initial_solution(&state)),
         };
         self.state = Some(state);
-        Ok(solution)
+        solution
     }
 
     fn solve_keypoints(

@@ -1,0 +1,377 @@
+//! A warm joint solve: new pointmaps on a rig already solved. The joint problem of a cold
+//! solve's stage 3 (people, places, cameras, α), started from the previous solution instead of
+//! a fresh scene alignment and world initialisation, with a smaller budget.
+//!
+//! The new pairs are placed in the previous world in closed form (each pair's similarity from
+//! its points to the previous scene's, weighted Umeyama), the depths follow in closed form, and
+//! a short coarse joint stage moves everything together. The world frame and the metric scale
+//! carry over, so a sequence needs no re-anchoring between joint solves.
+
+use super::bodies::BodyFitReport;
+use super::cold::{
+    crops_from_pointmaps, final_objective, joint_stages, ColdSolution, JointSchedule,
+};
+use super::humans::{people_views, PersonViews};
+use super::init::{InitSource, WorldInit};
+use super::warm::{solve_keypoints, WarmOptions, WarmSolution};
+use super::{SolverError, SolverMode};
+use crate::body::{BodyModel, BodyParams};
+use crate::geometry::umeyama_sim3;
+use crate::observation::{CameraObservation, PairPointmap};
+use crate::scene::{SceneProblem, SceneState};
+
+/// The budget of a warm joint solve.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WarmFullOptions {
+    /// Coarse stage-3 sweeps, at most.
+    pub sweeps: usize,
+    /// LM iterations of the camera–α–body block per sweep.
+    pub lm_iterations: usize,
+    /// One last sweep at full resolution (the cold solve's polish; costs about as much as the
+    /// coarse sweeps together).
+    pub full_resolution_sweep: bool,
+    /// Every this-many-th pixel and row enters the pairs' closed-form placement.
+    pub placement_stride: usize,
+    /// The full-resolution depth pass: Newton iterations per pixel at most, and the relative
+    /// step that ends them (the depths start from the coarse solve's, so a few suffice).
+    pub depth_iterations: usize,
+    pub depth_tolerance: f64,
+}
+
+impl Default for WarmFullOptions {
+    fn default() -> Self {
+        Self {
+            sweeps: 1,
+            lm_iterations: 5,
+            full_resolution_sweep: false,
+            placement_stride: 4,
+            depth_iterations: 4,
+            depth_tolerance: 1e-4,
+        }
+    }
+}
+
+/// What a warm joint solve produced: the new joint solution and who was placed or left out.
+#[derive(Debug, Clone)]
+pub struct WarmFullSolution {
+    pub full: ColdSolution,
+    /// People placed at this timestamp (not known before).
+    pub new_people: Vec<u32>,
+    /// People observed but not solved, with why.
+    pub unsolved: Vec<(u32, String)>,
+}
+
+/// Solves a timestamp with new pointmaps from `previous`. `cameras` are the observations in
+/// `previous`'s camera order (an empty observation for a silent camera); `known` gives a
+/// person's latest body. The pointmaps must cover `previous`'s cameras at its resolution
+/// (otherwise an error: the caller solves cold).
+pub fn solve_warm_full(
+    model: &BodyModel,
+    cameras: &[CameraObservation],
+    pointmaps: &[PairPointmap],
+    previous: &ColdSolution,
+    known: &dyn Fn(u32) -> Option<BodyParams>,
+    options: &WarmFullOptions,
+) -> Result<WarmFullSolution, SolverError> {
+    let ids = &previous.problem.camera_ids;
+    let problem = SceneProblem::new(ids, pointmaps)?;
+    if (problem.width, problem.height) != (previous.problem.width, previous.problem.height) {
+        return Err(SolverError::WarmStart(format!(
+            "new pointmaps are {}×{}, the previous scene {}×{}",
+            problem.width, problem.height, previous.problem.width, previous.problem.height
+        )));
+    }
+    for (v, id) in ids.iter().enumerate() {
+        if !problem.pairs.iter().any(|p| p.i == v || p.j == v) {
+            return Err(SolverError::WarmStart(format!(
+                "camera `{id}` is in no new pair"
+            )));
+        }
+    }
+    // The people first, on the previous cameras: known bodies updated, newcomers placed.
+    let WarmSolution {
+        person_ids,
+        mut bodies,
+        new_people,
+        unsolved,
+        ..
+    } = solve_keypoints(model, cameras, previous, known, &WarmOptions::default())?;
+    let crops = crops_from_pointmaps(ids, &frame_like(cameras, pointmaps));
+    let views = people_views(cameras, &crops, problem.width, problem.height);
+    let people: Vec<PersonViews> = person_ids
+        .iter()
+        .filter_map(|id| views.iter().find(|p| p.person_id == *id).cloned())
+        .collect();
+    if people.len() != person_ids.len() {
+        return Err(SolverError::WarmStart(
+            "a solved person has no views at the new pointmaps' crops".into(),
+        ));
+    }
+    let (mut scene, mut alpha) = place_pairs(&problem, previous, options.placement_stride)?;
+    let start_bodies = bodies.clone();
+    let start_alpha = alpha;
+    let start_cameras = scene.world_from_camera.clone();
+    let schedule = JointSchedule {
+        stage2: false,
+        coarse_sweeps: options.sweeps,
+        lm_iterations: options.lm_iterations,
+        full_resolution_sweep: options.full_resolution_sweep,
+        depth_iterations: options.depth_iterations,
+        depth_tolerance: options.depth_tolerance,
+    };
+    let (stage2, stage3) = joint_stages(
+        model,
+        &people,
+        &mut bodies,
+        &problem,
+        &mut scene,
+        &mut alpha,
+        true,
+        &schedule,
+    )?;
+    let objective = final_objective(model, &people, &bodies, &problem, &scene, alpha)?;
+    // The "initialisation" of a warm solve is where it started: the previous cameras and the
+    // people as the keypoints-only step left them.
+    let init = WorldInit {
+        world_from_camera: start_cameras,
+        alpha: start_alpha,
+        people: person_ids
+            .iter()
+            .copied()
+            .zip(start_bodies.clone())
+            .collect(),
+        source: InitSource::Scene,
+        anchor: previous.init.anchor,
+        alpha_bumps: 0,
+    };
+    let full = ColdSolution {
+        mode: SolverMode::Fast,
+        iterations: stage3.sweeps,
+        final_objective: objective,
+        problem,
+        crops,
+        scene,
+        alpha,
+        person_ids,
+        bodies,
+        init,
+        init_alpha: start_alpha,
+        init_bodies: start_bodies,
+        stage1: BodyFitReport {
+            iterations: 0,
+            initial_cost: f64::NAN,
+            final_cost: f64::NAN,
+        },
+        stage2,
+        stage3,
+    };
+    Ok(WarmFullSolution {
+        full,
+        new_people,
+        unsolved,
+    })
+}
+
+/// A frame of just the pointmaps and cameras, for the crops.
+fn frame_like(
+    cameras: &[CameraObservation],
+    pointmaps: &[PairPointmap],
+) -> crate::observation::Frame {
+    crate::observation::Frame {
+        stamp_ns: 0,
+        cameras: cameras.to_vec(),
+        pointmaps: pointmaps.to_vec(),
+    }
+}
+
+/// The new pairs in the previous world: each pair's similarity maps its points (both sides)
+/// onto the previous scene's points at the same pixels; then the gauge (pair scales'
+/// geometric mean) is restored, α absorbing the change so that the metric world stays; then
+/// the depths in closed form. Returns the scene and α.
+fn place_pairs(
+    problem: &SceneProblem,
+    previous: &ColdSolution,
+    stride: usize,
+) -> Result<(SceneState, f64), SolverError> {
+    let stride = stride.max(1);
+    let old = &previous.scene;
+    let old_world: Vec<Vec<nalgebra::Vector3<f64>>> = (0..problem.num_cameras())
+        .map(|v| previous.problem.world_points(old, v))
+        .collect();
+    let mut world_from_pair = Vec::with_capacity(problem.pairs.len());
+    for pair in &problem.pairs {
+        let (mut source, mut target, mut weights) = (Vec::new(), Vec::new(), Vec::new());
+        for side in 0..2 {
+            let (v, pts, w) = pair.side(side);
+            for y in (0..problem.height).step_by(stride) {
+                for x in (0..problem.width).step_by(stride) {
+                    let px = y * problem.width + x;
+                    let target_point = old_world[v][px];
+                    if w[px] > 0.0 && target_point.iter().all(|c| c.is_finite()) {
+                        let [a, b, c] = pts[px];
+                        source.push(nalgebra::Vector3::new(
+                            f64::from(a),
+                            f64::from(b),
+                            f64::from(c),
+                        ));
+                        target.push(target_point);
+                        weights.push(f64::from(w[px]));
+                    }
+                }
+            }
+        }
+        let sim = umeyama_sim3(&source, &target, Some(&weights)).map_err(|e| {
+            SolverError::WarmStart(format!(
+                "placing pair ({}, {}) in the previous scene: {e}",
+                problem.camera_ids[pair.i], problem.camera_ids[pair.j]
+            ))
+        })?;
+        world_from_pair.push(sim);
+    }
+    let mut scene = SceneState {
+        world_from_camera: old.world_from_camera.clone(),
+        focal: old.focal.clone(),
+        depth: old.depth.clone(),
+        world_from_pair,
+    };
+    let before = SceneProblem::pair_scale_geometric_mean(&scene);
+    SceneProblem::normalise_gauge(&mut scene);
+    let after = SceneProblem::pair_scale_geometric_mean(&scene);
+    // The world was scaled by after / before; metric = α × scene keeps the metric world.
+    let alpha = previous.alpha * before / after;
+    // The depths start from the previous ones (the joint stage solves them on its grid, then
+    // at full resolution).
+    Ok((scene, alpha))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::body::COCO17_COUNT;
+    use crate::metrics::w_mpjpe_errors;
+    use crate::sim::{PointmapSize, SimConfig, SimFrame, Simulation};
+    use crate::solver::cold::solve_cold;
+
+    fn rig(model: &BodyModel, width: u32, height: u32, seed: u64) -> Simulation<'_> {
+        let mut config = SimConfig::preset("rig4").expect("preset");
+        config.pointmap_size = PointmapSize::Fixed { width, height };
+        config.seconds = 1.0;
+        config.fps = 10.0;
+        config.pointmap_every_s = 0.5;
+        config.images = false;
+        Simulation::new(config, model, seed).expect("sim")
+    }
+
+    fn mean_w_mpjpe(model: &BodyModel, s: &ColdSolution, f: &SimFrame) -> f64 {
+        let coco: Vec<usize> = (0..COCO17_COUNT).collect();
+        let pred: Vec<_> = s
+            .bodies
+            .iter()
+            .map(|p| model.keypoints(p, &coco).expect("keypoints").positions)
+            .collect();
+        let truth: Vec<_> = s
+            .person_ids
+            .iter()
+            .map(|id| f.truth.person(*id).expect("truth").coco17())
+            .collect();
+        let e = w_mpjpe_errors(
+            &s.camera_from_world(),
+            &f.truth.camera_from_world,
+            &pred,
+            &truth,
+        )
+        .expect("w-mpjpe");
+        e.iter().sum::<f64>() / e.len() as f64
+    }
+
+    /// New pointmaps on the solved rig: the warm solve stays in the previous world and metric
+    /// scale (cameras move by centimetres, the rig's size by a few per cent) and is as accurate as a cold
+    /// solve of the same timestamp.
+    #[test]
+    fn a_warm_joint_solve_keeps_the_world_and_matches_a_cold_solve() {
+        let model = BodyModel::open_body().expect("open body");
+        let sim = rig(&model, 64, 36, 3);
+        let first = solve_cold(&model, &sim.frame(0).expect("frame").frame).expect("cold");
+        let k = (1..sim.num_frames())
+            .find(|&k| sim.has_pointmaps(k))
+            .expect("a second pointmap timestamp");
+        let f = sim.frame(k).expect("frame");
+        let known = |id: u32| {
+            first
+                .person_ids
+                .iter()
+                .position(|p| *p == id)
+                .map(|i| first.bodies[i].clone())
+        };
+        let warm = solve_warm_full(
+            &model,
+            &f.frame.cameras,
+            &f.frame.pointmaps,
+            &first,
+            &known,
+            &WarmFullOptions::default(),
+        )
+        .expect("warm");
+        assert_eq!(warm.full.person_ids, first.person_ids);
+        assert!(warm.new_people.is_empty() && warm.unsolved.is_empty());
+        for (a, b) in warm
+            .full
+            .camera_from_world()
+            .iter()
+            .zip(first.camera_from_world())
+        {
+            let moved = (a.inverse().translation - b.inverse().translation).norm();
+            assert!(moved < 0.25, "camera moved {moved} m");
+        }
+        // The metric scale: the rig's size (α alone also carries the scene gauge).
+        let size = |s: &ColdSolution| {
+            let c: Vec<_> = s
+                .camera_from_world()
+                .iter()
+                .map(|t| t.inverse().translation)
+                .collect();
+            let mut sum = 0.0;
+            for i in 0..c.len() {
+                for j in i + 1..c.len() {
+                    sum += (c[i] - c[j]).norm();
+                }
+            }
+            sum
+        };
+        let scale_change = (size(&warm.full) / size(&first) - 1.0).abs();
+        assert!(scale_change < 0.05, "metric rig size changed by {scale_change}");
+        let cold = solve_cold(&model, &f.frame).expect("cold");
+        let (w_warm, w_cold) = (
+            mean_w_mpjpe(&model, &warm.full, &f),
+            mean_w_mpjpe(&model, &cold, &f),
+        );
+        assert!(
+            w_warm < 1.2 * w_cold + 0.02,
+            "warm W-MPJPE {w_warm} vs cold {w_cold}"
+        );
+        assert!(warm.full.final_objective.is_finite());
+        assert!(warm.full.scene.depth.iter().flatten().all(|d| *d > 0.0));
+    }
+
+    /// Pointmaps at another resolution cannot start from the previous scene: a `WarmStart`
+    /// error, which the sequence solver answers with a cold solve.
+    #[test]
+    fn another_resolution_is_a_warm_start_error() {
+        let model = BodyModel::open_body().expect("open body");
+        let sim = rig(&model, 64, 36, 0);
+        let first = solve_cold(&model, &sim.frame(0).expect("frame").frame).expect("cold");
+        let other = rig(&model, 96, 54, 0);
+        let f = other.frame(5).expect("frame");
+        let err = solve_warm_full(
+            &model,
+            &f.frame.cameras,
+            &f.frame.pointmaps,
+            &first,
+            &|_| None,
+            &WarmFullOptions::default(),
+        )
+        .expect_err("different resolution");
+        assert!(matches!(err, SolverError::WarmStart(_)), "{err}");
+        assert!(err.to_string().contains("96×54"), "{err}");
+    }
+}
