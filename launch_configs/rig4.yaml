@@ -38,3 +38,7 @@ hsfm:
       min_confidence: 3.0
     mesh:
       cell_m: 0.04
+    limits:
+      max_message_bytes: 67108864   # 64 MiB; larger inputs are refused (oversized)
+    diagnostics:
+      period_s: 1.0

@@ -11,7 +11,13 @@
 //!   (`hsfm_msgs/msg/PairPointmap`), names from the `topics.*` parameters, resolved in the
 //!   namespace and remapped by `-r`. The bytes are taken raw ([`raw`]) and decoded by
 //!   [`crate::msgs::decode`]: malformed CDR is counted as `decode_error` and reported on
-//!   `/diagnostics`, never a crash.
+//!   `/diagnostics`, never a crash. A message larger than `limits.max_message_bytes` is refused
+//!   before decoding (`oversized`, naming the topic and the size against the limit).
+//! - **Diagnostics.** Every solved frame publishes `/diagnostics` (solver state and solve
+//!   time, per camera the input rates per stream and the time since its last input, drops by
+//!   reason); the receive loop also publishes it every `diagnostics.period_s` (1 s), so a
+//!   camera without input for longer than the camera timeout (WARN, naming the camera and the
+//!   seconds since its last input) or a dead feeder shows when nothing is solved.
 //! - **Threads.** The receive loop (this thread) sleeps on a mio poll of every subscription,
 //!   feeds [`Ingest`] and hands synchronised frames to the solver thread through a one-frame
 //!   slot: when the solver falls behind, the newest frame replaces the waiting one (its
@@ -48,11 +54,13 @@ use ros2_client::{
 use serde::Serialize;
 
 use crate::body::{BodyError, BodyModel};
+use crate::msgs::diagnostic_msgs::DiagnosticStatus;
 use crate::msgs::hsfm_msgs::{HumanObservations, PairPointmap};
 use crate::msgs::sensor_msgs::Image;
 use crate::msgs::{self, RosMessage};
 use crate::pipeline::{
-    Ingest, IngestStats, InputMessage, Outgoing, OutputError, Solve, SolveStats, SyncedFrame,
+    periodic_diagnostics, Ingest, IngestStats, InputMessage, Outgoing, OutputError, OutputMessage,
+    Solve, SolveStats, SyncedFrame,
 };
 use params::{
     NodeParams, ParamError, ParamValue, PointmapTransport, QosChoice, RosArgs, SolverMode,
@@ -537,6 +545,7 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
     );
 
     let handoff = Handoff::default();
+    let last_solver: LastSolver = Mutex::new(None);
     let mut summary = NodeSummary {
         node: fqn.clone(),
         cameras: params.cameras.clone(),
@@ -545,17 +554,28 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
     let result = std::thread::scope(|scope| -> Result<(), NodeError> {
         let solver = std::thread::Builder::new()
             .name("hsfm-solver".into())
-            .spawn_scoped(scope, || solver_loop(solve, &handoff, &publishers))
+            .spawn_scoped(scope, || {
+                solver_loop(solve, &handoff, &publishers, &last_solver)
+            })
             .map_err(|source| NodeError::Io {
                 what: "starting the solver thread".into(),
                 source,
             })?;
-        let received = receive_loop(&mut inputs, &params, &handoff, &|| !solver.is_finished());
+        let received = receive_loop(
+            &mut inputs,
+            &params,
+            &handoff,
+            &|| !solver.is_finished(),
+            Periodic {
+                publisher: publishers.get("/diagnostics"),
+                last_solver: &last_solver,
+            },
+        );
         handoff.close();
         let solved = solver
             .join()
             .map_err(|_| NodeError::Ros("the solver thread panicked".into()))?;
-        let ingest = received?;
+        let (ingest, periodic_published, periodic_errors) = received?;
         let (stats, published, errors) = solved?;
         summary.inputs_received = ingest.received;
         summary.inputs_dropped = ingest.dropped;
@@ -566,8 +586,8 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
             .collect();
         summary.frames_unsolved = stats.unsolved;
         summary.frames_skipped = stats.skipped;
-        summary.messages_published = published;
-        summary.publish_errors = errors;
+        summary.messages_published = published + periodic_published;
+        summary.publish_errors = errors + periodic_errors;
         Ok(())
     });
     node.stop_spinner();
@@ -579,14 +599,37 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
     Ok(summary)
 }
 
-/// Takes every message waiting on every input, feeds [`Ingest`], offers the frames released;
-/// until SIGINT / SIGTERM, or the solver thread ends.
+/// The solver status of the last frame and its receive time, for the periodic diagnostics.
+type LastSolver = Mutex<Option<(DiagnosticStatus, i64)>>;
+
+/// What the receive loop needs to publish `/diagnostics` between frames.
+struct Periodic<'a> {
+    publisher: Option<&'a Publisher<RawCdr>>,
+    last_solver: &'a LastSolver,
+}
+
+/// Encodes and publishes one output message.
+fn publish(p: &Publisher<RawCdr>, message: &OutputMessage) -> Result<(), String> {
+    message
+        .encode()
+        .map_err(|e| format!("{e}"))
+        .and_then(|bytes| {
+            RawCdr::from_message(&bytes)
+                .ok_or_else(|| "encoder wrote no little-endian CDR header".to_string())
+        })
+        .and_then(|raw| p.publish(raw).map_err(|e| format!("{e:?}")))
+}
+
+/// Takes every message waiting on every input, feeds [`Ingest`], offers the frames released,
+/// publishes `/diagnostics` every `diagnostics.period_s`; until SIGINT / SIGTERM, or the solver
+/// thread ends. Returns the ingest counters and the periodic diagnostics published and failed.
 fn receive_loop(
     inputs: &mut [Input],
     params: &NodeParams,
     handoff: &Handoff,
     solver_alive: &dyn Fn() -> bool,
-) -> Result<IngestStats, NodeError> {
+    periodic: Periodic<'_>,
+) -> Result<(IngestStats, u64, u64), NodeError> {
     let mut poll = Poll::new().map_err(|source| NodeError::Io {
         what: "creating the input poll".into(),
         source,
@@ -601,6 +644,11 @@ fn receive_loop(
     }
     let mut events = Events::with_capacity(64);
     let mut ingest = Ingest::new(params.sync_config());
+    ingest.set_max_message_bytes(params.max_message_bytes);
+    ingest.poll(now_ns());
+    let period = Duration::from_secs_f64(params.diagnostics_period_s.clamp(0.01, 3600.0));
+    let mut next_diagnostics = std::time::Instant::now() + period;
+    let (mut published, mut errors) = (0u64, 0u64);
     let offer = |frames: Vec<SyncedFrame>, ingest: &Ingest| {
         for synced in frames {
             handoff.offer(Job {
@@ -640,7 +688,12 @@ fn receive_loop(
                     }
                     Ok(None) => break,
                     Err(e) => {
-                        ingest.refuse(&input.canonical, "decode_error", &format!("{e:?}"));
+                        ingest.refuse_at(
+                            &input.canonical,
+                            "decode_error",
+                            &format!("{e:?}"),
+                            now_ns(),
+                        );
                         break;
                     }
                 }
@@ -649,21 +702,53 @@ fn receive_loop(
         batch.sort_by_key(|(sent, rank, seq, _, _)| (*sent, *rank, *seq));
         for (_, _, _, k, raw) in batch.drain(..) {
             let input = &inputs[k];
+            let now = now_ns();
+            // The encapsulation header counts: the limit is on the message as sent.
+            if !ingest.check_size(&input.canonical, raw.0.len() + 4, now) {
+                continue;
+            }
             let frames = match input.kind.decode(&raw) {
-                Ok(m) => ingest.push(&input.canonical, m, now_ns()),
+                Ok(m) => ingest.push(&input.canonical, m, now),
                 Err(e) => {
-                    ingest.refuse(&input.canonical, "decode_error", &e);
+                    ingest.refuse_at(&input.canonical, "decode_error", &e, now);
                     Vec::new()
                 }
             };
             offer(frames, &ingest);
         }
-        let frames = ingest.poll(now_ns());
+        let now = now_ns();
+        let frames = ingest.poll(now);
         offer(frames, &ingest);
+        if std::time::Instant::now() >= next_diagnostics {
+            next_diagnostics = std::time::Instant::now() + period;
+            let header = msgs::convert::header(now, "");
+            if let (Some(p), Ok(header)) = (periodic.publisher, header) {
+                let last = periodic
+                    .last_solver
+                    .lock()
+                    .unwrap_or_else(|e| e.into_inner())
+                    .clone();
+                let diag = periodic_diagnostics(
+                    header,
+                    last.as_ref()
+                        .map(|(s, at)| (s, now.saturating_sub(*at) as f64 * 1e-9)),
+                    &ingest.stats(),
+                );
+                match publish(p, &OutputMessage::Diagnostics(diag)) {
+                    Ok(()) => published += 1,
+                    Err(e) => {
+                        if errors == 0 {
+                            eprintln!("hsfm node: publishing the periodic /diagnostics: {e}");
+                        }
+                        errors += 1;
+                    }
+                }
+            }
+        }
     }
     let frames = ingest.flush();
     offer(frames, &ingest);
-    Ok(ingest.stats())
+    Ok((ingest.stats(), published, errors))
 }
 
 /// Solves the frames handed over and publishes their outputs.
@@ -671,12 +756,17 @@ fn solver_loop(
     mut solve: Solve<'_>,
     handoff: &Handoff,
     publishers: &BTreeMap<String, Publisher<RawCdr>>,
+    last_solver: &LastSolver,
 ) -> Result<(SolveStats, u64, u64), NodeError> {
     let (mut published, mut errors) = (0u64, 0u64);
     let mut warned: std::collections::BTreeSet<String> = Default::default();
     while let Some((job, skipped)) = handoff.take() {
         solve.add_skipped(skipped);
         let out = solve.process(&job.synced, &job.ingest);
+        if let Some(status) = solve.last_status() {
+            *last_solver.lock().unwrap_or_else(|e| e.into_inner()) =
+                Some((status.clone(), now_ns()));
+        }
         for Outgoing { topic, message } in &out.messages {
             let Some(p) = publishers.get(topic) else {
                 if warned.insert(topic.clone()) {
@@ -685,15 +775,7 @@ fn solver_loop(
                 errors += 1;
                 continue;
             };
-            let sent = message
-                .encode()
-                .map_err(|e| format!("{e}"))
-                .and_then(|bytes| {
-                    RawCdr::from_message(&bytes)
-                        .ok_or_else(|| "encoder wrote no little-endian CDR header".to_string())
-                })
-                .and_then(|raw| p.publish(raw).map_err(|e| format!("{e:?}")));
-            match sent {
+            match publish(p, message) {
                 Ok(()) => published += 1,
                 Err(e) => {
                     errors += 1;

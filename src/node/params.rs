@@ -703,6 +703,11 @@ pub struct NodeParams {
     pub cloud_stride: usize,
     pub cloud_min_confidence: f64,
     pub mesh_cell_m: f64,
+    /// `limits.max_message_bytes`: larger input messages are refused before decoding, and
+    /// pointmaps or images whose declared size would need more are refused (`oversized`).
+    pub max_message_bytes: usize,
+    /// `diagnostics.period_s`: `/diagnostics` is also published this often between frames.
+    pub diagnostics_period_s: f64,
     /// `use_sim_time` (every ROS 2 node has it; this node runs on the receive clock either way).
     pub use_sim_time: bool,
 }
@@ -740,6 +745,8 @@ impl Default for NodeParams {
             cloud_stride: out.cloud_stride,
             cloud_min_confidence: f64::from(out.cloud_min_confidence),
             mesh_cell_m: out.mesh_cell_m,
+            max_message_bytes: crate::pipeline::DEFAULT_MAX_MESSAGE_BYTES,
+            diagnostics_period_s: 1.0,
             use_sim_time: false,
         }
     }
@@ -899,6 +906,17 @@ const SPECS: &[(&str, Kind, &str)] = &[
         "mesh decimation grid, metres; 0 keeps the full mesh",
     ),
     (
+        "limits.max_message_bytes",
+        Kind::Int(1),
+        "input messages larger than this (bytes) are refused before decoding, and pointmaps or \
+         images whose declared size needs more (oversized on /diagnostics)",
+    ),
+    (
+        "diagnostics.period_s",
+        Kind::Double(0.0, true),
+        "/diagnostics is also published this often (seconds) when no frame is solved",
+    ),
+    (
         "use_sim_time",
         Kind::Bool,
         "ROS 2's own; the node runs on the receive clock",
@@ -1001,6 +1019,7 @@ impl NodeParams {
                     "solver.keypoints_iterations" => self.keypoints_iterations = n,
                     "sync.queue_size" => self.queue_size = n,
                     "cloud.stride" => self.cloud_stride = n,
+                    "limits.max_message_bytes" => self.max_message_bytes = n,
                     _ => unreachable!("integer parameter {name} has no field"),
                 }
             }
@@ -1020,6 +1039,7 @@ impl NodeParams {
                     "sync.pointmap_timeout_s" => self.pointmap_timeout_s = d,
                     "cloud.min_confidence" => self.cloud_min_confidence = d,
                     "mesh.cell_m" => self.mesh_cell_m = d,
+                    "diagnostics.period_s" => self.diagnostics_period_s = d,
                     _ => unreachable!("double parameter {name} has no field"),
                 }
             }
@@ -1166,6 +1186,8 @@ impl NodeParams {
                     "cloud.stride" => i(self.cloud_stride),
                     "cloud.min_confidence" => ParamValue::Double(self.cloud_min_confidence),
                     "mesh.cell_m" => ParamValue::Double(self.mesh_cell_m),
+                    "limits.max_message_bytes" => i(self.max_message_bytes),
+                    "diagnostics.period_s" => ParamValue::Double(self.diagnostics_period_s),
                     "use_sim_time" => ParamValue::Bool(self.use_sim_time),
                     other => unreachable!("parameter {other} has no value"),
                 };

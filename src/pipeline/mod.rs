@@ -4,6 +4,7 @@
 //! It is split where the node splits threads: [`Ingest`] (decode, validate, synchronise; never
 //! blocks) and [`Solve`] (the solver and the output builders).
 
+pub mod health;
 pub mod outputs;
 pub mod replay;
 pub mod sync;
@@ -22,6 +23,7 @@ use crate::observation::RgbImage;
 use crate::solver::sequence::{FrameSolution, SequenceOptions, SequenceSolver, SolveKind};
 use crate::solver::SolverError;
 
+pub use health::{CameraHealth, InputHealth, InputMonitor, StreamHealth};
 pub use outputs::{Outgoing, OutputBuilder, OutputConfig, OutputError, OutputMessage};
 pub use sync::{DropReason, SyncConfig, SyncPolicy, SyncedFrame, Synchroniser};
 
@@ -63,8 +65,8 @@ impl InputTopic {
 /// One kind of input problem on one topic: how many, and the first one's message.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct InputProblem {
-    /// A drop reason (`wrong_type`, `decode_error`, `invalid`, `late`, `duplicate`,
-    /// `unknown_camera`) or `repaired`.
+    /// A drop reason (`wrong_type`, `decode_error`, `oversized`, `invalid`, `late`,
+    /// `duplicate`, `unknown_camera`) or `repaired`.
     pub kind: String,
     pub topic: String,
     /// Messages refused, or values repaired.
@@ -89,6 +91,8 @@ pub struct IngestStats {
     /// synchroniser's drops that no single message causes (`superseded`, `no_keypoints`) are
     /// only counted in `dropped`.
     pub problems: Vec<InputProblem>,
+    /// Per camera and stream: received, rate, time since the last message.
+    pub health: InputHealth,
 }
 
 impl IngestStats {
@@ -120,35 +124,91 @@ impl IngestStats {
     }
 }
 
-/// Decode-side of the pipeline: validation and synchronisation.
+/// The default of the largest input message accepted (`limits.max_message_bytes`): 64 MiB.
+pub const DEFAULT_MAX_MESSAGE_BYTES: usize = 64 << 20;
+
+/// Bytes the pipeline holds per pointmap pixel: `pts_i`, `pts_j` (3 floats each), `conf_i`,
+/// `conf_j` (one float each).
+pub const POINTMAP_BYTES_PER_PIXEL: u64 = 8 * 4;
+
+/// Decode-side of the pipeline: size limits, validation, synchronisation, input health.
 #[derive(Debug)]
 pub struct Ingest {
     sync: Synchroniser,
     stats: IngestStats,
+    monitor: InputMonitor,
+    max_message_bytes: usize,
 }
 
 impl Ingest {
     pub fn new(config: SyncConfig) -> Self {
+        let monitor = InputMonitor::new(config.cameras.clone(), config.camera_timeout_ns);
         Self {
             sync: Synchroniser::new(config),
             stats: IngestStats::default(),
+            monitor,
+            max_message_bytes: DEFAULT_MAX_MESSAGE_BYTES,
         }
     }
 
+    /// Sets the largest input message accepted, bytes (at least 1).
+    pub fn set_max_message_bytes(&mut self, bytes: usize) {
+        self.max_message_bytes = bytes.max(1);
+    }
+
+    pub fn max_message_bytes(&self) -> usize {
+        self.max_message_bytes
+    }
+
+    /// The counters, with the input health at the latest receive time seen.
     pub fn stats(&self) -> IngestStats {
         let mut s = self.stats.clone();
         for (reason, n) in self.sync.drops() {
             *s.dropped.entry(reason.as_str().to_string()).or_default() += n;
         }
+        s.health = self.monitor.snapshot();
         s
+    }
+
+    /// Refuses a raw message larger than the limit before it is decoded (`oversized`, naming
+    /// the topic and the size against the limit); returns whether it may be decoded.
+    pub fn check_size(&mut self, topic: &str, bytes: usize, now_ns: i64) -> bool {
+        if bytes <= self.max_message_bytes {
+            return true;
+        }
+        let limit = self.max_message_bytes;
+        self.refuse_at(
+            topic,
+            "oversized",
+            &format!(
+                "{topic}: message of {bytes} bytes is larger than limits.max_message_bytes = \
+                 {limit} bytes; refused before decoding"
+            ),
+            now_ns,
+        );
+        false
     }
 
     pub fn synchroniser(&self) -> &Synchroniser {
         &self.sync
     }
 
-    /// A message that could not be decoded at all (bad CDR, wrong type on the topic).
+    /// A message that could not be decoded at all (bad CDR, wrong type on the topic), at the
+    /// latest receive time seen.
     pub fn refuse(&mut self, topic: &str, reason: &str, error: &dyn std::fmt::Display) {
+        let now = self.monitor.now_ns().unwrap_or(0);
+        self.refuse_at(topic, reason, error, now);
+    }
+
+    /// [`Ingest::refuse`] at receive time `now_ns`.
+    pub fn refuse_at(
+        &mut self,
+        topic: &str,
+        reason: &str,
+        error: &dyn std::fmt::Display,
+        now_ns: i64,
+    ) {
+        self.monitor.record(topic, now_ns);
         *self.stats.received.entry(topic.to_string()).or_default() += 1;
         let text = error.to_string();
         let text = if text.contains(topic) {
@@ -162,6 +222,7 @@ impl Ingest {
 
     /// One decoded message; returns the frames it releases.
     pub fn push(&mut self, topic: &str, msg: InputMessage, now_ns: i64) -> Vec<SyncedFrame> {
+        self.monitor.record(topic, now_ns);
         *self.stats.received.entry(topic.to_string()).or_default() += 1;
         let before = self.sync.drops().clone();
         let stamp = match &msg {
@@ -210,6 +271,16 @@ impl Ingest {
                         .trim_end_matches("_optical_frame")
                         .to_string(),
                 };
+                let need = u64::from(m.width) * u64::from(m.height) * 3;
+                if need > self.max_message_bytes as u64 {
+                    return self.oversized_shape(
+                        topic,
+                        "width x height x 3",
+                        m.width,
+                        m.height,
+                        need,
+                    );
+                }
                 match image_from_msg(&m, topic) {
                     Ok(img) => self
                         .sync
@@ -217,20 +288,59 @@ impl Ingest {
                     Err(e) => self.invalid(topic, e),
                 }
             }
-            InputMessage::Pointmap(m) => match pointmap_from_msg(&m, topic) {
-                Ok(checked) => {
-                    self.note_issues(topic, &checked.issues);
-                    self.sync
-                        .push_pointmap(stamp_of(&m.header), checked.value, now_ns)
-                }
-                Err(e) => {
-                    self.invalid(topic, e);
-                    // Its group completes without it rather than waiting for the timeout.
+            InputMessage::Pointmap(m) => match self.pointmap_fits(&m, topic) {
+                Err(()) => {
                     self.sync
                         .refuse_pointmap(stamp_of(&m.header), &m.camera_i, &m.camera_j, now_ns)
                 }
+                Ok(()) => match pointmap_from_msg(&m, topic) {
+                    Ok(checked) => {
+                        self.note_issues(topic, &checked.issues);
+                        self.sync
+                            .push_pointmap(stamp_of(&m.header), checked.value, now_ns)
+                    }
+                    Err(e) => {
+                        self.invalid(topic, e);
+                        // Its group completes without it rather than waiting for the timeout.
+                        self.sync.refuse_pointmap(
+                            stamp_of(&m.header),
+                            &m.camera_i,
+                            &m.camera_j,
+                            now_ns,
+                        )
+                    }
+                },
             },
         }
+    }
+
+    /// Refuses (`oversized`) a pointmap whose declared width x height would need more than
+    /// the message limit, before anything of that size is allocated.
+    fn pointmap_fits(&mut self, m: &PairPointmap, topic: &str) -> Result<(), ()> {
+        let need = u64::from(m.width) * u64::from(m.height) * POINTMAP_BYTES_PER_PIXEL;
+        if need > self.max_message_bytes as u64 {
+            self.oversized_shape(topic, "width x height x 32", m.width, m.height, need);
+            return Err(());
+        }
+        Ok(())
+    }
+
+    fn oversized_shape(
+        &mut self,
+        topic: &str,
+        formula: &str,
+        width: u32,
+        height: u32,
+        need: u64,
+    ) -> Vec<SyncedFrame> {
+        let limit = self.max_message_bytes;
+        let text = format!(
+            "{topic}: declared size {width}x{height} needs {formula} = {need} bytes, more than \
+             limits.max_message_bytes = {limit} bytes; refused"
+        );
+        self.stats.note("oversized", topic, 1, || text.clone());
+        self.stats.drop_reason("oversized", text);
+        Vec::new()
     }
 
     fn invalid(&mut self, topic: &str, e: MsgError) -> Vec<SyncedFrame> {
@@ -251,6 +361,7 @@ impl Ingest {
     }
 
     pub fn poll(&mut self, now_ns: i64) -> Vec<SyncedFrame> {
+        self.monitor.tick(now_ns);
         self.sync.poll(now_ns)
     }
 
@@ -299,6 +410,7 @@ pub struct Solve<'m> {
     /// Images of the last timestamp that solved the scene, in its camera order (for the cloud).
     scene_images: Vec<Option<RgbImage>>,
     stats: SolveStats,
+    last_status: Option<DiagnosticStatus>,
 }
 
 impl<'m> Solve<'m> {
@@ -313,6 +425,7 @@ impl<'m> Solve<'m> {
             outputs: OutputBuilder::new(model, outputs)?,
             scene_images: Vec::new(),
             stats: SolveStats::default(),
+            last_status: None,
         })
     }
 
@@ -401,16 +514,12 @@ impl<'m> Solve<'m> {
         solution: Result<FrameSolution, String>,
         mut messages: Vec<Outgoing>,
     ) -> FrameOutput {
+        let solver = solver_status(synced.frame.stamp_ns, &solution, &self.stats);
+        self.last_status = Some(solver.clone());
         if let Ok(header) = crate::msgs::convert::header(synced.frame.stamp_ns, "") {
             messages.push(Outgoing {
                 topic: "/diagnostics".into(),
-                message: OutputMessage::Diagnostics(diagnostics(
-                    header,
-                    synced,
-                    &solution,
-                    ingest,
-                    &self.stats,
-                )),
+                message: OutputMessage::Diagnostics(diagnostics(header, synced, solver, ingest)),
             });
         }
         FrameOutput {
@@ -418,6 +527,12 @@ impl<'m> Solve<'m> {
             solution,
             messages,
         }
+    }
+
+    /// The solver's `/diagnostics` status of the last frame processed (`None` before the
+    /// first), for [`periodic_diagnostics`].
+    pub fn last_status(&self) -> Option<&DiagnosticStatus> {
+        self.last_status.as_ref()
     }
 }
 
@@ -428,16 +543,66 @@ fn kv(key: &str, value: impl ToString) -> KeyValue {
     }
 }
 
-/// `/diagnostics`: the solver's state, the inputs per camera, drops by reason.
+/// `/diagnostics` of one processed frame: the solver's state, the inputs per camera, drops by
+/// reason.
 fn diagnostics(
     header: crate::msgs::std_msgs::Header,
     synced: &SyncedFrame,
-    solution: &Result<FrameSolution, String>,
+    solver: DiagnosticStatus,
     ingest: &IngestStats,
-    stats: &SolveStats,
 ) -> DiagnosticArray {
-    let mut status = Vec::new();
-    let solver = match solution {
+    let mut status = vec![solver];
+    status.extend(camera_statuses(Some(synced), ingest));
+    status.push(drops_status(ingest));
+    DiagnosticArray { header, status }
+}
+
+/// `/diagnostics` between frames (the node publishes it on a timer, so a silent camera or a
+/// dead feeder is seen even when nothing is solved): the last frame's solver status (`None`:
+/// none yet) with how long ago it was made, the inputs per camera now, drops by reason.
+pub fn periodic_diagnostics(
+    header: crate::msgs::std_msgs::Header,
+    last_solver: Option<(&DiagnosticStatus, f64)>,
+    ingest: &IngestStats,
+) -> DiagnosticArray {
+    let solver = match last_solver {
+        Some((s, age_s)) => {
+            let mut s = s.clone();
+            for v in &mut s.values {
+                if v.key == "report" {
+                    v.value = "periodic".into();
+                }
+            }
+            s.values.push(kv("last_frame_age_s", format!("{age_s:.2}")));
+            s
+        }
+        None => DiagnosticStatus {
+            level: DiagnosticStatus::OK,
+            name: "hsfm: solver".into(),
+            message: "waiting for the first frame".into(),
+            hardware_id: String::new(),
+            values: vec![
+                kv("report", "periodic"),
+                kv("state", "waiting"),
+                kv("frames_solved", 0),
+            ],
+        },
+    };
+    let mut status = vec![solver];
+    status.extend(camera_statuses(None, ingest));
+    status.push(drops_status(ingest));
+    DiagnosticArray { header, status }
+}
+
+/// The solver's status after one frame.
+fn solver_status(
+    stamp_ns: i64,
+    solution: &Result<FrameSolution, String>,
+    stats: &SolveStats,
+) -> DiagnosticStatus {
+    let solved = stats.by_kind.values().sum::<u64>();
+    let unsolved = stats.unsolved.values().sum::<u64>();
+    match solution {
         Ok(s) => DiagnosticStatus {
             level: if s.fallback.is_some() {
                 DiagnosticStatus::WARN
@@ -451,12 +616,16 @@ fn diagnostics(
             },
             hardware_id: String::new(),
             values: vec![
+                kv("report", "frame"),
+                kv("state", kind_name(s.kind)),
+                kv("stamp_ns", stamp_ns),
                 kv("solve_time_ms", format!("{:.2}", 1e3 * s.solve_time_s)),
                 kv("people", s.people.len()),
                 kv("unsolved_people", s.unsolved.len()),
                 kv("scale", format!("{:.6}", s.alpha)),
                 kv("iterations", s.iterations),
-                kv("frames_solved", stats.by_kind.values().sum::<u64>()),
+                kv("frames_solved", solved),
+                kv("frames_unsolved", unsolved),
                 kv("frames_skipped", stats.skipped),
             ],
         },
@@ -465,46 +634,105 @@ fn diagnostics(
             name: "hsfm: solver".into(),
             message: format!("not solved: {why}"),
             hardware_id: String::new(),
-            values: vec![kv("frames_unsolved", stats.unsolved.values().sum::<u64>())],
+            values: vec![
+                kv("report", "frame"),
+                kv("state", "unsolved"),
+                kv("stamp_ns", stamp_ns),
+                kv("frames_solved", solved),
+                kv("frames_unsolved", unsolved),
+                kv("frames_skipped", stats.skipped),
+            ],
         },
-    };
-    status.push(solver);
-    let present: Vec<&str> = synced
-        .frame
-        .cameras
-        .iter()
-        .map(|c| c.camera_id.as_str())
-        .collect();
-    for cam in present
-        .iter()
-        .copied()
-        .chain(synced.missing_cameras.iter().map(String::as_str))
-    {
-        let missing = synced.missing_cameras.iter().any(|m| m == cam);
-        let received = ingest
-            .received
-            .get(&format!("/{cam}/keypoints"))
-            .copied()
-            .unwrap_or(0);
-        status.push(DiagnosticStatus {
-            level: if missing {
-                DiagnosticStatus::WARN
-            } else {
-                DiagnosticStatus::OK
-            },
-            name: format!("hsfm: input {cam}"),
-            message: if missing {
-                "keypoints missing at this timestamp (timeout)".into()
-            } else {
-                "ok".into()
-            },
-            hardware_id: cam.into(),
-            values: vec![kv("keypoints_received", received)],
-        });
     }
+}
+
+/// One status per camera: WARN when its keypoints are missing at this frame (`synced`) or it
+/// has been without input for longer than the camera timeout (the message names the camera
+/// and the seconds since its last input); rates per stream.
+fn camera_statuses(synced: Option<&SyncedFrame>, ingest: &IngestStats) -> Vec<DiagnosticStatus> {
+    let health = &ingest.health;
+    let mut cameras: Vec<CameraHealth> = health.cameras.clone();
+    if let Some(f) = synced {
+        for cam in f
+            .frame
+            .cameras
+            .iter()
+            .map(|c| &c.camera_id)
+            .chain(&f.missing_cameras)
+        {
+            if !cameras.iter().any(|c| &c.camera == cam) {
+                cameras.push(CameraHealth {
+                    camera: cam.clone(),
+                    ..CameraHealth::default()
+                });
+            }
+        }
+    }
+    let timeout_s = health.stale_after_ns as f64 * 1e-9;
+    cameras
+        .iter()
+        .map(|c| {
+            let cam = c.camera.as_str();
+            let missing = synced.is_some_and(|f| f.missing_cameras.iter().any(|m| m == cam));
+            let silence_s = health.silence_ns(c).map(|n| n as f64 * 1e-9);
+            let stale = health.is_stale(c);
+            let mut parts = Vec::new();
+            if stale {
+                let s = silence_s.unwrap_or(0.0);
+                parts.push(match c.last_input_ns() {
+                    Some(_) => {
+                        format!("{cam}: no input for {s:.1} s (camera timeout {timeout_s:.2} s)")
+                    }
+                    None => format!("{cam}: no input received yet ({s:.1} s since the start)"),
+                });
+            }
+            if missing {
+                parts.push(format!(
+                    "{cam}: keypoints missing at this timestamp (timeout)"
+                ));
+            }
+            let mut values = Vec::new();
+            for (name, st) in health::STREAMS.iter().zip(&c.streams) {
+                values.push(kv(&format!("{name}_hz"), format!("{:.2}", st.rate_hz)));
+                values.push(kv(&format!("{name}_received"), st.received));
+            }
+            values.push(kv(
+                "last_input_age_s",
+                match (c.last_input_ns(), silence_s) {
+                    (Some(_), Some(s)) => format!("{s:.2}"),
+                    _ => "never".into(),
+                },
+            ));
+            DiagnosticStatus {
+                level: if missing || stale {
+                    DiagnosticStatus::WARN
+                } else {
+                    DiagnosticStatus::OK
+                },
+                name: format!("hsfm: input {cam}"),
+                message: if parts.is_empty() {
+                    "ok".into()
+                } else {
+                    parts.join("; ")
+                },
+                hardware_id: cam.into(),
+                values,
+            }
+        })
+        .collect()
+}
+
+/// Drops by reason, values repaired, and per kind and topic the first problem's message.
+fn drops_status(ingest: &IngestStats) -> DiagnosticStatus {
     let mut values: Vec<KeyValue> = ingest.dropped.iter().map(|(k, v)| kv(k, v)).collect();
     values.push(kv("repaired_values", ingest.repaired));
-    status.push(DiagnosticStatus {
+    for p in &ingest.problems {
+        values.push(kv(
+            &format!("{} {}", p.kind, p.topic),
+            format!("{}; first: {}", p.count, p.first),
+        ));
+    }
+    DiagnosticStatus {
         level: if ingest.total_dropped() > 0 {
             DiagnosticStatus::WARN
         } else {
@@ -514,8 +742,7 @@ fn diagnostics(
         message: ingest.last_problem.clone().unwrap_or_else(|| "none".into()),
         hardware_id: String::new(),
         values,
-    });
-    DiagnosticArray { header, status }
+    }
 }
 
 #[cfg(test)]
@@ -539,5 +766,90 @@ mod tests {
         assert_eq!(InputTopic::parse("/ground_truth/rig"), None);
         assert_eq!(InputTopic::parse("/hsfm/cameras"), None);
         assert_eq!(InputTopic::parse("cam0/image"), None);
+    }
+
+    fn status<'a>(d: &'a DiagnosticArray, name: &str) -> &'a DiagnosticStatus {
+        d.status
+            .iter()
+            .find(|s| s.name == name)
+            .unwrap_or_else(|| panic!("no status {name}: {d:?}"))
+    }
+
+    fn value<'a>(s: &'a DiagnosticStatus, key: &str) -> &'a str {
+        s.values
+            .iter()
+            .find(|v| v.key == key)
+            .map(|v| v.value.as_str())
+            .unwrap_or_else(|| panic!("no value {key}: {s:?}"))
+    }
+
+    const S: i64 = 1_000_000_000;
+
+    #[test]
+    fn oversized_messages_are_refused_and_named() {
+        let mut ingest = Ingest::new(SyncConfig::new(vec!["cam0".into()]));
+        ingest.set_max_message_bytes(1000);
+        assert!(ingest.check_size("/cam0/image", 1000, 0));
+        assert!(!ingest.check_size("/cam0/image", 1001, 0));
+        // A pointmap declaring 100000 x 100000 pixels is refused before anything that size
+        // exists (its arrays are empty).
+        let mut pm: PairPointmap = crate::msgs::sample::sample();
+        pm.camera_i = "cam0".into();
+        pm.camera_j = "cam1".into();
+        pm.width = 100_000;
+        pm.height = 100_000;
+        pm.pts_i.clear();
+        assert!(ingest
+            .push("/cam0/pointmaps", InputMessage::Pointmap(pm), 1)
+            .is_empty());
+        let stats = ingest.stats();
+        assert_eq!(stats.dropped.get("oversized"), Some(&2), "{stats:?}");
+        assert_eq!(stats.problems.len(), 2);
+        assert!(
+            stats.problems[0].first.contains("/cam0/image")
+                && stats.problems[0].first.contains("1001 bytes")
+                && stats.problems[0]
+                    .first
+                    .contains("limits.max_message_bytes = 1000"),
+            "{:?}",
+            stats.problems[0]
+        );
+        assert!(
+            stats.problems[1].first.contains("100000x100000"),
+            "{:?}",
+            stats.problems[1]
+        );
+        let d = periodic_diagnostics(Default::default(), None, &stats);
+        let drops = status(&d, "hsfm: inputs dropped");
+        assert_eq!(drops.level, DiagnosticStatus::WARN);
+        assert_eq!(value(drops, "oversized"), "2");
+        assert!(value(drops, "oversized /cam0/image").contains("1001 bytes"));
+    }
+
+    #[test]
+    fn a_silent_camera_warns_by_name_and_recovers() {
+        let mut ingest = Ingest::new(SyncConfig::new(vec!["cam0".into(), "cam1".into()]));
+        for k in 0..20 {
+            ingest.refuse_at("/cam0/keypoints", "decode_error", &"bad", k * S / 10);
+        }
+        ingest.refuse_at("/cam1/keypoints", "decode_error", &"bad", 0);
+        ingest.poll(2 * S);
+        let d = periodic_diagnostics(Default::default(), None, &ingest.stats());
+        let (c0, c1) = (
+            status(&d, "hsfm: input cam0"),
+            status(&d, "hsfm: input cam1"),
+        );
+        assert_eq!(c0.level, DiagnosticStatus::OK, "{c0:?}");
+        assert_eq!(value(c0, "keypoints_hz"), "10.00", "{c0:?}");
+        assert_eq!(c1.level, DiagnosticStatus::WARN, "{c1:?}");
+        assert!(c1.message.contains("cam1: no input for 2.0 s"), "{c1:?}");
+        assert_eq!(value(c1, "last_input_age_s"), "2.00");
+        assert_eq!(
+            status(&d, "hsfm: solver").message,
+            "waiting for the first frame"
+        );
+        ingest.refuse_at("/cam1/keypoints", "decode_error", &"bad", 2 * S + 1);
+        let d = periodic_diagnostics(Default::default(), None, &ingest.stats());
+        assert_eq!(status(&d, "hsfm: input cam1").level, DiagnosticStatus::OK);
     }
 }

@@ -51,6 +51,8 @@ pub struct ReplayOptions {
     pub copy_ground_truth: bool,
     /// Progress bar on stderr (only drawn when stderr is a terminal).
     pub progress: bool,
+    /// Input messages larger than this are refused before decoding (`oversized`), bytes.
+    pub max_message_bytes: usize,
 }
 
 impl Default for ReplayOptions {
@@ -63,6 +65,7 @@ impl Default for ReplayOptions {
             outputs: OutputConfig::default(),
             copy_ground_truth: true,
             progress: true,
+            max_message_bytes: super::DEFAULT_MAX_MESSAGE_BYTES,
         }
     }
 }
@@ -323,6 +326,7 @@ pub fn replay(
         cameras: cameras.clone(),
         ..options.sync.clone()
     });
+    ingest.set_max_message_bytes(options.max_message_bytes);
     let mut solve = Solve::new(model, options.sequence.clone(), options.outputs.clone())?;
     let mut recorder = Recorder {
         writer: BagWriter::create(output)?,
@@ -392,6 +396,11 @@ pub fn replay(
             continue;
         }
         let now = log_time as i64;
+        if InputTopic::parse(&topic).is_some() && !ingest.check_size(&topic, msg.data.len(), now) {
+            let frames = ingest.poll(now);
+            handle(frames, &ingest, &mut solve, &mut recorder, log_time)?;
+            continue;
+        }
         let decoded = match InputTopic::parse(&topic) {
             Some(InputTopic::Keypoints { .. }) => msg
                 .decode::<HumanObservations>()
@@ -409,7 +418,7 @@ pub fn replay(
                     crate::msgs::MsgError::WrongType { .. } => "wrong_type",
                     _ => "decode_error",
                 };
-                ingest.refuse(&topic, reason, &e);
+                ingest.refuse_at(&topic, reason, &e, now);
                 Vec::new()
             }
         };
