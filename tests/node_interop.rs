@@ -16,10 +16,12 @@
 
 mod common;
 
+use common::dds::{enter_private_netns, report, ros_env, Proc};
+
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Stdio};
+use std::process::Command;
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
@@ -30,51 +32,6 @@ use hsfm::pipeline::replay::{replay, ReplayOptions};
 use hsfm::sim::{PointmapSize, SimConfig};
 use hsfm::simbag::record_simulation;
 use serde_json::Value;
-
-/// Set in the re-executed test process inside the namespace.
-const INSIDE: &str = "HSFM_TEST_IN_PRIVATE_NETNS";
-
-const NETNS_SCRIPT: &str = "ip link set lo up && ip link set lo multicast on && \
-                            ip route add 224.0.0.0/4 dev lo && exec \"$@\"";
-
-/// Runs `test` (this binary's test of that name) inside a private loopback-only network
-/// namespace. Returns true when the caller is already inside and should run the body.
-fn enter_private_netns(test: &str) -> bool {
-    if std::env::var_os(INSIDE).is_some() {
-        return true;
-    }
-    let probe = Command::new("unshare")
-        .args(["-n", "bash", "-c", NETNS_SCRIPT, "_", "true"])
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status();
-    if !probe.is_ok_and(|s| s.success()) {
-        if std::env::var_os("CI").is_some() {
-            panic!(
-                "cannot make a private network namespace (`unshare -n` as root, `ip` from \
-                 iproute2); CI must run this test"
-            );
-        }
-        eprintln!(
-            "SKIPPED: cannot make a private network namespace (needs root for `unshare -n` and \
-             `ip` from iproute2); DDS tests run only inside one"
-        );
-        return false;
-    }
-    let exe = std::env::current_exe().expect("test binary path");
-    let status = Command::new("unshare")
-        .args(["-n", "bash", "-c", NETNS_SCRIPT, "_"])
-        .arg(exe)
-        .args([test, "--exact", "--nocapture", "--test-threads=1"])
-        .env(INSIDE, "1")
-        .status()
-        .expect("run the test inside unshare -n");
-    assert!(
-        status.success(),
-        "the test inside the private network namespace failed ({status})"
-    );
-    false
-}
 
 fn scratch(name: &str) -> PathBuf {
     let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("node_interop");
@@ -94,77 +51,14 @@ fn small_rig4() -> SimConfig {
     config
 }
 
-/// A child process killed when dropped, with its stderr in a file.
-struct Proc {
-    name: &'static str,
-    child: Child,
-    stderr: PathBuf,
-}
-
-impl Proc {
-    fn stderr_text(&self) -> String {
-        std::fs::read_to_string(&self.stderr).unwrap_or_default()
-    }
-
-    /// Waits for the exit, at most `timeout`.
-    fn wait(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
-        let t = Instant::now();
-        while t.elapsed() < timeout {
-            if let Ok(Some(s)) = self.child.try_wait() {
-                return Some(s);
-            }
-            std::thread::sleep(Duration::from_millis(20));
-        }
-        None
-    }
-}
-
-impl Drop for Proc {
-    fn drop(&mut self) {
-        let _ = self.child.kill();
-        let _ = self.child.wait();
-    }
-}
-
 fn spawn(name: &'static str, cmd: &mut Command, stdin: bool, stdout: bool) -> Proc {
-    let stderr = scratch(&format!("{name}.stderr"));
-    let file = std::fs::File::create(&stderr).expect("stderr file");
-    cmd.stdin(if stdin { Stdio::piped() } else { Stdio::null() })
-        .stdout(if stdout {
-            Stdio::piped()
-        } else {
-            Stdio::null()
-        })
-        .stderr(file);
-    let child = cmd.spawn().unwrap_or_else(|e| panic!("start {name}: {e}"));
-    Proc {
+    common::dds::spawn(
+        &PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("node_interop"),
         name,
-        child,
-        stderr,
-    }
-}
-
-/// Everything the processes said, for failure messages.
-fn report(procs: &[&Proc]) -> String {
-    procs
-        .iter()
-        .map(|p| format!("\n----- {} stderr -----\n{}", p.name, p.stderr_text()))
-        .collect()
-}
-
-/// The environment of every process: Fast DDS for rclpy, UDPv4 only with large socket buffers
-/// (`tests/peers/fastdds_udp_large_buffers.xml`: the default 212 KB receive buffer loses
-/// messages of several hundred KB, such as the body meshes at the default decimation).
-fn ros_env(cmd: &mut Command) -> &mut Command {
-    cmd.env("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
-        .env(
-            "FASTDDS_DEFAULT_PROFILES_FILE",
-            common::peer_script("fastdds_udp_large_buffers.xml"),
-        )
-        .env_remove("FASTDDS_BUILTIN_TRANSPORTS")
-        .env("ROS_DOMAIN_ID", "0")
-        .env_remove("ROS_LOCALHOST_ONLY")
-        .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
+        cmd,
+        stdin,
+        stdout,
+    )
 }
 
 /// A bag with one malformed HumanObservations on `/cam0/keypoints`, then the keypoints of the
@@ -662,7 +556,19 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
             .is_some_and(|m| m.contains("/cam0/keypoints") && m.contains("HumanObservations")),
         "the last problem names the topic and type: {dropped}"
     );
-    assert_eq!(rx_of("/diagnostics")["last"]["stamp_ns"], fault_stamp);
+    // The last /diagnostics may be a periodic one (published between frames): either way it
+    // carries the solver's state.
+    let solver = diag
+        .as_array()
+        .and_then(|s| s.iter().find(|x| x["name"] == "hsfm: solver"))
+        .unwrap_or_else(|| panic!("no solver status: {diag}"));
+    assert!(
+        solver["values"]["frames_solved"]
+            .as_str()
+            .and_then(|n| n.parse::<u64>().ok())
+            .is_some_and(|n| n >= 1),
+        "solver status: {solver}"
+    );
 
     // The same numbers as hsfm replay at the same stamps (the node may skip frames when the
     // solver falls behind; skipped frames change warm starts, so the first frame — the cold
@@ -811,5 +717,178 @@ fn a_namespaced_node_from_a_launch_config_is_seen_under_its_namespace() {
         0.5,
         "{}",
         ctx()
+    );
+}
+
+#[test]
+fn cyclone_dds_receives_every_output_stream() {
+    // A second DDS vendor (DESIGN §6): PyPI's cyclonedds, the ROS 2 types as Cyclone IDL
+    // dataclasses under their ROS 2 DDS names, on the `rt/` wire topics.
+    if !enter_private_netns("cyclone_dds_receives_every_output_stream") {
+        return;
+    }
+    let Some(python) = common::peer_python() else {
+        return;
+    };
+    let model = BodyModel::open_body().expect("open body");
+    let bag = scratch("cyclone_in.mcap");
+    let rec = record_simulation(small_rig4(), &model, 5, &bag, |_, _| {}).expect("record");
+    let cameras = ["cam0", "cam1", "cam2", "cam3"];
+    let hsfm = env!("CARGO_BIN_EXE_hsfm");
+    let node = spawn(
+        "hsfm node (cyclone)",
+        Command::new(hsfm).args([
+            "node",
+            "--ros-args",
+            "-p",
+            "cameras:=[cam0,cam1,cam2,cam3]",
+            "-p",
+            "world_frame:=cyclone_world",
+        ]),
+        false,
+        false,
+    );
+    let mut peer = spawn(
+        "cyclone peer",
+        Command::new(&python)
+            .arg(common::peer_script("cyclone_peer.py"))
+            .args(["listen", "--cameras", &cameras.join(","), "--timeout", "90"])
+            .env("ROS_DOMAIN_ID", "0"),
+        true,
+        true,
+    );
+    let rx = common::dds::lines_of(&mut peer.child);
+    let ready = rx.recv_timeout(Duration::from_secs(60));
+    assert_eq!(
+        ready.as_deref(),
+        Ok("READY"),
+        "the Cyclone DDS readers did not match the node's writers within 60 s{}",
+        report(&[&node, &peer])
+    );
+    let mut feed = spawn(
+        "hsfm feed (cyclone)",
+        Command::new(hsfm).args([
+            "feed",
+            bag.to_str().expect("utf-8 path"),
+            "--transport",
+            "dds",
+        ]),
+        false,
+        false,
+    );
+    let fed = feed.wait(Duration::from_secs(60));
+    assert!(
+        fed.is_some_and(|s| s.success()),
+        "hsfm feed failed ({fed:?}){}",
+        report(&[&node, &feed])
+    );
+    let json = rx
+        .recv_timeout(Duration::from_secs(90))
+        .unwrap_or_else(|e| {
+            panic!(
+                "no JSON from the Cyclone peer ({e}){}",
+                report(&[&node, &peer])
+            )
+        });
+    let seen: Value = serde_json::from_str(&json)
+        .unwrap_or_else(|e| panic!("peer output is not JSON ({e}): {json}"));
+    let ctx = || format!("\nCyclone peer saw: {seen:#}{}", report(&[&node, &peer]));
+    assert_eq!(seen["complete"], true, "{}", ctx());
+    assert_eq!(seen["errors"], serde_json::json!([]), "{}", ctx());
+    let last = |t: &str| &seen["received"][t]["last"];
+    // PoseArray: one pose per camera, in the world frame.
+    assert_eq!(
+        last("/hsfm/cameras")["frame_id"],
+        "cyclone_world",
+        "{}",
+        ctx()
+    );
+    assert_eq!(
+        last("/hsfm/cameras")["positions"].as_array().map(Vec::len),
+        Some(cameras.len()),
+        "{}",
+        ctx()
+    );
+    // /tf: world → every camera's optical frame and every body.
+    let children: Vec<&str> = seen["tf_children"]
+        .as_array()
+        .map(|a| a.iter().filter_map(Value::as_str).collect())
+        .unwrap_or_default();
+    for c in cameras {
+        assert!(
+            children.contains(&format!("{c}_optical_frame").as_str()),
+            "{}",
+            ctx()
+        );
+    }
+    let bodies = children.iter().filter(|c| c.starts_with("body_")).count();
+    assert_eq!(
+        bodies,
+        rec.people,
+        "one body_<id> frame per person{}",
+        ctx()
+    );
+    assert_eq!(
+        seen["tf_parents"],
+        serde_json::json!(["cyclone_world"]),
+        "{}",
+        ctx()
+    );
+    // PointCloud2: points, x y z rgb, data = width × point_step.
+    let cloud = last("/hsfm/points");
+    let width = cloud["width"].as_u64().unwrap_or(0);
+    assert!(width > 50, "{}", ctx());
+    assert_eq!(
+        cloud["fields"],
+        serde_json::json!(["x", "y", "z", "rgb"]),
+        "{}",
+        ctx()
+    );
+    assert_eq!(
+        cloud["data_len"].as_u64(),
+        Some(
+            width
+                * cloud["height"].as_u64().unwrap_or(0)
+                * cloud["point_step"].as_u64().unwrap_or(0)
+        ),
+        "{}",
+        ctx()
+    );
+    // CameraInfo per camera: positive focal length in its optical frame.
+    for c in cameras {
+        let info = last(&format!("/hsfm/{c}/camera_info"));
+        assert_eq!(info["frame_id"], format!("{c}_optical_frame"), "{}", ctx());
+        assert!(info["k"][0].as_f64().unwrap_or(0.0) > 0.0, "{}", ctx());
+    }
+    // MarkerArray: a TRIANGLE_LIST mesh per person (or DELETEALL markers).
+    let markers = last("/hsfm/body_meshes")["markers"]
+        .as_array()
+        .cloned()
+        .unwrap_or_default();
+    assert!(
+        markers
+            .iter()
+            .any(|m| m["type"] == 11 && m["points"].as_u64().unwrap_or(0) > 300),
+        "{}",
+        ctx()
+    );
+    // DiagnosticArray: the solver and every camera.
+    let names: Vec<&str> = last("/diagnostics")["status"]
+        .as_array()
+        .map(|s| s.iter().filter_map(|x| x["name"].as_str()).collect())
+        .unwrap_or_default();
+    assert!(names.contains(&"hsfm: solver"), "{}", ctx());
+    for c in cameras {
+        assert!(
+            names.contains(&format!("hsfm: input {c}").as_str()),
+            "{}",
+            ctx()
+        );
+    }
+    eprintln!(
+        "cyclone peer: {} PoseArrays, {} TFMessages, cloud {width} points, {} markers",
+        seen["received"]["/hsfm/cameras"]["count"],
+        seen["received"]["/tf"]["count"],
+        markers.len()
     );
 }

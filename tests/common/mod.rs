@@ -7,6 +7,8 @@
 
 use std::path::{Path, PathBuf};
 
+pub mod dds;
+
 /// The Python interpreter of the peer venv, or `None` when the test should be skipped.
 ///
 /// Lookup: the `HSFM_PEER_PYTHON` environment variable (set by `tests/run.sh`); else

@@ -11,7 +11,8 @@ looking at `hsfm node`.
    prints the line READY on stdout;
 3. reads the --param parameters through the node's parameter service;
    and, with --publish-image TOPIC, publishes a small sensor_msgs/Image into the node (five times);
-4. prints `DIAG <stamp_ns>` on stdout for every /diagnostics message;
+4. prints `DIAG <stamp_ns>` on stdout for every /diagnostics message and, with --stream,
+   `MSG <topic> <json digest>` for every /diagnostics and /hsfm/cameras message;
 5. keeps receiving until its standard input closes (or a line `stop` arrives, or --timeout),
    then prints one JSON object on stdout: what arrived per topic (counts, stamps, a digest of
    the first and last message), the graph as rclpy sees it (nodes, topics and types, the
@@ -116,6 +117,7 @@ def main():
     p.add_argument("--cameras", required=True)
     p.add_argument("--timeout", type=float, default=120.0)
     p.add_argument("--param", action="append", default=[])
+    p.add_argument("--stream", action="store_true", help="print MSG lines (see above)")
     p.add_argument(
         "--publish-image",
         default=None,
@@ -155,6 +157,8 @@ def main():
                 r["stamps"].append(d["stamp_ns"])
                 if topic == f"{pre}/diagnostics":
                     print(f"DIAG {d['stamp_ns']}", flush=True)
+            if args.stream and topic in (f"{pre}/diagnostics", f"{pre}/hsfm/cameras"):
+                print(f"MSG {topic} {json.dumps(d)}", flush=True)
             if r["first"] is None:
                 r["first"] = d
             r["last"] = d

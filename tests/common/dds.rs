@@ -1,0 +1,153 @@
+//! Helpers of the tests that start DDS participants (`hsfm node`, `hsfm feed`, ROS 2 and
+//! Cyclone DDS peers): the private network namespace they run in, child processes and the
+//! ROS 2 environment.
+//!
+//! Network rule (DESIGN §6): every such test re-executes itself inside a private network
+//! namespace that has only loopback (`unshare -n`, as root), so no DDS traffic leaves the
+//! machine. Outside CI without `unshare` rights the test prints SKIPPED and passes; under CI it
+//! fails.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Stdio};
+use std::time::{Duration, Instant};
+
+/// Set in the re-executed test process inside the namespace.
+const INSIDE: &str = "HSFM_TEST_IN_PRIVATE_NETNS";
+
+const NETNS_SCRIPT: &str = "ip link set lo up && ip link set lo multicast on && \
+                            ip route add 224.0.0.0/4 dev lo && exec \"$@\"";
+
+/// Runs `test` (this binary's test of that name) inside a private loopback-only network
+/// namespace. Returns true when the caller is already inside and should run the body.
+pub fn enter_private_netns(test: &str) -> bool {
+    if std::env::var_os(INSIDE).is_some() {
+        return true;
+    }
+    let probe = Command::new("unshare")
+        .args(["-n", "bash", "-c", NETNS_SCRIPT, "_", "true"])
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .status();
+    if !probe.is_ok_and(|s| s.success()) {
+        if std::env::var_os("CI").is_some() {
+            panic!(
+                "cannot make a private network namespace (`unshare -n` as root, `ip` from \
+                 iproute2); CI must run this test"
+            );
+        }
+        eprintln!(
+            "SKIPPED: cannot make a private network namespace (needs root for `unshare -n` and \
+             `ip` from iproute2); DDS tests run only inside one"
+        );
+        return false;
+    }
+    let exe = std::env::current_exe().expect("test binary path");
+    let status = Command::new("unshare")
+        .args(["-n", "bash", "-c", NETNS_SCRIPT, "_"])
+        .arg(exe)
+        .args([test, "--exact", "--nocapture", "--test-threads=1"])
+        .env(INSIDE, "1")
+        .status()
+        .expect("run the test inside unshare -n");
+    assert!(
+        status.success(),
+        "the test inside the private network namespace failed ({status})"
+    );
+    false
+}
+
+/// A child process killed when dropped, with its stderr in a file.
+pub struct Proc {
+    pub name: &'static str,
+    pub child: Child,
+    pub stderr: PathBuf,
+}
+
+impl Proc {
+    pub fn stderr_text(&self) -> String {
+        std::fs::read_to_string(&self.stderr).unwrap_or_default()
+    }
+
+    /// Waits for the exit, at most `timeout`.
+    pub fn wait(&mut self, timeout: Duration) -> Option<std::process::ExitStatus> {
+        let t = Instant::now();
+        while t.elapsed() < timeout {
+            if let Ok(Some(s)) = self.child.try_wait() {
+                return Some(s);
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        None
+    }
+
+    /// Whether the process is still running.
+    pub fn alive(&mut self) -> bool {
+        matches!(self.child.try_wait(), Ok(None))
+    }
+}
+
+impl Drop for Proc {
+    fn drop(&mut self) {
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+/// Starts `cmd` with its stderr in `dir/<name>.stderr`.
+pub fn spawn(dir: &Path, name: &'static str, cmd: &mut Command, stdin: bool, stdout: bool) -> Proc {
+    std::fs::create_dir_all(dir).expect("scratch dir");
+    let stderr = dir.join(format!("{}.stderr", name.replace([' ', '(', ')'], "_")));
+    let file = std::fs::File::create(&stderr).expect("stderr file");
+    cmd.stdin(if stdin { Stdio::piped() } else { Stdio::null() })
+        .stdout(if stdout {
+            Stdio::piped()
+        } else {
+            Stdio::null()
+        })
+        .stderr(file);
+    let child = cmd.spawn().unwrap_or_else(|e| panic!("start {name}: {e}"));
+    Proc {
+        name,
+        child,
+        stderr,
+    }
+}
+
+/// Everything the processes said, for failure messages.
+pub fn report(procs: &[&Proc]) -> String {
+    procs
+        .iter()
+        .map(|p| format!("\n----- {} stderr -----\n{}", p.name, p.stderr_text()))
+        .collect()
+}
+
+/// The environment of every process: Fast DDS for rclpy, UDPv4 only with large socket buffers
+/// (`tests/peers/fastdds_udp_large_buffers.xml`: the default 212 KB receive buffer loses
+/// messages of several hundred KB, such as the body meshes at the default decimation).
+pub fn ros_env(cmd: &mut Command) -> &mut Command {
+    cmd.env("RMW_IMPLEMENTATION", "rmw_fastrtps_cpp")
+        .env(
+            "FASTDDS_DEFAULT_PROFILES_FILE",
+            super::peer_script("fastdds_udp_large_buffers.xml"),
+        )
+        .env_remove("FASTDDS_BUILTIN_TRANSPORTS")
+        .env("ROS_DOMAIN_ID", "0")
+        .env_remove("ROS_LOCALHOST_ONLY")
+        .env_remove("ROS_AUTOMATIC_DISCOVERY_RANGE")
+}
+
+/// Lines of a child's stdout, read on a thread.
+pub fn lines_of(child: &mut Child) -> std::sync::mpsc::Receiver<String> {
+    use std::io::BufRead;
+    let (tx, rx) = std::sync::mpsc::channel::<String>();
+    let stdout = child.stdout.take().expect("piped stdout");
+    std::thread::spawn(move || {
+        for line in std::io::BufReader::new(stdout).lines() {
+            let Ok(line) = line else { break };
+            if tx.send(line).is_err() {
+                break;
+            }
+        }
+    });
+    rx
+}
