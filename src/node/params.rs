@@ -914,7 +914,7 @@ const SPECS: &[(&str, Kind, &str)] = &[
     (
         "diagnostics.period_s",
         Kind::Double(0.0, true),
-        "/diagnostics is also published this often (seconds) when no frame is solved",
+        "/diagnostics is also published this often (seconds), between solved frames too",
     ),
     (
         "use_sim_time",
