@@ -10,9 +10,14 @@
 //! naming the topic), stays up and solves the frame. Last, the node shuts down cleanly on
 //! SIGTERM.
 //!
-//! Network rule (DESIGN §6): the test body runs inside a private network namespace that has
-//! only loopback (`unshare -n`, as root), so no DDS traffic leaves the machine. Outside CI
-//! without `unshare` rights the test prints SKIPPED and passes; under CI it fails.
+//! A second DDS vendor, PyPI's `cyclonedds` (`tests/peers/cyclone_peer.py`: the ROS 2 types as
+//! Cyclone IDL dataclasses on the `rt/` wire topics), receives PoseArray, PointCloud2,
+//! CameraInfo, MarkerArray, DiagnosticArray and `/tf` from the node with sane content.
+//!
+//! Network rule (DESIGN §6): each test body runs inside a private network namespace that has
+//! only loopback (`unshare -n`, as root; `tests/common/dds.rs`), so no DDS traffic leaves the
+//! machine. Outside CI without `unshare` rights the test prints SKIPPED and passes; under CI it
+//! fails.
 
 mod common;
 

@@ -731,3 +731,73 @@ fn exit_codes_are_documented_in_help() {
         );
     }
 }
+
+#[test]
+fn messages_over_the_size_limit_are_refused_before_decoding() {
+    // 64×36 pair pointmaps are about 74 KB: with a 50 KB limit every one is refused unread,
+    // named with its size and the limit; everything else replays (without a scene no frame
+    // can be solved, and the replay says so instead of failing).
+    let limit = 50_000;
+    let mut pointmaps = 0u64;
+    for m in BagReader::open(clean_bag()).expect("open") {
+        let m = m.expect("intact");
+        if m.topic().ends_with("/pointmaps") {
+            assert!(m.data.len() > limit, "{} bytes", m.data.len());
+            pointmaps += 1;
+        } else if !m.topic().starts_with("/ground_truth/") {
+            assert!(
+                m.data.len() <= limit,
+                "{}: {} bytes",
+                m.topic(),
+                m.data.len()
+            );
+        }
+    }
+    let output = scratch("oversized_out.mcap");
+    let s = replay(
+        clean_bag(),
+        &output,
+        model(),
+        &ReplayOptions {
+            progress: false,
+            max_message_bytes: limit,
+            ..ReplayOptions::default()
+        },
+    )
+    .expect("replay");
+    let table = s.table();
+    assert_eq!(s.dropped.get("oversized"), Some(&pointmaps), "{table}");
+    assert_eq!(s.frames, FRAMES, "{table}");
+    assert_eq!(s.unsolved.get("no_scene_yet"), Some(&FRAMES), "{table}");
+    let p = s
+        .problems
+        .iter()
+        .find(|p| p.kind == "oversized" && p.topic == "/cam0/pointmaps")
+        .unwrap_or_else(|| panic!("{table}"));
+    assert!(
+        p.first
+            .contains("bytes is larger than limits.max_message_bytes = 50000 bytes"),
+        "{}",
+        p.first
+    );
+    let last = BagReader::open(&output)
+        .expect("open output")
+        .filter_map(Result::ok)
+        .filter(|m| m.topic() == "/diagnostics")
+        .last()
+        .expect("diagnostics");
+    let d: DiagnosticArray = last.decode().expect("diagnostics");
+    let drops = d
+        .status
+        .iter()
+        .find(|s| s.name == "hsfm: inputs dropped")
+        .expect("drops status");
+    assert_eq!(drops.level, DiagnosticStatus::WARN);
+    assert!(
+        drops
+            .values
+            .iter()
+            .any(|v| v.key == "oversized" && v.value == pointmaps.to_string()),
+        "{drops:?}"
+    );
+}
