@@ -800,4 +800,37 @@ fn messages_over_the_size_limit_are_refused_before_decoding() {
             .any(|v| v.key == "oversized" && v.value == pointmaps.to_string()),
         "{drops:?}"
     );
+
+    // One pair of the second group over a 100 KB limit: refused unread, but its stamp and
+    // cameras are read from its first bytes, so the group completes without it and the scene
+    // is still solved at both groups.
+    let input = scratch("one_oversized_pair.mcap");
+    let (mut done, mut first) = (false, None);
+    rewrite(clean_bag(), &input, |m| {
+        if !done && m.topic() == "/cam1/pointmaps" {
+            let p: PairPointmap = m.decode().expect("pointmap");
+            let stamp = p.header.stamp.as_nanos();
+            if stamp > *first.get_or_insert(stamp) {
+                done = true;
+                let mut data = m.data.clone();
+                data.resize(m.data.len() + 100_000, 0);
+                return Edit::Replace(data);
+            }
+        }
+        Edit::Keep
+    });
+    assert!(done);
+    let s = replay(
+        &input,
+        &scratch("one_oversized_pair_out.mcap"),
+        model(),
+        &ReplayOptions {
+            progress: false,
+            max_message_bytes: 100_000,
+            ..ReplayOptions::default()
+        },
+    )
+    .expect("replay");
+    assert_eq!(s.dropped.get("oversized"), Some(&1), "{}", s.table());
+    assert_solved_like_clean(&s);
 }

@@ -70,6 +70,26 @@ pub fn to_vec<T: Serialize + ?Sized>(value: &T) -> Result<Vec<u8>, CdrError> {
 /// (some middlewares pad to a multiple of 4); more is an error, which catches most messages
 /// decoded as the wrong type.
 pub fn from_slice<'de, T: de::Deserialize<'de>>(bytes: &'de [u8]) -> Result<T, CdrError> {
+    let (value, pos) = from_slice_prefix(bytes)?;
+    let left = bytes.len() - pos;
+    if left > 3 {
+        return Err(CdrError {
+            offset: pos,
+            reason: format!(
+                "{left} bytes left over after the message (wrong message type, or a corrupt \
+                 length?)"
+            ),
+        });
+    }
+    Ok(value)
+}
+
+/// Deserializes the leading fields of a CDR buffer (header included) as `T`, bytes after them
+/// ignored; returns the value and the offset where it ended. Reads a large message's first
+/// fields (stamp, ids) without decoding the rest.
+pub fn from_slice_prefix<'de, T: de::Deserialize<'de>>(
+    bytes: &'de [u8],
+) -> Result<(T, usize), CdrError> {
     if bytes.len() < HEADER_LEN {
         return Err(CdrError {
             offset: 0,
@@ -102,17 +122,7 @@ pub fn from_slice<'de, T: de::Deserialize<'de>>(bytes: &'de [u8]) -> Result<T, C
         }
         e
     })?;
-    let left = bytes.len() - de.pos;
-    if left > 3 {
-        return Err(CdrError {
-            offset: de.pos,
-            reason: format!(
-                "{left} bytes left over after the message (wrong message type, or a corrupt \
-                 length?)"
-            ),
-        });
-    }
-    Ok(value)
+    Ok((value, de.pos))
 }
 
 struct Serializer {

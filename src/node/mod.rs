@@ -704,7 +704,12 @@ fn receive_loop(
             let input = &inputs[k];
             let now = now_ns();
             // The encapsulation header counts: the limit is on the message as sent.
-            if !ingest.check_size(&input.canonical, raw.0.len() + 4, now) {
+            let bytes = raw.0.len() + 4;
+            if ingest.oversized(bytes) {
+                let mut head = raw::CDR_LE_HEADER.to_vec();
+                head.extend_from_slice(&raw.0[..raw.0.len().min(4096)]);
+                let frames = ingest.refuse_oversized(&input.canonical, bytes, &head, now);
+                offer(frames, &ingest);
                 continue;
             }
             let frames = match input.kind.decode(&raw) {

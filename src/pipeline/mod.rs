@@ -131,6 +131,14 @@ pub const DEFAULT_MAX_MESSAGE_BYTES: usize = 64 << 20;
 /// `conf_j` (one float each).
 pub const POINTMAP_BYTES_PER_PIXEL: u64 = 8 * 4;
 
+/// The leading fields of a `PairPointmap` (enough to place a refused pair in its group).
+#[derive(serde::Deserialize)]
+struct PointmapHead {
+    header: crate::msgs::std_msgs::Header,
+    camera_i: String,
+    camera_j: String,
+}
+
 /// Decode-side of the pipeline: size limits, validation, synchronisation, input health.
 #[derive(Debug)]
 pub struct Ingest {
@@ -170,12 +178,23 @@ impl Ingest {
         s
     }
 
-    /// Refuses a raw message larger than the limit before it is decoded (`oversized`, naming
-    /// the topic and the size against the limit); returns whether it may be decoded.
-    pub fn check_size(&mut self, topic: &str, bytes: usize, now_ns: i64) -> bool {
-        if bytes <= self.max_message_bytes {
-            return true;
-        }
+    /// Whether a raw message of `bytes` (encapsulation header included) is over the limit.
+    pub fn oversized(&self, bytes: usize) -> bool {
+        bytes > self.max_message_bytes
+    }
+
+    /// Refuses a raw message over the limit without decoding it (`oversized`, naming the topic
+    /// and the size against the limit). `head` is the message's first bytes (encapsulation
+    /// header included; a few KB suffice): a pointmap's stamp and pair are read from them, so
+    /// its group completes without it instead of waiting for the pointmap timeout. Returns the
+    /// frames that releases.
+    pub fn refuse_oversized(
+        &mut self,
+        topic: &str,
+        bytes: usize,
+        head: &[u8],
+        now_ns: i64,
+    ) -> Vec<SyncedFrame> {
         let limit = self.max_message_bytes;
         self.refuse_at(
             topic,
@@ -186,7 +205,18 @@ impl Ingest {
             ),
             now_ns,
         );
-        false
+        if !matches!(InputTopic::parse(topic), Some(InputTopic::Pointmaps { .. })) {
+            return Vec::new();
+        }
+        match crate::msgs::cdr::from_slice_prefix::<PointmapHead>(head) {
+            Ok((h, _)) => self.sync.refuse_pointmap(
+                h.header.stamp.as_nanos(),
+                &h.camera_i,
+                &h.camera_j,
+                now_ns,
+            ),
+            Err(_) => Vec::new(),
+        }
     }
 
     pub fn synchroniser(&self) -> &Synchroniser {
@@ -789,8 +819,11 @@ mod tests {
     fn oversized_messages_are_refused_and_named() {
         let mut ingest = Ingest::new(SyncConfig::new(vec!["cam0".into()]));
         ingest.set_max_message_bytes(1000);
-        assert!(ingest.check_size("/cam0/image", 1000, 0));
-        assert!(!ingest.check_size("/cam0/image", 1001, 0));
+        assert!(!ingest.oversized(1000));
+        assert!(ingest.oversized(1001));
+        assert!(ingest
+            .refuse_oversized("/cam0/image", 1001, &[0, 1, 0, 0], 0)
+            .is_empty());
         // A pointmap declaring 100000 x 100000 pixels is refused before anything that size
         // exists (its arrays are empty).
         let mut pm: PairPointmap = crate::msgs::sample::sample();

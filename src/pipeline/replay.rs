@@ -36,6 +36,9 @@ use crate::msgs::hsfm_msgs::{HumanObservations, PairPointmap};
 use crate::msgs::sensor_msgs::Image;
 use crate::solver::sequence::SequenceOptions;
 
+/// Bytes of an oversized message read for its stamp and ids (`Ingest::refuse_oversized`).
+const HEAD_BYTES: usize = 4096;
+
 /// Replay settings.
 #[derive(Debug, Clone)]
 pub struct ReplayOptions {
@@ -396,7 +399,10 @@ pub fn replay(
             continue;
         }
         let now = log_time as i64;
-        if InputTopic::parse(&topic).is_some() && !ingest.check_size(&topic, msg.data.len(), now) {
+        if InputTopic::parse(&topic).is_some() && ingest.oversized(msg.data.len()) {
+            let head = &msg.data[..msg.data.len().min(HEAD_BYTES)];
+            let frames = ingest.refuse_oversized(&topic, msg.data.len(), head, now);
+            handle(frames, &ingest, &mut solve, &mut recorder, log_time)?;
             let frames = ingest.poll(now);
             handle(frames, &ingest, &mut solve, &mut recorder, log_time)?;
             continue;
