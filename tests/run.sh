@@ -68,7 +68,7 @@ if [[ ! -x "$VENV/bin/python" || "$want" != "$have" ]]; then
 else
     echo "up to date ($REQ unchanged)"
 fi
-"$VENV/bin/python" -c 'import evo.core.geometry; from importlib.metadata import version as v; import rclpy; print(" ".join(f"{p} {v(p)}" for p in ("evo", "numpy", "scipy", "ros-rclpy")))'
+"$VENV/bin/python" -c 'import evo.core.geometry; from importlib.metadata import version as v; import rclpy, cyclonedds; print(" ".join(f"{p} {v(p)}" for p in ("evo", "numpy", "scipy", "ros-rclpy", "cyclonedds")))'
 
 section "cargo test"
 export HSFM_PEER_PYTHON="$VENV/bin/python"
