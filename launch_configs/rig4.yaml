@@ -25,6 +25,10 @@ hsfm:
       require_images: false
     pointmaps:
       transport: dds
+    iceoryx2:                 # used with pointmaps.transport: iceoryx2 (same host)
+      pointmaps_service: "hsfm/{camera}/pointmaps"
+      images_service: "hsfm/{camera}/image"
+      images: true
     qos:
       inputs: sensor_data
       pointmaps: reliable

@@ -23,6 +23,7 @@ pub mod observation;
 pub mod pipeline;
 pub mod render;
 pub mod scene;
+pub mod shm;
 pub mod sim;
 pub mod simbag;
 pub mod solver;

@@ -62,7 +62,8 @@ enum Command {
     Bench(BenchArgs),
     /// The ROS 2 node (`--ros-args --params-file FILE -p name:=value ...`).
     Node(NodeArgs),
-    /// Play a bag's inputs live over a transport.
+    /// Play a bag's inputs live: over DDS, or pointmaps (and images) over iceoryx2 with
+    /// keypoints over DDS (`--transport iceoryx2`, same host as the node).
     Feed(FeedArgs),
 }
 
@@ -226,7 +227,8 @@ struct FeedArgs {
     /// Input bag.
     #[arg(value_name = "IN.mcap")]
     input: PathBuf,
-    /// Transport to publish on.
+    /// Transport of pointmaps and images: dds, or iceoryx2 (shared memory; keypoints stay on
+    /// DDS; run the node with -p pointmaps.transport:=iceoryx2).
     #[arg(long, value_enum, default_value_t = Transport::Dds)]
     transport: Transport,
     /// Playback speed relative to the recording.
@@ -241,6 +243,22 @@ struct FeedArgs {
     /// QoS of pointmaps (the node's qos.pointmaps).
     #[arg(long, value_name = "QOS", default_value = "reliable", value_parser = ["sensor_data", "reliable"])]
     qos_pointmaps: String,
+    /// With --transport iceoryx2: the pointmaps service per camera, {camera} = the id (the
+    /// node's iceoryx2.pointmaps_service).
+    #[arg(
+        long,
+        value_name = "SERVICE",
+        default_value = "hsfm/{camera}/pointmaps"
+    )]
+    pointmaps_service: String,
+    /// With --transport iceoryx2: the images service per camera (the node's
+    /// iceoryx2.images_service).
+    #[arg(long, value_name = "SERVICE", default_value = "hsfm/{camera}/image")]
+    images_service: String,
+    /// With --transport iceoryx2: images over iceoryx2 too, else over DDS (the node's
+    /// iceoryx2.images).
+    #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set)]
+    iceoryx2_images: bool,
 }
 
 /// Solver mode of `hsfm replay` (DESIGN §5.4).
@@ -647,9 +665,6 @@ fn demo(args: &DemoArgs) -> Result<Outcome, Error> {
 
 /// `hsfm feed`.
 fn feed(args: &FeedArgs) -> Result<Outcome, Error> {
-    if args.transport == Transport::Iceoryx2 {
-        return not_implemented("feed --transport iceoryx2", ISSUE_NODE);
-    }
     let qos = |s: &str| match s {
         "reliable" => hsfm::node::params::QosChoice::Reliable,
         _ => hsfm::node::params::QosChoice::SensorData,
@@ -659,9 +674,14 @@ fn feed(args: &FeedArgs) -> Result<Outcome, Error> {
         wait_s: args.wait,
         qos_inputs: qos(&args.qos_inputs),
         qos_pointmaps: qos(&args.qos_pointmaps),
+        iceoryx2: (args.transport == Transport::Iceoryx2).then(|| hsfm::node::feed::Iceoryx2Feed {
+            pointmaps_service: args.pointmaps_service.clone(),
+            images_service: args.images_service.clone(),
+            images: args.iceoryx2_images,
+        }),
         ..Default::default()
     };
-    let summary = hsfm::node::feed::feed_dds(&args.input, &options)?;
+    let summary = hsfm::node::feed::feed(&args.input, &options)?;
     eprint!("{summary}");
     Ok(Outcome::Done)
 }

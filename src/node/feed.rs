@@ -1,12 +1,15 @@
-//! `hsfm feed IN.mcap --transport dds`: plays a bag's input topics (`/<cam>/keypoints`,
-//! `/<cam>/image`, `/<cam>/pointmaps`) live over DDS, paced by log time, for tests and
-//! demonstrations. Other topics (ground truth, outputs) are not played.
+//! `hsfm feed IN.mcap --transport dds|iceoryx2`: plays a bag's input topics
+//! (`/<cam>/keypoints`, `/<cam>/image`, `/<cam>/pointmaps`) live, paced by log time, for tests
+//! and demonstrations. Other topics (ground truth, outputs) are not played.
 //!
-//! It publishes each message's recorded CDR bytes unchanged (re-encoded little-endian when the
-//! bag holds big-endian CDR), on the bag's topic names, with the node's default input QoS:
-//! sensor data for keypoints and images, reliable for pointmaps. Before the first message it
-//! waits (up to `wait_s`) until every input topic has a matched subscriber, so a node started
-//! just before gets the first frame's pointmaps too.
+//! Over DDS it publishes each message's recorded CDR bytes unchanged (re-encoded little-endian
+//! when the bag holds big-endian CDR), on the bag's topic names, with the node's default input
+//! QoS: sensor data for keypoints and images, reliable for pointmaps. With
+//! [`FeedOptions::iceoryx2`] set, pointmaps (and images, when configured) go to the iceoryx2
+//! services of [`crate::shm`] instead (decoded from the bag and written in the shared-memory
+//! layout), keypoints stay on DDS. Before the first message it waits (up to `wait_s`) until
+//! every input topic and service has a subscriber, so a node started just before gets the
+//! first frame's pointmaps too.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -15,7 +18,7 @@ use std::time::{Duration, Instant};
 use ros2_client::{NodeName, NodeOptions, Publisher};
 use serde::Serialize;
 
-use super::params::QosChoice;
+use super::params::{NodeParams, QosChoice};
 use super::raw::RawCdr;
 use super::{
     context, install_signal_handlers, qos_profile, raw_publisher, ros_err, spawn_spinner,
@@ -26,6 +29,29 @@ use crate::msgs::hsfm_msgs::{HumanObservations, PairPointmap};
 use crate::msgs::sensor_msgs::Image;
 use crate::msgs::{self, RosMessage};
 use crate::pipeline::InputTopic;
+use crate::shm::{ShmKind, ShmPublisher};
+
+/// Where `hsfm feed --transport iceoryx2` sends pointmaps and images (the node's
+/// `iceoryx2.*` parameters).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Iceoryx2Feed {
+    /// Service name templates, `{camera}` = the camera id.
+    pub pointmaps_service: String,
+    pub images_service: String,
+    /// Images over iceoryx2 too (else DDS).
+    pub images: bool,
+}
+
+impl Default for Iceoryx2Feed {
+    fn default() -> Self {
+        let p = NodeParams::default();
+        Self {
+            pointmaps_service: p.iceoryx2_pointmaps_service,
+            images_service: p.iceoryx2_images_service,
+            images: p.iceoryx2_images,
+        }
+    }
+}
 
 /// Feeder settings.
 #[derive(Debug, Clone)]
@@ -39,6 +65,8 @@ pub struct FeedOptions {
     pub qos_pointmaps: QosChoice,
     /// Name of the feeder's node.
     pub node_name: String,
+    /// `Some`: pointmaps (and images, when configured) over iceoryx2, keypoints over DDS.
+    pub iceoryx2: Option<Iceoryx2Feed>,
 }
 
 impl Default for FeedOptions {
@@ -49,6 +77,7 @@ impl Default for FeedOptions {
             qos_inputs: QosChoice::SensorData,
             qos_pointmaps: QosChoice::Reliable,
             node_name: "hsfm_feed".into(),
+            iceoryx2: None,
         }
     }
 }
@@ -63,8 +92,10 @@ pub struct FeedSummary {
     pub failed: BTreeMap<String, u64>,
     /// Damage met in the bag.
     pub input_damage: Vec<String>,
-    /// Topics that had no subscriber when playback started.
+    /// Topics (and iceoryx2 services) that had no subscriber when playback started.
     pub unmatched_topics: Vec<String>,
+    /// The iceoryx2 services played into, `topic -> service`.
+    pub iceoryx2_services: BTreeMap<String, String>,
     pub waited_s: f64,
     pub played_s: f64,
     /// Stopped by SIGINT / SIGTERM before the end of the bag.
@@ -89,6 +120,9 @@ impl std::fmt::Display for FeedSummary {
                 ""
             }
         )?;
+        for (topic, service) in &self.iceoryx2_services {
+            writeln!(f, "iceoryx2  {topic} -> service {service}")?;
+        }
         if !self.unmatched_topics.is_empty() {
             writeln!(f, "no subscriber: {}", self.unmatched_topics.join(", "))?;
         }
@@ -123,8 +157,40 @@ fn type_of(topic: &InputTopic) -> &'static str {
     }
 }
 
-/// Plays `input`'s input topics over DDS.
-pub fn feed_dds(input: &Path, options: &FeedOptions) -> Result<FeedSummary, NodeError> {
+/// The iceoryx2 service of a bag topic, when it goes over iceoryx2.
+fn shm_route(topic: &InputTopic, ice: Option<&Iceoryx2Feed>) -> Option<(String, ShmKind)> {
+    let ice = ice?;
+    match topic {
+        InputTopic::Pointmaps { camera_id } => Some((
+            NodeParams::service_for(&ice.pointmaps_service, camera_id),
+            ShmKind::Pointmap,
+        )),
+        InputTopic::Image { camera_id } if ice.images => Some((
+            NodeParams::service_for(&ice.images_service, camera_id),
+            ShmKind::Image,
+        )),
+        _ => None,
+    }
+}
+
+/// Publishes one bag message on an iceoryx2 service.
+fn publish_shm(p: &ShmPublisher, msg: &BagMessage, topic: &InputTopic) -> Result<(), String> {
+    match topic {
+        InputTopic::Pointmaps { .. } => {
+            let m = msg.decode::<PairPointmap>().map_err(|e| e.to_string())?;
+            p.publish_pointmap(&m).map_err(|e| e.to_string())?;
+        }
+        InputTopic::Image { camera_id } => {
+            let m = msg.decode::<Image>().map_err(|e| e.to_string())?;
+            p.publish_image(camera_id, &m).map_err(|e| e.to_string())?;
+        }
+        InputTopic::Keypoints { .. } => return Err("keypoints go over DDS".into()),
+    }
+    Ok(())
+}
+
+/// Plays `input`'s input topics over DDS (and iceoryx2 with [`FeedOptions::iceoryx2`]).
+pub fn feed(input: &Path, options: &FeedOptions) -> Result<FeedSummary, NodeError> {
     if !(options.rate > 0.0 && options.rate.is_finite()) {
         return Err(NodeError::Params(super::params::ParamError::Usage(
             format!("--rate {}: expected a positive number", options.rate),
@@ -141,13 +207,25 @@ pub fn feed_dds(input: &Path, options: &FeedOptions) -> Result<FeedSummary, Node
             NodeOptions::new().enable_rosout(false),
         )
         .map_err(|e| ros_err("feeder node", e))?;
+    let ice = options.iceoryx2.as_ref();
+    let shm_node = match ice {
+        Some(_) => Some(crate::shm::transport::node()?),
+        None => None,
+    };
+    let mut shm_publishers: BTreeMap<String, ShmPublisher> = BTreeMap::new();
     let mut publishers: BTreeMap<String, Publisher<RawCdr>> = BTreeMap::new();
     let create = |node: &mut ros2_client::Node,
                   publishers: &mut BTreeMap<String, Publisher<RawCdr>>,
+                  shm_publishers: &mut BTreeMap<String, ShmPublisher>,
                   topic: &str,
                   kind: &InputTopic|
      -> Result<(), NodeError> {
-        if publishers.contains_key(topic) {
+        if publishers.contains_key(topic) || shm_publishers.contains_key(topic) {
+            return Ok(());
+        }
+        if let (Some((service, shm_kind)), Some(shm_node)) = (shm_route(kind, ice), &shm_node) {
+            let p = ShmPublisher::new(shm_node, &service, shm_kind)?;
+            shm_publishers.insert(topic.to_string(), p);
             return Ok(());
         }
         let qos = match kind {
@@ -163,7 +241,7 @@ pub fn feed_dds(input: &Path, options: &FeedOptions) -> Result<FeedSummary, Node
         .filter_map(|c| InputTopic::parse(&c.topic).map(|k| (c.topic.clone(), k)))
         .collect();
     for (topic, kind) in &known {
-        create(&mut node, &mut publishers, topic, kind)?;
+        create(&mut node, &mut publishers, &mut shm_publishers, topic, kind)?;
     }
     let spinner = spawn_spinner(&mut node)?;
     let mut summary = FeedSummary {
@@ -175,21 +253,34 @@ pub fn feed_dds(input: &Path, options: &FeedOptions) -> Result<FeedSummary, Node
     // readers match our writers too.
     let started = Instant::now();
     let deadline = Duration::from_secs_f64(options.wait_s.max(0.0));
-    let unmatched = |node: &ros2_client::Node, publishers: &BTreeMap<String, Publisher<RawCdr>>| {
-        publishers
+    let unmatched = |node: &ros2_client::Node,
+                     publishers: &BTreeMap<String, Publisher<RawCdr>>,
+                     shm_publishers: &BTreeMap<String, ShmPublisher>| {
+        let mut v: Vec<String> = publishers
             .iter()
             .filter(|(_, p)| p.get_subscription_count(node) == 0)
             .map(|(t, _)| t.clone())
-            .collect::<Vec<_>>()
+            .collect();
+        v.extend(
+            shm_publishers
+                .iter()
+                .filter(|(_, p)| p.subscribers() == 0)
+                .map(|(t, p)| format!("{t} (iceoryx2 service {})", p.service())),
+        );
+        v
     };
     while started.elapsed() < deadline && !stop_requested() {
-        if unmatched(&node, &publishers).is_empty() {
+        if unmatched(&node, &publishers, &shm_publishers).is_empty() {
             std::thread::sleep(Duration::from_millis(300));
             break;
         }
         std::thread::sleep(Duration::from_millis(20));
     }
-    summary.unmatched_topics = unmatched(&node, &publishers);
+    summary.unmatched_topics = unmatched(&node, &publishers, &shm_publishers);
+    summary.iceoryx2_services = shm_publishers
+        .iter()
+        .map(|(t, p)| (t.clone(), p.service().to_string()))
+        .collect();
     summary.waited_s = started.elapsed().as_secs_f64();
 
     let play_start = Instant::now();
@@ -224,11 +315,20 @@ pub fn feed_dds(input: &Path, options: &FeedOptions) -> Result<FeedSummary, Node
             }
             std::thread::sleep(wait.min(Duration::from_millis(50)));
         }
-        create(&mut node, &mut publishers, &topic, &kind)?;
-        let sent = body(&msg, &kind).and_then(|raw| match publishers.get(&topic) {
-            Some(p) => p.publish(raw).map_err(|e| format!("{e:?}")),
-            None => Err("no publisher".into()),
-        });
+        create(
+            &mut node,
+            &mut publishers,
+            &mut shm_publishers,
+            &topic,
+            &kind,
+        )?;
+        let sent = match shm_publishers.get(&topic) {
+            Some(p) => publish_shm(p, &msg, &kind),
+            None => body(&msg, &kind).and_then(|raw| match publishers.get(&topic) {
+                Some(p) => p.publish(raw).map_err(|e| format!("{e:?}")),
+                None => Err("no publisher".into()),
+            }),
+        };
         match sent {
             Ok(()) => *summary.published.entry(topic).or_default() += 1,
             Err(e) => {
@@ -244,6 +344,7 @@ pub fn feed_dds(input: &Path, options: &FeedOptions) -> Result<FeedSummary, Node
     std::thread::sleep(Duration::from_millis(500));
     node.stop_spinner();
     drop(publishers);
+    drop(shm_publishers);
     drop(node);
     let _ = spinner.join();
     Ok(summary)

@@ -39,7 +39,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::Duration;
 
-use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
+use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token, Waker};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue,
@@ -58,6 +58,8 @@ use params::{
     NodeParams, ParamError, ParamValue, PointmapTransport, QosChoice, RosArgs, SolverMode,
 };
 use raw::RawCdr;
+
+use crate::shm::{spawn_ingestion, Ingestion, ShmError, ShmKind, ShmSample, ShmStream};
 
 /// Errors that stop the node or the feeder (faults in the data never do: they are counted and
 /// reported on `/diagnostics`).
@@ -79,6 +81,8 @@ pub enum NodeError {
     Bag(#[from] crate::bag::BagError),
     #[error("{0}")]
     Msg(#[from] crate::msgs::MsgError),
+    #[error(transparent)]
+    Shm(#[from] ShmError),
     #[error("{what}: {source}")]
     Io {
         what: String,
@@ -436,13 +440,6 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
                 .into(),
         ));
     }
-    if params.pointmap_transport == PointmapTransport::Iceoryx2 {
-        return Err(NodeError::NotImplemented(
-            "parameter pointmaps.transport = iceoryx2: iceoryx2 ingestion is not built yet \
-             (issue 7); use dds"
-                .into(),
-        ));
-    }
     let model = if params.body_model.is_empty() {
         BodyModel::open_body()?
     } else {
@@ -485,9 +482,32 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
         .new_node(node_name, options)
         .map_err(|e| ros_err(&format!("node {fqn}"), e))?;
 
-    // Inputs.
+    // Inputs: DDS subscriptions, except the streams that come over iceoryx2.
+    let iceoryx2 = params.pointmap_transport == PointmapTransport::Iceoryx2;
     let mut inputs = Vec::new();
+    let mut streams = Vec::new();
     for cam in &params.cameras {
+        if iceoryx2 {
+            streams.push(ShmStream {
+                service: NodeParams::service_for(&params.iceoryx2_pointmaps_service, cam),
+                topic: format!("/{cam}/pointmaps"),
+                kind: ShmKind::Pointmap,
+                camera: cam.clone(),
+            });
+            if params.iceoryx2_images {
+                streams.push(ShmStream {
+                    service: NodeParams::service_for(&params.iceoryx2_images_service, cam),
+                    topic: format!("/{cam}/image"),
+                    kind: ShmKind::Image,
+                    camera: cam.clone(),
+                });
+            }
+        }
+        let over_iceoryx2 = |kind: InputKind| {
+            iceoryx2
+                && (kind == InputKind::Pointmaps
+                    || (kind == InputKind::Image && params.iceoryx2_images))
+        };
         for (kind, template, qos) in [
             (
                 InputKind::Keypoints,
@@ -501,6 +521,9 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
                 params.qos_pointmaps,
             ),
         ] {
+            if over_iceoryx2(kind) {
+                continue;
+            }
             let topic = ros_args.resolve_topic(&NodeParams::input_topic(template, cam))?;
             let sub = raw_subscription(&mut node, &topic, kind.type_name(), &qos_profile(qos, 10))?;
             inputs.push(Input {
@@ -525,10 +548,42 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
         wire_names.push(format!("{resolved} ({type_name})"));
         publishers.insert(topic, p);
     }
+    // The receive loop's poll, and the iceoryx2 ingestion thread waking it.
+    let poll = Poll::new().map_err(|source| NodeError::Io {
+        what: "creating the input poll".into(),
+        source,
+    })?;
+    let shm = if streams.is_empty() {
+        None
+    } else {
+        let waker = Waker::new(poll.registry(), WAKE_TOKEN).map_err(|source| NodeError::Io {
+            what: "creating the iceoryx2 waker".into(),
+            source,
+        })?;
+        Some(spawn_ingestion(
+            streams.clone(),
+            Box::new(move || {
+                let _ = waker.wake();
+            }),
+            Duration::from_millis(100),
+        )?)
+    };
     let spinner = spawn_spinner(&mut node)?;
+    let services = if streams.is_empty() {
+        String::new()
+    } else {
+        format!(
+            ", iceoryx2 services {}",
+            streams
+                .iter()
+                .map(|s| s.service.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
     eprintln!(
-        "hsfm node {fqn}: {} cameras ({}), {} input and {} output topics; ros2-client built for \
-         ROS 2 {}",
+        "hsfm node {fqn}: {} cameras ({}), {} input and {} output topics{services}; ros2-client \
+         built for ROS 2 {}",
         params.cameras.len(),
         params.cameras.join(", "),
         inputs.len(),
@@ -550,7 +605,9 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
                 what: "starting the solver thread".into(),
                 source,
             })?;
-        let received = receive_loop(&mut inputs, &params, &handoff, &|| !solver.is_finished());
+        let received = receive_loop(poll, &mut inputs, shm, &params, &handoff, &|| {
+            !solver.is_finished()
+        });
         handoff.close();
         let solved = solver
             .join()
@@ -579,18 +636,26 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
     Ok(summary)
 }
 
-/// Takes every message waiting on every input, feeds [`Ingest`], offers the frames released;
-/// until SIGINT / SIGTERM, or the solver thread ends.
+/// The poll token of the iceoryx2 ingestion thread's waker.
+const WAKE_TOKEN: Token = Token(usize::MAX);
+
+/// A message taken in one sweep: from a DDS input (its index) or from iceoryx2.
+enum Taken {
+    Dds(usize, RawCdr),
+    Shm(ShmSample),
+}
+
+/// Takes every message waiting on every input (DDS subscriptions and, with `shm`, the
+/// iceoryx2 ingestion thread's samples), feeds [`Ingest`], offers the frames released; until
+/// SIGINT / SIGTERM, the solver thread ends, or the ingestion thread fails.
 fn receive_loop(
+    mut poll: Poll,
     inputs: &mut [Input],
+    shm: Option<Ingestion>,
     params: &NodeParams,
     handoff: &Handoff,
     solver_alive: &dyn Fn() -> bool,
 ) -> Result<IngestStats, NodeError> {
-    let mut poll = Poll::new().map_err(|source| NodeError::Io {
-        what: "creating the input poll".into(),
-        source,
-    })?;
     for (i, input) in inputs.iter_mut().enumerate() {
         poll.registry()
             .register(&mut input.sub, Token(i), Interest::READABLE)
@@ -609,10 +674,14 @@ fn receive_loop(
             });
         }
     };
-    let mut batch: Vec<(i64, u8, usize, usize, RawCdr)> = Vec::new();
+    let mut batch: Vec<(i64, u8, usize, Taken)> = Vec::new();
     while !stop_requested() {
         if !solver_alive() {
             eprintln!("hsfm node: the solver thread stopped; shutting down");
+            break;
+        }
+        if shm.as_ref().is_some_and(|s| s.is_finished()) {
+            eprintln!("hsfm node: the iceoryx2 ingestion thread stopped; shutting down");
             break;
         }
         if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(20))) {
@@ -636,7 +705,7 @@ fn receive_loop(
                             .source_timestamp()
                             .map(|t| t.to_nanos())
                             .unwrap_or_else(now_ns);
-                        batch.push((sent, input.kind.rank(), batch.len(), k, raw));
+                        batch.push((sent, input.kind.rank(), batch.len(), Taken::Dds(k, raw)));
                     }
                     Ok(None) => break,
                     Err(e) => {
@@ -646,15 +715,36 @@ fn receive_loop(
                 }
             }
         }
-        batch.sort_by_key(|(sent, rank, seq, _, _)| (*sent, *rank, *seq));
-        for (_, _, _, k, raw) in batch.drain(..) {
-            let input = &inputs[k];
-            let frames = match input.kind.decode(&raw) {
-                Ok(m) => ingest.push(&input.canonical, m, now_ns()),
-                Err(e) => {
-                    ingest.refuse(&input.canonical, "decode_error", &e);
-                    Vec::new()
+        if let Some(shm) = &shm {
+            while let Some(sample) = shm.try_recv() {
+                let rank = if sample.topic.ends_with("/pointmaps") {
+                    InputKind::Pointmaps.rank()
+                } else {
+                    InputKind::Image.rank()
+                };
+                batch.push((sample.received_ns, rank, batch.len(), Taken::Shm(sample)));
+            }
+        }
+        batch.sort_by_key(|(sent, rank, seq, _)| (*sent, *rank, *seq));
+        for (_, _, _, taken) in batch.drain(..) {
+            let frames = match taken {
+                Taken::Dds(k, raw) => {
+                    let input = &inputs[k];
+                    match input.kind.decode(&raw) {
+                        Ok(m) => ingest.push(&input.canonical, m, now_ns()),
+                        Err(e) => {
+                            ingest.refuse(&input.canonical, "decode_error", &e);
+                            Vec::new()
+                        }
+                    }
                 }
+                Taken::Shm(sample) => match sample.message {
+                    Ok(m) => ingest.push(&sample.topic, m, now_ns()),
+                    Err(e) => {
+                        ingest.refuse(&sample.topic, "decode_error", &e);
+                        Vec::new()
+                    }
+                },
             };
             offer(frames, &ingest);
         }
@@ -663,6 +753,9 @@ fn receive_loop(
     }
     let frames = ingest.flush();
     offer(frames, &ingest);
+    if let Some(shm) = shm {
+        shm.stop()?;
+    }
     Ok(ingest.stats())
 }
 

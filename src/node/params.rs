@@ -642,6 +642,27 @@ fn flatten(
     Ok(())
 }
 
+/// An iceoryx2 service name template: contains `{camera}`, at most 200 bytes (camera ids
+/// make it longer; iceoryx2 takes 255), letters, digits and `_ - . /`, no empty `/` segment.
+fn valid_service_template(s: &str) -> bool {
+    let probe = s.replace("{camera}", "c");
+    s.contains("{camera}")
+        && s.len() <= 200
+        && !probe.starts_with('/')
+        && !probe.ends_with('/')
+        && !probe.contains("//")
+        && probe
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '_' | '-' | '.' | '/'))
+}
+
+impl NodeParams {
+    /// The iceoryx2 service of camera `camera` from a service template.
+    pub fn service_for(template: &str, camera: &str) -> String {
+        template.replace("{camera}", camera)
+    }
+}
+
 /// Transport of pointmaps (and images) into the node.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PointmapTransport {
@@ -690,6 +711,13 @@ pub struct NodeParams {
     pub require_images: bool,
     /// `pointmaps.transport`.
     pub pointmap_transport: PointmapTransport,
+    /// `iceoryx2.pointmaps_service`, `iceoryx2.images_service`: iceoryx2 service names per
+    /// camera (`{camera}` = the id), used when `pointmaps.transport` is `iceoryx2`.
+    pub iceoryx2_pointmaps_service: String,
+    pub iceoryx2_images_service: String,
+    /// `iceoryx2.images`: with `pointmaps.transport` = `iceoryx2`, images come over iceoryx2
+    /// too (else over DDS).
+    pub iceoryx2_images: bool,
     /// `qos.inputs` (keypoints and images), `qos.pointmaps`, `qos.outputs`.
     pub qos_inputs: QosChoice,
     pub qos_pointmaps: QosChoice,
@@ -730,6 +758,9 @@ impl Default for NodeParams {
             queue_size: sync.queue_size,
             require_images: sync.require_images,
             pointmap_transport: PointmapTransport::Dds,
+            iceoryx2_pointmaps_service: "hsfm/{camera}/pointmaps".into(),
+            iceoryx2_images_service: "hsfm/{camera}/image".into(),
+            iceoryx2_images: true,
             qos_inputs: QosChoice::SensorData,
             qos_pointmaps: QosChoice::Reliable,
             qos_outputs: QosChoice::Reliable,
@@ -759,6 +790,8 @@ enum Kind {
     Choice(&'static [&'static str]),
     /// Camera ids.
     Cameras,
+    /// An iceoryx2 service name template.
+    Service,
 }
 
 impl Kind {
@@ -773,6 +806,10 @@ impl Kind {
                             `{camera}` for the camera id, optionally starting with / or ~/)"
                 .into(),
             Kind::Choice(c) => format!("one of {}", c.join(", ")),
+            Kind::Service => "an iceoryx2 service name containing `{camera}` (for the camera \
+                              id), at most 200 bytes of letters, digits and _ - . /, e.g. \
+                              hsfm/{camera}/pointmaps"
+                .into(),
             Kind::Cameras => "a non-empty string array of distinct camera ids (tokens of \
                               letters, digits and _, starting with a letter or _; / may separate \
                               tokens), e.g. [cam0, cam1]"
@@ -858,7 +895,22 @@ const SPECS: &[(&str, Kind, &str)] = &[
     (
         "pointmaps.transport",
         Kind::Choice(&["dds", "iceoryx2"]),
-        "how pointmaps arrive",
+        "how pointmaps arrive (iceoryx2: shared memory, same host only)",
+    ),
+    (
+        "iceoryx2.pointmaps_service",
+        Kind::Service,
+        "iceoryx2 service of each camera's pair pointmaps (pointmaps.transport = iceoryx2)",
+    ),
+    (
+        "iceoryx2.images_service",
+        Kind::Service,
+        "iceoryx2 service of each camera's images (iceoryx2.images = true)",
+    ),
+    (
+        "iceoryx2.images",
+        Kind::Bool,
+        "with pointmaps.transport = iceoryx2, images also come over iceoryx2 (else DDS)",
     ),
     (
         "qos.inputs",
@@ -984,6 +1036,7 @@ impl NodeParams {
                     "publish.cloud" => self.publish_cloud = b,
                     "publish.meshes" => self.publish_meshes = b,
                     "publish.init" => self.publish_init = b,
+                    "iceoryx2.images" => self.iceoryx2_images = b,
                     "use_sim_time" => self.use_sim_time = b,
                     _ => unreachable!("bool parameter {name} has no field"),
                 }
@@ -1082,6 +1135,19 @@ impl NodeParams {
                     _ => unreachable!("choice parameter {name} has no field"),
                 }
             }
+            Kind::Service => {
+                let ParamValue::String(s) = value else {
+                    return Err(bad());
+                };
+                if !valid_service_template(s) {
+                    return Err(bad());
+                }
+                match name {
+                    "iceoryx2.pointmaps_service" => self.iceoryx2_pointmaps_service = s.clone(),
+                    "iceoryx2.images_service" => self.iceoryx2_images_service = s.clone(),
+                    _ => unreachable!("service parameter {name} has no field"),
+                }
+            }
             Kind::Cameras => {
                 let ParamValue::StringArray(ids) = value else {
                     return Err(bad());
@@ -1156,6 +1222,9 @@ impl NodeParams {
                         PointmapTransport::Dds => "dds",
                         PointmapTransport::Iceoryx2 => "iceoryx2",
                     }),
+                    "iceoryx2.pointmaps_service" => s(&self.iceoryx2_pointmaps_service),
+                    "iceoryx2.images_service" => s(&self.iceoryx2_images_service),
+                    "iceoryx2.images" => ParamValue::Bool(self.iceoryx2_images),
                     "qos.inputs" => qos(self.qos_inputs),
                     "qos.pointmaps" => qos(self.qos_pointmaps),
                     "qos.outputs" => qos(self.qos_outputs),
@@ -1529,6 +1598,21 @@ other_node:
                 "pointmaps.transport",
                 ParamValue::String("zenoh".into()),
                 &["dds, iceoryx2"],
+            ),
+            (
+                "iceoryx2.pointmaps_service",
+                ParamValue::String("hsfm/pointmaps".into()),
+                &["iceoryx2.pointmaps_service", "{camera}"],
+            ),
+            (
+                "iceoryx2.images_service",
+                ParamValue::String("hsfm//{camera} x".into()),
+                &["iceoryx2.images_service", "iceoryx2 service name"],
+            ),
+            (
+                "iceoryx2.images",
+                ParamValue::String("maybe".into()),
+                &["iceoryx2.images", "bool"],
             ),
             (
                 "solver.mode",
