@@ -53,9 +53,9 @@ fn unbuilt_subcommands_exit_3_and_say_so() {
             "-p",
             "cameras:=[cam0]",
             "-p",
-            "pointmaps.transport:=iceoryx2",
+            "solver.mode:=reference",
         ],
-        &["feed", "in.mcap", "--transport", "iceoryx2"],
+        &["bench", "node"],
     ];
     for args in cases {
         let out = hsfm(args);
@@ -102,6 +102,23 @@ fn node_and_feed_refuse_bad_parameters_before_touching_the_network() {
         (
             &["feed", "/nonexistent/in.mcap", "--transport", "dds"],
             &["/nonexistent/in.mcap"],
+        ),
+        (
+            &["feed", "/nonexistent/in.mcap", "--transport", "iceoryx2"],
+            &["/nonexistent/in.mcap"],
+        ),
+        (
+            &[
+                "node",
+                "--ros-args",
+                "-p",
+                "cameras:=[cam0]",
+                "-p",
+                "pointmaps.transport:=iceoryx2",
+                "-p",
+                "iceoryx2.pointmaps_service:=hsfm/pointmaps",
+            ],
+            &["iceoryx2.pointmaps_service", "hsfm/pointmaps", "{camera}"],
         ),
     ];
     for (args, needles) in cases {

@@ -10,6 +10,13 @@
 //! naming the topic), stays up and solves the frame. Last, the node shuts down cleanly on
 //! SIGTERM.
 //!
+//! A third test plays the bag with `hsfm feed --transport iceoryx2` (pointmaps and images over
+//! iceoryx2 shared memory, keypoints over DDS) into `hsfm node -p
+//! pointmaps.transport:=iceoryx2`, listening to the outputs with a RustDDS subscription in the
+//! test process: the cold timestamp's cameras equal `hsfm replay`'s, and a damaged iceoryx2
+//! payload is counted as `decode_error` on `/diagnostics`, naming the service. Its service
+//! names carry the test process id, so parallel runs do not meet in `/dev/shm`.
+//!
 //! Network rule (DESIGN §6): the test body runs inside a private network namespace that has
 //! only loopback (`unshare -n`, as root), so no DDS traffic leaves the machine. Outside CI
 //! without `unshare` rights the test prints SKIPPED and passes; under CI it fails.
@@ -217,8 +224,8 @@ fn write_fault_bag(input: &Path, out: &Path, from_stamp: i64, to_stamp: i64) {
 }
 
 /// The camera poses of a replay of `bag`, per stamp.
-fn replay_poses(bag: &Path, model: &BodyModel) -> BTreeMap<i64, PoseArray> {
-    let out = scratch("replay_out.mcap");
+fn replay_poses(bag: &Path, model: &BodyModel, out: &str) -> BTreeMap<i64, PoseArray> {
+    let out = scratch(out);
     replay(
         bag,
         &out,
@@ -667,7 +674,7 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     // The same numbers as hsfm replay at the same stamps (the node may skip frames when the
     // solver falls behind; skipped frames change warm starts, so the first frame — the cold
     // solve — is compared tightly and the rest loosely).
-    let replayed = replay_poses(&bag, &model);
+    let replayed = replay_poses(&bag, &model, "replay_out.mcap");
     let live_first = first["positions"].as_array().expect("positions");
     let first_stamp = stamps[0];
     let reference = replayed
@@ -811,5 +818,253 @@ fn a_namespaced_node_from_a_launch_config_is_seen_under_its_namespace() {
         0.5,
         "{}",
         ctx()
+    );
+}
+
+/// The iceoryx2 path end to end, without a Python peer: `hsfm feed --transport iceoryx2` into
+/// `hsfm node -p pointmaps.transport:=iceoryx2`; a RustDDS subscription in this process takes
+/// `/hsfm/cameras` and `/diagnostics`.
+#[test]
+fn iceoryx2_feed_gives_the_cold_cameras_of_replay() {
+    use hsfm::msgs::diagnostic_msgs::DiagnosticArray;
+    use hsfm::msgs::RosMessage;
+    use hsfm::node::params::QosChoice;
+    use hsfm::shm::{ShmKind, ShmPublisher};
+
+    if !enter_private_netns("iceoryx2_feed_gives_the_cold_cameras_of_replay") {
+        return;
+    }
+    let model = BodyModel::open_body().expect("open body");
+    let bag = scratch("shm_rig4_in.mcap");
+    let rec = record_simulation(small_rig4(), &model, 5, &bag, |_, _| {}).expect("record");
+    assert_eq!(rec.frames, 10);
+    let mut frame_stamps = Vec::new();
+    for m in BagReader::open(&bag).expect("open bag") {
+        let m = m.expect("intact bag");
+        if m.topic() == "/ground_truth/rig" {
+            let r: hsfm::msgs::hsfm_msgs::RigEstimate = m.decode().expect("rig");
+            frame_stamps.push(r.header.stamp.as_nanos());
+        }
+    }
+    let first_stamp = frame_stamps[0];
+    let last_stamp = *frame_stamps.last().expect("stamps");
+    // Unique per test process: /dev/shm is shared by every network namespace.
+    let prefix = format!("hsfm_it{}", std::process::id());
+    let pointmaps_service = format!("{prefix}/{{camera}}/pointmaps");
+    let images_service = format!("{prefix}/{{camera}}/image");
+    let hsfm = env!("CARGO_BIN_EXE_hsfm");
+
+    // Our listener, before the node publishes anything.
+    let context = hsfm::node::context().expect("DDS participant");
+    let mut listener = context
+        .new_node(
+            ros2_client::NodeName::new("/", "shm_listener").expect("name"),
+            ros2_client::NodeOptions::new().enable_rosout(false),
+        )
+        .expect("listener node");
+    let qos = hsfm::node::qos_profile(QosChoice::Reliable, 100);
+    let cameras_sub =
+        hsfm::node::raw_subscription(&mut listener, "/hsfm/cameras", PoseArray::TYPE_NAME, &qos)
+            .expect("subscription /hsfm/cameras");
+    let diag_sub = hsfm::node::raw_subscription(
+        &mut listener,
+        "/diagnostics",
+        DiagnosticArray::TYPE_NAME,
+        &qos,
+    )
+    .expect("subscription /diagnostics");
+    let mut poses: BTreeMap<i64, PoseArray> = BTreeMap::new();
+    let mut diags: Vec<DiagnosticArray> = Vec::new();
+    let mut drain = |poses: &mut BTreeMap<i64, PoseArray>, diags: &mut Vec<DiagnosticArray>| {
+        while let Ok(Some((raw, _))) = cameras_sub.take() {
+            let p: PoseArray = hsfm::msgs::decode(&raw.to_message()).expect("PoseArray");
+            poses.insert(p.header.stamp.as_nanos(), p);
+        }
+        while let Ok(Some((raw, _))) = diag_sub.take() {
+            diags.push(hsfm::msgs::decode(&raw.to_message()).expect("DiagnosticArray"));
+        }
+    };
+
+    let mut node = spawn(
+        "hsfm node (iceoryx2)",
+        ros_env(Command::new(hsfm).args([
+            "node",
+            "--ros-args",
+            "-p",
+            "cameras:=[cam0,cam1,cam2,cam3]",
+            "-p",
+            "sync.camera_timeout_s:=0.5",
+            "-p",
+            "pointmaps.transport:=iceoryx2",
+            "-p",
+            &format!("iceoryx2.pointmaps_service:={pointmaps_service}"),
+            "-p",
+            &format!("iceoryx2.images_service:={images_service}"),
+        ])),
+        false,
+        false,
+    );
+    // A damaged payload on cam0's pointmaps service, once the node subscribes to it.
+    let cam0_service = pointmaps_service.replace("{camera}", "cam0");
+    let shm_node = hsfm::shm::transport::node().expect("iceoryx2 node");
+    let damaged =
+        ShmPublisher::new(&shm_node, &cam0_service, ShmKind::Pointmap).expect("iceoryx2 publisher");
+    let t = Instant::now();
+    while damaged.subscribers() == 0 && t.elapsed() < Duration::from_secs(60) {
+        assert!(
+            node.child.try_wait().ok().flatten().is_none(),
+            "the node exited{}",
+            report(&[&node])
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_eq!(
+        damaged.subscribers(),
+        1,
+        "the node did not subscribe to {cam0_service} within 60 s{}",
+        report(&[&node])
+    );
+    damaged
+        .publish_raw(b"HSFMSHM1\x07\x00")
+        .expect("publish the damaged payload");
+
+    let mut feed = spawn(
+        "hsfm feed (iceoryx2)",
+        ros_env(Command::new(hsfm).args([
+            "feed",
+            bag.to_str().expect("utf-8 path"),
+            "--transport",
+            "iceoryx2",
+            "--pointmaps-service",
+            &pointmaps_service,
+            "--images-service",
+            &images_service,
+            "--rate",
+            "1.0",
+        ])),
+        false,
+        false,
+    );
+    let t = Instant::now();
+    let fed = loop {
+        drain(&mut poses, &mut diags);
+        if let Ok(Some(s)) = feed.child.try_wait() {
+            break Some(s);
+        }
+        if t.elapsed() > Duration::from_secs(60) {
+            break None;
+        }
+        std::thread::sleep(Duration::from_millis(20));
+    };
+    assert!(
+        fed.is_some_and(|s| s.success()),
+        "hsfm feed --transport iceoryx2 did not finish successfully within 60 s ({fed:?}){}",
+        report(&[&node, &feed])
+    );
+    let feed_text = feed.stderr_text();
+    eprintln!("{feed_text}");
+    assert!(
+        !feed_text.contains("no subscriber") && feed_text.contains(&cam0_service),
+        "the feeder played into the node's services: {}",
+        report(&[&node, &feed])
+    );
+    let deadline = Instant::now() + Duration::from_secs(90);
+    while !poses.contains_key(&last_stamp) && Instant::now() < deadline {
+        drain(&mut poses, &mut diags);
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert!(
+        poses.contains_key(&last_stamp),
+        "the last frame ({last_stamp}) was not published within 90 s; PoseArrays for {:?}{}",
+        poses.keys().collect::<Vec<_>>(),
+        report(&[&node, &feed])
+    );
+
+    // SIGTERM: clean exit and the summary.
+    let pid = node.child.id().to_string();
+    let _ = Command::new("kill").args(["-TERM", &pid]).status();
+    let status = node.wait(Duration::from_secs(20));
+    let node_text = node.stderr_text();
+    eprintln!("----- hsfm node (iceoryx2) stderr -----\n{node_text}");
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "hsfm node did not exit 0 on SIGTERM ({status:?}){}",
+        report(&[&node])
+    );
+    assert!(
+        node_text.contains(&format!("iceoryx2 services {cam0_service}")),
+        "the node names its iceoryx2 services: {node_text}"
+    );
+    let received = node_text
+        .lines()
+        .find_map(|l| l.strip_prefix("received"))
+        .unwrap_or_default()
+        .to_string();
+    let count = |topic: &str| -> u64 {
+        received
+            .split(", ")
+            .find_map(|x| x.trim().strip_prefix(&format!("{topic} ")))
+            .and_then(|n| n.parse().ok())
+            .unwrap_or(0)
+    };
+    // 2 pointmap groups (0 s, 0.5 s): 3 pairs each for cam0, plus the damaged payload.
+    assert_eq!(count("/cam0/pointmaps"), 7, "{node_text}");
+    assert_eq!(
+        count("/cam3/image"),
+        2,
+        "images (at the pointmap frames) over iceoryx2: {node_text}"
+    );
+    assert_eq!(
+        count("/cam1/keypoints"),
+        10,
+        "keypoints over DDS: {node_text}"
+    );
+    assert!(
+        node_text.contains("decode_error 1"),
+        "the damaged payload is counted: {node_text}"
+    );
+    assert!(
+        node_text.contains(", 0 publish errors"),
+        "every output published: {node_text}"
+    );
+    let named = diags.iter().any(|d| {
+        d.status.iter().any(|s| {
+            s.values
+                .iter()
+                .any(|kv| kv.key == "decode_error" && kv.value == "1")
+                && format!("{s:?}").contains(&cam0_service)
+        })
+    });
+    assert!(
+        named,
+        "/diagnostics counts the decode error and names {cam0_service}: {diags:#?}"
+    );
+
+    // The cold timestamp's cameras equal hsfm replay's.
+    let replayed = replay_poses(&bag, &model, "shm_replay_out.mcap");
+    let live = poses
+        .get(&first_stamp)
+        .unwrap_or_else(|| panic!("the node published no PoseArray at {first_stamp}"));
+    let reference = replayed
+        .get(&first_stamp)
+        .unwrap_or_else(|| panic!("replay has no PoseArray at {first_stamp}"));
+    assert_eq!(live.poses.len(), 4);
+    for (k, (l, r)) in live.poses.iter().zip(&reference.poses).enumerate() {
+        let d = ((l.position.x - r.position.x).powi(2)
+            + (l.position.y - r.position.y).powi(2)
+            + (l.position.z - r.position.z).powi(2))
+        .sqrt();
+        assert!(
+            d < 1e-3,
+            "camera {k} at the cold stamp: node {:?} vs replay {:?} ({d} m apart)",
+            l.position,
+            r.position
+        );
+    }
+    eprintln!(
+        "node_interop iceoryx2: {} PoseArrays ({} replayed), {} diagnostics",
+        poses.len(),
+        replayed.len(),
+        diags.len()
     );
 }

@@ -12,6 +12,12 @@
 //!   namespace and remapped by `-r`. The bytes are taken raw ([`raw`]) and decoded by
 //!   [`crate::msgs::decode`]: malformed CDR is counted as `decode_error` and reported on
 //!   `/diagnostics`, never a crash.
+//! - **iceoryx2** (`pointmaps.transport` = `iceoryx2`, same host only): no DDS subscription
+//!   for pointmaps (nor images, with `iceoryx2.images`); the [`crate::shm`] ingestion thread
+//!   subscribes to the `iceoryx2.*_service` services per camera, sleeps on an iceoryx2 WaitSet,
+//!   decodes each sample into the message the DDS topic would carry and hands it over a channel,
+//!   waking the receive loop's poll with a mio `Waker`; so [`Ingest`] stays on one thread.
+//!   Undecodable payloads are counted as `decode_error`, naming the service.
 //! - **Threads.** The receive loop (this thread) sleeps on a mio poll of every subscription,
 //!   feeds [`Ingest`] and hands synchronised frames to the solver thread through a one-frame
 //!   slot: when the solver falls behind, the newest frame replaces the waiting one (its
@@ -196,7 +202,8 @@ pub fn raw_publisher(
         .map_err(|e| ros_err(&format!("publisher {topic}"), e))
 }
 
-fn raw_subscription(
+/// A raw-CDR subscription on an absolute topic.
+pub fn raw_subscription(
     node: &mut Node,
     topic: &str,
     type_name: &str,
@@ -722,7 +729,7 @@ fn receive_loop(
                 } else {
                     InputKind::Image.rank()
                 };
-                batch.push((sample.received_ns, rank, batch.len(), Taken::Shm(sample)));
+                batch.push((sample.sent_ns, rank, batch.len(), Taken::Shm(sample)));
             }
         }
         batch.sort_by_key(|(sent, rank, seq, _)| (*sent, *rank, *seq));

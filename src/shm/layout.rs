@@ -158,7 +158,7 @@ fn fits(message: &str, len: usize) -> Result<usize, ShmError> {
 }
 
 /// The payload length of a `width` × `height` pair pointmap with empty strings (add the bytes of
-/// `frame_id`, `camera_i` and `camera_j`, rounded up to 4): 48 + 32 × width × height.
+/// `frame_id`, `camera_i` and `camera_j`, rounded up to 4): 56 + 32 × width × height.
 pub fn pair_payload_len(width: usize, height: usize) -> usize {
     HEADER_LEN + 6 + pad4(HEADER_LEN + 6) + 16 + 32 * width * height
 }
@@ -618,7 +618,7 @@ pub(crate) mod tests {
         e.camera_j.clear();
         let bytes = encode_pointmap(&e).unwrap();
         assert_eq!(bytes.len(), pair_payload_len(512, 288));
-        assert_eq!(pair_payload_len(512, 288), 48 + 512 * 288 * (3 * 2 + 2) * 4);
+        assert_eq!(pair_payload_len(512, 288), 56 + 512 * 288 * (3 * 2 + 2) * 4);
     }
 
     #[test]

@@ -10,6 +10,8 @@
 //!   when full.
 //! - Image services: initial slice length 1 MiB, growing by powers of two; buffer 5 samples
 //!   (as the sensor-data QoS of the DDS image topics: keep last 5).
+//! - The iceoryx2 user header (`u64`) carries the send time, ns since the epoch: the node
+//!   orders samples against DDS messages by it, as by DDS source timestamps.
 //! - At most 2 publishers and 2 subscribers per service, so the shared memory each publisher
 //!   maps stays bounded (about (2 × (buffer + 2) + 2) × slice length).
 
@@ -35,7 +37,7 @@ use crate::pipeline::InputMessage;
 type Ipc = ipc::Service;
 
 /// Payload bytes of a 512×288 pair pointmap with camera ids and frame id of up to 40 bytes.
-pub const PAIR_512X288_LEN: usize = 512 * 288 * 32 + 48 + 40 * 3;
+pub const PAIR_512X288_LEN: usize = 512 * 288 * 32 + 64 + 40 * 3;
 const IMAGE_INITIAL_LEN: usize = 1 << 20;
 
 fn iox_err(service: &str, what: &str, e: impl std::fmt::Debug) -> ShmError {
@@ -78,11 +80,12 @@ fn open(
     node: &iceoryx2::node::Node<Ipc>,
     name: &str,
     kind: ShmKind,
-) -> Result<(PubSubFactory<Ipc, [u8], ()>, EventFactory<Ipc>), ShmError> {
+) -> Result<(PubSubFactory<Ipc, [u8], u64>, EventFactory<Ipc>), ShmError> {
     let sn = service_name(name)?;
     let pubsub = node
         .service_builder(&sn)
         .publish_subscribe::<[u8]>()
+        .user_header::<u64>()
         .max_publishers(2)
         .max_subscribers(2)
         .subscriber_max_buffer_size(buffer_size(kind))
@@ -105,8 +108,8 @@ fn open(
 pub struct ShmPublisher {
     service: String,
     kind: ShmKind,
-    pubsub: PubSubFactory<Ipc, [u8], ()>,
-    publisher: Publisher<Ipc, [u8], ()>,
+    pubsub: PubSubFactory<Ipc, [u8], u64>,
+    publisher: Publisher<Ipc, [u8], u64>,
     notifier: Notifier<Ipc>,
     _event: EventFactory<Ipc>,
 }
@@ -174,10 +177,11 @@ impl ShmPublisher {
 
     /// Sends arbitrary bytes (a foreign or damaged payload: tests, tools).
     pub fn publish_raw(&self, bytes: &[u8]) -> Result<usize, ShmError> {
-        let sample = self
+        let mut sample = self
             .publisher
             .loan_slice_uninit(bytes.len())
             .map_err(|e| iox_err(&self.service, "loaning a sample", e))?;
+        *sample.user_header_mut() = send_time();
         let sample = sample.write_from_slice(bytes);
         sample
             .send()
@@ -212,6 +216,7 @@ impl ShmPublisher {
                 ),
             ));
         }
+        *sample.user_header_mut() = send_time();
         // SAFETY: `write_uninit` returned true: it wrote every byte of the loaned slice.
         let sample = unsafe { sample.assume_init() };
         sample
@@ -238,16 +243,17 @@ pub struct ShmStream {
 pub struct ShmSample {
     pub topic: String,
     pub service: String,
-    /// Wall-clock receive time, ns since the epoch.
-    pub received_ns: i64,
+    /// Wall-clock send time from the sample's user header (the receive time when absent), ns
+    /// since the epoch.
+    pub sent_ns: i64,
     pub message: Result<InputMessage, ShmError>,
 }
 
 struct ShmSubscriber {
     stream: ShmStream,
-    subscriber: Subscriber<Ipc, [u8], ()>,
+    subscriber: Subscriber<Ipc, [u8], u64>,
     listener: Listener<Ipc>,
-    _pubsub: PubSubFactory<Ipc, [u8], ()>,
+    _pubsub: PubSubFactory<Ipc, [u8], u64>,
     _event: EventFactory<Ipc>,
 }
 
@@ -276,21 +282,27 @@ impl ShmSubscriber {
     fn drain(&self, out: &mut dyn FnMut(ShmSample) -> bool) -> bool {
         let _ = self.listener.try_wait(|_| {});
         loop {
-            let message = match self.subscriber.receive() {
-                Ok(Some(sample)) => decode_input(
-                    sample.payload(),
-                    &self.stream.service,
-                    self.stream.kind,
-                    &self.stream.camera,
+            let (message, sent) = match self.subscriber.receive() {
+                Ok(Some(sample)) => (
+                    decode_input(
+                        sample.payload(),
+                        &self.stream.service,
+                        self.stream.kind,
+                        &self.stream.camera,
+                    ),
+                    i64::try_from(*sample.user_header()).ok().filter(|t| *t > 0),
                 ),
                 Ok(None) => return true,
-                Err(e) => Err(iox_err(&self.stream.service, "receiving a sample", e)),
+                Err(e) => (
+                    Err(iox_err(&self.stream.service, "receiving a sample", e)),
+                    None,
+                ),
             };
             let failed = message.is_err();
             let s = ShmSample {
                 topic: self.stream.topic.clone(),
                 service: self.stream.service.clone(),
-                received_ns: now_ns(),
+                sent_ns: sent.unwrap_or_else(now_ns),
                 message,
             };
             if !out(s) {
@@ -301,6 +313,10 @@ impl ShmSubscriber {
             }
         }
     }
+}
+
+fn send_time() -> u64 {
+    u64::try_from(now_ns()).unwrap_or(0)
 }
 
 fn now_ns() -> i64 {
