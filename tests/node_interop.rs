@@ -875,7 +875,7 @@ fn iceoryx2_feed_gives_the_cold_cameras_of_replay() {
     .expect("subscription /diagnostics");
     let mut poses: BTreeMap<i64, PoseArray> = BTreeMap::new();
     let mut diags: Vec<DiagnosticArray> = Vec::new();
-    let mut drain = |poses: &mut BTreeMap<i64, PoseArray>, diags: &mut Vec<DiagnosticArray>| {
+    let drain = |poses: &mut BTreeMap<i64, PoseArray>, diags: &mut Vec<DiagnosticArray>| {
         while let Ok(Some((raw, _))) = cameras_sub.take() {
             let p: PoseArray = hsfm::msgs::decode(&raw.to_message()).expect("PoseArray");
             poses.insert(p.header.stamp.as_nanos(), p);
