@@ -649,7 +649,7 @@ const WAKE_TOKEN: Token = Token(usize::MAX);
 /// A message taken in one sweep: from a DDS input (its index) or from iceoryx2.
 enum Taken {
     Dds(usize, RawCdr),
-    Shm(ShmSample),
+    Shm(Box<ShmSample>),
 }
 
 /// Takes every message waiting on every input (DDS subscriptions and, with `shm`, the
@@ -729,7 +729,12 @@ fn receive_loop(
                 } else {
                     InputKind::Image.rank()
                 };
-                batch.push((sample.sent_ns, rank, batch.len(), Taken::Shm(sample)));
+                batch.push((
+                    sample.sent_ns,
+                    rank,
+                    batch.len(),
+                    Taken::Shm(Box::new(sample)),
+                ));
             }
         }
         batch.sort_by_key(|(sent, rank, seq, _)| (*sent, *rank, *seq));
@@ -745,13 +750,16 @@ fn receive_loop(
                         }
                     }
                 }
-                Taken::Shm(sample) => match sample.message {
-                    Ok(m) => ingest.push(&sample.topic, m, now_ns()),
-                    Err(e) => {
-                        ingest.refuse(&sample.topic, "decode_error", &e);
-                        Vec::new()
+                Taken::Shm(sample) => {
+                    let ShmSample { topic, message, .. } = *sample;
+                    match message {
+                        Ok(m) => ingest.push(&topic, m, now_ns()),
+                        Err(e) => {
+                            ingest.refuse(&topic, "decode_error", &e);
+                            Vec::new()
+                        }
                     }
-                },
+                }
             };
             offer(frames, &ingest);
         }

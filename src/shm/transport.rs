@@ -35,6 +35,8 @@ use crate::msgs::sensor_msgs::Image;
 use crate::pipeline::InputMessage;
 
 type Ipc = ipc::Service;
+/// A stream's publish–subscribe and event services.
+type Services = (PubSubFactory<Ipc, [u8], u64>, EventFactory<Ipc>);
 
 /// Payload bytes of a 512×288 pair pointmap with camera ids and frame id of up to 40 bytes.
 pub const PAIR_512X288_LEN: usize = 512 * 288 * 32 + 64 + 40 * 3;
@@ -76,11 +78,7 @@ fn buffer_size(kind: ShmKind) -> usize {
 
 /// Opens (or creates) the publish–subscribe and event services of `name`; both sides ask for
 /// the same settings, so either may come first.
-fn open(
-    node: &iceoryx2::node::Node<Ipc>,
-    name: &str,
-    kind: ShmKind,
-) -> Result<(PubSubFactory<Ipc, [u8], u64>, EventFactory<Ipc>), ShmError> {
+fn open(node: &iceoryx2::node::Node<Ipc>, name: &str, kind: ShmKind) -> Result<Services, ShmError> {
     let sn = service_name(name)?;
     let pubsub = node
         .service_builder(&sn)
