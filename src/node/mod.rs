@@ -18,6 +18,12 @@
 //!   reason); the receive loop also publishes it every `diagnostics.period_s` (1 s), so a
 //!   camera without input for longer than the camera timeout (WARN, naming the camera and the
 //!   seconds since its last input) or a dead feeder shows when nothing is solved.
+//! - **iceoryx2** (`pointmaps.transport` = `iceoryx2`, same host only): no DDS subscription
+//!   for pointmaps (nor images, with `iceoryx2.images`); the [`crate::shm`] ingestion thread
+//!   subscribes to the `iceoryx2.*_service` services per camera, sleeps on an iceoryx2 WaitSet,
+//!   decodes each sample into the message the DDS topic would carry and hands it over a channel,
+//!   waking the receive loop's poll with a mio `Waker`; so [`Ingest`] stays on one thread.
+//!   Undecodable payloads are counted as `decode_error`, naming the service.
 //! - **Threads.** The receive loop (this thread) sleeps on a mio poll of every subscription,
 //!   feeds [`Ingest`] and hands synchronised frames to the solver thread through a one-frame
 //!   slot: when the solver falls behind, the newest frame replaces the waiting one (its
@@ -45,7 +51,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::Duration;
 
-use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token};
+use ros2_client::dds::rustdds::mio1::{Events, Interest, Poll, Token, Waker};
 use ros2_client::qos::{Durability, History, WhenFull};
 use ros2_client::{
     Context, ContextOptions, MessageTypeName, Name, Node, NodeName, NodeOptions, ParameterValue,
@@ -67,6 +73,8 @@ use params::{
 };
 use raw::RawCdr;
 
+use crate::shm::{spawn_ingestion, Ingestion, ShmError, ShmKind, ShmSample, ShmStream};
+
 /// Errors that stop the node or the feeder (faults in the data never do: they are counted and
 /// reported on `/diagnostics`).
 #[derive(Debug, thiserror::Error)]
@@ -87,6 +95,8 @@ pub enum NodeError {
     Bag(#[from] crate::bag::BagError),
     #[error("{0}")]
     Msg(#[from] crate::msgs::MsgError),
+    #[error(transparent)]
+    Shm(#[from] ShmError),
     #[error("{what}: {source}")]
     Io {
         what: String,
@@ -200,7 +210,8 @@ pub fn raw_publisher(
         .map_err(|e| ros_err(&format!("publisher {topic}"), e))
 }
 
-fn raw_subscription(
+/// A raw-CDR subscription on an absolute topic.
+pub fn raw_subscription(
     node: &mut Node,
     topic: &str,
     type_name: &str,
@@ -444,13 +455,6 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
                 .into(),
         ));
     }
-    if params.pointmap_transport == PointmapTransport::Iceoryx2 {
-        return Err(NodeError::NotImplemented(
-            "parameter pointmaps.transport = iceoryx2: iceoryx2 ingestion is not built yet \
-             (issue 7); use dds"
-                .into(),
-        ));
-    }
     let model = if params.body_model.is_empty() {
         BodyModel::open_body()?
     } else {
@@ -493,9 +497,32 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
         .new_node(node_name, options)
         .map_err(|e| ros_err(&format!("node {fqn}"), e))?;
 
-    // Inputs.
+    // Inputs: DDS subscriptions, except the streams that come over iceoryx2.
+    let iceoryx2 = params.pointmap_transport == PointmapTransport::Iceoryx2;
     let mut inputs = Vec::new();
+    let mut streams = Vec::new();
     for cam in &params.cameras {
+        if iceoryx2 {
+            streams.push(ShmStream {
+                service: NodeParams::service_for(&params.iceoryx2_pointmaps_service, cam),
+                topic: format!("/{cam}/pointmaps"),
+                kind: ShmKind::Pointmap,
+                camera: cam.clone(),
+            });
+            if params.iceoryx2_images {
+                streams.push(ShmStream {
+                    service: NodeParams::service_for(&params.iceoryx2_images_service, cam),
+                    topic: format!("/{cam}/image"),
+                    kind: ShmKind::Image,
+                    camera: cam.clone(),
+                });
+            }
+        }
+        let over_iceoryx2 = |kind: InputKind| {
+            iceoryx2
+                && (kind == InputKind::Pointmaps
+                    || (kind == InputKind::Image && params.iceoryx2_images))
+        };
         for (kind, template, qos) in [
             (
                 InputKind::Keypoints,
@@ -509,6 +536,9 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
                 params.qos_pointmaps,
             ),
         ] {
+            if over_iceoryx2(kind) {
+                continue;
+            }
             let topic = ros_args.resolve_topic(&NodeParams::input_topic(template, cam))?;
             let sub = raw_subscription(&mut node, &topic, kind.type_name(), &qos_profile(qos, 10))?;
             inputs.push(Input {
@@ -533,10 +563,42 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
         wire_names.push(format!("{resolved} ({type_name})"));
         publishers.insert(topic, p);
     }
+    // The receive loop's poll, and the iceoryx2 ingestion thread waking it.
+    let poll = Poll::new().map_err(|source| NodeError::Io {
+        what: "creating the input poll".into(),
+        source,
+    })?;
+    let shm = if streams.is_empty() {
+        None
+    } else {
+        let waker = Waker::new(poll.registry(), WAKE_TOKEN).map_err(|source| NodeError::Io {
+            what: "creating the iceoryx2 waker".into(),
+            source,
+        })?;
+        Some(spawn_ingestion(
+            streams.clone(),
+            Box::new(move || {
+                let _ = waker.wake();
+            }),
+            Duration::from_millis(100),
+        )?)
+    };
     let spinner = spawn_spinner(&mut node)?;
+    let services = if streams.is_empty() {
+        String::new()
+    } else {
+        format!(
+            ", iceoryx2 services {}",
+            streams
+                .iter()
+                .map(|s| s.service.as_str())
+                .collect::<Vec<_>>()
+                .join(", ")
+        )
+    };
     eprintln!(
-        "hsfm node {fqn}: {} cameras ({}), {} input and {} output topics; ros2-client built for \
-         ROS 2 {}",
+        "hsfm node {fqn}: {} cameras ({}), {} input and {} output topics{services}; ros2-client \
+         built for ROS 2 {}",
         params.cameras.len(),
         params.cameras.join(", "),
         inputs.len(),
@@ -562,7 +624,9 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
                 source,
             })?;
         let received = receive_loop(
+            poll,
             &mut inputs,
+            shm,
             &params,
             &handoff,
             &|| !solver.is_finished(),
@@ -620,20 +684,29 @@ fn publish(p: &Publisher<RawCdr>, message: &OutputMessage) -> Result<(), String>
         .and_then(|raw| p.publish(raw).map_err(|e| format!("{e:?}")))
 }
 
-/// Takes every message waiting on every input, feeds [`Ingest`], offers the frames released,
-/// publishes `/diagnostics` every `diagnostics.period_s`; until SIGINT / SIGTERM, or the solver
-/// thread ends. Returns the ingest counters and the periodic diagnostics published and failed.
+/// The poll token of the iceoryx2 ingestion thread's waker.
+const WAKE_TOKEN: Token = Token(usize::MAX);
+
+/// A message taken in one sweep: from a DDS input (its index) or from iceoryx2.
+enum Taken {
+    Dds(usize, RawCdr),
+    Shm(Box<ShmSample>),
+}
+
+/// Takes every message waiting on every input (DDS subscriptions and, with `shm`, the
+/// iceoryx2 ingestion thread's samples), feeds [`Ingest`], offers the frames released; until
+/// SIGINT / SIGTERM, the solver thread ends, or the ingestion thread fails; publishes
+/// `/diagnostics` every `diagnostics.period_s`. Returns the ingest counters and the periodic
+/// diagnostics published and failed.
 fn receive_loop(
+    mut poll: Poll,
     inputs: &mut [Input],
+    shm: Option<Ingestion>,
     params: &NodeParams,
     handoff: &Handoff,
     solver_alive: &dyn Fn() -> bool,
     periodic: Periodic<'_>,
 ) -> Result<(IngestStats, u64, u64), NodeError> {
-    let mut poll = Poll::new().map_err(|source| NodeError::Io {
-        what: "creating the input poll".into(),
-        source,
-    })?;
     for (i, input) in inputs.iter_mut().enumerate() {
         poll.registry()
             .register(&mut input.sub, Token(i), Interest::READABLE)
@@ -657,10 +730,14 @@ fn receive_loop(
             });
         }
     };
-    let mut batch: Vec<(i64, u8, usize, usize, RawCdr)> = Vec::new();
+    let mut batch: Vec<(i64, u8, usize, Taken)> = Vec::new();
     while !stop_requested() {
         if !solver_alive() {
             eprintln!("hsfm node: the solver thread stopped; shutting down");
+            break;
+        }
+        if shm.as_ref().is_some_and(|s| s.is_finished()) {
+            eprintln!("hsfm node: the iceoryx2 ingestion thread stopped; shutting down");
             break;
         }
         if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(20))) {
@@ -684,7 +761,7 @@ fn receive_loop(
                             .source_timestamp()
                             .map(|t| t.to_nanos())
                             .unwrap_or_else(now_ns);
-                        batch.push((sent, input.kind.rank(), batch.len(), k, raw));
+                        batch.push((sent, input.kind.rank(), batch.len(), Taken::Dds(k, raw)));
                     }
                     Ok(None) => break,
                     Err(e) => {
@@ -699,24 +776,53 @@ fn receive_loop(
                 }
             }
         }
-        batch.sort_by_key(|(sent, rank, seq, _, _)| (*sent, *rank, *seq));
-        for (_, _, _, k, raw) in batch.drain(..) {
-            let input = &inputs[k];
-            let now = now_ns();
-            // The encapsulation header counts: the limit is on the message as sent.
-            let bytes = raw.0.len() + 4;
-            if ingest.oversized(bytes) {
-                let mut head = raw::CDR_LE_HEADER.to_vec();
-                head.extend_from_slice(&raw.0[..raw.0.len().min(4096)]);
-                let frames = ingest.refuse_oversized(&input.canonical, bytes, &head, now);
-                offer(frames, &ingest);
-                continue;
+        if let Some(shm) = &shm {
+            while let Some(sample) = shm.try_recv() {
+                let rank = if sample.topic.ends_with("/pointmaps") {
+                    InputKind::Pointmaps.rank()
+                } else {
+                    InputKind::Image.rank()
+                };
+                batch.push((
+                    sample.sent_ns,
+                    rank,
+                    batch.len(),
+                    Taken::Shm(Box::new(sample)),
+                ));
             }
-            let frames = match input.kind.decode(&raw) {
-                Ok(m) => ingest.push(&input.canonical, m, now),
-                Err(e) => {
-                    ingest.refuse_at(&input.canonical, "decode_error", &e, now);
-                    Vec::new()
+        }
+        batch.sort_by_key(|(sent, rank, seq, _)| (*sent, *rank, *seq));
+        for (_, _, _, taken) in batch.drain(..) {
+            let now = now_ns();
+            let frames = match taken {
+                Taken::Dds(k, raw) => {
+                    let input = &inputs[k];
+                    // The encapsulation header counts: the limit is on the message as sent.
+                    let bytes = raw.0.len() + 4;
+                    if ingest.oversized(bytes) {
+                        let mut head = raw::CDR_LE_HEADER.to_vec();
+                        head.extend_from_slice(&raw.0[..raw.0.len().min(4096)]);
+                        let frames = ingest.refuse_oversized(&input.canonical, bytes, &head, now);
+                        offer(frames, &ingest);
+                        continue;
+                    }
+                    match input.kind.decode(&raw) {
+                        Ok(m) => ingest.push(&input.canonical, m, now),
+                        Err(e) => {
+                            ingest.refuse_at(&input.canonical, "decode_error", &e, now);
+                            Vec::new()
+                        }
+                    }
+                }
+                Taken::Shm(sample) => {
+                    let ShmSample { topic, message, .. } = *sample;
+                    match message {
+                        Ok(m) => ingest.push(&topic, m, now),
+                        Err(e) => {
+                            ingest.refuse_at(&topic, "decode_error", &e, now);
+                            Vec::new()
+                        }
+                    }
                 }
             };
             offer(frames, &ingest);
@@ -753,6 +859,9 @@ fn receive_loop(
     }
     let frames = ingest.flush();
     offer(frames, &ingest);
+    if let Some(shm) = shm {
+        shm.stop()?;
+    }
     Ok((ingest.stats(), published, errors))
 }
 

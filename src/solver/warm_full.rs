@@ -339,7 +339,10 @@ mod tests {
             sum
         };
         let scale_change = (size(&warm.full) / size(&first) - 1.0).abs();
-        assert!(scale_change < 0.05, "metric rig size changed by {scale_change}");
+        assert!(
+            scale_change < 0.05,
+            "metric rig size changed by {scale_change}"
+        );
         let cold = solve_cold(&model, &f.frame).expect("cold");
         let (w_warm, w_cold) = (
             mean_w_mpjpe(&model, &warm.full, &f),
