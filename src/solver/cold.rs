@@ -498,6 +498,32 @@ mod tests {
     use crate::body::COCO17_COUNT;
     use crate::sim::{PointmapSize, SimConfig, Simulation};
 
+    /// Deterministic for given inputs and thread count (issue 5): two fast solves of one
+    /// timestamp agree to the last bit, in cameras, α and bodies.
+    #[test]
+    fn the_fast_solve_is_deterministic() {
+        let body = BodyModel::open_body().unwrap();
+        let mut config = SimConfig::preset("rig4").unwrap();
+        config.seconds = 0.0;
+        config.images = false;
+        config.pointmap_size = PointmapSize::Fixed {
+            width: 64,
+            height: 36,
+        };
+        let frame = Simulation::new(config, &body, 4)
+            .unwrap()
+            .frame(0)
+            .unwrap()
+            .frame;
+        let a = solve_cold(&body, &frame).unwrap();
+        let b = solve_cold(&body, &frame).unwrap();
+        assert_eq!(a.alpha.to_bits(), b.alpha.to_bits());
+        assert_eq!(a.camera_from_world(), b.camera_from_world());
+        assert_eq!(a.scene, b.scene);
+        assert_eq!(a.bodies, b.bodies);
+        assert_eq!(a.final_objective.to_bits(), b.final_objective.to_bits());
+    }
+
     /// The paper's Table S.1 trend on rig4 timestamps: α initialised by our closed form gives a
     /// far lower W-MPJPE than α fixed at 1, in both modes (α = 100 is in `hsfm bench solve`).
     /// Measured (64×36 pointmaps, seeds 0–1): fast 0.048 m vs 2.27 m, reference 0.078 m vs
