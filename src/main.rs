@@ -200,17 +200,25 @@ struct BenchArgs {
     /// Noise scale of the simulated inputs (bench solve).
     #[arg(long, value_name = "N", default_value_t = 1.0)]
     noise: f64,
-    /// Length of the throughput bags, seconds (bench replay).
-    #[arg(long, value_name = "S", default_value_t = 10.0)]
-    seconds: f64,
+    /// Length of the bags, seconds (bench replay: the throughput bags, default 10; bench node:
+    /// default 60).
+    #[arg(long, value_name = "S")]
+    seconds: Option<f64>,
     /// Lengths of the memory-comparison bags, seconds, comma-separated; `none` skips it
     /// (bench replay).
     #[arg(long, value_name = "LIST", default_value = "60,600")]
     memory_seconds: String,
+    /// Input frame rate, Hz (bench node).
+    #[arg(long, value_name = "HZ", default_value_t = 30.0)]
+    rate: f64,
 }
 
 #[derive(Debug, Args)]
 struct NodeArgs {
+    /// Also write the closing summary (counters, latency percentiles per solve kind, peak
+    /// memory) as one JSON object to this file (`hsfm bench node` reads it).
+    #[arg(long, value_name = "FILE")]
+    summary_json: Option<PathBuf>,
     /// ROS arguments: `--ros-args --params-file FILE -p NAME:=VALUE -r __ns:=/NS
     /// -r __node:=NAME -r FROM:=TO` (parameters: launch_configs/README.md).
     #[arg(
@@ -589,7 +597,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             let options = hsfm::bench::ReplayBenchOptions {
                 preset: preset.unwrap_or_else(|| "rig4".into()),
                 seed: seeds.map_or(0, |s| s.0.start),
-                seconds,
+                seconds: seconds.unwrap_or(10.0),
                 memory_seconds,
                 ..Default::default()
             };
@@ -597,22 +605,52 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             print_report(&report, json)?;
             Ok(Outcome::Done)
         }
-        Command::Bench(BenchArgs { target, .. }) => {
-            let issue = match target {
-                BenchTarget::Body
-                | BenchTarget::Scene
-                | BenchTarget::Solve
-                | BenchTarget::Replay => {
-                    unreachable!("handled above")
-                }
-                BenchTarget::Node => ISSUE_NODE,
+        Command::Bench(BenchArgs {
+            target: BenchTarget::Node,
+            preset,
+            seeds,
+            json,
+            body_model,
+            seconds,
+            rate,
+            ..
+        }) => {
+            if !hsfm::bench::node::inside_private_netns() {
+                // DDS never leaves the machine (DESIGN §6): the same command again, inside a
+                // private loopback-only network namespace.
+                let args: Vec<String> = std::env::args().skip(1).collect();
+                let status = hsfm::bench::node::enter_private_netns(&args)?;
+                return match status.code() {
+                    Some(0) => Ok(Outcome::Done),
+                    code => Err(format!(
+                        "bench node inside the private network namespace exited with {}",
+                        code.map_or("a signal".to_string(), |c| c.to_string())
+                    )
+                    .into()),
+                };
+            }
+            let body = load_body(body_model.as_deref())?;
+            let options = hsfm::bench::NodeBenchOptions {
+                preset: preset.unwrap_or_else(|| "rig4".into()),
+                seed: seeds.map_or(0, |s| s.0.start),
+                seconds: seconds.unwrap_or(60.0),
+                fps: rate,
+                dir: PathBuf::from("target/bench_node"),
+                exe: std::env::current_exe()
+                    .map_err(|e| format!("finding this executable: {e}"))?,
             };
-            let name = target.to_possible_value().map(|v| v.get_name().to_owned());
-            not_implemented(format!("bench {}", name.unwrap_or_default()), issue)
+            let report = hsfm::bench::bench_node(&options, &body)?;
+            print_report(&report, json)?;
+            Ok(Outcome::Done)
         }
         Command::Node(args) => match hsfm::node::run(&args.ros_args) {
             Ok(summary) => {
                 eprint!("{summary}");
+                if let Some(path) = &args.summary_json {
+                    std::fs::write(path, serde_json::to_string(&summary)?).map_err(|e| {
+                        format!("writing the node summary to {}: {e}", path.display())
+                    })?;
+                }
                 Ok(Outcome::Done)
             }
             Err(hsfm::node::NodeError::NotImplemented(why)) => {
@@ -795,7 +833,7 @@ mod tests {
         ])
         .unwrap();
         match cli.command {
-            Command::Node(NodeArgs { ros_args }) => assert_eq!(
+            Command::Node(NodeArgs { ros_args, .. }) => assert_eq!(
                 ros_args,
                 [
                     "--ros-args",

@@ -46,17 +46,14 @@ fn version_prints_the_crate_version() {
 
 #[test]
 fn unbuilt_subcommands_exit_3_and_say_so() {
-    let cases: &[&[&str]] = &[
-        &[
-            "node",
-            "--ros-args",
-            "-p",
-            "cameras:=[cam0]",
-            "-p",
-            "solver.mode:=reference",
-        ],
-        &["bench", "node"],
-    ];
+    let cases: &[&[&str]] = &[&[
+        "node",
+        "--ros-args",
+        "-p",
+        "cameras:=[cam0]",
+        "-p",
+        "solver.mode:=reference",
+    ]];
     for args in cases {
         let out = hsfm(args);
         let err = text(&out.stderr);

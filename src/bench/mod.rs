@@ -2,11 +2,13 @@
 //! a ratio, with peak memory. Timing loops live here, never in tests.
 
 mod body;
+pub mod node;
 mod replay;
 mod scene;
 mod solve;
 
 pub use body::{bench_body, BodyBenchReport};
+pub use node::{bench_node, NodeBenchOptions, NodeBenchReport};
 pub use replay::{bench_replay, ReplayBenchOptions, ReplayBenchReport};
 pub use scene::{bench_scene, SceneBenchOptions, SceneBenchReport};
 pub use solve::{bench_solve, SolveBenchOptions, SolveBenchReport};

@@ -64,9 +64,10 @@ use crate::msgs::diagnostic_msgs::DiagnosticStatus;
 use crate::msgs::hsfm_msgs::{HumanObservations, PairPointmap};
 use crate::msgs::sensor_msgs::Image;
 use crate::msgs::{self, RosMessage};
+use crate::pipeline::replay::TimeStats;
 use crate::pipeline::{
-    periodic_diagnostics, Ingest, IngestStats, InputMessage, Outgoing, OutputError, OutputMessage,
-    Solve, SolveStats, SyncedFrame,
+    kind_name, periodic_diagnostics, Ingest, IngestStats, InputMessage, Outgoing, OutputError,
+    OutputMessage, Solve, SolveStats, SyncedFrame,
 };
 use params::{
     NodeParams, ParamError, ParamValue, PointmapTransport, QosChoice, RosArgs, SolverMode,
@@ -260,6 +261,10 @@ fn to_ros(v: &ParamValue) -> ParameterValue {
 struct Job {
     synced: SyncedFrame,
     ingest: IngestStats,
+    /// When the input that completed the frame was sent (its DDS source timestamp or iceoryx2
+    /// send time; the release time for a frame a camera timeout released), ns since the epoch:
+    /// the start of the frame's latency.
+    last_sent_ns: i64,
 }
 
 #[derive(Debug, Default)]
@@ -403,7 +408,14 @@ pub struct NodeSummary {
     pub frames_skipped: u64,
     pub messages_published: u64,
     pub publish_errors: u64,
+    /// Per solve kind: from the last input of a frame sent to its outputs published.
+    pub latency_ms: BTreeMap<String, TimeStats>,
+    /// Peak resident memory of the process (VmHWM), MiB.
+    pub peak_memory_mib: Option<f64>,
 }
+
+/// Latencies in seconds per solve kind.
+type Latencies = BTreeMap<String, Vec<f64>>;
 
 impl std::fmt::Display for NodeSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -431,7 +443,15 @@ impl std::fmt::Display for NodeSummary {
             f,
             "published {} messages, {} publish errors",
             self.messages_published, self.publish_errors
-        )
+        )?;
+        for (kind, t) in &self.latency_ms {
+            writeln!(
+                f,
+                "latency   {kind}: {} frames, p50 {:.1} ms, p99 {:.1} ms, max {:.1} ms (last input sent → outputs published)",
+                t.count, t.p50_ms, t.p99_ms, t.max_ms
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -450,8 +470,9 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
     params.validate_for_node()?;
     if params.mode == SolverMode::Reference {
         return Err(NodeError::NotImplemented(
-            "parameter solver.mode = reference: the reference solver is not wired into \
-             sequences yet (issue 5); use fast"
+            "parameter solver.mode = reference: the release's Adam schedule takes minutes per \
+             joint solve and is not offered live (issue 5); use fast here, or `hsfm replay \
+             --mode reference` offline"
                 .into(),
         ));
     }
@@ -640,7 +661,12 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
             .join()
             .map_err(|_| NodeError::Ros("the solver thread panicked".into()))?;
         let (ingest, periodic_published, periodic_errors) = received?;
-        let (stats, published, errors) = solved?;
+        let (stats, published, errors, latencies) = solved?;
+        summary.latency_ms = latencies
+            .iter()
+            .map(|(k, v)| (k.clone(), TimeStats::of(v)))
+            .collect();
+        summary.peak_memory_mib = crate::bench::peak_memory_mib();
         summary.inputs_received = ingest.received;
         summary.inputs_dropped = ingest.dropped;
         summary.frames_solved = stats
@@ -722,11 +748,12 @@ fn receive_loop(
     let period = Duration::from_secs_f64(params.diagnostics_period_s.clamp(0.01, 3600.0));
     let mut next_diagnostics = std::time::Instant::now() + period;
     let (mut published, mut errors) = (0u64, 0u64);
-    let offer = |frames: Vec<SyncedFrame>, ingest: &Ingest| {
+    let offer = |frames: Vec<SyncedFrame>, ingest: &Ingest, last_sent_ns: i64| {
         for synced in frames {
             handoff.offer(Job {
                 synced,
                 ingest: ingest.stats(),
+                last_sent_ns,
             });
         }
     };
@@ -792,7 +819,7 @@ fn receive_loop(
             }
         }
         batch.sort_by_key(|(sent, rank, seq, _)| (*sent, *rank, *seq));
-        for (_, _, _, taken) in batch.drain(..) {
+        for (sent, _, _, taken) in batch.drain(..) {
             let now = now_ns();
             let frames = match taken {
                 Taken::Dds(k, raw) => {
@@ -803,7 +830,7 @@ fn receive_loop(
                         let mut head = raw::CDR_LE_HEADER.to_vec();
                         head.extend_from_slice(&raw.0[..raw.0.len().min(4096)]);
                         let frames = ingest.refuse_oversized(&input.canonical, bytes, &head, now);
-                        offer(frames, &ingest);
+                        offer(frames, &ingest, sent);
                         continue;
                     }
                     match input.kind.decode(&raw) {
@@ -825,11 +852,11 @@ fn receive_loop(
                     }
                 }
             };
-            offer(frames, &ingest);
+            offer(frames, &ingest, sent);
         }
         let now = now_ns();
         let frames = ingest.poll(now);
-        offer(frames, &ingest);
+        offer(frames, &ingest, now);
         if std::time::Instant::now() >= next_diagnostics {
             next_diagnostics = std::time::Instant::now() + period;
             let header = msgs::convert::header(now, "");
@@ -858,7 +885,7 @@ fn receive_loop(
         }
     }
     let frames = ingest.flush();
-    offer(frames, &ingest);
+    offer(frames, &ingest, now_ns());
     if let Some(shm) = shm {
         shm.stop()?;
     }
@@ -871,12 +898,14 @@ fn solver_loop(
     handoff: &Handoff,
     publishers: &BTreeMap<String, Publisher<RawCdr>>,
     last_solver: &LastSolver,
-) -> Result<(SolveStats, u64, u64), NodeError> {
+) -> Result<(SolveStats, u64, u64, Latencies), NodeError> {
     let (mut published, mut errors) = (0u64, 0u64);
+    let mut latencies = Latencies::new();
     let mut warned: std::collections::BTreeSet<String> = Default::default();
     while let Some((job, skipped)) = handoff.take() {
         solve.add_skipped(skipped);
         let out = solve.process(&job.synced, &job.ingest);
+        let kind = out.solution.as_ref().ok().map(|s| kind_name(s.kind));
         if let Some(status) = solve.last_status() {
             *last_solver.lock().unwrap_or_else(|e| e.into_inner()) =
                 Some((status.clone(), now_ns()));
@@ -899,8 +928,12 @@ fn solver_loop(
                 }
             }
         }
+        if let Some(kind) = kind {
+            let seconds = now_ns().saturating_sub(job.last_sent_ns) as f64 * 1e-9;
+            latencies.entry(kind.to_string()).or_default().push(seconds);
+        }
     }
-    Ok((solve.stats().clone(), published, errors))
+    Ok((solve.stats().clone(), published, errors, latencies))
 }
 
 #[cfg(test)]
@@ -946,6 +979,7 @@ mod tests {
         Job {
             synced: synced(stamp, pointmaps, image),
             ingest: IngestStats::default(),
+            last_sent_ns: stamp,
         }
     }
 

@@ -79,6 +79,7 @@ pub struct TimeStats {
     pub count: usize,
     pub p50_ms: f64,
     pub p95_ms: f64,
+    pub p99_ms: f64,
     pub max_ms: f64,
 }
 
@@ -101,6 +102,7 @@ impl TimeStats {
             count: v.len(),
             p50_ms: at(0.5),
             p95_ms: at(0.95),
+            p99_ms: at(0.99),
             max_ms: v.last().copied().unwrap_or(f64::NAN),
         }
     }
