@@ -25,8 +25,9 @@ use crate::simbag::record_simulation;
 /// Set in the re-executed process inside the private network namespace.
 pub const INSIDE_NETNS: &str = "HSFM_BENCH_IN_PRIVATE_NETNS";
 
-/// Loopback up with multicast (DDS discovery), then the command.
-const NETNS_SCRIPT: &str = "ip link set lo up && ip link set lo multicast on && \
+/// Inside a fresh network namespace: loopback up with multicast (DDS discovery), then the
+/// command (`bash -c NETNS_SCRIPT _ CMD ARGS…`). The DDS tests use it too.
+pub const NETNS_SCRIPT: &str = "ip link set lo up && ip link set lo multicast on && \
                             ip route add 224.0.0.0/4 dev lo && exec \"$@\"";
 
 /// Whether this process runs inside the namespace made by [`enter_private_netns`].
@@ -100,7 +101,7 @@ pub struct NodeBenchReport {
 
 /// A child process killed when dropped.
 struct Running {
-    name: &'static str,
+    name: String,
     child: Child,
     stderr: PathBuf,
 }
@@ -113,7 +114,7 @@ impl Drop for Running {
 }
 
 impl Running {
-    fn start(name: &'static str, cmd: &mut Command, dir: &Path) -> Result<Self, BenchError> {
+    fn start(name: String, cmd: &mut Command, dir: &Path) -> Result<Self, BenchError> {
         let stderr = dir.join(format!("{name}.stderr"));
         let file = std::fs::File::create(&stderr)
             .map_err(|e| BenchError::Other(format!("creating {}: {e}", stderr.display())))?;
@@ -243,15 +244,7 @@ fn run_transport(
             &format!("iceoryx2.images_service:={images_service}"),
         ])
         .env("ROS_DOMAIN_ID", "0");
-    let mut node = Running::start(
-        if transport == "dds" {
-            "node_dds"
-        } else {
-            "node_iceoryx2"
-        },
-        &mut node_cmd,
-        &options.dir,
-    )?;
+    let mut node = Running::start(format!("node_{transport}"), &mut node_cmd, &options.dir)?;
     let pid = node.child.id();
     let mut feed_cmd = Command::new(&options.exe);
     feed_cmd
@@ -268,15 +261,7 @@ fn run_transport(
             &images_service,
         ])
         .env("ROS_DOMAIN_ID", "0");
-    let mut feed = Running::start(
-        if transport == "dds" {
-            "feed_dds"
-        } else {
-            "feed_iceoryx2"
-        },
-        &mut feed_cmd,
-        &options.dir,
-    )?;
+    let mut feed = Running::start(format!("feed_{transport}"), &mut feed_cmd, &options.dir)?;
     let started = Instant::now();
     let mut rss: Vec<(f64, f64)> = Vec::new();
     let limit = Duration::from_secs_f64(options.seconds + 120.0);

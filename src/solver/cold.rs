@@ -13,7 +13,7 @@ use super::joint::{cameras_of, joint_objective, solve_joint_stage, JointOptions,
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
 use crate::geometry::{Se3, Sim3};
-use crate::observation::Frame;
+use crate::observation::{Frame, PairPointmap};
 use crate::scene::{align_fast, init_mst, FastOptions, SceneProblem, SceneState};
 
 /// Stages 2 and 3 run on every this-many-th pixel and row before a full-resolution pass.
@@ -61,12 +61,11 @@ impl ColdSolution {
 }
 
 /// Each camera's crop, from a pair in which it is the first view.
-pub fn crops_from_pointmaps(camera_ids: &[String], frame: &Frame) -> Vec<[f64; 4]> {
+pub fn crops_from_pointmaps(camera_ids: &[String], pointmaps: &[PairPointmap]) -> Vec<[f64; 4]> {
     camera_ids
         .iter()
         .map(|id| {
-            frame
-                .pointmaps
+            pointmaps
                 .iter()
                 .find(|p| &p.camera_i == id)
                 .map_or([1.0, 1.0, 0.0, 0.0], |p| p.crop.map(f64::from))
@@ -195,7 +194,7 @@ pub(crate) fn cold_start(
     let ids: Vec<String> = frame.cameras.iter().map(|c| c.camera_id.clone()).collect();
     let problem = SceneProblem::new(&ids, &frame.pointmaps)?;
     let (mut scene, _) = align_fast(&problem, &init_mst(&problem)?, &FastOptions::default())?;
-    let crops = crops_from_pointmaps(&ids, frame);
+    let crops = crops_from_pointmaps(&ids, &frame.pointmaps);
     let all_people = people_views(&frame.cameras, &crops, problem.width, problem.height);
     let (cx, cy) = problem.principal_point();
     let init = initialise_world_with(

@@ -64,7 +64,8 @@ pub struct WarmFullSolution {
 /// Solves a timestamp with new pointmaps from `previous`. `cameras` are the observations in
 /// `previous`'s camera order (an empty observation for a silent camera); `known` gives a
 /// person's latest body. The pointmaps must cover `previous`'s cameras at its resolution
-/// (otherwise an error: the caller solves cold).
+/// (otherwise an error: the caller solves cold; [`SceneProblem::new`] refuses a camera in no
+/// pair).
 pub fn solve_warm_full(
     model: &BodyModel,
     cameras: &[CameraObservation],
@@ -81,13 +82,6 @@ pub fn solve_warm_full(
             problem.width, problem.height, previous.problem.width, previous.problem.height
         )));
     }
-    for (v, id) in ids.iter().enumerate() {
-        if !problem.pairs.iter().any(|p| p.i == v || p.j == v) {
-            return Err(SolverError::WarmStart(format!(
-                "camera `{id}` is in no new pair"
-            )));
-        }
-    }
     // The people first, on the previous cameras: known bodies updated, newcomers placed.
     let WarmSolution {
         person_ids,
@@ -96,7 +90,7 @@ pub fn solve_warm_full(
         unsolved,
         ..
     } = solve_keypoints(model, cameras, previous, known, &WarmOptions::default())?;
-    let crops = crops_from_pointmaps(ids, &frame_like(cameras, pointmaps));
+    let crops = crops_from_pointmaps(ids, pointmaps);
     let views = people_views(cameras, &crops, problem.width, problem.height);
     let people: Vec<PersonViews> = person_ids
         .iter()
@@ -172,22 +166,10 @@ pub fn solve_warm_full(
     })
 }
 
-/// A frame of just the pointmaps and cameras, for the crops.
-fn frame_like(
-    cameras: &[CameraObservation],
-    pointmaps: &[PairPointmap],
-) -> crate::observation::Frame {
-    crate::observation::Frame {
-        stamp_ns: 0,
-        cameras: cameras.to_vec(),
-        pointmaps: pointmaps.to_vec(),
-    }
-}
-
 /// The new pairs in the previous world: each pair's similarity maps its points (both sides)
 /// onto the previous scene's points at the same pixels; then the gauge (pair scales'
-/// geometric mean) is restored, α absorbing the change so that the metric world stays; then
-/// the depths in closed form. Returns the scene and α.
+/// geometric mean) is restored, α absorbing the change so that the metric world stays. The
+/// depths stay the previous ones (the joint stage solves them). Returns the scene and α.
 fn place_pairs(
     problem: &SceneProblem,
     previous: &ColdSolution,
@@ -195,9 +177,6 @@ fn place_pairs(
 ) -> Result<(SceneState, f64), SolverError> {
     let stride = stride.max(1);
     let old = &previous.scene;
-    let old_world: Vec<Vec<nalgebra::Vector3<f64>>> = (0..problem.num_cameras())
-        .map(|v| previous.problem.world_points(old, v))
-        .collect();
     let mut world_from_pair = Vec::with_capacity(problem.pairs.len());
     for pair in &problem.pairs {
         let (mut source, mut target, mut weights) = (Vec::new(), Vec::new(), Vec::new());
@@ -206,7 +185,7 @@ fn place_pairs(
             for y in (0..problem.height).step_by(stride) {
                 for x in (0..problem.width).step_by(stride) {
                     let px = y * problem.width + x;
-                    let target_point = old_world[v][px];
+                    let target_point = previous.problem.world_point(old, v, px);
                     if w[px] > 0.0 && target_point.iter().all(|c| c.is_finite()) {
                         let [a, b, c] = pts[px];
                         source.push(nalgebra::Vector3::new(

@@ -11,11 +11,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
+use hsfm::bench::node::NETNS_SCRIPT;
+
 /// Set in the re-executed test process inside the namespace.
 const INSIDE: &str = "HSFM_TEST_IN_PRIVATE_NETNS";
-
-const NETNS_SCRIPT: &str = "ip link set lo up && ip link set lo multicast on && \
-                            ip route add 224.0.0.0/4 dev lo && exec \"$@\"";
 
 /// Runs `test` (this binary's test of that name) inside a private loopback-only network
 /// namespace. Returns true when the caller is already inside and should run the body.
