@@ -1,11 +1,13 @@
 //! `hsfm node` against a real ROS 2 peer (DESIGN §6): PyPI's ROS 2 Kilted `rclpy` on Fast DDS.
 //!
 //! A short simulated rig4 bag (64×36 pointmaps, so every DDS message stays far below 1 MB) is
-//! played by `hsfm feed` over DDS into `hsfm node`; an rclpy node (`tests/peers/rclpy_peer.py`)
-//! receives the node's PoseArray, PointCloud2, CameraInfo, MarkerArray and DiagnosticArray,
-//! sees the node `/hsfm` and every output topic with its type in the graph, and reads
-//! parameters through the node's parameter service. The camera poses of the first (cold)
-//! timestamp equal those of `hsfm replay` on the same bag. A second bag then feeds malformed
+//! played by `hsfm feed` (pointmaps over iceoryx2 shared memory, keypoints and images over DDS)
+//! into `hsfm node`; an rclpy node (`tests/peers/rclpy_peer.py`) receives the node's PoseArray,
+//! PointCloud2, CameraInfo, MarkerArray and DiagnosticArray, sees the node `/hsfm` and every
+//! output topic with its type in the graph, and reads parameters through the node's parameter
+//! service. The feed runs at a twentieth of real time so no frame is skipped: the node publishes
+//! camera poses at exactly the stamps of `hsfm replay` on the same bag, each within 1 mm and
+//! 1 mrad of replay's. A second bag then feeds malformed
 //! CDR and one more frame: the node counts the bad message (`decode_error` on `/diagnostics`,
 //! naming the topic), stays up and solves the frame. Last, the node shuts down cleanly on
 //! SIGTERM.
@@ -122,8 +124,38 @@ fn write_fault_bag(input: &Path, out: &Path, from_stamp: i64, to_stamp: i64) {
     w.finish().expect("finish fault bag");
 }
 
-/// The camera poses of a replay of `bag`, per stamp.
-fn replay_poses(bag: &Path, model: &BodyModel, out: &str) -> BTreeMap<i64, PoseArray> {
+/// One line of the rclpy peer's `--stream` output: `DIAG <stamp>`, or `MSG <topic> {json}`
+/// (kept per topic and stamp).
+fn take_line(line: &str, diag_stamps: &mut Vec<i64>, streamed: &mut Streamed) {
+    if let Some(s) = line
+        .strip_prefix("DIAG ")
+        .and_then(|s| s.parse::<i64>().ok())
+    {
+        diag_stamps.push(s);
+    } else if let Some((topic, v)) = line
+        .strip_prefix("MSG ")
+        .and_then(|rest| rest.split_once(' '))
+        .and_then(|(topic, json)| Some((topic, serde_json::from_str::<Value>(json).ok()?)))
+    {
+        if let Some(stamp) = v["stamp_ns"].as_i64() {
+            streamed
+                .entry(topic.to_string())
+                .or_default()
+                .insert(stamp, v);
+        }
+    }
+}
+
+/// Digests streamed by the rclpy peer, per topic and stamp.
+type Streamed = BTreeMap<String, BTreeMap<i64, Value>>;
+
+/// The PoseArrays and body MarkerArrays of a replay of `bag`, per stamp.
+struct Replayed {
+    poses: BTreeMap<i64, PoseArray>,
+    meshes: BTreeMap<i64, hsfm::msgs::visualization_msgs::MarkerArray>,
+}
+
+fn replay_outputs(bag: &Path, model: &BodyModel, out: &str) -> Replayed {
     let out = scratch(out);
     replay(
         bag,
@@ -135,15 +167,23 @@ fn replay_poses(bag: &Path, model: &BodyModel, out: &str) -> BTreeMap<i64, PoseA
         },
     )
     .expect("replay");
-    let mut poses = BTreeMap::new();
+    let mut replayed = Replayed {
+        poses: BTreeMap::new(),
+        meshes: BTreeMap::new(),
+    };
     for m in BagReader::open(&out).expect("open replay output") {
         let m = m.expect("intact replay output");
         if m.topic() == "/hsfm/cameras" {
             let p: PoseArray = m.decode().expect("PoseArray");
-            poses.insert(p.header.stamp.as_nanos(), p);
+            replayed.poses.insert(p.header.stamp.as_nanos(), p);
+        } else if m.topic() == "/hsfm/body_meshes" {
+            let a: hsfm::msgs::visualization_msgs::MarkerArray = m.decode().expect("MarkerArray");
+            if let Some(first) = a.markers.first() {
+                replayed.meshes.insert(first.header.stamp.as_nanos(), a);
+            }
         }
     }
-    poses
+    replayed
 }
 
 #[test]
@@ -172,6 +212,9 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     let last_stamp = *frame_stamps.last().expect("stamps");
     let cameras = ["cam0", "cam1", "cam2", "cam3"];
     let hsfm = env!("CARGO_BIN_EXE_hsfm");
+    // Pointmaps over iceoryx2, the rest over DDS. Unique per test process: /dev/shm is shared
+    // by every network namespace.
+    let pointmaps_service = format!("hsfm_rclpy{}/{{camera}}/pointmaps", std::process::id());
 
     // The node.
     let mut node = spawn(
@@ -185,6 +228,12 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
             "world_frame:=interop_world",
             "-p",
             "sync.camera_timeout_s:=0.5",
+            "-p",
+            "pointmaps.transport:=iceoryx2",
+            "-p",
+            &format!("iceoryx2.pointmaps_service:={pointmaps_service}"),
+            "-p",
+            "iceoryx2.images:=false",
         ])),
         false,
         false,
@@ -212,6 +261,7 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
                     "sync.camera_timeout_s",
                     "--publish-image",
                     "/cam0/image",
+                    "--stream",
                 ]),
         ),
         true,
@@ -235,16 +285,22 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
         report(&[&node, &peer])
     );
 
-    // The feeder plays the bag at real time.
+    // The feeder plays the bag at a twentieth of real time (a frame every 2 s), so the solver
+    // never falls behind
+    // and every frame is solved from the same warm start as in replay.
     let mut feed = spawn(
         "hsfm feed",
         ros_env(Command::new(hsfm).args([
             "feed",
             bag.to_str().expect("utf-8 path"),
             "--transport",
-            "dds",
+            "iceoryx2",
+            "--pointmaps-service",
+            &pointmaps_service,
+            "--iceoryx2-images",
+            "false",
             "--rate",
-            "1.0",
+            "0.05",
         ])),
         false,
         false,
@@ -267,17 +323,11 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     // every /diagnostics message it receives.
     let mut deadline = Instant::now() + Duration::from_secs(90);
     let mut diag_stamps = Vec::new();
+    let mut streamed = Streamed::new();
     while !diag_stamps.contains(&last_stamp) {
         let left = deadline.saturating_duration_since(Instant::now());
         match rx.recv_timeout(left) {
-            Ok(line) => {
-                if let Some(s) = line
-                    .strip_prefix("DIAG ")
-                    .and_then(|s| s.parse::<i64>().ok())
-                {
-                    diag_stamps.push(s);
-                }
-            }
+            Ok(line) => take_line(&line, &mut diag_stamps, &mut streamed),
             Err(_) => panic!(
                 "the last frame ({last_stamp}) was not published within 90 s after the feed; \
                  diagnostics seen for {diag_stamps:?}{}",
@@ -313,14 +363,7 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     while !diag_stamps.contains(&fault_stamp) {
         let left = deadline.saturating_duration_since(Instant::now());
         match rx.recv_timeout(left) {
-            Ok(line) => {
-                if let Some(s) = line
-                    .strip_prefix("DIAG ")
-                    .and_then(|s| s.parse::<i64>().ok())
-                {
-                    diag_stamps.push(s);
-                }
-            }
+            Ok(line) => take_line(&line, &mut diag_stamps, &mut streamed),
             Err(_) => panic!(
                 "the frame after the malformed message ({fault_stamp}) was not published; \
                  diagnostics seen for {diag_stamps:?}{}",
@@ -343,9 +386,10 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
                     report(&[&node, &peer])
                 )
             });
-        if !line.starts_with("DIAG ") {
+        if !line.starts_with("DIAG ") && !line.starts_with("MSG ") {
             break line;
         }
+        take_line(&line, &mut diag_stamps, &mut streamed);
     };
     let seen: Value = serde_json::from_str(&json).unwrap_or_else(|e| {
         panic!(
@@ -433,10 +477,16 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
         }
     }
     for c in cameras {
+        // Pointmaps come over iceoryx2: the node has no DDS subscription for them.
+        let pointmaps = format!("/{c}/pointmaps");
+        assert!(
+            seen["topics"][pointmaps.as_str()].is_null(),
+            "{pointmaps} should not be a DDS topic with pointmaps over iceoryx2{}",
+            ctx()
+        );
         for (kind, ty) in [
             ("keypoints", "hsfm_msgs/msg/HumanObservations"),
             ("image", "sensor_msgs/msg/Image"),
-            ("pointmaps", "hsfm_msgs/msg/PairPointmap"),
         ] {
             let topic = format!("/{c}/{kind}");
             assert!(
@@ -582,36 +632,121 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
         "solver status: {solver}"
     );
 
-    // The same numbers as hsfm replay at the same stamps (the node may skip frames when the
-    // solver falls behind; skipped frames change warm starts, so the first frame — the cold
-    // solve — is compared tightly and the rest loosely).
-    let replayed = replay_poses(&bag, &model, "replay_out.mcap");
-    let live_first = first["positions"].as_array().expect("positions");
-    let first_stamp = stamps[0];
-    let reference = replayed
-        .get(&first_stamp)
-        .unwrap_or_else(|| panic!("replay has no PoseArray at {first_stamp}"));
-    for (k, (live, rep)) in live_first.iter().zip(&reference.poses).enumerate() {
-        let live: Vec<f64> = live
-            .as_array()
-            .expect("xyz")
-            .iter()
-            .filter_map(Value::as_f64)
-            .collect();
-        let d = ((live[0] - rep.position.x).powi(2)
-            + (live[1] - rep.position.y).powi(2)
-            + (live[2] - rep.position.z).powi(2))
-        .sqrt();
-        assert!(
-            d < 1e-3,
-            "camera {k} at the first stamp: node {live:?} vs replay {:?} ({d} m apart)",
-            rep.position
-        );
+    // The same numbers as hsfm replay at the same stamps. At a twentieth of real time the node
+    // skips no frame, so every frame is solved from the same warm start as in replay.
+    assert!(
+        node_text.contains("skipped   0 frames"),
+        "the node skipped frames, so its warm starts differ from replay's: {node_text}"
+    );
+    let replayed = replay_outputs(&bag, &model, "replay_out.mcap");
+    let live_poses = streamed.remove("/hsfm/cameras").unwrap_or_default();
+    let live_meshes = streamed.remove("/hsfm/body_meshes").unwrap_or_default();
+    let replayed_stamps: Vec<i64> = replayed.poses.keys().copied().collect();
+    let live_stamps: Vec<i64> = live_poses
+        .keys()
+        .copied()
+        .filter(|s| *s != fault_stamp)
+        .collect();
+    assert_eq!(
+        live_stamps, replayed_stamps,
+        "the node published PoseArrays at other stamps than hsfm replay"
+    );
+    assert_eq!(
+        replayed_stamps.len(),
+        rec.frames,
+        "replay solved every frame"
+    );
+    let mut worst = (0.0f64, 0.0f64);
+    for (stamp, reference) in &replayed.poses {
+        let live = &live_poses[stamp];
+        let positions = live["positions"].as_array().expect("positions");
+        let orientations = live["orientations"].as_array().expect("orientations");
+        assert_eq!(positions.len(), reference.poses.len(), "cameras at {stamp}");
+        for (k, rep) in reference.poses.iter().enumerate() {
+            let xyz: Vec<f64> = positions[k]
+                .as_array()
+                .expect("xyz")
+                .iter()
+                .filter_map(Value::as_f64)
+                .collect();
+            let q: Vec<f64> = orientations[k]
+                .as_array()
+                .expect("xyzw")
+                .iter()
+                .filter_map(Value::as_f64)
+                .collect();
+            let d = ((xyz[0] - rep.position.x).powi(2)
+                + (xyz[1] - rep.position.y).powi(2)
+                + (xyz[2] - rep.position.z).powi(2))
+            .sqrt();
+            let o = &rep.orientation;
+            let dot = (q[0] * o.x + q[1] * o.y + q[2] * o.z + q[3] * o.w).abs();
+            let angle = 2.0 * dot.min(1.0).acos();
+            worst = (worst.0.max(d), worst.1.max(angle));
+            assert!(
+                d < 1e-3 && angle < 1e-3,
+                "camera {k} at {stamp}: node {xyz:?} {q:?} vs replay {:?} {:?} ({d} m, {angle} \
+                 rad apart)",
+                rep.position,
+                rep.orientation
+            );
+        }
+    }
+    // The body meshes: the same markers at the same stamps, each vertex centroid within 1 mm.
+    assert_eq!(
+        live_meshes.keys().filter(|s| **s != fault_stamp).count(),
+        replayed.meshes.len(),
+        "body mesh stamps: node {:?} vs replay {:?}",
+        live_meshes.keys().collect::<Vec<_>>(),
+        replayed.meshes.keys().collect::<Vec<_>>()
+    );
+    let mut worst_mesh = 0.0f64;
+    for (stamp, reference) in &replayed.meshes {
+        let live = live_meshes
+            .get(stamp)
+            .unwrap_or_else(|| panic!("the node published no body meshes at {stamp}"));
+        let markers = live["markers"].as_array().expect("markers");
+        assert_eq!(markers.len(), reference.markers.len(), "markers at {stamp}");
+        for (l, r) in markers.iter().zip(&reference.markers) {
+            assert_eq!(
+                (l["id"].as_i64(), l["action"].as_i64()),
+                (Some(i64::from(r.id)), Some(i64::from(r.action))),
+                "marker at {stamp}"
+            );
+            if r.points.is_empty() {
+                continue;
+            }
+            let n = r.points.len() as f64;
+            let c = [
+                r.points.iter().map(|p| p.x).sum::<f64>() / n,
+                r.points.iter().map(|p| p.y).sum::<f64>() / n,
+                r.points.iter().map(|p| p.z).sum::<f64>() / n,
+            ];
+            let lc: Vec<f64> = l["centroid"]
+                .as_array()
+                .expect("centroid")
+                .iter()
+                .filter_map(Value::as_f64)
+                .collect();
+            let d =
+                ((lc[0] - c[0]).powi(2) + (lc[1] - c[1]).powi(2) + (lc[2] - c[2]).powi(2)).sqrt();
+            worst_mesh = worst_mesh.max(d);
+            assert!(
+                d < 1e-3,
+                "body {} at {stamp}: node centroid {lc:?} vs replay {c:?} ({d} m apart)",
+                r.id
+            );
+        }
     }
     eprintln!(
-        "node_interop: {} PoseArrays ({} replayed), cloud {} points, {} meshes, params {}",
+        "node_interop: {} PoseArrays ({} replayed, worst camera {:.2e} m, {:.2e} rad), {} body \
+         mesh arrays (worst centroid {:.2e} m), cloud {} points, {} meshes, params {}",
         stamps.len(),
-        replayed.len(),
+        replayed.poses.len(),
+        worst.0,
+        worst.1,
+        replayed.meshes.len(),
+        worst_mesh,
         cloud["width"],
         markers.len(),
         seen["params"]["world_frame"]
@@ -1125,7 +1260,7 @@ fn iceoryx2_feed_gives_the_cold_cameras_of_replay() {
     );
 
     // The cold timestamp's cameras equal hsfm replay's.
-    let replayed = replay_poses(&bag, &model, "shm_replay_out.mcap");
+    let replayed = replay_outputs(&bag, &model, "shm_replay_out.mcap").poses;
     let live = poses
         .get(&first_stamp)
         .unwrap_or_else(|| panic!("the node published no PoseArray at {first_stamp}"));

@@ -12,7 +12,8 @@ looking at `hsfm node`.
 3. reads the --param parameters through the node's parameter service;
    and, with --publish-image TOPIC, publishes a small sensor_msgs/Image into the node (five times);
 4. prints `DIAG <stamp_ns>` on stdout for every /diagnostics message and, with --stream,
-   `MSG <topic> <json digest>` for every /diagnostics and /hsfm/cameras message;
+   `MSG <topic> <json digest>` for every /diagnostics, /hsfm/cameras and /hsfm/body_meshes
+   message (mesh digests carry each marker's vertex centroid);
 5. keeps receiving until its standard input closes (or a line `stop` arrives, or --timeout),
    then prints one JSON object on stdout: what arrived per topic (counts, stamps, a digest of
    the first and last message), the graph as rclpy sees it (nodes, topics and types, the
@@ -77,7 +78,15 @@ def digest(msg):
             "k": list(msg.k),
         }
     if isinstance(msg, MarkerArray):
-        return {
+        def centroid(m):
+            n = max(len(m.points), 1)
+            return [
+                sum(p.x for p in m.points) / n,
+                sum(p.y for p in m.points) / n,
+                sum(p.z for p in m.points) / n,
+            ]
+
+        d = {
             "markers": [
                 {
                     "id": m.id,
@@ -86,10 +95,14 @@ def digest(msg):
                     "action": m.action,
                     "frame_id": m.header.frame_id,
                     "points": len(m.points),
+                    "centroid": centroid(m),
                 }
                 for m in msg.markers
             ]
         }
+        if msg.markers:
+            d["stamp_ns"] = stamp_ns(msg.markers[0].header)
+        return d
     if isinstance(msg, DiagnosticArray):
         return {
             "stamp_ns": stamp_ns(msg.header),
@@ -157,7 +170,11 @@ def main():
                 r["stamps"].append(d["stamp_ns"])
                 if topic == f"{pre}/diagnostics":
                     print(f"DIAG {d['stamp_ns']}", flush=True)
-            if args.stream and topic in (f"{pre}/diagnostics", f"{pre}/hsfm/cameras"):
+            if args.stream and topic in (
+                f"{pre}/diagnostics",
+                f"{pre}/hsfm/cameras",
+                f"{pre}/hsfm/body_meshes",
+            ):
                 print(f"MSG {topic} {json.dumps(d)}", flush=True)
             if r["first"] is None:
                 r["first"] = d
