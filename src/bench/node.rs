@@ -73,6 +73,9 @@ pub struct NodeBenchOptions {
 pub struct NodeBenchRow {
     pub transport: String,
     pub frames_fed: u64,
+    /// Pointmap pairs in the bag, and those the node received (after the transport).
+    pub pointmaps_fed: u64,
+    pub pointmaps_received: u64,
     pub frames_solved: serde_json::Value,
     pub frames_skipped: u64,
     /// Per solve kind: count, p50, p95, p99, max (ms), from the node's summary.
@@ -177,6 +180,13 @@ pub fn bench_node(
         .map_err(|e| BenchError::Other(format!("recording the bench bag: {e}")))?;
     // The simulator names its cameras cam0, cam1, … (`sim::cameras`).
     let cameras: Vec<String> = (0..recorded.cameras).map(|k| format!("cam{k}")).collect();
+    let mut pointmaps_fed = 0u64;
+    for m in crate::bag::BagReader::open(&bag)
+        .map_err(|e| BenchError::Other(format!("reading the bench bag: {e}")))?
+    {
+        let m = m.map_err(|e| BenchError::Other(format!("reading the bench bag: {e}")))?;
+        pointmaps_fed += u64::from(m.topic().ends_with("/pointmaps"));
+    }
     let mut rows = Vec::new();
     for transport in ["dds", "iceoryx2"] {
         eprintln!("hsfm bench node: {transport}: playing the bag in real time …");
@@ -185,7 +195,7 @@ pub fn bench_node(
             &bag,
             &cameras,
             transport,
-            recorded.frames as u64,
+            (recorded.frames as u64, pointmaps_fed),
         )?);
     }
     let p50 = |row: &NodeBenchRow, kinds: &[&str]| -> Option<f64> {
@@ -219,7 +229,7 @@ fn run_transport(
     bag: &Path,
     cameras: &[String],
     transport: &str,
-    frames_fed: u64,
+    (frames_fed, pointmaps_fed): (u64, u64),
 ) -> Result<NodeBenchRow, BenchError> {
     let summary_path = options.dir.join(format!("node_{transport}.json"));
     let _ = std::fs::remove_file(&summary_path);
@@ -325,6 +335,17 @@ fn run_transport(
     Ok(NodeBenchRow {
         transport: transport.into(),
         frames_fed,
+        pointmaps_fed,
+        pointmaps_received: summary["inputs_received"]
+            .as_object()
+            .map(|topics| {
+                topics
+                    .iter()
+                    .filter(|(topic, _)| topic.ends_with("/pointmaps"))
+                    .filter_map(|(_, n)| n.as_u64())
+                    .sum()
+            })
+            .unwrap_or(0),
         frames_solved: summary["frames_solved"].clone(),
         frames_skipped: summary["frames_skipped"].as_u64().unwrap_or(0),
         latency_ms: summary["latency_ms"].clone(),
@@ -369,11 +390,14 @@ impl fmt::Display for NodeBenchReport {
             let o = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.0}"));
             writeln!(
                 f,
-                "  {}: {} frames fed, {} skipped (solver behind, newest won); dropped {}; node \
-                 RSS {} MiB (2nd quarter) → {} MiB (last quarter), peak {} MiB",
+                "  {}: {} frames fed, {} skipped (solver behind, newest won); pointmap pairs \
+                 received {} of {}; dropped {}; node RSS {} MiB (2nd quarter) → {} MiB (last \
+                 quarter), peak {} MiB",
                 row.transport,
                 row.frames_fed,
                 row.frames_skipped,
+                row.pointmaps_received,
+                row.pointmaps_fed,
                 row.inputs_dropped,
                 o(row.rss_mib_second_quarter),
                 o(row.rss_mib_last_quarter),

@@ -225,6 +225,64 @@ pub fn raw_subscription(
         .map_err(|e| ros_err(&format!("subscription {topic}"), e))
 }
 
+/// A raw-CDR input subscription whose DDS topic cache holds at most `depth` samples.
+///
+/// RustDDS keeps the samples of a topic in a per-participant topic cache until there are more
+/// than the topic's `ResourceLimits::max_samples` — 64 when the QoS names none, and
+/// ros2-client's `QosProfile` cannot carry one. 64 samples of a 512×288 pointmap (2.4 MB) per
+/// camera is more than half a gigabyte the node never reads again, so an input topic is
+/// created through RustDDS with resource limits equal to the history depth, and the
+/// subscription takes the topic's QoS.
+pub fn input_subscription(
+    context: &Context,
+    node: &mut Node,
+    topic: &str,
+    type_name: &str,
+    qos: &QosProfile,
+) -> Result<Subscription<RawCdr>, NodeError> {
+    use ros2_client::dds::rustdds::TopicKind;
+    let dds_qos = input_topic_qos(qos);
+    let name = ros_name(topic)?;
+    if !name.is_absolute() {
+        return Err(NodeError::Ros(format!(
+            "input topic {topic}: expected a resolved (absolute) name"
+        )));
+    }
+    // An absolute name: the node's namespace does not enter the DDS name.
+    let any_node = NodeName::new("/", "hsfm").map_err(|e| ros_err("node name", e))?;
+    let dds_name = name.to_dds_name("rt", &any_node, "");
+    let t = context
+        .domain_participant()
+        .create_topic(
+            dds_name,
+            message_type(type_name).dds_msg_type(),
+            &dds_qos,
+            TopicKind::NoKey,
+        )
+        .map_err(|e| ros_err(&format!("topic {topic}"), e))?;
+    node.create_subscription::<RawCdr>(&t, None)
+        .map_err(|e| ros_err(&format!("subscription {topic}"), e))
+}
+
+/// The DDS QoS of an input topic: `qos` with resource limits of its history depth (64 for
+/// keep-all, RustDDS's default), which bound the participant's topic cache.
+fn input_topic_qos(qos: &QosProfile) -> ros2_client::dds::rustdds::QosPolicies {
+    use ros2_client::dds::rustdds::policy::ResourceLimits;
+    use ros2_client::dds::rustdds::{QosPolicies, QosPolicyBuilder};
+    let depth = match qos.history {
+        History::KeepLast { depth } => i32::try_from(depth.max(1)).unwrap_or(i32::MAX),
+        History::KeepAll => 64,
+    };
+    let limits = QosPolicyBuilder::new()
+        .resource_limits(ResourceLimits {
+            max_samples: depth,
+            max_instances: 1,
+            max_samples_per_instance: depth,
+        })
+        .build();
+    QosPolicies::from(qos).modify_by(&limits)
+}
+
 /// Runs the node's spinner on its own thread until the node is dropped.
 pub fn spawn_spinner(node: &mut Node) -> Result<std::thread::JoinHandle<()>, NodeError> {
     let spinner = node.spinner().map_err(|e| ros_err("spinner", e))?;
@@ -561,7 +619,13 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
                 continue;
             }
             let topic = ros_args.resolve_topic(&NodeParams::input_topic(template, cam))?;
-            let sub = raw_subscription(&mut node, &topic, kind.type_name(), &qos_profile(qos, 10))?;
+            let sub = input_subscription(
+                &context,
+                &mut node,
+                &topic,
+                kind.type_name(),
+                &qos_profile(qos, 10),
+            )?;
             inputs.push(Input {
                 sub,
                 kind,
@@ -940,6 +1004,32 @@ fn solver_loop(
 mod tests {
     use super::*;
     use crate::observation::{CameraObservation, Frame, RgbImage};
+
+    #[test]
+    fn input_topics_bound_the_dds_topic_cache_by_their_depth() {
+        use ros2_client::dds::rustdds::policy::{self, ResourceLimits};
+        for (choice, depth) in [(QosChoice::SensorData, 5), (QosChoice::Reliable, 10)] {
+            let profile = qos_profile(choice, 10);
+            let q = input_topic_qos(&profile);
+            assert_eq!(
+                q.resource_limits(),
+                Some(ResourceLimits {
+                    max_samples: depth,
+                    max_instances: 1,
+                    max_samples_per_instance: depth,
+                }),
+                "{choice:?}"
+            );
+            // The rest of the profile is kept.
+            assert_eq!(q.history(), Some(policy::History::KeepLast { depth }));
+            assert_eq!(
+                matches!(q.reliability(), Some(policy::Reliability::Reliable { .. })),
+                choice == QosChoice::Reliable
+            );
+        }
+        let all = input_topic_qos(&QosProfile::default().history(History::KeepAll));
+        assert_eq!(all.resource_limits().map(|r| r.max_samples), Some(64));
+    }
 
     fn synced(stamp: i64, pointmaps: bool, image: bool) -> SyncedFrame {
         let pm = crate::observation::PairPointmap {
