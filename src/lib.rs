@@ -20,6 +20,7 @@ pub mod metrics;
 pub mod msgs;
 pub mod node;
 pub mod observation;
+pub mod parallel;
 pub mod pipeline;
 pub mod render;
 pub mod scene;

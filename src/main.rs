@@ -211,6 +211,12 @@ struct BenchArgs {
     /// Input frame rate, Hz (bench node).
     #[arg(long, value_name = "HZ", default_value_t = 30.0)]
     rate: f64,
+    /// Timestamps of the sequence (bench sequence).
+    #[arg(long, value_name = "N", default_value_t = 300)]
+    frames: usize,
+    /// Every this-many-th timestamp is also solved cold (bench sequence).
+    #[arg(long, value_name = "K", default_value_t = 10)]
+    cold_every: usize,
 }
 
 #[derive(Debug, Args)]
@@ -284,6 +290,7 @@ enum BenchTarget {
     Body,
     Scene,
     Solve,
+    Sequence,
     Replay,
     Node,
 }
@@ -568,6 +575,28 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 reference_iterations,
             };
             let report = hsfm::bench::bench_solve(&options, &body)?;
+            print_report(&report, json)?;
+            Ok(Outcome::Done)
+        }
+        Command::Bench(BenchArgs {
+            target: BenchTarget::Sequence,
+            preset,
+            seeds,
+            json,
+            body_model,
+            frames,
+            cold_every,
+            ..
+        }) => {
+            let body = load_body(body_model.as_deref())?;
+            let options = hsfm::bench::SequenceBenchOptions {
+                preset: preset.unwrap_or_else(|| "rig4".into()),
+                seed: seeds.map_or(0, |s| s.0.start),
+                frames,
+                fps: 10.0,
+                cold_every,
+            };
+            let report = hsfm::bench::bench_sequence(&options, &body)?;
             print_report(&report, json)?;
             Ok(Outcome::Done)
         }

@@ -171,6 +171,44 @@ fn bench_body_prints_one_json_object_with_units_in_keys() {
 }
 
 #[test]
+fn bench_sequence_compares_warm_and_cold_solves_of_one_sequence() {
+    let out = hsfm(&[
+        "bench",
+        "sequence",
+        "--preset",
+        "rig2",
+        "--frames",
+        "12",
+        "--cold-every",
+        "6",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(r["frames"], 12);
+    assert_eq!(r["sampled_timestamps"], 2, "{r:#}");
+    assert_eq!(r["identity_swaps"], 0, "{r:#}");
+    let kinds: Vec<&str> = r["times"]
+        .as_array()
+        .expect("times")
+        .iter()
+        .filter_map(|t| t["kind"].as_str())
+        .collect();
+    assert_eq!(kinds, ["cold", "keypoints-only"], "{r:#}");
+    for table in ["warm_all", "warm_sampled", "cold_sampled"] {
+        let w = r[table]["w_mpjpe_m"].as_f64().expect("W-MPJPE");
+        assert!(w > 0.0 && w < 1.0, "{table}: {w}");
+    }
+    // The first timestamp is the same cold solve in both.
+    assert!(
+        r["warm_w_mpjpe_at_most_cold"].as_u64().unwrap_or(0) >= 1,
+        "{r:#}"
+    );
+    let alpha = r["alpha_mean"].as_f64().expect("alpha");
+    assert!(alpha > 1.0, "{alpha}");
+}
+
+#[test]
 fn demo_writes_its_bags_metrics_and_picture() {
     let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli_demo");
     let _ = std::fs::remove_dir_all(&dir);

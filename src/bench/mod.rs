@@ -5,12 +5,14 @@ mod body;
 pub mod node;
 mod replay;
 mod scene;
+mod sequence;
 mod solve;
 
 pub use body::{bench_body, BodyBenchReport};
 pub use node::{bench_node, NodeBenchOptions, NodeBenchReport};
 pub use replay::{bench_replay, ReplayBenchOptions, ReplayBenchReport};
 pub use scene::{bench_scene, SceneBenchOptions, SceneBenchReport};
+pub use sequence::{bench_sequence, SequenceBenchOptions, SequenceBenchReport};
 pub use solve::{bench_solve, SolveBenchOptions, SolveBenchReport};
 
 /// Errors of a benchmark run.

@@ -14,6 +14,7 @@ use super::{peak_memory_mib, BenchError};
 use crate::body::{BodyModel, BodyParams, COCO17_COUNT};
 use crate::geometry::Se3;
 use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
+use crate::observation::{CameraObservation, Frame};
 use crate::sim::{SimConfig, Simulation};
 use crate::solver::cold::{solve_cold_with_options, Ablation, ColdOptions, ColdSolution};
 use crate::solver::init::AlphaInit;
@@ -108,6 +109,86 @@ fn median_max(values: &[f64]) -> (f64, f64) {
     )
 }
 
+/// The number-of-humans and number-of-cameras ablations (paper Table S.1): the same timestamp
+/// solved (fast) with the first `humans` people and the first `cameras` cameras only.
+#[derive(Debug, Clone, PartialEq)]
+struct Subset {
+    name: String,
+    cameras: usize,
+    humans: usize,
+}
+
+/// The subsets of a timestamp with `cameras` cameras and `humans` people: 1..humans−1 people
+/// (all cameras), and 2, 4 and 8 cameras below `cameras` (all people). The complete set is the
+/// "HSfM (fast)" row.
+fn subsets(cameras: usize, humans: usize) -> Vec<Subset> {
+    let mut out: Vec<Subset> = (1..humans.min(5))
+        .map(|h| Subset {
+            name: format!("{h} human{} (fast)", if h == 1 { "" } else { "s" }),
+            cameras,
+            humans: h,
+        })
+        .collect();
+    out.extend(
+        [2, 4, 8]
+            .into_iter()
+            .filter(|&c| c < cameras)
+            .map(|c| Subset {
+                name: format!("{c} cameras (fast)"),
+                cameras: c,
+                humans,
+            }),
+    );
+    out
+}
+
+/// `frame` with its first `cameras` cameras (and the pairs among them) and the people whose
+/// ids are among the `humans` smallest seen.
+fn subset_frame(frame: &Frame, cameras: usize, humans: usize) -> Frame {
+    let mut ids: Vec<u32> = frame
+        .cameras
+        .iter()
+        .flat_map(|c| c.people.iter().map(|p| p.person_id))
+        .collect();
+    ids.sort_unstable();
+    ids.dedup();
+    ids.truncate(humans);
+    let kept: Vec<CameraObservation> = frame
+        .cameras
+        .iter()
+        .take(cameras)
+        .map(|c| CameraObservation {
+            people: c
+                .people
+                .iter()
+                .filter(|p| ids.contains(&p.person_id))
+                .cloned()
+                .collect(),
+            ..c.clone()
+        })
+        .collect();
+    let has = |id: &str| kept.iter().any(|c| c.camera_id == id);
+    Frame {
+        stamp_ns: frame.stamp_ns,
+        pointmaps: frame
+            .pointmaps
+            .iter()
+            .filter(|p| has(&p.camera_i) && has(&p.camera_j))
+            .cloned()
+            .collect(),
+        cameras: kept,
+    }
+}
+
+/// Predictions and ground truth of one table row, per timestamp.
+#[derive(Debug, Default)]
+struct Tally {
+    cams: Vec<Vec<Se3>>,
+    joints: Vec<PeopleJoints>,
+    truth_cams: Vec<Vec<Se3>>,
+    truth_joints: Vec<PeopleJoints>,
+}
+
 /// Every metric of the table, fast over reference.
 fn metric_ratios(fast: &MetricsReport, reference: &MetricsReport) -> Vec<MetricRatio> {
     let first = |v: &[Option<f64>]| v.first().copied().flatten();
@@ -188,6 +269,7 @@ pub fn bench_solve(
         (Vec::new(), Vec::new());
     let (mut warm_joints, mut warm_truth): (Vec<PeopleJoints>, Vec<PeopleJoints>) =
         (Vec::new(), Vec::new());
+    let mut subset_tallies: Vec<(Subset, Tally)> = Vec::new();
     for seed in options.seeds.clone() {
         let mut config = SimConfig::preset(&options.preset)?;
         config.noise = options.noise;
@@ -277,6 +359,34 @@ pub fn bench_solve(
             )?;
             push(&ab, &mut variant_cams[k], &mut variant_joints[k])?;
         }
+        // The number of humans and of cameras.
+        let people = frame.truth.people.len();
+        for subset in subsets(frame.frame.cameras.len(), people) {
+            let sub = subset_frame(&frame.frame, subset.cameras, subset.humans);
+            let solved = solve_cold_with_options(body, &sub, &ColdOptions::default())?;
+            let k = match subset_tallies.iter().position(|(s, _)| *s == subset) {
+                Some(k) => k,
+                None => {
+                    subset_tallies.push((subset.clone(), Tally::default()));
+                    subset_tallies.len() - 1
+                }
+            };
+            let tally = &mut subset_tallies[k].1;
+            tally.cams.push(solved.camera_from_world());
+            tally.joints.push(joints(body, &solved.bodies)?);
+            tally.truth_cams.push(
+                frame.truth.camera_from_world
+                    [..subset.cameras.min(frame.truth.camera_from_world.len())]
+                    .to_vec(),
+            );
+            tally.truth_joints.push(
+                solved
+                    .person_ids
+                    .iter()
+                    .filter_map(|id| frame.truth.person(*id).map(|p| p.coco17()))
+                    .collect(),
+            );
+        }
         truth_cams.push(frame.truth.camera_from_world.clone());
         truth_joints.push(
             solution
@@ -307,6 +417,20 @@ pub fn bench_solve(
         rows.push(MethodRow {
             method: (*name).into(),
             metrics: report(&variant_cams[k], &variant_joints[k])?,
+        });
+    }
+    for (subset, t) in &subset_tallies {
+        let frames: Vec<EvalFrame> = (0..t.cams.len())
+            .map(|k| EvalFrame {
+                pred_camera_from_world: &t.cams[k],
+                true_camera_from_world: &t.truth_cams[k],
+                pred_joints: &t.joints[k],
+                true_joints: &t.truth_joints[k],
+            })
+            .collect();
+        rows.push(MethodRow {
+            method: subset.name.clone(),
+            metrics: MetricsReport::evaluate(&frames, &MetricsConfig::default())?,
         });
     }
     let fast = report(&fast_cams, &fast_joints)?;
@@ -455,5 +579,105 @@ impl fmt::Display for SolveBenchReport {
             writeln!(f, "  peak memory: {m:.0} MiB")?;
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::observation::{PairPointmap, PersonObservation};
+
+    fn camera(id: &str, people: &[u32]) -> CameraObservation {
+        CameraObservation {
+            camera_id: id.into(),
+            width: 64,
+            height: 36,
+            people: people
+                .iter()
+                .map(|&person_id| PersonObservation {
+                    person_id,
+                    bbox: [0.0, 0.0, 1.0, 1.0],
+                    score: 1.0,
+                    keypoints: vec![[0.0, 0.0, 1.0]; 17],
+                    body_init: None,
+                })
+                .collect(),
+            image: None,
+        }
+    }
+
+    fn pair(i: &str, j: &str) -> PairPointmap {
+        PairPointmap {
+            camera_i: i.into(),
+            camera_j: j.into(),
+            width: 1,
+            height: 1,
+            crop: [1.0, 1.0, 0.0, 0.0],
+            pts_i: vec![],
+            pts_j: vec![],
+            conf_i: vec![],
+            conf_j: vec![],
+        }
+    }
+
+    #[test]
+    fn the_subsets_are_fewer_humans_and_fewer_cameras() {
+        let names: Vec<String> = subsets(8, 6).into_iter().map(|s| s.name).collect();
+        assert_eq!(
+            names,
+            [
+                "1 human (fast)",
+                "2 humans (fast)",
+                "3 humans (fast)",
+                "4 humans (fast)",
+                "2 cameras (fast)",
+                "4 cameras (fast)"
+            ]
+        );
+        let rig4 = subsets(4, 4);
+        assert_eq!(rig4.len(), 4);
+        assert_eq!((rig4[3].cameras, rig4[3].humans), (2, 4));
+        assert!(subsets(2, 1).is_empty());
+    }
+
+    #[test]
+    fn a_subset_frame_keeps_the_first_cameras_their_pairs_and_the_first_people() {
+        let frame = Frame {
+            stamp_ns: 7,
+            cameras: vec![
+                camera("a", &[5, 2, 9]),
+                camera("b", &[9, 2]),
+                camera("c", &[2, 5]),
+            ],
+            pointmaps: vec![
+                pair("a", "b"),
+                pair("b", "a"),
+                pair("a", "c"),
+                pair("c", "b"),
+            ],
+        };
+        let sub = subset_frame(&frame, 2, 2);
+        assert_eq!(sub.stamp_ns, 7);
+        let ids: Vec<(String, Vec<u32>)> = sub
+            .cameras
+            .iter()
+            .map(|c| {
+                (
+                    c.camera_id.clone(),
+                    c.people.iter().map(|p| p.person_id).collect(),
+                )
+            })
+            .collect();
+        assert_eq!(
+            ids,
+            [("a".to_string(), vec![5, 2]), ("b".to_string(), vec![2])]
+        );
+        let pairs: Vec<(&str, &str)> = sub
+            .pointmaps
+            .iter()
+            .map(|p| (p.camera_i.as_str(), p.camera_j.as_str()))
+            .collect();
+        assert_eq!(pairs, [("a", "b"), ("b", "a")]);
+        assert_eq!(subset_frame(&frame, 3, 3), frame);
     }
 }

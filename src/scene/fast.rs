@@ -9,6 +9,8 @@
 use nalgebra::{Vector3, Vector6};
 use rayon::prelude::*;
 
+use crate::parallel::chunked_reduce;
+
 use super::poses::{params_of, solve_pose_block, write_back, MomentAccumulator, PairBlock};
 use super::problem::{to_f64, SceneProblem, SceneState, BASE_PAIR_SCALE};
 use super::SceneError;
@@ -77,12 +79,12 @@ pub(crate) fn moments_pass(
                 let x = to_f64(&pts[mid]);
                 Vector6::new(d * a, d * b, d, x.x, x.y, x.z)
             };
-            let (l, acc) = (0..pts.len())
-                .into_par_iter()
-                .with_min_len(CHUNK)
-                .fold(
-                    || (0.0, MomentAccumulator::new(origin)),
-                    |(mut l, mut acc), px| {
+            let (l, acc) = chunked_reduce(
+                pts.len(),
+                CHUNK,
+                |range| {
+                    let (mut l, mut acc) = (0.0, MomentAccumulator::new(origin));
+                    for px in range {
                         let wf = w[px] as f64;
                         if wf > 0.0 {
                             let x = to_f64(&pts[px]);
@@ -92,13 +94,12 @@ pub(crate) fn moments_pass(
                             let (a, b) = problem.pixel_offset(px);
                             acc.add(&[d * a, d * b, d, x.x, x.y, x.z], wf / r.max(EPSILON));
                         }
-                        (l, acc)
-                    },
-                )
-                .reduce(
-                    || (0.0, MomentAccumulator::new(origin)),
-                    |a, b| (a.0 + b.0, a.1.merge(&b.1)),
-                );
+                    }
+                    (l, acc)
+                },
+                |a, b| (a.0 + b.0, a.1.merge(&b.1)),
+            )
+            .unwrap_or((0.0, MomentAccumulator::new(origin)));
             loss += l;
             sides.push(acc.finish());
         }

@@ -51,24 +51,23 @@ fn register(source: &[[f32; 3]], target: &[Vector3<f64>], weights: &[f32]) -> Re
     let origin_s = source.iter().map(to_f64).sum::<Vector3<f64>>() / source.len() as f64;
     let origin_t = target.iter().sum::<Vector3<f64>>() / target.len() as f64;
     let chunk = 4096;
-    let moments = source
-        .par_chunks(chunk)
-        .zip(target.par_chunks(chunk))
-        .zip(weights.par_chunks(chunk))
-        .map(|((s, t), w)| {
+    let n = source.len().min(target.len()).min(weights.len());
+    let moments = crate::parallel::chunked_reduce(
+        n,
+        chunk,
+        |range| {
             let mut m = AlignmentMoments::new(origin_s, origin_t);
-            for ((s, t), &w) in s.iter().zip(t).zip(w) {
-                m.add(&to_f64(s), t, w as f64);
+            for k in range {
+                m.add(&to_f64(&source[k]), &target[k], weights[k] as f64);
             }
             m
-        })
-        .reduce(
-            || AlignmentMoments::new(origin_s, origin_t),
-            |mut a, b| {
-                a.merge(&b);
-                a
-            },
-        );
+        },
+        |mut a, b| {
+            a.merge(&b);
+            a
+        },
+    )
+    .unwrap_or_else(|| AlignmentMoments::new(origin_s, origin_t));
     moments.solve(true).map_err(|e| e.to_string())
 }
 

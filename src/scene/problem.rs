@@ -300,7 +300,8 @@ impl SceneProblem {
             .into_par_iter()
             .map(|v| self.world_points(state, v))
             .collect();
-        let sum: f64 = self
+        // Per pair in parallel, summed in pair order: the same bits on any thread count.
+        let per_pair: Vec<f64> = self
             .pairs
             .par_iter()
             .enumerate()
@@ -323,8 +324,8 @@ impl SceneProblem {
                     })
                     .sum::<f64>()
             })
-            .sum();
-        sum / self.area()
+            .collect();
+        per_pair.iter().sum::<f64>() / self.area()
     }
 
     /// Geometric mean of the pair scales.

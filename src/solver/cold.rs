@@ -500,27 +500,36 @@ mod tests {
     /// Deterministic for given inputs and thread count (issue 5): two fast solves of one
     /// timestamp agree to the last bit, in cameras, α and bodies.
     #[test]
-    fn the_fast_solve_is_deterministic() {
+    fn the_fast_solve_is_deterministic_on_any_thread_count() {
         let body = BodyModel::open_body().unwrap();
         let mut config = SimConfig::preset("rig4").unwrap();
         config.seconds = 0.0;
         config.images = false;
+        // Large enough that the per-pixel reductions run in several chunks.
         config.pointmap_size = PointmapSize::Fixed {
-            width: 64,
-            height: 36,
+            width: 192,
+            height: 108,
         };
         let frame = Simulation::new(config, &body, 4)
             .unwrap()
             .frame(0)
             .unwrap()
             .frame;
-        let a = solve_cold(&body, &frame).unwrap();
-        let b = solve_cold(&body, &frame).unwrap();
-        assert_eq!(a.alpha.to_bits(), b.alpha.to_bits());
-        assert_eq!(a.camera_from_world(), b.camera_from_world());
-        assert_eq!(a.scene, b.scene);
-        assert_eq!(a.bodies, b.bodies);
-        assert_eq!(a.final_objective.to_bits(), b.final_objective.to_bits());
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| solve_cold(&body, &frame).unwrap())
+        };
+        let a = on(1);
+        for b in [on(2), on(3), on(2)] {
+            assert_eq!(a.alpha.to_bits(), b.alpha.to_bits());
+            assert_eq!(a.camera_from_world(), b.camera_from_world());
+            assert_eq!(a.scene, b.scene);
+            assert_eq!(a.bodies, b.bodies);
+            assert_eq!(a.final_objective.to_bits(), b.final_objective.to_bits());
+        }
     }
 
     /// The paper's Table S.1 trend on rig4 timestamps: α initialised by our closed form gives a

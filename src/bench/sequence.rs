@@ -1,0 +1,389 @@
+//! `hsfm bench sequence`: a simulated walking sequence solved warm by the sequence solver
+//! (DESIGN §2's two rates: keypoints-only timestamps on the last scene, new pointmaps as a warm
+//! joint solve), against independent cold solves of sampled timestamps with the same
+//! information (that timestamp's keypoints and the newest pointmaps); per-timestamp metrics of
+//! both, α's stability, identity swaps, and the warm solve times per kind.
+
+use std::fmt;
+use std::time::Instant;
+
+use nalgebra::Vector3;
+
+use super::{peak_memory_mib, BenchError};
+use crate::body::{BodyModel, BodyParams, COCO17_COUNT};
+use crate::geometry::Se3;
+use crate::metrics::{world_alignment_from_cameras, EvalFrame, MetricsConfig, MetricsReport};
+use crate::observation::PairPointmap;
+use crate::sim::{SimConfig, SimFrame, Simulation};
+use crate::solver::cold::solve_cold;
+use crate::solver::sequence::{FrameSolution, SequenceOptions, SequenceSolver, SolveKind};
+
+/// What to run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SequenceBenchOptions {
+    pub preset: String,
+    pub seed: u64,
+    /// Timestamps of the sequence, and its frame rate.
+    pub frames: usize,
+    pub fps: f64,
+    /// Every this-many-th timestamp is also solved cold, independently.
+    pub cold_every: usize,
+}
+
+impl Default for SequenceBenchOptions {
+    fn default() -> Self {
+        Self {
+            preset: "rig4".into(),
+            seed: 0,
+            frames: 300,
+            fps: 10.0,
+            cold_every: 10,
+        }
+    }
+}
+
+/// Solve times of one kind of timestamp, milliseconds.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct KindTimes {
+    pub kind: String,
+    pub count: usize,
+    pub p50_ms: f64,
+    pub p95_ms: f64,
+}
+
+/// The report of `hsfm bench sequence`.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SequenceBenchReport {
+    pub preset: String,
+    pub seed: u64,
+    pub frames: usize,
+    pub fps: f64,
+    pub pointmap_every_s: f64,
+    pub people: usize,
+    pub cameras: usize,
+    /// The warm sequence over every timestamp.
+    pub warm_all: MetricsReport,
+    /// Warm and cold over the sampled timestamps.
+    pub warm_sampled: MetricsReport,
+    pub cold_sampled: MetricsReport,
+    pub sampled_timestamps: usize,
+    /// Sampled timestamps where the warm W-MPJPE is at most the cold one (+1 mm).
+    pub warm_w_mpjpe_at_most_cold: usize,
+    /// Sampled timestamps where the warm camera centre error (TE) is at most the cold one
+    /// (+1 mm).
+    pub warm_te_at_most_cold: usize,
+    /// α over the sequence: mean, standard deviation over the mean.
+    pub alpha_mean: f64,
+    pub alpha_relative_std: f64,
+    /// Timestamps at which a solved person is nearer another person's ground truth than their
+    /// own (after the W-MPJPE world alignment), and the number of such persons in total.
+    pub identity_swap_timestamps: usize,
+    pub identity_swaps: usize,
+    pub times: Vec<KindTimes>,
+    pub cold_ms_p50: f64,
+    pub peak_memory_mib: Option<f64>,
+}
+
+fn joints(body: &BodyModel, bodies: &[BodyParams]) -> Result<Vec<Vec<Vector3<f64>>>, BenchError> {
+    let coco: Vec<usize> = (0..COCO17_COUNT).collect();
+    Ok(bodies
+        .iter()
+        .map(|p| body.keypoints(p, &coco).map(|k| k.positions))
+        .collect::<Result<_, _>>()?)
+}
+
+/// One timestamp's prediction and ground truth, for the metrics.
+struct Scored {
+    cams: Vec<Se3>,
+    joints: Vec<Vec<Vector3<f64>>>,
+    truth_cams: Vec<Se3>,
+    truth_joints: Vec<Vec<Vector3<f64>>>,
+}
+
+impl Scored {
+    fn eval(&self) -> EvalFrame<'_> {
+        EvalFrame {
+            pred_camera_from_world: &self.cams,
+            true_camera_from_world: &self.truth_cams,
+            pred_joints: &self.joints,
+            true_joints: &self.truth_joints,
+        }
+    }
+}
+
+fn evaluate(scored: &[&Scored]) -> Result<MetricsReport, BenchError> {
+    let frames: Vec<EvalFrame> = scored.iter().map(|s| s.eval()).collect();
+    Ok(MetricsReport::evaluate(&frames, &MetricsConfig::default())?)
+}
+
+fn scored(
+    body: &BodyModel,
+    sim_frame: &SimFrame,
+    cams: Vec<Se3>,
+    people: &[(u32, BodyParams)],
+) -> Result<Scored, BenchError> {
+    let (ids, bodies): (Vec<u32>, Vec<BodyParams>) = people
+        .iter()
+        .filter(|(id, _)| sim_frame.truth.person(*id).is_some())
+        .cloned()
+        .unzip();
+    Ok(Scored {
+        cams,
+        joints: joints(body, &bodies)?,
+        truth_cams: sim_frame.truth.camera_from_world.clone(),
+        truth_joints: ids
+            .iter()
+            .filter_map(|id| sim_frame.truth.person(*id).map(|p| p.coco17()))
+            .collect(),
+    })
+}
+
+/// Solved persons nearer another person's true joints than their own, after the W-MPJPE world
+/// alignment.
+fn identity_swaps(sim_frame: &SimFrame, s: &Scored, ids: &[u32]) -> Result<usize, BenchError> {
+    let world = world_alignment_from_cameras(&s.cams, &s.truth_cams)?;
+    let centroid = |js: &[Vector3<f64>]| js.iter().sum::<Vector3<f64>>() / js.len().max(1) as f64;
+    let mut swaps = 0;
+    for (id, js) in ids.iter().zip(&s.joints) {
+        let c = world.act(&centroid(js));
+        let nearest = sim_frame
+            .truth
+            .people
+            .iter()
+            .min_by(|a, b| {
+                let da = (centroid(&a.coco17()) - c).norm();
+                let db = (centroid(&b.coco17()) - c).norm();
+                da.total_cmp(&db)
+            })
+            .map(|p| p.person_id);
+        swaps += usize::from(nearest != Some(*id));
+    }
+    Ok(swaps)
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    sorted
+        .get(((sorted.len() as f64 * q) as usize).min(sorted.len().saturating_sub(1)))
+        .copied()
+        .unwrap_or(f64::NAN)
+}
+
+fn kind_name(kind: SolveKind) -> &'static str {
+    match kind {
+        SolveKind::Cold => "cold",
+        SolveKind::Full => "full (warm joint)",
+        SolveKind::KeypointsOnly => "keypoints-only",
+    }
+}
+
+/// Runs the sequence benchmark.
+pub fn bench_sequence(
+    options: &SequenceBenchOptions,
+    body: &BodyModel,
+) -> Result<SequenceBenchReport, BenchError> {
+    if options.frames == 0 || options.cold_every == 0 {
+        return Err(BenchError::Other(
+            "bench sequence: --frames and the cold sampling step must be at least 1".into(),
+        ));
+    }
+    let mut config = SimConfig::preset(&options.preset)?;
+    config.fps = options.fps;
+    config.seconds = (options.frames as f64 - 0.5) / options.fps;
+    config.images = false;
+    let pointmap_every_s = config.pointmap_every_s;
+    let sim = Simulation::new(config, body, options.seed)?;
+    let mut solver = SequenceSolver::new(body, SequenceOptions::default());
+    let mut latest_pointmaps: Vec<PairPointmap> = Vec::new();
+    let (mut warm, mut cold, mut warm_at_cold) = (Vec::new(), Vec::new(), Vec::new());
+    let mut alphas = Vec::new();
+    let mut times: Vec<(SolveKind, f64)> = Vec::new();
+    let mut cold_ms = Vec::new();
+    let (mut swap_timestamps, mut swaps) = (0, 0);
+    let frames = sim.num_frames().min(options.frames);
+    for k in 0..frames {
+        let f = sim.frame(k)?;
+        if !f.frame.pointmaps.is_empty() {
+            latest_pointmaps = f.frame.pointmaps.clone();
+        }
+        let t = Instant::now();
+        let solution: FrameSolution = solver.solve(&f.frame)?;
+        times.push((solution.kind, t.elapsed().as_secs_f64() * 1e3));
+        alphas.push(solution.alpha);
+        let cams: Vec<Se3> = solution
+            .cameras
+            .iter()
+            .map(|c| c.camera_from_world)
+            .collect();
+        let s = scored(body, &f, cams, &solution.people)?;
+        let ids: Vec<u32> = solution
+            .people
+            .iter()
+            .map(|(id, _)| *id)
+            .filter(|id| f.truth.person(*id).is_some())
+            .collect();
+        let n = identity_swaps(&f, &s, &ids)?;
+        swaps += n;
+        swap_timestamps += usize::from(n > 0);
+        if k % options.cold_every == 0 {
+            let mut frame = f.frame.clone();
+            frame.pointmaps = latest_pointmaps.clone();
+            let t = Instant::now();
+            let c = solve_cold(body, &frame)?;
+            cold_ms.push(t.elapsed().as_secs_f64() * 1e3);
+            let people: Vec<(u32, BodyParams)> = c
+                .person_ids
+                .iter()
+                .copied()
+                .zip(c.bodies.iter().cloned())
+                .collect();
+            cold.push(scored(body, &f, c.camera_from_world(), &people)?);
+            warm_at_cold.push(warm.len());
+        }
+        warm.push(s);
+        if k % 50 == 49 {
+            eprintln!("hsfm bench sequence: {}/{frames} timestamps", k + 1);
+        }
+    }
+    let warm_sampled_refs: Vec<&Scored> = warm_at_cold.iter().map(|&i| &warm[i]).collect();
+    let per = |s: &Scored| -> Result<MetricsReport, BenchError> { evaluate(&[s]) };
+    let (mut w_ok, mut te_ok) = (0, 0);
+    for (w, c) in warm_sampled_refs.iter().zip(&cold) {
+        let (rw, rc) = (per(w)?, per(c)?);
+        let at_most = |a: Option<f64>, b: Option<f64>| match (a, b) {
+            (Some(a), Some(b)) => a <= b + 1e-3,
+            (Some(_), None) => true,
+            _ => false,
+        };
+        w_ok += usize::from(at_most(rw.w_mpjpe_m, rc.w_mpjpe_m));
+        te_ok += usize::from(at_most(rw.te_m, rc.te_m));
+    }
+    let mean = alphas.iter().sum::<f64>() / alphas.len().max(1) as f64;
+    let var = alphas.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / alphas.len().max(1) as f64;
+    let mut kinds: Vec<KindTimes> = Vec::new();
+    for kind in [SolveKind::Cold, SolveKind::Full, SolveKind::KeypointsOnly] {
+        let mut ms: Vec<f64> = times
+            .iter()
+            .filter(|(k, _)| *k == kind)
+            .map(|(_, t)| *t)
+            .collect();
+        if ms.is_empty() {
+            continue;
+        }
+        ms.sort_by(f64::total_cmp);
+        kinds.push(KindTimes {
+            kind: kind_name(kind).into(),
+            count: ms.len(),
+            p50_ms: percentile(&ms, 0.5),
+            p95_ms: percentile(&ms, 0.95),
+        });
+    }
+    cold_ms.sort_by(f64::total_cmp);
+    let warm_refs: Vec<&Scored> = warm.iter().collect();
+    let cold_refs: Vec<&Scored> = cold.iter().collect();
+    Ok(SequenceBenchReport {
+        preset: options.preset.clone(),
+        seed: options.seed,
+        frames,
+        fps: options.fps,
+        pointmap_every_s,
+        people: sim.people().len(),
+        cameras: sim.cameras().len(),
+        warm_all: evaluate(&warm_refs)?,
+        warm_sampled: evaluate(&warm_sampled_refs)?,
+        cold_sampled: evaluate(&cold_refs)?,
+        sampled_timestamps: cold.len(),
+        warm_w_mpjpe_at_most_cold: w_ok,
+        warm_te_at_most_cold: te_ok,
+        alpha_mean: mean,
+        alpha_relative_std: if mean != 0.0 {
+            var.sqrt() / mean.abs()
+        } else {
+            f64::NAN
+        },
+        identity_swap_timestamps: swap_timestamps,
+        identity_swaps: swaps,
+        times: kinds,
+        cold_ms_p50: percentile(&cold_ms, 0.5),
+        peak_memory_mib: peak_memory_mib(),
+    })
+}
+
+impl fmt::Display for SequenceBenchReport {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        writeln!(
+            f,
+            "hsfm bench sequence: {} seed {}, {} timestamps at {} Hz ({} cameras, {} people), \
+             pointmaps every {} s; every {}-th timestamp also solved cold",
+            self.preset,
+            self.seed,
+            self.frames,
+            self.fps,
+            self.cameras,
+            self.people,
+            self.pointmap_every_s,
+            (self.frames / self.sampled_timestamps.max(1)).max(1)
+        )?;
+        let opt = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
+        writeln!(
+            f,
+            "  {:<26} {:>8} {:>8} {:>7} {:>7} {:>6} {:>7} {:>8}",
+            "solution", "W-MPJPE", "PA-MPJPE", "TE", "s-TE", "AE°", "RRA@10", "s-CCA@10"
+        )?;
+        for (name, m) in [
+            (format!("warm, all {}", self.frames), &self.warm_all),
+            (
+                format!("warm, sampled {}", self.sampled_timestamps),
+                &self.warm_sampled,
+            ),
+            (
+                format!("cold, sampled {}", self.sampled_timestamps),
+                &self.cold_sampled,
+            ),
+        ] {
+            writeln!(
+                f,
+                "  {:<26} {:>8} {:>8} {:>7} {:>7} {:>6} {:>7} {:>8}",
+                name,
+                opt(m.w_mpjpe_m),
+                opt(m.pa_mpjpe_m),
+                opt(m.te_m),
+                opt(m.s_te_m),
+                m.ae_deg.map_or("n/a".into(), |x| format!("{x:.2}")),
+                opt(m.rra.first().copied().flatten()),
+                opt(m.s_cca.first().copied().flatten()),
+            )?;
+        }
+        writeln!(
+            f,
+            "  warm ≤ cold (+1 mm) at {}/{} sampled timestamps on W-MPJPE, {}/{} on TE",
+            self.warm_w_mpjpe_at_most_cold,
+            self.sampled_timestamps,
+            self.warm_te_at_most_cold,
+            self.sampled_timestamps
+        )?;
+        writeln!(
+            f,
+            "  α: mean {:.4}, std / mean {:.2} %; identity swaps: {} at {} timestamps",
+            self.alpha_mean,
+            100.0 * self.alpha_relative_std,
+            self.identity_swaps,
+            self.identity_swap_timestamps
+        )?;
+        for t in &self.times {
+            writeln!(
+                f,
+                "  warm {:<18} {:>4} timestamps, p50 {:>8.1} ms, p95 {:>8.1} ms",
+                t.kind, t.count, t.p50_ms, t.p95_ms
+            )?;
+        }
+        writeln!(
+            f,
+            "  independent cold solves: p50 {:.0} ms",
+            self.cold_ms_p50
+        )?;
+        if let Some(m) = self.peak_memory_mib {
+            writeln!(f, "  peak memory: {m:.0} MiB")?;
+        }
+        Ok(())
+    }
+}

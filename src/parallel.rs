@@ -1,0 +1,82 @@
+//! Deterministic parallel reductions: the result of a floating-point sum must not depend on
+//! how rayon happens to split the work, so the solver is bitwise reproducible for given inputs.
+
+use std::ops::Range;
+
+use rayon::prelude::*;
+
+/// Folds `0..n` in fixed chunks of `chunk` indices in parallel (`fold` gets each chunk's
+/// range), then merges the chunks' results in index order. Unlike rayon's `fold`/`reduce`
+/// and `sum`, whose grouping follows work stealing, the grouping here depends only on `n` and
+/// `chunk`: the same inputs give the same bits on any number of threads. `None` when `n = 0`.
+pub fn chunked_reduce<T, F, M>(n: usize, chunk: usize, fold: F, merge: M) -> Option<T>
+where
+    T: Send,
+    F: Fn(Range<usize>) -> T + Sync,
+    M: Fn(T, T) -> T,
+{
+    let chunk = chunk.max(1);
+    let parts: Vec<T> = (0..n.div_ceil(chunk))
+        .into_par_iter()
+        .map(|c| fold(c * chunk..((c + 1) * chunk).min(n)))
+        .collect();
+    parts.into_iter().reduce(merge)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A sum whose value depends on the grouping of its terms in floating point.
+    fn terms(n: usize) -> Vec<f64> {
+        (0..n)
+            .map(|k| {
+                let x = (k as f64 * 0.618_033_988_749_895).fract();
+                (x - 0.5) * 10f64.powi((k % 13) as i32 - 6)
+            })
+            .collect()
+    }
+
+    fn sum_of(v: &[f64], threads: usize) -> f64 {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .expect("thread pool");
+        pool.install(|| {
+            chunked_reduce(v.len(), 1000, |r| v[r].iter().sum::<f64>(), |a, b| a + b).unwrap_or(0.0)
+        })
+    }
+
+    #[test]
+    fn the_same_bits_on_any_number_of_threads() {
+        let v = terms(200_003);
+        let one = sum_of(&v, 1);
+        for threads in [2, 3, 4, 7] {
+            for _ in 0..5 {
+                assert_eq!(
+                    sum_of(&v, threads).to_bits(),
+                    one.to_bits(),
+                    "{threads} threads"
+                );
+            }
+        }
+        // The chunked grouping is a real grouping: it is not the plain left-to-right sum's.
+        let plain: f64 = v.iter().sum();
+        assert!((plain - one).abs() < 1e-9 * v.len() as f64);
+    }
+
+    #[test]
+    fn every_index_is_folded_once_in_order() {
+        let ranges = chunked_reduce(
+            10,
+            4,
+            |r| vec![r],
+            |mut a, b| {
+                a.extend(b);
+                a
+            },
+        );
+        assert_eq!(ranges, Some(vec![0..4, 4..8, 8..10]));
+        assert_eq!(chunked_reduce(0, 4, |r| r.len(), |a, b| a + b), None);
+    }
+}
