@@ -225,6 +225,12 @@ pub fn raw_subscription(
         .map_err(|e| ros_err(&format!("subscription {topic}"), e))
 }
 
+/// Fragments of a pointmap sent longer ago than this are dropped by the DDS reader before
+/// reassembly. RustDDS starts a new reassembly buffer (a whole 4.7 MB sample) for every
+/// repair fragment of a sample it already delivered or gave up on, and frees it only 10 s after
+/// its last fragment; with the lifespan on the reader such late fragments are discarded.
+const POINTMAP_LIFESPAN: Duration = Duration::from_secs(3);
+
 /// A raw-CDR input subscription whose DDS topic cache holds at most `depth` samples.
 ///
 /// RustDDS keeps the samples of a topic in a per-participant topic cache until there are more
@@ -619,13 +625,11 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
                 continue;
             }
             let topic = ros_args.resolve_topic(&NodeParams::input_topic(template, cam))?;
-            let sub = input_subscription(
-                &context,
-                &mut node,
-                &topic,
-                kind.type_name(),
-                &qos_profile(qos, 10),
-            )?;
+            let mut profile = qos_profile(qos, 10);
+            if kind == InputKind::Pointmaps {
+                profile = profile.lifespan(Some(POINTMAP_LIFESPAN));
+            }
+            let sub = input_subscription(&context, &mut node, &topic, kind.type_name(), &profile)?;
             inputs.push(Input {
                 sub,
                 kind,
