@@ -75,6 +75,14 @@ pub struct SequenceBenchReport {
     /// α over the sequence: mean, standard deviation over the mean.
     pub alpha_mean: f64,
     pub alpha_relative_std: f64,
+    /// α after each joint (cold or full) solve, in order. α maps scene units to metres, and
+    /// every pointmap group comes at its own unknown scale (DUSt3R's, drawn per pair by the
+    /// simulator), so α moves with the pointmaps; the metric size of the rig must not.
+    pub alpha_at_joint_solves: Vec<f64>,
+    /// The metric scale of each solution: mean distance between camera centres over the true
+    /// one; its mean and its standard deviation over the mean across the sequence.
+    pub metric_scale_mean: f64,
+    pub metric_scale_relative_std: f64,
     /// Timestamps at which a solved person is nearer another person's ground truth than their
     /// own (after the W-MPJPE world alignment), and the number of such persons in total.
     pub identity_swap_timestamps: usize,
@@ -161,6 +169,31 @@ fn identity_swaps(sim_frame: &SimFrame, s: &Scored, ids: &[u32]) -> Result<usize
     Ok(swaps)
 }
 
+/// Mean distance between the camera centres.
+fn rig_size(cameras: &[Se3]) -> f64 {
+    let centres: Vec<Vector3<f64>> = cameras.iter().map(Se3::camera_centre).collect();
+    let mut sum = 0.0;
+    let mut count = 0usize;
+    for a in 0..centres.len() {
+        for b in a + 1..centres.len() {
+            sum += (centres[a] - centres[b]).norm();
+            count += 1;
+        }
+    }
+    sum / count.max(1) as f64
+}
+
+/// Mean and (population) standard deviation; NaN when empty.
+fn mean_std(values: &[f64]) -> (f64, f64) {
+    if values.is_empty() {
+        return (f64::NAN, f64::NAN);
+    }
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
+    (mean, var.sqrt())
+}
+
 fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted
         .get(((sorted.len() as f64 * q) as usize).min(sorted.len().saturating_sub(1)))
@@ -195,7 +228,8 @@ pub fn bench_sequence(
     let mut solver = SequenceSolver::new(body, SequenceOptions::default());
     let mut latest_pointmaps: Vec<PairPointmap> = Vec::new();
     let (mut warm, mut cold, mut warm_at_cold) = (Vec::new(), Vec::new(), Vec::new());
-    let mut alphas = Vec::new();
+    let (mut alphas, mut joint_alphas) = (Vec::new(), Vec::new());
+    let mut metric_scales = Vec::new();
     let mut times: Vec<(SolveKind, f64)> = Vec::new();
     let mut cold_ms = Vec::new();
     let (mut swap_timestamps, mut swaps) = (0, 0);
@@ -209,11 +243,15 @@ pub fn bench_sequence(
         let solution: FrameSolution = solver.solve(&f.frame)?;
         times.push((solution.kind, t.elapsed().as_secs_f64() * 1e3));
         alphas.push(solution.alpha);
+        if solution.kind != SolveKind::KeypointsOnly {
+            joint_alphas.push(solution.alpha);
+        }
         let cams: Vec<Se3> = solution
             .cameras
             .iter()
             .map(|c| c.camera_from_world)
             .collect();
+        metric_scales.push(rig_size(&cams) / rig_size(&f.truth.camera_from_world));
         let s = scored(body, &f, cams, &solution.people)?;
         let ids: Vec<u32> = solution
             .people
@@ -257,8 +295,8 @@ pub fn bench_sequence(
         w_ok += usize::from(at_most(rw.w_mpjpe_m, rc.w_mpjpe_m));
         te_ok += usize::from(at_most(rw.te_m, rc.te_m));
     }
-    let mean = alphas.iter().sum::<f64>() / alphas.len().max(1) as f64;
-    let var = alphas.iter().map(|a| (a - mean).powi(2)).sum::<f64>() / alphas.len().max(1) as f64;
+    let (mean, alpha_std) = mean_std(&alphas);
+    let (scale_mean, scale_std) = mean_std(&metric_scales);
     let mut kinds: Vec<KindTimes> = Vec::new();
     for kind in [SolveKind::Cold, SolveKind::Full, SolveKind::KeypointsOnly] {
         let mut ms: Vec<f64> = times
@@ -295,11 +333,10 @@ pub fn bench_sequence(
         warm_w_mpjpe_at_most_cold: w_ok,
         warm_te_at_most_cold: te_ok,
         alpha_mean: mean,
-        alpha_relative_std: if mean != 0.0 {
-            var.sqrt() / mean.abs()
-        } else {
-            f64::NAN
-        },
+        alpha_relative_std: alpha_std / mean.abs(),
+        metric_scale_mean: scale_mean,
+        metric_scale_relative_std: scale_std / scale_mean.abs(),
+        alpha_at_joint_solves: joint_alphas,
         identity_swap_timestamps: swap_timestamps,
         identity_swaps: swaps,
         times: kinds,
@@ -363,9 +400,21 @@ impl fmt::Display for SequenceBenchReport {
         )?;
         writeln!(
             f,
-            "  α: mean {:.4}, std / mean {:.2} %; identity swaps: {} at {} timestamps",
+            "  metric scale (camera spread / true): mean {:.4}, std / mean {:.2} %",
+            self.metric_scale_mean,
+            100.0 * self.metric_scale_relative_std
+        )?;
+        writeln!(
+            f,
+            "  α (scene units → m; each pointmap group has its own scale): mean {:.4}, std / \
+             mean {:.2} %, after each joint solve {}; identity swaps: {} at {} timestamps",
             self.alpha_mean,
             100.0 * self.alpha_relative_std,
+            self.alpha_at_joint_solves
+                .iter()
+                .map(|a| format!("{a:.3}"))
+                .collect::<Vec<_>>()
+                .join(", "),
             self.identity_swaps,
             self.identity_swap_timestamps
         )?;
