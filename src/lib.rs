@@ -22,6 +22,7 @@ pub mod node;
 pub mod observation;
 pub mod parallel;
 pub mod pipeline;
+pub mod process;
 pub mod render;
 pub mod scene;
 pub mod shm;

@@ -71,10 +71,4 @@ pub fn time<F: FnMut()>(mut f: F, budget_ms: f64) -> Timing {
     }
 }
 
-/// Peak resident memory of this process so far (VmHWM), in MiB; `None` off Linux.
-pub fn peak_memory_mib() -> Option<f64> {
-    let status = std::fs::read_to_string("/proc/self/status").ok()?;
-    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
-    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib / 1024.0)
-}
+pub use crate::process::peak_memory_mib;

@@ -734,7 +734,7 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
             .iter()
             .map(|(k, v)| (k.clone(), TimeStats::of(v)))
             .collect();
-        summary.peak_memory_mib = crate::bench::peak_memory_mib();
+        summary.peak_memory_mib = crate::process::peak_memory_mib();
         summary.inputs_received = ingest.received;
         summary.inputs_dropped = ingest.dropped;
         summary.frames_solved = stats
