@@ -22,7 +22,6 @@ use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 
 use common::dds::{enter_private_netns, lines_of, report, ros_env, spawn, Proc};
-use hsfm::bag::{BagReader, BagWriter, Qos};
 use hsfm::body::BodyModel;
 use hsfm::msgs::hsfm_msgs::HumanObservations;
 use hsfm::msgs::sensor_msgs::Image;
@@ -334,32 +333,13 @@ fn a_camera_silent_for_5_s_warns_by_name_and_recovers() {
     let full = d.join("full.mcap");
     let bag = d.join("cam2_gap.mcap");
     record(rig4(8.0, 0.0, None), &full);
-    let mut reader = BagReader::open(&full).expect("open");
-    assert!(reader.preload_summary());
-    let mut w = BagWriter::create(&bag).expect("create");
-    for c in reader.channels() {
-        w.add_topic(&c.topic, &c.schema_name, &c.schema_data, Qos::default())
-            .expect("topic");
-    }
     let mut first_log = None;
-    let mut skipped = 0;
-    for m in reader {
-        let m = m.expect("intact bag");
+    let (w, skipped) = common::copy_bag(&full, &bag, |m| {
         let t0 = *first_log.get_or_insert(m.log_time);
         let t = m.log_time as i64 - t0 as i64;
-        if m.topic().starts_with("/cam2/") && (3 * S / 2..13 * S / 2).contains(&t) {
-            skipped += 1;
-            continue;
-        }
-        w.write_cdr(
-            m.topic(),
-            m.schema_name(),
-            &m.data,
-            m.log_time,
-            m.publish_time,
-        )
-        .expect("write");
-    }
+        let gap = m.topic().starts_with("/cam2/") && (3 * S / 2..13 * S / 2).contains(&t);
+        (!gap).then_some(m.log_time)
+    });
     w.finish().expect("finish");
     assert!(skipped >= 50, "{skipped} cam2 messages left out");
     let started = Instant::now();
@@ -427,18 +407,10 @@ fn an_oversized_message_is_refused_and_the_next_frame_solved() {
     let clean = d.join("clean.mcap");
     let bag = d.join("oversized.mcap");
     record(rig4(1.0, 0.5, None), &clean);
-    let mut reader = BagReader::open(&clean).expect("open");
-    assert!(reader.preload_summary());
-    let mut w = BagWriter::create(&bag).expect("create");
-    for c in reader.channels() {
-        w.add_topic(&c.topic, &c.schema_name, &c.schema_data, Qos::default())
-            .expect("topic");
-    }
     let (mut biggest, mut last_log) = (0usize, 0u64);
     let mut keypoints: std::collections::BTreeMap<i64, Vec<(String, HumanObservations)>> =
         Default::default();
-    for m in reader {
-        let m = m.expect("intact bag");
+    let (mut w, _) = common::copy_bag(&clean, &bag, |m| {
         if m.topic().starts_with("/cam") {
             biggest = biggest.max(m.data.len());
         }
@@ -450,15 +422,8 @@ fn an_oversized_message_is_refused_and_the_next_frame_solved() {
                 .push((m.topic().to_string(), k));
         }
         last_log = last_log.max(m.log_time);
-        w.write_cdr(
-            m.topic(),
-            m.schema_name(),
-            &m.data,
-            m.log_time,
-            m.publish_time,
-        )
-        .expect("write");
-    }
+        Some(m.log_time)
+    });
     let mut last_keypoints = keypoints.pop_last().map(|(_, v)| v).unwrap_or_default();
     assert_eq!(last_keypoints.len(), 4, "the last frame's keypoints");
     let limit = biggest + 4096;

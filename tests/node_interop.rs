@@ -196,8 +196,20 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     };
     let model = BodyModel::open_body().expect("open body");
     let bag = scratch("rig4_in.mcap");
-    let rec = record_simulation(small_rig4(), &model, 5, &bag, |_, _| {}).expect("record");
+    let recorded = scratch("rig4_recorded.mcap");
+    let rec = record_simulation(small_rig4(), &model, 5, &recorded, |_, _| {}).expect("record");
     assert_eq!(rec.frames, 10);
+    // Each frame's pointmaps 40 ms ahead of its keypoints (0.8 s at the feed's pace): the
+    // simulator logs them microseconds apart, and over two transports the keypoints could
+    // overtake the pointmaps and make the frame keypoints-only in the node but not in replay.
+    let (w, _) = common::copy_bag(&recorded, &bag, |m| {
+        Some(if m.topic().ends_with("/pointmaps") {
+            m.log_time - 40_000_000
+        } else {
+            m.log_time
+        })
+    });
+    w.finish().expect("finish the test bag");
     let mut frame_stamps = Vec::new();
     let mut biggest = 0usize;
     for m in BagReader::open(&bag).expect("open bag") {

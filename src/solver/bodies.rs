@@ -205,11 +205,15 @@ pub(crate) fn person_system(
         }
         let res = sw * r.residual;
         let da = sw * r.d_alpha;
-        for &(ca, va) in &cols {
+        // H is symmetric: accumulate its upper triangle (column-major storage, no bounds
+        // checks in the inner loop) and mirror it once at the end.
+        let hs = h.as_mut_slice();
+        for (a, &(ca, va)) in cols.iter().enumerate() {
             g[ca] += va[0] * res.x + va[1] * res.y;
             h_alpha[ca] += va[0] * da.x + va[1] * da.y;
-            for &(cb, vb) in &cols {
-                h[(ca, cb)] += va[0] * vb[0] + va[1] * vb[1];
+            for &(cb, vb) in &cols[a..] {
+                let (row, col) = if ca <= cb { (ca, cb) } else { (cb, ca) };
+                hs[row + col * dim] += va[0] * vb[0] + va[1] * vb[1];
             }
         }
         g_alpha += da.dot(&res);
@@ -242,6 +246,11 @@ pub(crate) fn person_system(
                     c.h_cc[(a, b)] += jtj[(a, b)];
                 }
             }
+        }
+    }
+    for col in 0..dim {
+        for row in col + 1..dim {
+            h[(row, col)] = h[(col, row)];
         }
     }
     // Shape prior: weight · mean(β²) = Σ (√(weight/N) β)².

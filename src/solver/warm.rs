@@ -5,7 +5,7 @@
 
 use nalgebra::Vector2;
 
-use super::bodies::{fit_bodies, human_objective, BodyFitOptions, BodyFitReport, BodyParamSet};
+use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
 use super::cold::ColdSolution;
 use super::humans::{people_views, PersonViews};
 use super::init::place_person;
@@ -117,10 +117,11 @@ pub fn solve_keypoints(
         relative_tolerance: options.relative_tolerance,
     };
     let report = fit_bodies(model, &people, &mut bodies, &metric, &mut alpha, &fit)?;
+    // The fit tracks this very objective (same options) at its accepted solution.
     let loss_humans = if people.is_empty() {
         0.0
     } else {
-        human_objective(model, &people, &bodies, &metric, alpha, &fit)?
+        report.final_cost
     };
     Ok(WarmSolution {
         person_ids: people.iter().map(|p| p.person_id).collect(),

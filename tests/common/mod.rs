@@ -71,3 +71,37 @@ pub fn run_peer(python: &Path, script: &Path, args: &[&std::ffi::OsStr]) -> Stri
     );
     String::from_utf8(out.stdout).expect("peer output is UTF-8")
 }
+
+/// Copies the bag `input` into a new bag at `output`, every topic with its schema: `keep` sees
+/// each message and gives the log time to write it at (its publish time too), or `None` to
+/// leave it out. Returns the writer, not finished (the caller may append), and the number of
+/// messages left out.
+pub fn copy_bag(
+    input: &Path,
+    output: &Path,
+    mut keep: impl FnMut(&hsfm::bag::BagMessage) -> Option<u64>,
+) -> (hsfm::bag::BagWriter, usize) {
+    let mut reader = hsfm::bag::BagReader::open(input).expect("open the input bag");
+    assert!(reader.preload_summary(), "the input bag has a summary");
+    let mut w = hsfm::bag::BagWriter::create(output).expect("create the output bag");
+    for c in reader.channels() {
+        w.add_topic(
+            &c.topic,
+            &c.schema_name,
+            &c.schema_data,
+            hsfm::bag::Qos::default(),
+        )
+        .expect("topic");
+    }
+    let mut left_out = 0;
+    for m in reader {
+        let m = m.expect("intact input bag");
+        match keep(&m) {
+            Some(t) => w
+                .write_cdr(m.topic(), m.schema_name(), &m.data, t, t)
+                .expect("write"),
+            None => left_out += 1,
+        }
+    }
+    (w, left_out)
+}
