@@ -186,6 +186,7 @@ fn bench_sequence_compares_warm_and_cold_solves_of_one_sequence() {
     assert!(out.status.success(), "{}", text(&out.stderr));
     let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     assert_eq!(r["frames"], 12);
+    assert_eq!(r["cold_every"], 6);
     assert_eq!(r["sampled_timestamps"], 2, "{r:#}");
     assert_eq!(r["identity_swaps"], 0, "{r:#}");
     let kinds: Vec<&str> = r["times"]

@@ -59,6 +59,8 @@ pub struct SequenceBenchReport {
     pub frames: usize,
     pub fps: f64,
     pub pointmap_every_s: f64,
+    /// Every this-many-th timestamp was also solved cold.
+    pub cold_every: usize,
     pub people: usize,
     pub cameras: usize,
     /// The warm sequence over every timestamp.
@@ -324,6 +326,7 @@ pub fn bench_sequence(
         frames,
         fps: options.fps,
         pointmap_every_s,
+        cold_every: options.cold_every,
         people: sim.people().len(),
         cameras: sim.cameras().len(),
         warm_all: evaluate(&warm_refs)?,
@@ -358,7 +361,7 @@ impl fmt::Display for SequenceBenchReport {
             self.cameras,
             self.people,
             self.pointmap_every_s,
-            (self.frames / self.sampled_timestamps.max(1)).max(1)
+            self.cold_every
         )?;
         let opt = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
         writeln!(
