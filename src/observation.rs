@@ -96,3 +96,17 @@ pub struct Frame {
     /// Directed pairs; empty at keypoints-only timestamps.
     pub pointmaps: Vec<PairPointmap>,
 }
+
+impl Frame {
+    /// The ids of the people any camera observed, sorted, each once.
+    pub fn person_ids(&self) -> Vec<u32> {
+        let mut ids: Vec<u32> = self
+            .cameras
+            .iter()
+            .flat_map(|c| c.people.iter().map(|p| p.person_id))
+            .collect();
+        ids.sort_unstable();
+        ids.dedup();
+        ids
+    }
+}

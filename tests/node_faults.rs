@@ -200,15 +200,7 @@ impl Rig {
     /// SIGTERM: the node must still be up, exit 0 and print its summary.
     fn stop(mut self) -> String {
         assert!(self.node.alive(), "hsfm node died{}", report(&[&self.node]));
-        let pid = self.node.child.id().to_string();
-        let _ = Command::new("kill").args(["-TERM", &pid]).status();
-        let status = self.node.wait(Duration::from_secs(20));
-        let text = self.node.stderr_text();
-        assert!(
-            status.is_some_and(|s| s.success()),
-            "hsfm node did not exit 0 on SIGTERM ({status:?}){}",
-            report(&[&self.node])
-        );
+        let text = self.node.terminate();
         if let Some(mut stdin) = self.peer.child.stdin.take() {
             use std::io::Write;
             let _ = stdin.write_all(b"stop\n");

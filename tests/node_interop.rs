@@ -30,13 +30,12 @@
 
 mod common;
 
-use common::dds::{enter_private_netns, report, ros_env, Proc};
+use common::dds::{enter_private_netns, lines_of, report, ros_env, Proc};
 
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::Command;
-use std::sync::mpsc;
 use std::time::{Duration, Instant};
 
 use hsfm::bag::BagReader;
@@ -279,16 +278,7 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
         true,
         true,
     );
-    let (tx, rx) = mpsc::channel::<String>();
-    let stdout = peer.child.stdout.take().expect("peer stdout");
-    std::thread::spawn(move || {
-        for line in BufReader::new(stdout).lines() {
-            let Ok(line) = line else { break };
-            if tx.send(line).is_err() {
-                break;
-            }
-        }
-    });
+    let rx = lines_of(&mut peer.child);
     let ready = rx.recv_timeout(Duration::from_secs(60));
     assert_eq!(
         ready.as_deref(),
@@ -411,16 +401,8 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     });
 
     // SIGTERM: the node shuts down cleanly and prints its summary.
-    let pid = node.child.id().to_string();
-    let _ = Command::new("kill").args(["-TERM", &pid]).status();
-    let status = node.wait(Duration::from_secs(20));
-    let node_text = node.stderr_text();
+    let node_text = node.terminate();
     eprintln!("----- hsfm node stderr -----\n{node_text}");
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "hsfm node did not exit 0 on SIGTERM within 20 s ({status:?}){}",
-        report(&[&node])
-    );
     assert!(
         node_text.contains("solved"),
         "no summary on stderr: {node_text}"
@@ -1094,10 +1076,16 @@ fn iceoryx2_feed_gives_the_cold_cameras_of_replay() {
         )
         .expect("listener node");
     let qos = hsfm::node::qos_profile(QosChoice::Reliable, 100);
-    let cameras_sub =
-        hsfm::node::raw_subscription(&mut listener, "/hsfm/cameras", PoseArray::TYPE_NAME, &qos)
-            .expect("subscription /hsfm/cameras");
+    let cameras_sub = hsfm::node::raw_subscription(
+        &context,
+        &mut listener,
+        "/hsfm/cameras",
+        PoseArray::TYPE_NAME,
+        &qos,
+    )
+    .expect("subscription /hsfm/cameras");
     let diag_sub = hsfm::node::raw_subscription(
+        &context,
         &mut listener,
         "/diagnostics",
         DiagnosticArray::TYPE_NAME,
@@ -1212,16 +1200,8 @@ fn iceoryx2_feed_gives_the_cold_cameras_of_replay() {
     );
 
     // SIGTERM: clean exit and the summary.
-    let pid = node.child.id().to_string();
-    let _ = Command::new("kill").args(["-TERM", &pid]).status();
-    let status = node.wait(Duration::from_secs(20));
-    let node_text = node.stderr_text();
+    let node_text = node.terminate();
     eprintln!("----- hsfm node (iceoryx2) stderr -----\n{node_text}");
-    assert!(
-        status.is_some_and(|s| s.success()),
-        "hsfm node did not exit 0 on SIGTERM ({status:?}){}",
-        report(&[&node])
-    );
     assert!(
         node_text.contains(&format!("iceoryx2 services {cam0_service}")),
         "the node names its iceoryx2 services: {node_text}"

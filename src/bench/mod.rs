@@ -34,6 +34,58 @@ pub enum BenchError {
 
 use std::time::Instant;
 
+use nalgebra::Vector3;
+
+use crate::body::{BodyModel, BodyParams, COCO17_COUNT};
+use crate::geometry::Se3;
+use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
+
+/// Joints of several people, one list per person.
+type PeopleJoints = Vec<Vec<Vector3<f64>>>;
+
+/// The 17 COCO joints (the metrics' joints) of each body.
+fn coco17_joints(body: &BodyModel, bodies: &[BodyParams]) -> Result<PeopleJoints, BenchError> {
+    let coco: Vec<usize> = (0..COCO17_COUNT).collect();
+    Ok(bodies
+        .iter()
+        .map(|p| body.keypoints(p, &coco).map(|k| k.positions))
+        .collect::<Result<_, _>>()?)
+}
+
+/// The value at quantile `q` of ascending `sorted` values (NaN when empty).
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    sorted
+        .get(((sorted.len() as f64 * q) as usize).min(sorted.len().saturating_sub(1)))
+        .copied()
+        .unwrap_or(f64::NAN)
+}
+
+/// One timestamp's prediction and ground truth, for the metrics.
+#[derive(Debug, Clone)]
+struct Scored {
+    cams: Vec<Se3>,
+    joints: PeopleJoints,
+    truth_cams: Vec<Se3>,
+    truth_joints: PeopleJoints,
+}
+
+impl Scored {
+    fn eval(&self) -> EvalFrame<'_> {
+        EvalFrame {
+            pred_camera_from_world: &self.cams,
+            true_camera_from_world: &self.truth_cams,
+            pred_joints: &self.joints,
+            true_joints: &self.truth_joints,
+        }
+    }
+}
+
+/// The metrics pooled over timestamps.
+fn evaluate<'a>(scored: impl IntoIterator<Item = &'a Scored>) -> Result<MetricsReport, BenchError> {
+    let frames: Vec<EvalFrame> = scored.into_iter().map(Scored::eval).collect();
+    Ok(MetricsReport::evaluate(&frames, &MetricsConfig::default())?)
+}
+
 /// Timing of one benchmarked operation: the median and 95th percentile of per-call times.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Timing {

@@ -9,10 +9,10 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 
-use super::{peak_memory_mib, BenchError};
-use crate::body::{BodyModel, BodyParams, COCO17_COUNT};
+use super::{coco17_joints, evaluate, peak_memory_mib, percentile, BenchError, Scored};
+use crate::body::{BodyModel, BodyParams};
 use crate::geometry::Se3;
-use crate::metrics::{world_alignment_from_cameras, EvalFrame, MetricsConfig, MetricsReport};
+use crate::metrics::{world_alignment_from_cameras, MetricsReport};
 use crate::observation::PairPointmap;
 use crate::sim::{SimConfig, SimFrame, Simulation};
 use crate::solver::cold::solve_cold;
@@ -94,38 +94,6 @@ pub struct SequenceBenchReport {
     pub peak_memory_mib: Option<f64>,
 }
 
-fn joints(body: &BodyModel, bodies: &[BodyParams]) -> Result<Vec<Vec<Vector3<f64>>>, BenchError> {
-    let coco: Vec<usize> = (0..COCO17_COUNT).collect();
-    Ok(bodies
-        .iter()
-        .map(|p| body.keypoints(p, &coco).map(|k| k.positions))
-        .collect::<Result<_, _>>()?)
-}
-
-/// One timestamp's prediction and ground truth, for the metrics.
-struct Scored {
-    cams: Vec<Se3>,
-    joints: Vec<Vec<Vector3<f64>>>,
-    truth_cams: Vec<Se3>,
-    truth_joints: Vec<Vec<Vector3<f64>>>,
-}
-
-impl Scored {
-    fn eval(&self) -> EvalFrame<'_> {
-        EvalFrame {
-            pred_camera_from_world: &self.cams,
-            true_camera_from_world: &self.truth_cams,
-            pred_joints: &self.joints,
-            true_joints: &self.truth_joints,
-        }
-    }
-}
-
-fn evaluate(scored: &[&Scored]) -> Result<MetricsReport, BenchError> {
-    let frames: Vec<EvalFrame> = scored.iter().map(|s| s.eval()).collect();
-    Ok(MetricsReport::evaluate(&frames, &MetricsConfig::default())?)
-}
-
 fn scored(
     body: &BodyModel,
     sim_frame: &SimFrame,
@@ -139,7 +107,7 @@ fn scored(
         .unzip();
     Ok(Scored {
         cams,
-        joints: joints(body, &bodies)?,
+        joints: coco17_joints(body, &bodies)?,
         truth_cams: sim_frame.truth.camera_from_world.clone(),
         truth_joints: ids
             .iter()
@@ -153,19 +121,19 @@ fn scored(
 fn identity_swaps(sim_frame: &SimFrame, s: &Scored, ids: &[u32]) -> Result<usize, BenchError> {
     let world = world_alignment_from_cameras(&s.cams, &s.truth_cams)?;
     let centroid = |js: &[Vector3<f64>]| js.iter().sum::<Vector3<f64>>() / js.len().max(1) as f64;
+    let truth: Vec<(u32, Vector3<f64>)> = sim_frame
+        .truth
+        .people
+        .iter()
+        .map(|p| (p.person_id, centroid(&p.coco17())))
+        .collect();
     let mut swaps = 0;
     for (id, js) in ids.iter().zip(&s.joints) {
         let c = world.act(&centroid(js));
-        let nearest = sim_frame
-            .truth
-            .people
+        let nearest = truth
             .iter()
-            .min_by(|a, b| {
-                let da = (centroid(&a.coco17()) - c).norm();
-                let db = (centroid(&b.coco17()) - c).norm();
-                da.total_cmp(&db)
-            })
-            .map(|p| p.person_id);
+            .min_by(|a, b| (a.1 - c).norm().total_cmp(&(b.1 - c).norm()))
+            .map(|(person_id, _)| *person_id);
         swaps += usize::from(nearest != Some(*id));
     }
     Ok(swaps)
@@ -194,13 +162,6 @@ fn mean_std(values: &[f64]) -> (f64, f64) {
     let mean = values.iter().sum::<f64>() / n;
     let var = values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n;
     (mean, var.sqrt())
-}
-
-fn percentile(sorted: &[f64], q: f64) -> f64 {
-    sorted
-        .get(((sorted.len() as f64 * q) as usize).min(sorted.len().saturating_sub(1)))
-        .copied()
-        .unwrap_or(f64::NAN)
 }
 
 fn kind_name(kind: SolveKind) -> &'static str {
@@ -285,7 +246,7 @@ pub fn bench_sequence(
         }
     }
     let warm_sampled_refs: Vec<&Scored> = warm_at_cold.iter().map(|&i| &warm[i]).collect();
-    let per = |s: &Scored| -> Result<MetricsReport, BenchError> { evaluate(&[s]) };
+    let per = |s: &Scored| -> Result<MetricsReport, BenchError> { evaluate([s]) };
     let (mut w_ok, mut te_ok) = (0, 0);
     for (w, c) in warm_sampled_refs.iter().zip(&cold) {
         let (rw, rc) = (per(w)?, per(c)?);
@@ -318,8 +279,6 @@ pub fn bench_sequence(
         });
     }
     cold_ms.sort_by(f64::total_cmp);
-    let warm_refs: Vec<&Scored> = warm.iter().collect();
-    let cold_refs: Vec<&Scored> = cold.iter().collect();
     Ok(SequenceBenchReport {
         preset: options.preset.clone(),
         seed: options.seed,
@@ -329,9 +288,9 @@ pub fn bench_sequence(
         cold_every: options.cold_every,
         people: sim.people().len(),
         cameras: sim.cameras().len(),
-        warm_all: evaluate(&warm_refs)?,
-        warm_sampled: evaluate(&warm_sampled_refs)?,
-        cold_sampled: evaluate(&cold_refs)?,
+        warm_all: evaluate(&warm)?,
+        warm_sampled: evaluate(warm_sampled_refs.iter().copied())?,
+        cold_sampled: evaluate(&cold)?,
         sampled_timestamps: cold.len(),
         warm_w_mpjpe_at_most_cold: w_ok,
         warm_te_at_most_cold: te_ok,

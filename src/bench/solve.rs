@@ -10,8 +10,9 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 
-use super::{peak_memory_mib, BenchError};
-use crate::body::{BodyModel, BodyParams, COCO17_COUNT};
+use super::{coco17_joints, evaluate, peak_memory_mib, percentile, BenchError};
+use super::{PeopleJoints, Scored};
+use crate::body::BodyModel;
 use crate::geometry::Se3;
 use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use crate::observation::{CameraObservation, Frame};
@@ -23,9 +24,6 @@ use crate::solver::SolverMode;
 
 /// Keypoints-only timestamps solved warm after each cold solve.
 const WARM_FRAMES: usize = 10;
-
-/// Joints of several people, one list per person.
-type PeopleJoints = Vec<Vec<Vector3<f64>>>;
 
 /// What to run.
 #[derive(Debug, Clone, PartialEq)]
@@ -91,14 +89,6 @@ pub struct SolveBenchReport {
     pub peak_memory_mib: Option<f64>,
 }
 
-fn joints(body: &BodyModel, bodies: &[BodyParams]) -> Result<Vec<Vec<Vector3<f64>>>, BenchError> {
-    let coco: Vec<usize> = (0..COCO17_COUNT).collect();
-    Ok(bodies
-        .iter()
-        .map(|p| body.keypoints(p, &coco).map(|k| k.positions))
-        .collect::<Result<_, _>>()?)
-}
-
 /// The median and the maximum (NaN when empty).
 fn median_max(values: &[f64]) -> (f64, f64) {
     let mut sorted = values.to_vec();
@@ -145,13 +135,7 @@ fn subsets(cameras: usize, humans: usize) -> Vec<Subset> {
 /// `frame` with its first `cameras` cameras (and the pairs among them) and the people whose
 /// ids are among the `humans` smallest seen.
 fn subset_frame(frame: &Frame, cameras: usize, humans: usize) -> Frame {
-    let mut ids: Vec<u32> = frame
-        .cameras
-        .iter()
-        .flat_map(|c| c.people.iter().map(|p| p.person_id))
-        .collect();
-    ids.sort_unstable();
-    ids.dedup();
+    let mut ids = frame.person_ids();
     ids.truncate(humans);
     let kept: Vec<CameraObservation> = frame
         .cameras
@@ -178,15 +162,6 @@ fn subset_frame(frame: &Frame, cameras: usize, humans: usize) -> Frame {
             .collect(),
         cameras: kept,
     }
-}
-
-/// Predictions and ground truth of one table row, per timestamp.
-#[derive(Debug, Default)]
-struct Tally {
-    cams: Vec<Vec<Se3>>,
-    joints: Vec<PeopleJoints>,
-    truth_cams: Vec<Vec<Se3>>,
-    truth_joints: Vec<PeopleJoints>,
 }
 
 /// Every metric of the table, fast over reference.
@@ -269,7 +244,8 @@ pub fn bench_solve(
         (Vec::new(), Vec::new());
     let (mut warm_joints, mut warm_truth): (Vec<PeopleJoints>, Vec<PeopleJoints>) =
         (Vec::new(), Vec::new());
-    let mut subset_tallies: Vec<(Subset, Tally)> = Vec::new();
+    // Per subset, its timestamps.
+    let mut subset_rows: Vec<(Subset, Vec<Scored>)> = Vec::new();
     for seed in options.seeds.clone() {
         let mut config = SimConfig::preset(&options.preset)?;
         config.noise = options.noise;
@@ -309,7 +285,7 @@ pub fn bench_solve(
                 bodies = warm.bodies;
             }
             warm_cams.push(solution.camera_from_world());
-            warm_joints.push(joints(body, &bodies)?);
+            warm_joints.push(coco17_joints(body, &bodies)?);
             warm_truth_cams.push(next.truth.camera_from_world.clone());
             warm_truth.push(
                 solution
@@ -328,7 +304,7 @@ pub fn bench_solve(
             &solution.init.world_from_camera,
             solution.init_alpha,
         ));
-        init_joints.push(joints(body, &solution.init_bodies)?);
+        init_joints.push(coco17_joints(body, &solution.init_bodies)?);
         // Same inputs, same people: a mismatch would be a bug; keep the tables aligned.
         let push = |other: &ColdSolution,
                     cams: &mut Vec<Vec<Se3>>,
@@ -340,7 +316,7 @@ pub fn bench_solve(
                 &solution
             };
             cams.push(chosen.camera_from_world());
-            joints_out.push(joints(body, &chosen.bodies)?);
+            joints_out.push(coco17_joints(body, &chosen.bodies)?);
             Ok(())
         };
         push(&solution, &mut fast_cams, &mut fast_joints)?;
@@ -364,28 +340,22 @@ pub fn bench_solve(
         for subset in subsets(frame.frame.cameras.len(), people) {
             let sub = subset_frame(&frame.frame, subset.cameras, subset.humans);
             let solved = solve_cold_with_options(body, &sub, &ColdOptions::default())?;
-            let k = match subset_tallies.iter().position(|(s, _)| *s == subset) {
-                Some(k) => k,
-                None => {
-                    subset_tallies.push((subset.clone(), Tally::default()));
-                    subset_tallies.len() - 1
-                }
-            };
-            let tally = &mut subset_tallies[k].1;
-            tally.cams.push(solved.camera_from_world());
-            tally.joints.push(joints(body, &solved.bodies)?);
-            tally.truth_cams.push(
-                frame.truth.camera_from_world
+            let scored = Scored {
+                cams: solved.camera_from_world(),
+                joints: coco17_joints(body, &solved.bodies)?,
+                truth_cams: frame.truth.camera_from_world
                     [..subset.cameras.min(frame.truth.camera_from_world.len())]
                     .to_vec(),
-            );
-            tally.truth_joints.push(
-                solved
+                truth_joints: solved
                     .person_ids
                     .iter()
                     .filter_map(|id| frame.truth.person(*id).map(|p| p.coco17()))
                     .collect(),
-            );
+            };
+            match subset_rows.iter_mut().find(|(s, _)| *s == subset) {
+                Some((_, timestamps)) => timestamps.push(scored),
+                None => subset_rows.push((subset, vec![scored])),
+            }
         }
         truth_cams.push(frame.truth.camera_from_world.clone());
         truth_joints.push(
@@ -419,18 +389,10 @@ pub fn bench_solve(
             metrics: report(&variant_cams[k], &variant_joints[k])?,
         });
     }
-    for (subset, t) in &subset_tallies {
-        let frames: Vec<EvalFrame> = (0..t.cams.len())
-            .map(|k| EvalFrame {
-                pred_camera_from_world: &t.cams[k],
-                true_camera_from_world: &t.truth_cams[k],
-                pred_joints: &t.joints[k],
-                true_joints: &t.truth_joints[k],
-            })
-            .collect();
+    for (subset, timestamps) in &subset_rows {
         rows.push(MethodRow {
             method: subset.name.clone(),
-            metrics: MetricsReport::evaluate(&frames, &MetricsConfig::default())?,
+            metrics: evaluate(timestamps)?,
         });
     }
     let fast = report(&fast_cams, &fast_joints)?;
@@ -458,11 +420,6 @@ pub fn bench_solve(
         MetricsReport::evaluate(&warm_frames, &MetricsConfig::default())?.w_mpjpe_m
     };
     warm_ms.sort_by(f64::total_cmp);
-    let pct = |v: &[f64], q: f64| {
-        v.get(((v.len() as f64 * q) as usize).min(v.len().saturating_sub(1)))
-            .copied()
-            .unwrap_or(f64::NAN)
-    };
     let (solve_s_median, solve_s_max) = median_max(&times);
     let (reference_s_median, reference_s_max) = median_max(&reference_times);
     reference_iterations.sort_unstable();
@@ -484,8 +441,8 @@ pub fn bench_solve(
         objective_ratio_fast_over_reference: median_max(&objective_ratios).0,
         ratios,
         warm_timestamps: warm_ms.len(),
-        warm_ms_p50: pct(&warm_ms, 0.5),
-        warm_ms_p95: pct(&warm_ms, 0.95),
+        warm_ms_p50: percentile(&warm_ms, 0.5),
+        warm_ms_p95: percentile(&warm_ms, 0.95),
         warm_w_mpjpe_m,
         peak_memory_mib: peak_memory_mib(),
     })

@@ -211,35 +211,22 @@ pub fn raw_publisher(
         .map_err(|e| ros_err(&format!("publisher {topic}"), e))
 }
 
-/// A raw-CDR subscription on an absolute topic.
-pub fn raw_subscription(
-    node: &mut Node,
-    topic: &str,
-    type_name: &str,
-    qos: &QosProfile,
-) -> Result<Subscription<RawCdr>, NodeError> {
-    let t = node
-        .create_topic(&ros_name(topic)?, message_type(type_name), qos)
-        .map_err(|e| ros_err(&format!("topic {topic}"), e))?;
-    node.create_subscription::<RawCdr>(&t, Some(qos.clone()))
-        .map_err(|e| ros_err(&format!("subscription {topic}"), e))
-}
-
 /// Fragments of a pointmap sent longer ago than this are dropped by the DDS reader before
 /// reassembly. RustDDS starts a new reassembly buffer (a whole 4.7 MB sample) for every
 /// repair fragment of a sample it already delivered or gave up on, and frees it only 10 s after
 /// its last fragment; with the lifespan on the reader such late fragments are discarded.
 const POINTMAP_LIFESPAN: Duration = Duration::from_secs(3);
 
-/// A raw-CDR input subscription whose DDS topic cache holds at most `depth` samples.
+/// A raw-CDR subscription on an absolute topic whose DDS topic cache holds at most its
+/// history depth of samples.
 ///
 /// RustDDS keeps the samples of a topic in a per-participant topic cache until there are more
 /// than the topic's `ResourceLimits::max_samples` — 64 when the QoS names none, and
-/// ros2-client's `QosProfile` cannot carry one. 64 samples of a 512×288 pointmap (2.4 MB) per
-/// camera is more than half a gigabyte the node never reads again, so an input topic is
-/// created through RustDDS with resource limits equal to the history depth, and the
-/// subscription takes the topic's QoS.
-pub fn input_subscription(
+/// ros2-client's `QosProfile` cannot carry one. 64 pairs of 512×288 pointmaps (4.7 MB each)
+/// per camera is 300 MB the node never reads again, so the topic is created through RustDDS
+/// with resource limits equal to the history depth, and the subscription takes the topic's
+/// QoS.
+pub fn raw_subscription(
     context: &Context,
     node: &mut Node,
     topic: &str,
@@ -629,7 +616,7 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
             if kind == InputKind::Pointmaps {
                 profile = profile.lifespan(Some(POINTMAP_LIFESPAN));
             }
-            let sub = input_subscription(&context, &mut node, &topic, kind.type_name(), &profile)?;
+            let sub = raw_subscription(&context, &mut node, &topic, kind.type_name(), &profile)?;
             inputs.push(Input {
                 sub,
                 kind,

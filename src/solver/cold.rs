@@ -495,26 +495,27 @@ pub(crate) fn joint_stages(
 mod tests {
     use super::*;
     use crate::body::COCO17_COUNT;
-    use crate::sim::{PointmapSize, SimConfig, Simulation};
+    use crate::sim::{PointmapSize, SimConfig, SimFrame, Simulation};
+
+    /// The first timestamp of a simulated rig4 with `width`×`height` pointmaps.
+    fn rig4_timestamp(body: &BodyModel, width: u32, height: u32, seed: u64) -> SimFrame {
+        let mut config = SimConfig::preset("rig4").unwrap();
+        config.seconds = 0.0;
+        config.images = false;
+        config.pointmap_size = PointmapSize::Fixed { width, height };
+        Simulation::new(config, body, seed)
+            .unwrap()
+            .frame(0)
+            .unwrap()
+    }
 
     /// Deterministic for given inputs and thread count (issue 5): two fast solves of one
     /// timestamp agree to the last bit, in cameras, α and bodies.
     #[test]
     fn the_fast_solve_is_deterministic_on_any_thread_count() {
         let body = BodyModel::open_body().unwrap();
-        let mut config = SimConfig::preset("rig4").unwrap();
-        config.seconds = 0.0;
-        config.images = false;
         // Large enough that the per-pixel reductions run in several chunks.
-        config.pointmap_size = PointmapSize::Fixed {
-            width: 192,
-            height: 108,
-        };
-        let frame = Simulation::new(config, &body, 4)
-            .unwrap()
-            .frame(0)
-            .unwrap()
-            .frame;
+        let frame = rig4_timestamp(&body, 192, 108, 4).frame;
         let on = |threads: usize| {
             rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
@@ -542,17 +543,7 @@ mod tests {
         let coco: Vec<usize> = (0..COCO17_COUNT).collect();
         let mut table: Vec<(String, Vec<f64>)> = Vec::new();
         for seed in 0..2 {
-            let mut config = SimConfig::preset("rig4").unwrap();
-            config.seconds = 0.0;
-            config.images = false;
-            config.pointmap_size = PointmapSize::Fixed {
-                width: 64,
-                height: 36,
-            };
-            let frame = Simulation::new(config, &body, seed)
-                .unwrap()
-                .frame(0)
-                .unwrap();
+            let frame = rig4_timestamp(&body, 64, 36, seed);
             for mode in SolverMode::ALL {
                 for alpha_init in [AlphaInit::Ours, AlphaInit::Fixed(1.0)] {
                     let solution = solve_cold_with_options(

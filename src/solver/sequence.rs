@@ -281,7 +281,7 @@ impl<'m> SequenceSolver<'m> {
             .filter(|id| !previous_people.contains_key(id))
             .copied()
             .collect();
-        let observed = observed_ids(frame);
+        let observed = frame.person_ids();
         let unsolved: Vec<(u32, String)> = observed
             .iter()
             .filter(|id| !people.contains_key(id))
@@ -392,18 +392,6 @@ impl<'m> SequenceSolver<'m> {
             init: None,
         })
     }
-}
-
-/// Person ids observed at a frame.
-fn observed_ids(frame: &Frame) -> Vec<u32> {
-    let mut ids: Vec<u32> = frame
-        .cameras
-        .iter()
-        .flat_map(|c| c.people.iter().map(|p| p.person_id))
-        .collect();
-    ids.sort_unstable();
-    ids.dedup();
-    ids
 }
 
 /// The frame restricted to the cameras its pointmaps cover, in the frame's camera order, with

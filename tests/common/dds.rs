@@ -79,6 +79,22 @@ impl Proc {
         None
     }
 
+    /// SIGTERM, as a user stops the node: it must exit 0 within 20 s. Returns its stderr.
+    pub fn terminate(&mut self) -> String {
+        let pid = self.child.id().to_string();
+        let _ = std::process::Command::new("kill")
+            .args(["-TERM", &pid])
+            .status();
+        let status = self.wait(Duration::from_secs(20));
+        assert!(
+            status.is_some_and(|s| s.success()),
+            "{} did not exit 0 on SIGTERM within 20 s ({status:?}){}",
+            self.name,
+            report(&[self])
+        );
+        self.stderr_text()
+    }
+
     /// Whether the process is still running.
     pub fn alive(&mut self) -> bool {
         matches!(self.child.try_wait(), Ok(None))
