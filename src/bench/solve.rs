@@ -208,7 +208,7 @@ pub fn bench_solve(
     let (mut times, mut reference_times, mut reference_iterations) =
         (Vec::new(), Vec::new(), Vec::new());
     let (mut time_ratios, mut objective_ratios) = (Vec::new(), Vec::new());
-    // Per variant (M1, M2, α = 1, α = 100, fast, reference): cameras and joints per timestamp.
+    // Per variant (M1, M2, α = 1, α = 100, L_Places in metres by both modes): cameras and joints per timestamp.
     let variants = [
         (
             "M1 (detached)",
@@ -233,6 +233,19 @@ pub fn bench_solve(
             SolverMode::Fast,
             Ablation::Full,
             AlphaInit::Fixed(ALPHA_ABLATION[1]),
+        ),
+        // The release's exact objective (L_Places in metres), minimised and by its schedule.
+        (
+            "L_Places in m (fast)",
+            SolverMode::Fast,
+            Ablation::MetricPlaces,
+            AlphaInit::Ours,
+        ),
+        (
+            "L_Places in m (ref.)",
+            SolverMode::Reference,
+            Ablation::MetricPlaces,
+            AlphaInit::Ours,
         ),
     ];
     let mut variant_cams: Vec<Vec<Vec<Se3>>> = vec![Vec::new(); variants.len()];
@@ -458,7 +471,7 @@ impl fmt::Display for SolveBenchReport {
         let opt = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
         writeln!(
             f,
-            "  {:<17} {:>8} {:>8} {:>8} {:>7} {:>7} {:>6} {:>7} {:>7} {:>8}",
+            "  {:<21} {:>8} {:>8} {:>8} {:>7} {:>7} {:>6} {:>7} {:>7} {:>8}",
             "method",
             "W-MPJPE",
             "GA-MPJPE",
@@ -474,7 +487,7 @@ impl fmt::Display for SolveBenchReport {
             let m = &row.metrics;
             writeln!(
                 f,
-                "  {:<17} {:>8} {:>8} {:>8} {:>7} {:>7} {:>6} {:>7} {:>7} {:>8}",
+                "  {:<21} {:>8} {:>8} {:>8} {:>7} {:>7} {:>6} {:>7} {:>7} {:>8}",
                 row.method,
                 opt(m.w_mpjpe_m),
                 opt(m.ga_mpjpe_m),

@@ -217,6 +217,12 @@ impl Params {
         self.pair_s.iter_mut().for_each(&mut each);
     }
 
+    /// Every entry times `factor` (a gradient of `factor` times the objective).
+    pub(crate) fn scaled(mut self, factor: f64) -> Self {
+        self.visit_mut(|_, x| *x *= factor);
+        self
+    }
+
     pub(crate) fn zeros_like(&self) -> Self {
         let mut z = self.clone();
         z.visit_mut(|_, x| *x = 0.0);

@@ -9,7 +9,9 @@ use nalgebra::Vector2;
 use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
 use super::humans::{people_views, PersonViews};
 use super::init::{initialise_world_with, AlphaInit, WorldInit};
-use super::joint::{cameras_of, joint_objective, solve_joint_stage, JointOptions, JointReport};
+use super::joint::{
+    cameras_of, joint_objective, solve_joint_stage, JointOptions, JointReport, PlacesTerm,
+};
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
 use crate::geometry::{Se3, Sim3};
@@ -96,6 +98,20 @@ pub enum Ablation {
     Detached,
     /// M2: no L_Places: the people move the cameras, the pointmaps only initialise them.
     NoPlaces,
+    /// L_Places in metres, as the release computes it (α · L_Places in scene units; see
+    /// [`PlacesTerm`]): the release's exact objective.
+    MetricPlaces,
+}
+
+impl Ablation {
+    /// How L_Places enters the joint stages.
+    pub fn places(self) -> PlacesTerm {
+        match self {
+            Ablation::Full => PlacesTerm::Scene,
+            Ablation::Detached | Ablation::NoPlaces => PlacesTerm::Off,
+            Ablation::MetricPlaces => PlacesTerm::Metric,
+        }
+    }
 }
 
 /// The options of a cold solve.
@@ -263,7 +279,7 @@ pub(crate) fn final_objective(
         scene,
         alpha,
         &stage(BodyParamSet::ALL, 5.0, true),
-        true,
+        PlacesTerm::Scene,
     )
 }
 
@@ -319,14 +335,14 @@ fn solve_fast(
             };
             (report(&s2), report(&s3))
         }
-        Ablation::Full | Ablation::NoPlaces => joint_stages(
+        Ablation::Full | Ablation::NoPlaces | Ablation::MetricPlaces => joint_stages(
             model,
             &people,
             &mut bodies,
             &problem,
             &mut scene,
             &mut alpha,
-            ablation != Ablation::NoPlaces,
+            ablation.places(),
             &JointSchedule::COLD,
         )?,
     };
@@ -399,7 +415,7 @@ pub(crate) fn joint_stages(
     problem: &SceneProblem,
     scene: &mut SceneState,
     alpha: &mut f64,
-    places: bool,
+    places: PlacesTerm,
     schedule: &JointSchedule,
 ) -> Result<(JointReport, JointReport), SolverError> {
     let joint = |bodies: BodyFitOptions| JointOptions {

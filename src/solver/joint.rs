@@ -15,7 +15,7 @@ use crate::body::{BodyModel, BodyParams};
 use crate::scene::fast::{depth_pass, moments_pass};
 use crate::scene::poses::{
     apply_view, eliminate_pairs, linearise_pairs, params_of, step_pairs, total_cost, write_back,
-    PairBlock, PairParams, ViewParams,
+    PairBlock, PairParams, PairTerms, ViewParams,
 };
 use crate::scene::{SceneProblem, SceneState, BASE_PAIR_SCALE};
 
@@ -26,8 +26,42 @@ pub struct JointOptions {
     pub max_sweeps: usize,
     pub lm_iterations: usize,
     pub relative_tolerance: f64,
-    /// Include L_Places (false: the ablation M2, cameras moved by the people alone).
-    pub places: bool,
+    /// How L_Places enters (`Off`: the ablation M2, cameras moved by the people alone).
+    pub places: PlacesTerm,
+}
+
+/// How L_Places enters a joint stage.
+///
+/// The scene is kept at its own scale (metric = α × scene). The release instead re-scales the
+/// scene to metres before its joint stages, so its L_Places is α times ours. Minimised to
+/// convergence, that objective is degenerate: shrinking the world (α) lowers α · L_Places
+/// linearly, and the bodies' shapes can follow. The release escapes by stopping Adam early.
+/// [`PlacesTerm::Scene`] is scale-free, so the people alone fix the scale; it is our default,
+/// and [`PlacesTerm::Metric`] is kept as an ablation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PlacesTerm {
+    /// No L_Places (M2).
+    Off,
+    /// L_Places in scene units (the default).
+    #[default]
+    Scene,
+    /// L_Places in metres, α · L_Places(scene units): the release's.
+    Metric,
+}
+
+impl PlacesTerm {
+    pub fn is_on(self) -> bool {
+        self != PlacesTerm::Off
+    }
+
+    /// The factor on the scene-unit L_Places at α.
+    pub fn factor(self, alpha: f64) -> f64 {
+        match self {
+            PlacesTerm::Off => 0.0,
+            PlacesTerm::Scene => 1.0,
+            PlacesTerm::Metric => alpha,
+        }
+    }
 }
 
 /// What a joint stage did.
@@ -66,7 +100,7 @@ pub fn cameras_of(problem: &SceneProblem, state: &SceneState) -> Vec<MetricCamer
         .collect()
 }
 
-/// The stage objective weight · L_Humans + L_Places (without L_Places when `places` is off).
+/// The stage objective weight · L_Humans + L_Places, L_Places entering as `places` says.
 #[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
 pub fn joint_objective(
     model: &BodyModel,
@@ -76,10 +110,10 @@ pub fn joint_objective(
     state: &SceneState,
     alpha: f64,
     options: &BodyFitOptions,
-    places: bool,
+    places: PlacesTerm,
 ) -> Result<f64, SolverError> {
-    let scene = if places {
-        problem.objective(state)
+    let scene = if places.is_on() {
+        places.factor(alpha) * problem.objective(state)
     } else {
         0.0
     };
@@ -102,20 +136,78 @@ fn surrogate_cost(
     views: &[ViewParams],
     pairs: &[PairParams],
     blocks: &[PairBlock],
-    scene_scale: f64,
+    places: &PlacesMajoriser,
     alpha: f64,
     pp: Vector2<f64>,
     options: &BodyFitOptions,
 ) -> Result<f64, SolverError> {
-    Ok(scene_scale * total_cost(views, pairs, blocks)
-        + human_objective(
-            model,
-            people,
-            params,
-            &metric_cameras(views, pp),
-            alpha,
-            options,
-        )?)
+    Ok(
+        places.term.factor(alpha) * places.value(views, pairs, blocks)
+            + human_objective(
+                model,
+                people,
+                params,
+                &metric_cameras(views, pp),
+                alpha,
+                options,
+            )?,
+    )
+}
+
+/// The IRLS majoriser of L_Places (scene units) built at a sweep's start x₀:
+/// L_Places(x) ≤ (1/A)·½ Σ (ω‖r(x)‖² + w‖r(x₀)‖), ω = w / ‖r(x₀)‖, equal at x₀.
+#[derive(Debug, Clone, Copy)]
+struct PlacesMajoriser {
+    term: PlacesTerm,
+    /// 1 / (2A): the factor on the variable part Σ ω‖r‖² (`total_cost`).
+    scale: f64,
+    /// The constant part, L_Places(x₀) / 2.
+    constant: f64,
+}
+
+impl PlacesMajoriser {
+    const NONE: PlacesMajoriser = PlacesMajoriser {
+        term: PlacesTerm::Off,
+        scale: 0.0,
+        constant: 0.0,
+    };
+
+    fn value(&self, views: &[ViewParams], pairs: &[PairParams], blocks: &[PairBlock]) -> f64 {
+        if blocks.is_empty() {
+            return 0.0;
+        }
+        self.scale * total_cost(views, pairs, blocks) + self.constant
+    }
+}
+
+/// The Gauss–Newton system of factor(α) · majoriser over the cameras (8 per view), α and the
+/// gauge multiplier (the last two rows), and the pair terms to eliminate: g and H are half the
+/// gradient and Hessian.
+fn places_system(
+    views: &[ViewParams],
+    pairs: &[PairParams],
+    blocks: &[PairBlock],
+    places: &PlacesMajoriser,
+    alpha: f64,
+    fit_alpha: bool,
+) -> (DMatrix<f64>, DVector<f64>, Vec<PairTerms>) {
+    let dim_v = 8 * views.len();
+    let ia = dim_v;
+    let mut h_vv = DMatrix::<f64>::zeros(dim_v + 2, dim_v + 2);
+    let mut g = DVector::<f64>::zeros(dim_v + 2);
+    let weight = places.term.factor(alpha) * places.scale;
+    let pair_terms = linearise_pairs(views, pairs, blocks, weight, &mut h_vv, &mut g);
+    if places.term == PlacesTerm::Metric && fit_alpha && !blocks.is_empty() {
+        // ∂/∂α of α · S is S; ∂²/∂α∂x is ∂S/∂x = (2/α)·g_x over the cameras (the pairs'
+        // coupling to α is left out: they are near their optimum given the cameras).
+        g[ia] += 0.5 * places.value(views, pairs, blocks);
+        for k in 0..dim_v {
+            let coupling = g[k] / alpha;
+            h_vv[(k, ia)] += coupling;
+            h_vv[(ia, k)] += coupling;
+        }
+    }
+    (h_vv, g, pair_terms)
 }
 
 /// One LM solve of the surrogate over cameras, pairs, α and bodies.
@@ -128,7 +220,7 @@ fn solve_block(
     pairs: &mut [PairParams],
     alpha: &mut f64,
     blocks: &[PairBlock],
-    scene_scale: f64,
+    places: &PlacesMajoriser,
     sum_s: f64,
     pp: Vector2<f64>,
     options: &JointOptions,
@@ -146,22 +238,11 @@ fn solve_block(
     };
     let mut lambda = 1e-4;
     let mut cost = surrogate_cost(
-        model,
-        people,
-        params,
-        views,
-        pairs,
-        blocks,
-        scene_scale,
-        *alpha,
-        pp,
-        bodies,
+        model, people, params, views, pairs, blocks, places, *alpha, pp, bodies,
     )?;
     for _ in 0..options.lm_iterations {
-        // Pair terms (scaled by the scene's normaliser).
-        let mut h_vv = DMatrix::<f64>::zeros(dim_v + 2, dim_v + 2);
-        let mut g = DVector::<f64>::zeros(dim_v + 2);
-        let pair_terms = linearise_pairs(views, pairs, blocks, scene_scale, &mut h_vv, &mut g);
+        let (mut h_vv, mut g, pair_terms) =
+            places_system(views, pairs, blocks, places, *alpha, bodies.fit_alpha);
         // Human terms.
         let cams = metric_cameras(views, pp);
         let systems = people
@@ -286,7 +367,7 @@ fn solve_block(
                 &new_views,
                 &new_pairs,
                 blocks,
-                scene_scale,
+                places,
                 new_alpha,
                 pp,
                 bodies,
@@ -325,8 +406,6 @@ pub fn solve_joint_stage(
     let (cx, cy) = problem.principal_point();
     let pp = Vector2::new(cx, cy);
     let sum_s = problem.pairs.len() as f64 * BASE_PAIR_SCALE.ln();
-    // L_Places = Σ w‖r‖/A ≤ (1/A)·½ Σ (ω‖r‖² + w²/ω): the surrogate's variable part is Σω‖r‖²/(2A).
-    let scene_scale = 1.0 / (2.0 * problem.area());
     let mut history = vec![joint_objective(
         model,
         people,
@@ -344,19 +423,15 @@ pub fn solve_joint_stage(
             .map(|v| problem.world_points(state, v))
             .collect();
         let (mut views, mut pairs) = params_of(state);
-        if options.places {
+        if options.places.is_on() {
             let (_, blocks) = moments_pass(problem, state, &world);
+            let places = PlacesMajoriser {
+                term: options.places,
+                scale: 1.0 / (2.0 * problem.area()),
+                constant: 0.5 * problem.objective(state),
+            };
             solve_block(
-                model,
-                people,
-                params,
-                &mut views,
-                &mut pairs,
-                alpha,
-                &blocks,
-                scene_scale,
-                sum_s,
-                pp,
+                model, people, params, &mut views, &mut pairs, alpha, &blocks, &places, sum_s, pp,
                 options,
             )?;
         } else {
@@ -368,14 +443,14 @@ pub fn solve_joint_stage(
                 &mut [],
                 alpha,
                 &[],
-                0.0,
+                &PlacesMajoriser::NONE,
                 0.0,
                 pp,
                 options,
             )?;
         }
         write_back(state, &views, &pairs);
-        if options.places {
+        if options.places.is_on() {
             state.depth = (0..problem.num_cameras())
                 .map(|v| depth_pass(problem, state, v))
                 .collect();
@@ -400,4 +475,94 @@ pub fn solve_joint_stage(
         sweeps,
         objective_history: history,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::scene::{align_fast, init_mst, FastOptions};
+    use crate::sim::{SimConfig, Simulation};
+
+    /// The places system's gradient over the cameras and α against central differences of
+    /// factor(α) · majoriser, in scene units and in metres.
+    #[test]
+    fn places_system_gradient_matches_finite_differences() {
+        let model = crate::body::BodyModel::open_body().unwrap();
+        let mut config = SimConfig::preset("rig4").unwrap();
+        config.pointmap_size = crate::sim::PointmapSize::Fixed {
+            width: 64,
+            height: 36,
+        };
+        config.images = false;
+        let sim = Simulation::new(config, &model, 3).unwrap();
+        let frame = sim.frame(0).unwrap().frame;
+        let ids: Vec<String> = frame.cameras.iter().map(|c| c.camera_id.clone()).collect();
+        let problem = SceneProblem::new(&ids, &frame.pointmaps).unwrap();
+        let (state, _) = align_fast(
+            &problem,
+            &init_mst(&problem).unwrap(),
+            &FastOptions::default(),
+        )
+        .unwrap();
+        let world: Vec<Vec<Vector3<f64>>> = (0..problem.num_cameras())
+            .map(|v| problem.world_points(&state, v))
+            .collect();
+        let (_, blocks) = moments_pass(&problem, &state, &world);
+        let (views0, pairs) = params_of(&state);
+        // Off the majoriser's base point, so that its gradient is not zero.
+        let views: Vec<ViewParams> = views0
+            .iter()
+            .enumerate()
+            .map(|(v, view)| {
+                let d: Vec<f64> = (0..8)
+                    .map(|k| 1e-3 * ((v * 8 + k) % 5) as f64 - 2e-3)
+                    .collect();
+                apply_view(view, &d)
+            })
+            .collect();
+        let alpha = 27.0;
+        for term in [PlacesTerm::Scene, PlacesTerm::Metric] {
+            let places = PlacesMajoriser {
+                term,
+                scale: 1.0 / (2.0 * problem.area()),
+                constant: 0.5 * problem.objective(&state),
+            };
+            let cost = |views: &[ViewParams], alpha: f64| {
+                term.factor(alpha) * places.value(views, &pairs, &blocks)
+            };
+            let (_, g, _) = places_system(&views, &pairs, &blocks, &places, alpha, true);
+            let h = 1e-6;
+            for k in 0..8 * views.len() {
+                let step = |sign: f64| {
+                    let moved: Vec<ViewParams> = views
+                        .iter()
+                        .enumerate()
+                        .map(|(v, view)| {
+                            let mut d = [0.0; 8];
+                            if v == k / 8 {
+                                d[k % 8] = sign * h;
+                            }
+                            apply_view(view, &d)
+                        })
+                        .collect();
+                    cost(&moved, alpha)
+                };
+                let fd = 0.5 * (step(1.0) - step(-1.0)) / (2.0 * h);
+                let scale = g[k].abs().max(fd.abs()).max(1e-9);
+                assert!(
+                    (fd - g[k]).abs() / scale < 1e-4,
+                    "{term:?} camera entry {k}: {} vs {fd}",
+                    g[k]
+                );
+            }
+            let ha = 1e-4;
+            let fd_alpha = 0.5 * (cost(&views, alpha + ha) - cost(&views, alpha - ha)) / (2.0 * ha);
+            let ia = 8 * views.len();
+            assert!(
+                (fd_alpha - g[ia]).abs() <= 1e-6 * fd_alpha.abs().max(1e-12),
+                "{term:?} α: {} vs {fd_alpha}",
+                g[ia]
+            );
+        }
+    }
 }

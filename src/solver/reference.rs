@@ -19,7 +19,9 @@
 //!   `BASE_PAIR_SCALE`, the fast mode's gauge (README "What differs"), so both modes minimise
 //!   the same objective. The release instead bakes ρ into the scene at stage 2 and frees the
 //!   scene's scale (`norm_pw_scale = False`), which makes its L_Places α times ours; we keep
-//!   the gauge and let ρ carry the scale through stages 2–3 instead (the same worlds). What
+//!   the gauge and let ρ carry the scale through stages 2–3 instead. That is a different
+//!   objective, not a re-parametrisation: the release's is degenerate (see
+//!   [`super::joint::PlacesTerm`]) and stays available as `Ablation::MetricPlaces`. What
 //!   the release's re-scaling does to Adam we keep: from stage 2 on, camera translations are
 //!   parametrised in metres (`translation_unit` = α at stage 2's start), so Adam's steps of
 //!   ≈ lr move a camera by millimetres as in the release, not by lr scene units (at α ≈ 40,
@@ -52,7 +54,7 @@ use super::bodies::{apply, human_objective, person_system, BodyFitOptions, BodyF
 use super::cold::{final_objective, stage, Ablation, ColdSolution, ColdStart, STAGE2};
 use super::humans::{MetricCamera, PersonViews, SHAPE_PRIOR_WEIGHT};
 use super::init::{ALPHA_BUMP, MAX_ALPHA_BUMPS};
-use super::joint::JointReport;
+use super::joint::{JointReport, PlacesTerm};
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams, NUM_JOINTS};
 use crate::geometry::hat;
@@ -101,8 +103,8 @@ pub(crate) struct Stage {
     pub bodies: BodyFitOptions,
     /// Cameras, focals, depths and pairs move, and the human terms reach the cameras.
     pub scene: bool,
-    /// L_Places is in the loss.
-    pub places: bool,
+    /// How L_Places is in the loss.
+    pub places: PlacesTerm,
     pub lr_base: f64,
 }
 
@@ -110,12 +112,12 @@ pub(crate) struct Stage {
 /// L_Places; M2 (no L_Places) moves the cameras by the people alone.
 pub(crate) fn stages(ablation: Ablation) -> [Stage; 3] {
     let scene = ablation != Ablation::Detached;
-    let places = ablation == Ablation::Full;
+    let places = ablation.places();
     [
         Stage {
             bodies: stage(BodyParamSet::STAGE1, 5.0, false),
             scene: false,
-            places: false,
+            places: PlacesTerm::Off,
             lr_base: LR_STAGE1,
         },
         Stage {
@@ -250,8 +252,8 @@ pub(crate) fn stage_objective(
         alpha0 * params.rho,
         &stage.bodies,
     )?;
-    let places = if stage.places {
-        problem.objective(&params.scene.to_state())
+    let places = if stage.places.is_on() {
+        stage.places.factor(alpha0 * params.rho) * problem.objective(&params.scene.to_state())
     } else {
         0.0
     };
@@ -294,14 +296,21 @@ pub(crate) fn objective_and_gradient(
             )
         })
         .collect::<Result<Vec<_>, _>>()?;
-    let (places, scene_grad) = if stage.places {
+    // factor · L_Places: the scene gradient times the factor, and in metres (factor α = α₀ρ)
+    // ∂/∂ρ = α₀ · L_Places.
+    let (places, scene_grad) = if stage.places.is_on() {
         places_gradient(problem, &params.scene)
     } else {
         (0.0, params.scene.zeros_like())
     };
+    let factor = stage.places.factor(alpha);
     let mut grad = JointParams {
-        scene: scene_grad,
-        rho: 0.0,
+        scene: scene_grad.scaled(factor),
+        rho: if stage.places == PlacesTerm::Metric {
+            alpha0 * places
+        } else {
+            0.0
+        },
         bodies: params.bodies.iter().map(zero_body).collect(),
     };
     for (k, sys) in systems.iter().enumerate() {
@@ -333,7 +342,7 @@ pub(crate) fn objective_and_gradient(
             grad.scene.view_phi[c] -= 2.0 * g[7] / FOCAL_BREAK;
         }
     }
-    Ok((humans + places, grad))
+    Ok((humans + factor * places, grad))
 }
 
 /// The reference mode from the shared prefix; `cap` limits the iterations (quick runs only).
@@ -518,6 +527,8 @@ mod tests {
             .map(|(s, n)| (n, s))
             .collect();
         configs.push(("stage 3, M2", stages(Ablation::NoPlaces)[2]));
+        // L_Places in metres: α = α₀ρ multiplies it, so ρ's gradient gains α₀ · L_Places.
+        configs.push(("stage 3, metric", stages(Ablation::MetricPlaces)[2]));
         for (name, stage) in configs {
             let (value, grad) = objective_and_gradient(
                 &model,

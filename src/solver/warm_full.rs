@@ -13,6 +13,7 @@ use super::cold::{
 };
 use super::humans::{people_views, PersonViews};
 use super::init::{InitSource, WorldInit};
+use super::joint::PlacesTerm;
 use super::warm::{solve_keypoints, WarmOptions, WarmSolution};
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
@@ -120,7 +121,7 @@ pub fn solve_warm_full(
         &problem,
         &mut scene,
         &mut alpha,
-        true,
+        PlacesTerm::Scene,
         &schedule,
     )?;
     let objective = final_objective(model, &people, &bodies, &problem, &scene, alpha)?;
