@@ -6,7 +6,7 @@
 //! - the depth block: per pixel, the residuals of all the view's pairs collapse to one weighted
 //!   target, and the depth along the pixel's ray is a 1-D least squares.
 
-use nalgebra::{Vector3, Vector6};
+use nalgebra::{Matrix3, Vector3, Vector6};
 use rayon::prelude::*;
 
 use crate::parallel::chunked_reduce;
@@ -26,6 +26,11 @@ pub struct FastOptions {
     pub pose_iterations: usize,
     /// Coarse-to-fine: first converge on every `coarse_stride`-th pixel and row (1 = off).
     pub coarse_stride: usize,
+    /// After the coarse grid, solve the full-resolution depths and sweep there too. Off, the
+    /// cameras and pairs are the coarse grid's and each full-resolution depth is its coarse
+    /// neighbour's (exact at the coarse pixels): enough for a caller that goes on on the same
+    /// coarse grid, as the cold HSfM solve does. Ignored on grids too small for a coarse pass.
+    pub full_resolution: bool,
 }
 
 impl Default for FastOptions {
@@ -35,6 +40,7 @@ impl Default for FastOptions {
             relative_tolerance: 1e-4,
             pose_iterations: 30,
             coarse_stride: 4,
+            full_resolution: true,
         }
     }
 }
@@ -52,8 +58,8 @@ pub struct FastReport {
 /// IRLS floor on residual norms, in the gauge's units.
 const EPSILON: f64 = 1e-9;
 const CHUNK: usize = 8192;
-/// Pair sides per view held on the stack in the depth block (more spill to the heap).
-const MAX_SIDES_INLINE: usize = 32;
+/// Pixels per task of the depth pass.
+const DEPTH_CHUNK: usize = 2048;
 /// Safeguarded Newton iterations per pixel and sweep, at most.
 const DEPTH_ITERATIONS: usize = 20;
 const DEPTH_TOLERANCE: f64 = 1e-9;
@@ -116,7 +122,7 @@ pub(crate) fn moments_pass(
 /// targets y_e = σ_e P_e X of all the view's pair sides (u = R ray). With t_e the foot of y_e
 /// on the ray and h_e its distance, the cost is Σ w_e √(|u|²(d − t_e)² + h_e²): a convex 1-D
 /// problem, solved from the current depth by Newton steps, each replaced by the Weiszfeld step
-/// (a majorise–minimise step, always descending) when it would not lower the cost.
+/// (a majorise–minimise step, always descending) when it raised the cost.
 pub(crate) fn depth_pass(problem: &SceneProblem, state: &SceneState, v: usize) -> Vec<f64> {
     depth_pass_with(problem, state, v, DEPTH_ITERATIONS, DEPTH_TOLERANCE)
 }
@@ -144,72 +150,100 @@ pub(crate) fn depth_pass_with(
     let rotation = pose.rotation.matrix();
     let centre = pose.translation;
     let focal = state.focal[v];
-    state.depth[v]
-        .par_iter()
-        .enumerate()
-        .with_min_len(CHUNK)
-        .map(|(px, &d0)| {
-            let u = rotation * problem.ray(px, focal);
-            let uu = u.norm_squared();
-            let mut targets = [(0.0f64, 0.0f64, 0.0f64); MAX_SIDES_INLINE];
-            let mut heap = Vec::new();
-            let mut count = 0;
-            for &(e, side) in &sides {
-                let (_, pts, w) = problem.pairs[e].side(side);
-                let w = w[px] as f64;
-                if w <= 0.0 {
-                    continue;
-                }
-                let y = state.world_from_pair[e].act(&to_f64(&pts[px])) - centre;
-                let t = u.dot(&y) / uu;
-                let h2 = (y - t * u).norm_squared();
-                if count < MAX_SIDES_INLINE {
-                    targets[count] = (t, h2, w);
-                } else {
-                    heap.push((t, h2, w));
-                }
-                count += 1;
-            }
-            if count == 0 {
-                return d0;
-            }
-            let all = targets[..count.min(MAX_SIDES_INLINE)]
-                .iter()
-                .chain(heap.iter());
-            let mut d = d0;
-            let cost = |d: f64| {
-                all.clone()
-                    .map(|&(t, h2, w)| w * (uu * (d - t) * (d - t) + h2).sqrt())
-                    .sum::<f64>()
-            };
-            for _ in 0..max_iterations {
-                // One loop gives the cost, its derivatives and the Weiszfeld step.
-                let (mut f, mut g, mut hess, mut num, mut den) = (0.0, 0.0, 0.0, 0.0, 0.0);
-                for &(t, h2, w) in all.clone() {
-                    let rho = (uu * (d - t) * (d - t) + h2).sqrt().max(EPSILON);
-                    f += w * rho;
-                    g += w * uu * (d - t) / rho;
-                    hess += w * uu * h2.max(EPSILON * EPSILON) / (rho * rho * rho);
-                    num += w * t / rho;
-                    den += w / rho;
-                }
-                // Newton where it lowers the cost, else the Weiszfeld (majorise–minimise) step,
-                // which always does.
-                let newton = d - g / hess;
-                let next = if newton.is_finite() && cost(newton) < f {
-                    newton
-                } else {
-                    num / den
-                };
-                let step = (next - d).abs();
-                d = next;
-                if step <= tolerance * d.abs() {
-                    break;
-                }
-            }
-            d.max(1e-6 * d0)
+    // Per side: its points and weights, and y = s R p + (t − centre) as one affine map.
+    let maps: Vec<(&[[f32; 3]], &[f32], Matrix3<f64>, Vector3<f64>)> = sides
+        .iter()
+        .map(|&(e, side)| {
+            let (_, pts, w) = problem.pairs[e].side(side);
+            let t = &state.world_from_pair[e];
+            (
+                pts,
+                w,
+                t.scale * t.rotation.matrix(),
+                t.translation - centre,
+            )
         })
-        .collect()
+        .collect();
+    let depth0 = &state.depth[v];
+    let mut out = vec![0.0; depth0.len()];
+    // Chunks of pixels share one scratch list of (t, h², w), so no pixel allocates or clears.
+    out.par_chunks_mut(DEPTH_CHUNK)
+        .enumerate()
+        .for_each(|(c, chunk)| {
+            let mut targets: Vec<(f64, f64, f64)> = Vec::with_capacity(maps.len());
+            for (k, slot) in chunk.iter_mut().enumerate() {
+                let px = c * DEPTH_CHUNK + k;
+                let d0 = depth0[px];
+                let u = rotation * problem.ray(px, focal);
+                let uu = u.norm_squared();
+                targets.clear();
+                for (pts, w, m, b) in &maps {
+                    let w = w[px] as f64;
+                    if w <= 0.0 {
+                        continue;
+                    }
+                    let y = m * to_f64(&pts[px]) + b;
+                    let t = u.dot(&y) / uu;
+                    let h2 = (y - t * u).norm_squared();
+                    targets.push((t, h2, w));
+                }
+                *slot = if targets.is_empty() {
+                    d0
+                } else {
+                    solve_depth(&targets, uu, d0, max_iterations, tolerance)
+                };
+            }
+        });
+    out
+}
+
+/// Minimises f(d) = Σ w √(uu (d − t)² + h²) over d from `d0`.
+fn solve_depth(
+    targets: &[(f64, f64, f64)],
+    uu: f64,
+    d0: f64,
+    max_iterations: usize,
+    tolerance: f64,
+) -> f64 {
+    // Newton steps, checked at the next iterate (where f comes with the derivatives): one
+    // that raised f is undone for the Weiszfeld step from the point before, which never does.
+    let mut d = d0;
+    let mut best = (f64::INFINITY, d0, d0); // (f, d, Weiszfeld step from d)
+    let mut converged = false;
+    for _ in 0..max_iterations {
+        let (mut f, mut g, mut hess, mut num, mut den) = (0.0, 0.0, 0.0, 0.0, 0.0);
+        for &(t, h2, w) in targets {
+            let rho = (uu * (d - t) * (d - t) + h2).sqrt().max(EPSILON);
+            let inv = 1.0 / rho;
+            f += w * rho;
+            g += w * uu * (d - t) * inv;
+            hess += w * uu * h2.max(EPSILON * EPSILON) * inv * inv * inv;
+            num += w * t * inv;
+            den += w * inv;
+        }
+        if f > best.0 {
+            d = best.2;
+            continue;
+        }
+        let weiszfeld = num / den;
+        best = (f, d, weiszfeld);
+        let newton = d - g / hess;
+        let next = if newton.is_finite() && newton > 0.0 {
+            newton
+        } else {
+            weiszfeld
+        };
+        let step = (next - d).abs();
+        d = next;
+        if step <= tolerance * d.abs() {
+            converged = true;
+            break;
+        }
+    }
+    if !converged {
+        d = best.1;
+    }
+    d.max(1e-6 * d0)
 }
 
 /// Sweeps on one grid until a sweep gains less than the tolerance; returns the objective
@@ -257,7 +291,8 @@ fn sweeps(
 
 /// Minimises L_Places from `init` (e.g. [`super::init_mst`]): coarse-to-fine majorise–minimise
 /// sweeps until a sweep gains less than the tolerance. Returns the state in the gauge and what
-/// happened (the history holds full-resolution objectives only).
+/// happened (the history holds full-resolution objectives only, or the coarse grid's when
+/// `full_resolution` is off).
 pub fn align_fast(
     problem: &SceneProblem,
     init: &SceneState,
@@ -298,6 +333,16 @@ pub fn align_fast(
                     .collect()
             })
             .collect();
+        if !options.full_resolution {
+            return Ok((
+                state,
+                FastReport {
+                    coarse_sweeps,
+                    sweeps: 0,
+                    objective_history: coarse_history,
+                },
+            ));
+        }
         state.depth = (0..problem.num_cameras())
             .map(|v| depth_pass(problem, &state, v))
             .collect();
@@ -412,6 +457,38 @@ mod brute_force {
             assert!(
                 c <= best + 1e-6 * best,
                 "pixel {px}: {c} vs brute force {best}"
+            );
+        }
+    }
+
+    /// The 1-D depth solve from starts far off its minimiser (where Newton overshoots on the
+    /// near-linear arms and the Weiszfeld fallback must take over) against a dense scan.
+    #[test]
+    fn depth_solve_from_far_starts_matches_a_dense_scan() {
+        let targets = [
+            (2.0, 1e-4, 3.0),
+            (2.3, 4e-4, 1.0),
+            (1.7, 1e-6, 2.0),
+            (5.0, 0.2, 0.5),
+            (2.1, 0.0, 1.5),
+        ];
+        let uu = 1.3;
+        let f = |d: f64| {
+            targets
+                .iter()
+                .map(|&(t, h2, w)| w * (uu * (d - t) * (d - t) + h2).sqrt())
+                .sum::<f64>()
+        };
+        let best = (1..=200_000)
+            .map(|k| k as f64 * 5e-5)
+            .map(f)
+            .fold(f64::MAX, f64::min);
+        for d0 in [0.01, 0.5, 1.9, 2.05, 4.0, 40.0] {
+            let d = solve_depth(&targets, uu, d0, DEPTH_ITERATIONS, DEPTH_TOLERANCE);
+            assert!(
+                f(d) <= best + 1e-9,
+                "start {d0}: f({d}) = {} vs {best}",
+                f(d)
             );
         }
     }

@@ -24,14 +24,23 @@ pub fn estimate_focal(problem: &SceneProblem, points: &[[f32; 3]]) -> f64 {
             (x, y, p[0] as f64 / p[2] as f64, p[1] as f64 / p[2] as f64)
         })
         .collect();
-    let fit = |weight: &dyn Fn(&Sample) -> f64| {
-        let (num, den) = samples.iter().fold((0.0, 0.0), |(n, d), s| {
-            let w = weight(s);
-            (
-                n + w * (s.0 * s.2 + s.1 * s.3),
-                d + w * (s.2 * s.2 + s.3 * s.3),
-            )
-        });
+    // Sums in fixed chunks merged in order: the same bits on any thread count.
+    let fit = |weight: &(dyn Fn(&Sample) -> f64 + Sync)| {
+        let (num, den) = crate::parallel::chunked_reduce(
+            samples.len(),
+            8192,
+            |range| {
+                samples[range].iter().fold((0.0, 0.0), |(n, d), s| {
+                    let w = weight(s);
+                    (
+                        n + w * (s.0 * s.2 + s.1 * s.3),
+                        d + w * (s.2 * s.2 + s.3 * s.3),
+                    )
+                })
+            },
+            |a, b| (a.0 + b.0, a.1 + b.1),
+        )
+        .unwrap_or((0.0, 0.0));
         if den > 0.0 {
             num / den
         } else {
@@ -41,7 +50,10 @@ pub fn estimate_focal(problem: &SceneProblem, points: &[[f32; 3]]) -> f64 {
     let mut focal = fit(&|_| 1.0);
     for _ in 0..10 {
         let f = focal;
-        focal = fit(&|s| 1.0 / ((s.0 - f * s.2).hypot(s.1 - f * s.3)).max(1e-8));
+        focal = fit(&|s| {
+            let (a, b) = (s.0 - f * s.2, s.1 - f * s.3);
+            1.0 / (a * a + b * b).sqrt().max(1e-8)
+        });
     }
     focal
 }

@@ -209,7 +209,14 @@ pub(crate) fn cold_start(
 ) -> Result<ColdStart, SolverError> {
     let ids: Vec<String> = frame.cameras.iter().map(|c| c.camera_id.clone()).collect();
     let problem = SceneProblem::new(&ids, &frame.pointmaps)?;
-    let (mut scene, _) = align_fast(&problem, &init_mst(&problem)?, &FastOptions::default())?;
+    // The coarse grid only: the initialisation needs the cameras and focals, and the fast
+    // joint stages go on on the same grid (the reference solves the full-resolution depths).
+    let coarse = FastOptions {
+        coarse_stride: COARSE_STRIDE,
+        full_resolution: false,
+        ..FastOptions::default()
+    };
+    let (mut scene, _) = align_fast(&problem, &init_mst(&problem)?, &coarse)?;
     let crops = crops_from_pointmaps(&ids, &frame.pointmaps);
     let all_people = people_views(&frame.cameras, &crops, problem.width, problem.height);
     let (cx, cy) = problem.principal_point();

@@ -363,6 +363,11 @@ pub(crate) fn solve_reference(
     } = start;
     let init_bodies = bodies.clone();
     let init_alpha = init.alpha;
+    // The shared prefix aligned the scene on the coarse grid: each full-resolution depth
+    // given the cameras and pairs is a 1-D problem, solved exactly here.
+    scene.depth = (0..problem.num_cameras())
+        .map(|v| crate::scene::fast::depth_pass(&problem, &scene, v))
+        .collect();
     // DUSt3R's parametrisation holds the pair scales' geometric mean at BASE_PAIR_SCALE: put
     // the scene exactly there first, α compensating, so the metric world is unchanged.
     let mean_scale = SceneProblem::pair_scale_geometric_mean(&scene);
