@@ -58,6 +58,10 @@ pub struct FastReport {
 /// IRLS floor on residual norms, in the gauge's units.
 const EPSILON: f64 = 1e-9;
 const CHUNK: usize = 8192;
+/// One pair side of a view in the depth pass: its points and weights, and the affine map
+/// p ↦ s R p + (t − camera centre) of the pair's similarity.
+type SideMap<'a> = (&'a [[f32; 3]], &'a [f32], Matrix3<f64>, Vector3<f64>);
+
 /// Pixels per task of the depth pass.
 const DEPTH_CHUNK: usize = 2048;
 /// Safeguarded Newton iterations per pixel and sweep, at most.
@@ -151,7 +155,7 @@ pub(crate) fn depth_pass_with(
     let centre = pose.translation;
     let focal = state.focal[v];
     // Per side: its points and weights, and y = s R p + (t − centre) as one affine map.
-    let maps: Vec<(&[[f32; 3]], &[f32], Matrix3<f64>, Vector3<f64>)> = sides
+    let maps: Vec<SideMap> = sides
         .iter()
         .map(|&(e, side)| {
             let (_, pts, w) = problem.pairs[e].side(side);
