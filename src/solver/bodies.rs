@@ -7,6 +7,7 @@
 use nalgebra::{DMatrix, DVector, Vector3};
 use rayon::prelude::*;
 
+use super::cholesky::PersonCholesky;
 use super::humans::{person_loss, person_residuals, stage_keypoints, MetricCamera, PersonViews};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams, LEFT_HAND_START, NUM_BODY_JOINTS, NUM_JOINTS};
@@ -332,21 +333,23 @@ pub fn fit_bodies(
             // Damped person blocks; Schur complement onto α.
             let mut s_aa = 0.0;
             let mut s_a = 0.0;
-            let mut solves = Vec::with_capacity(systems.len());
-            for sys in &systems {
-                let mut hd = sys.h.clone();
-                for k in 0..hd.nrows() {
-                    hd[(k, k)] += lambda * sys.h[(k, k)].max(1e-9);
+            // People are independent given the cameras and α: factor them in parallel.
+            let solves: Vec<Option<(DVector<f64>, DVector<f64>)>> = systems
+                .par_iter()
+                .map(|sys| {
+                    let mut hd = sys.h.clone();
+                    for k in 0..hd.nrows() {
+                        hd[(k, k)] += lambda * sys.h[(k, k)].max(1e-9);
+                    }
+                    let chol = PersonCholesky::new(&hd)?;
+                    Some((chol.solve(&sys.g), chol.solve(&sys.h_alpha)))
+                })
+                .collect();
+            for (sys, solve) in systems.iter().zip(&solves) {
+                if let Some((inv_g, inv_ha)) = solve {
+                    s_aa += sys.h_alpha_alpha - sys.h_alpha.dot(inv_ha);
+                    s_a += sys.g_alpha - sys.h_alpha.dot(inv_g);
                 }
-                let Some(chol) = hd.cholesky() else {
-                    solves.push(None);
-                    continue;
-                };
-                let inv_g = chol.solve(&sys.g);
-                let inv_ha = chol.solve(&sys.h_alpha);
-                s_aa += sys.h_alpha_alpha - sys.h_alpha.dot(&inv_ha);
-                s_a += sys.g_alpha - sys.h_alpha.dot(&inv_g);
-                solves.push(Some((inv_g, inv_ha)));
             }
             let delta_alpha = if options.fit_alpha {
                 let d = s_aa * (1.0 + lambda);

@@ -9,6 +9,7 @@ use nalgebra::{DMatrix, DVector, Vector2, Vector3};
 use rayon::prelude::*;
 
 use super::bodies::{apply, human_objective, person_system, BodyFitOptions};
+use super::cholesky::PersonCholesky;
 use super::humans::{MetricCamera, PersonViews, SHAPE_PRIOR_WEIGHT};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams};
@@ -303,8 +304,7 @@ fn solve_block(
                 for k in 0..hd.nrows() {
                     hd[(k, k)] += lambda * sys.h[(k, k)].max(1e-9);
                 }
-                let chol = hd
-                    .cholesky()
+                let chol = PersonCholesky::new(&hd)
                     .ok_or_else(|| SolverError::Scale("a person block is singular".into()))?;
                 // Columns: each coupled camera's 8, then α.
                 let coupled: Vec<usize> = (0..nv).filter(|&c| sys.cameras[c].is_some()).collect();
@@ -322,7 +322,7 @@ fn solve_block(
                     h_px.set_column(width - 1, &sys.h_alpha);
                 }
                 index.push(ia);
-                let inv_hpx = chol.solve(&h_px);
+                let inv_hpx = chol.solve_matrix(&h_px);
                 let inv_g = chol.solve(&sys.g);
                 let schur = h_px.transpose() * &inv_hpx;
                 let shift = h_px.transpose() * &inv_g;

@@ -2,6 +2,7 @@
 //! world initialisation, and the solvers.
 
 pub mod bodies;
+mod cholesky;
 pub mod cold;
 pub mod humans;
 pub mod init;

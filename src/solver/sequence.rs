@@ -660,7 +660,7 @@ mod tests {
         let (model, config) = small_rig(0.8);
         let sim = Simulation::new(config, &model, 1).expect("sim");
         let mut solver = SequenceSolver::new(&model, SequenceOptions::default());
-        let mut alphas = Vec::new();
+        let mut spreads = Vec::new();
         let mut kinds = Vec::new();
         let mut first_cameras: Option<Vec<CameraSolution>> = None;
         for k in 0..sim.num_frames() {
@@ -698,7 +698,19 @@ mod tests {
             } else {
                 first_cameras = Some(s.cameras.clone());
             }
-            alphas.push(s.alpha);
+            // The metric scale is the rig's size: α also carries each pointmap group's own
+            // scale (the simulator draws σ_e per pair, as DUSt3R per inference), so α itself
+            // moves by ~10 % between groups while the metric world keeps its size.
+            let spread = |c: &[Vector3<f64>]| {
+                let mut sum = 0.0;
+                for i in 0..c.len() {
+                    for j in i + 1..c.len() {
+                        sum += (c[i] - c[j]).norm();
+                    }
+                }
+                sum
+            };
+            spreads.push(spread(&est_centres) / spread(&true_centres));
             // Every solved person is within 0.35 m (pelvis) of its truth.
             for (id, params) in &s.people {
                 let truth = f.truth.person(*id).expect("truth person");
@@ -710,9 +722,13 @@ mod tests {
         assert_eq!(kinds[0], SolveKind::Cold);
         assert!(kinds.contains(&SolveKind::KeypointsOnly));
         assert!(kinds[1..].contains(&SolveKind::Full));
-        let mean = alphas.iter().sum::<f64>() / alphas.len() as f64;
-        for a in &alphas {
-            assert!((a / mean - 1.0).abs() < 0.1, "alpha {a} vs mean {mean}");
+        // Measured on this small, low-resolution rig: 3–5 % off; α = 1 or a lost scale would be
+        // off by far more.
+        for r in &spreads {
+            assert!(
+                (r - 1.0).abs() < 0.08,
+                "camera spread / true {r}: {spreads:?}"
+            );
         }
     }
 }
