@@ -97,7 +97,7 @@ impl SceneProblem {
         }
         let index = |id: &str| camera_ids.iter().position(|c| c == id);
         let mut size = None;
-        let mut pairs = Vec::with_capacity(pointmaps.len());
+        let mut ends = Vec::with_capacity(pointmaps.len());
         for pm in pointmaps {
             let bad = |message: String| SceneError::BadPair {
                 camera_i: pm.camera_i.clone(),
@@ -138,20 +138,28 @@ impl SceneProblem {
                     )));
                 }
             }
-            let (w_i, mean_conf_i) = weights(&pm.conf_i, &pm.pts_i);
-            let (w_j, mean_conf_j) = weights(&pm.conf_j, &pm.pts_j);
-            let pts = |v: &[f32]| v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
-            pairs.push(PairData {
-                i,
-                j,
-                pts_i: pts(&pm.pts_i),
-                pts_j: pts(&pm.pts_j),
-                w_i,
-                w_j,
-                mean_conf_i,
-                mean_conf_j,
-            });
+            ends.push((i, j));
         }
+        // The copies and weights of every pair, in parallel (the checks above are cheap).
+        let pairs: Vec<PairData> = pointmaps
+            .par_iter()
+            .zip(ends)
+            .map(|(pm, (i, j))| {
+                let (w_i, mean_conf_i) = weights(&pm.conf_i, &pm.pts_i);
+                let (w_j, mean_conf_j) = weights(&pm.conf_j, &pm.pts_j);
+                let pts = |v: &[f32]| v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+                PairData {
+                    i,
+                    j,
+                    pts_i: pts(&pm.pts_i),
+                    pts_j: pts(&pm.pts_j),
+                    w_i,
+                    w_j,
+                    mean_conf_i,
+                    mean_conf_j,
+                }
+            })
+            .collect();
         let (width, height) = size.unwrap_or((0, 0));
         let problem = Self {
             camera_ids: camera_ids.to_vec(),

@@ -72,8 +72,8 @@ impl PersonCholesky {
         Some(Self { n, order, l, below })
     }
 
-    /// Solves H x = b in place on the permuted vector.
-    fn solve_permuted(&self, y: &mut [f64]) {
+    /// y ← L⁻¹ y on a permuted vector.
+    fn forward_permuted(&self, y: &mut [f64]) {
         let n = self.n;
         for k in 0..n {
             y[k] /= self.l[k + k * n];
@@ -82,6 +82,27 @@ impl PersonCholesky {
                 y[i] -= self.l[i + k * n] * yk;
             }
         }
+    }
+
+    /// L⁻¹ P B, column by column: with W = L⁻¹ P B, Bᵀ H⁻¹ B = Wᵀ W (a Schur complement from
+    /// forward substitutions alone).
+    pub fn forward_matrix(&self, b: &DMatrix<f64>) -> DMatrix<f64> {
+        let mut w = DMatrix::zeros(self.n, b.ncols());
+        let mut y = vec![0.0; self.n];
+        for col in 0..b.ncols() {
+            for (k, &c) in self.order.iter().enumerate() {
+                y[k] = b[(c, col)];
+            }
+            self.forward_permuted(&mut y);
+            w.column_mut(col).copy_from_slice(&y);
+        }
+        w
+    }
+
+    /// Solves H x = b in place on the permuted vector.
+    fn solve_permuted(&self, y: &mut [f64]) {
+        let n = self.n;
+        self.forward_permuted(y);
         for k in (0..n).rev() {
             let mut s = y[k];
             for &i in &self.below[k] {
@@ -98,22 +119,6 @@ impl PersonCholesky {
         let mut x = DVector::zeros(self.n);
         for (k, &c) in self.order.iter().enumerate() {
             x[c] = y[k];
-        }
-        x
-    }
-
-    /// H⁻¹ B, column by column.
-    pub fn solve_matrix(&self, b: &DMatrix<f64>) -> DMatrix<f64> {
-        let mut x = DMatrix::zeros(self.n, b.ncols());
-        let mut y = vec![0.0; self.n];
-        for col in 0..b.ncols() {
-            for (k, &c) in self.order.iter().enumerate() {
-                y[k] = b[(c, col)];
-            }
-            self.solve_permuted(&mut y);
-            for (k, &c) in self.order.iter().enumerate() {
-                x[(c, col)] = y[k];
-            }
         }
         x
     }
@@ -172,8 +177,11 @@ mod tests {
         );
         assert!((&h * &x - &b).norm() <= 1e-10 * b.norm());
         let m = DMatrix::from_fn(n, 9, |i, j| ((i * 3 + j) as f64 * 0.11).cos());
-        let (xm, rm) = (ours.solve_matrix(&m), dense.solve(&m));
-        assert!((&xm - &rm).norm() <= 1e-10 * rm.norm());
+        let rm = dense.solve(&m);
+        // Forward substitutions give the Schur complement Mᵀ H⁻¹ M = Wᵀ W.
+        let w = ours.forward_matrix(&m);
+        let schur = m.transpose() * &rm;
+        assert!((w.transpose() * &w - &schur).norm() <= 1e-10 * schur.norm());
         // The chains were eliminated before the root: little fill-in.
         let stored: usize = ours.below.iter().map(Vec::len).sum();
         assert!(

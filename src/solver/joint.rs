@@ -297,42 +297,51 @@ fn solve_block(
             let pair_inverses =
                 eliminate_pairs(&pair_terms, blocks, lambda, &mut reduced, &mut rhs, im)
                     .ok_or_else(|| SolverError::Scale("a pair block is singular".into()))?;
-            // Eliminate people.
+            // Eliminate people (independent given the cameras and α: in parallel, then summed
+            // in person order). With W = L⁻¹ P [H_pc | g], the Schur terms are WᵀW.
+            let eliminated = systems
+                .par_iter()
+                .map(|sys| {
+                    let mut hd = sys.h.clone();
+                    for k in 0..hd.nrows() {
+                        hd[(k, k)] += lambda * sys.h[(k, k)].max(1e-9);
+                    }
+                    let chol = PersonCholesky::new(&hd)
+                        .ok_or_else(|| SolverError::Scale("a person block is singular".into()))?;
+                    // Columns: each coupled camera's 8, then α, then g.
+                    let coupled: Vec<usize> =
+                        (0..nv).filter(|&c| sys.cameras[c].is_some()).collect();
+                    let width = 8 * coupled.len() + 1;
+                    let mut h_px = DMatrix::<f64>::zeros(sys.h.nrows(), width + 1);
+                    let mut index = Vec::with_capacity(width);
+                    for (k, &c) in coupled.iter().enumerate() {
+                        if let Some(cp) = &sys.cameras[c] {
+                            h_px.view_mut((0, 8 * k), (sys.h.nrows(), 8))
+                                .copy_from(&cp.h_pc);
+                        }
+                        index.extend((0..8).map(|a| 8 * c + a));
+                    }
+                    if bodies.fit_alpha {
+                        h_px.set_column(width - 1, &sys.h_alpha);
+                    }
+                    index.push(ia);
+                    h_px.set_column(width, &sys.g);
+                    let w = chol.forward_matrix(&h_px);
+                    let gram = w.transpose() * &w;
+                    h_px = h_px.remove_column(width);
+                    Ok((chol, h_px, index, gram))
+                })
+                .collect::<Result<Vec<_>, SolverError>>()?;
             let mut person_solves = Vec::with_capacity(systems.len());
-            for sys in &systems {
-                let mut hd = sys.h.clone();
-                for k in 0..hd.nrows() {
-                    hd[(k, k)] += lambda * sys.h[(k, k)].max(1e-9);
-                }
-                let chol = PersonCholesky::new(&hd)
-                    .ok_or_else(|| SolverError::Scale("a person block is singular".into()))?;
-                // Columns: each coupled camera's 8, then α.
-                let coupled: Vec<usize> = (0..nv).filter(|&c| sys.cameras[c].is_some()).collect();
-                let width = 8 * coupled.len() + 1;
-                let mut h_px = DMatrix::<f64>::zeros(sys.h.nrows(), width);
-                let mut index = Vec::with_capacity(width);
-                for (k, &c) in coupled.iter().enumerate() {
-                    if let Some(cp) = &sys.cameras[c] {
-                        h_px.view_mut((0, 8 * k), (sys.h.nrows(), 8))
-                            .copy_from(&cp.h_pc);
-                    }
-                    index.extend((0..8).map(|a| 8 * c + a));
-                }
-                if bodies.fit_alpha {
-                    h_px.set_column(width - 1, &sys.h_alpha);
-                }
-                index.push(ia);
-                let inv_hpx = chol.solve_matrix(&h_px);
-                let inv_g = chol.solve(&sys.g);
-                let schur = h_px.transpose() * &inv_hpx;
-                let shift = h_px.transpose() * &inv_g;
+            for (chol, h_px, index, gram) in eliminated {
+                let width = index.len();
                 for (a, &ra) in index.iter().enumerate() {
-                    rhs[ra] += shift[a];
+                    rhs[ra] += gram[(a, width)];
                     for (b, &rb) in index.iter().enumerate() {
-                        reduced[(ra, rb)] -= schur[(a, b)];
+                        reduced[(ra, rb)] -= gram[(a, b)];
                     }
                 }
-                person_solves.push((inv_g, inv_hpx, index));
+                person_solves.push((chol, h_px, index));
             }
             let Some(solution) = reduced.clone().lu().solve(&rhs) else {
                 lambda *= 10.0;
@@ -348,14 +357,16 @@ fn solve_block(
             let new_params: Vec<BodyParams> = params
                 .iter()
                 .zip(&person_solves)
-                .map(|(p, (inv_g, inv_hpx, index))| {
+                .zip(&systems)
+                .map(|((p, (chol, h_px, index)), sys)| {
                     let x = DVector::from_iterator(
                         index.len(),
                         index
                             .iter()
                             .map(|&k| if k == ia { da } else { solution[k] }),
                     );
-                    let delta = -(inv_g + inv_hpx * x);
+                    // The person's step given the cameras' and α's: −H⁻¹ (g + H_px x).
+                    let delta = -chol.solve(&(&sys.g + h_px * x));
                     apply(p, &bodies.params, &delta)
                 })
                 .collect();
