@@ -217,6 +217,9 @@ struct BenchArgs {
     /// Every this-many-th timestamp is also solved cold (bench sequence).
     #[arg(long, value_name = "K", default_value_t = 10)]
     cold_every: usize,
+    /// Seconds between pointmap groups (bench sequence; default: the preset's, 5 s on rig4).
+    #[arg(long, value_name = "S")]
+    pointmaps_every: Option<f64>,
 }
 
 #[derive(Debug, Args)]
@@ -586,6 +589,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             body_model,
             frames,
             cold_every,
+            pointmaps_every,
             ..
         }) => {
             let body = load_body(body_model.as_deref())?;
@@ -595,6 +599,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 frames,
                 fps: 10.0,
                 cold_every,
+                pointmap_every_s: pointmaps_every,
             };
             let report = hsfm::bench::bench_sequence(&options, &body)?;
             print_report(&report, json)?;

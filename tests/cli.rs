@@ -209,6 +209,42 @@ fn bench_sequence_compares_warm_and_cold_solves_of_one_sequence() {
     assert!(alpha > 1.0, "{alpha}");
 }
 
+/// `--pointmaps-every` brings warm joint timestamps into a short sequence; a bad value is
+/// refused by name.
+#[test]
+fn bench_sequence_takes_the_pointmap_period() {
+    let out = hsfm(&[
+        "bench",
+        "sequence",
+        "--preset",
+        "rig2",
+        "--frames",
+        "8",
+        "--cold-every",
+        "8",
+        "--pointmaps-every",
+        "0.3",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(r["pointmap_every_s"], 0.3, "{r:#}");
+    let kinds: Vec<&str> = r["times"]
+        .as_array()
+        .expect("times")
+        .iter()
+        .filter_map(|t| t["kind"].as_str())
+        .collect();
+    assert!(kinds.contains(&"full (warm joint)"), "{kinds:?}");
+    let bad = hsfm(&["bench", "sequence", "--pointmaps-every", "0"]);
+    assert!(!bad.status.success());
+    assert!(
+        text(&bad.stderr).contains("--pointmaps-every"),
+        "{}",
+        text(&bad.stderr)
+    );
+}
+
 #[test]
 fn demo_writes_its_bags_metrics_and_picture() {
     let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli_demo");

@@ -28,6 +28,9 @@ pub struct SequenceBenchOptions {
     pub fps: f64,
     /// Every this-many-th timestamp is also solved cold, independently.
     pub cold_every: usize,
+    /// Seconds between pointmap groups (`None`: the preset's, 5 s on rig4). Shorter runs more
+    /// warm joint timestamps, for their latency percentiles.
+    pub pointmap_every_s: Option<f64>,
 }
 
 impl Default for SequenceBenchOptions {
@@ -38,6 +41,7 @@ impl Default for SequenceBenchOptions {
             frames: 300,
             fps: 10.0,
             cold_every: 10,
+            pointmap_every_s: None,
         }
     }
 }
@@ -186,6 +190,14 @@ pub fn bench_sequence(
     config.fps = options.fps;
     config.seconds = (options.frames as f64 - 0.5) / options.fps;
     config.images = false;
+    if let Some(every) = options.pointmap_every_s {
+        if !(every.is_finite() && every > 0.0) {
+            return Err(BenchError::Other(format!(
+                "bench sequence: --pointmaps-every must be a positive number of seconds, got {every}"
+            )));
+        }
+        config.pointmap_every_s = every;
+    }
     let pointmap_every_s = config.pointmap_every_s;
     let sim = Simulation::new(config, body, options.seed)?;
     let mut solver = SequenceSolver::new(body, SequenceOptions::default());
