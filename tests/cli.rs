@@ -209,6 +209,45 @@ fn bench_sequence_compares_warm_and_cold_solves_of_one_sequence() {
     assert!(alpha > 1.0, "{alpha}");
 }
 
+/// A timestamp an ablation cannot solve is reported by seed, method and reason, and the bench
+/// goes on: on rig4 seed 8 the first person alone is not seen by the reference camera and
+/// another view, so the "1 human" ablation has no world initialisation.
+#[test]
+fn bench_solve_reports_a_failed_ablation_and_goes_on() {
+    let out = hsfm(&[
+        "bench",
+        "solve",
+        "--preset",
+        "rig4",
+        "--seeds",
+        "8..9",
+        "--reference-iterations",
+        "1",
+        "--json",
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    assert_eq!(r["seeds"], 1, "{r:#}");
+    let failures: Vec<&str> = r["failures"]
+        .as_array()
+        .expect("failures")
+        .iter()
+        .filter_map(|f| f.as_str())
+        .collect();
+    assert!(
+        failures
+            .iter()
+            .any(|f| f.starts_with("seed 8, 1 human") && f.contains("reference camera")),
+        "{failures:?}"
+    );
+    let rows = r["rows"].as_array().expect("rows");
+    let fast = rows
+        .iter()
+        .find(|row| row["method"] == "HSfM (fast)")
+        .expect("fast row");
+    assert!(fast["metrics"]["w_mpjpe_m"].as_f64().is_some(), "{fast:#}");
+}
+
 /// `--pointmaps-every` brings warm joint timestamps into a short sequence; a bad value is
 /// refused by name.
 #[test]

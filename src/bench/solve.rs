@@ -87,6 +87,10 @@ pub struct SolveBenchReport {
     /// W-MPJPE over the warm timestamps, cameras from the cold solve.
     pub warm_w_mpjpe_m: Option<f64>,
     pub peak_memory_mib: Option<f64>,
+    /// Solves that failed with a solver error (e.g. nobody seen in the reference camera and
+    /// another view), as "seed N, method: error". A failed fast or reference solve drops the
+    /// seed from every row; a failed ablation drops it from that row only.
+    pub failures: Vec<String>,
 }
 
 /// The median and the maximum (NaN when empty).
@@ -248,8 +252,8 @@ pub fn bench_solve(
             AlphaInit::Ours,
         ),
     ];
-    let mut variant_cams: Vec<Vec<Vec<Se3>>> = vec![Vec::new(); variants.len()];
-    let mut variant_joints: Vec<Vec<PeopleJoints>> = vec![Vec::new(); variants.len()];
+    let mut variant_rows: Vec<Vec<Scored>> = vec![Vec::new(); variants.len()];
+    let mut failures: Vec<String> = Vec::new();
     let (mut fast_cams, mut fast_joints) = (Vec::new(), Vec::new());
     let (mut reference_cams, mut reference_joints) = (Vec::new(), Vec::new());
     let mut warm_ms: Vec<f64> = Vec::new();
@@ -269,11 +273,16 @@ pub fn bench_solve(
         let sim = Simulation::new(config, body, seed)?;
         let frame = sim.frame(0)?;
         let t = Instant::now();
-        let solution = solve_cold_with_options(body, &frame.frame, &ColdOptions::default())?;
+        let solution = match solve_cold_with_options(body, &frame.frame, &ColdOptions::default()) {
+            Ok(s) => s,
+            Err(e) => {
+                failures.push(format!("seed {seed}, HSfM (fast): {e}"));
+                continue;
+            }
+        };
         let fast_s = t.elapsed().as_secs_f64();
-        times.push(fast_s);
         let t = Instant::now();
-        let reference = solve_cold_with_options(
+        let reference = match solve_cold_with_options(
             body,
             &frame.frame,
             &ColdOptions {
@@ -281,7 +290,14 @@ pub fn bench_solve(
                 reference_iterations: options.reference_iterations,
                 ..ColdOptions::default()
             },
-        )?;
+        ) {
+            Ok(s) => s,
+            Err(e) => {
+                failures.push(format!("seed {seed}, HSfM (reference): {e}"));
+                continue;
+            }
+        };
+        times.push(fast_s);
         let reference_s = t.elapsed().as_secs_f64();
         reference_times.push(reference_s);
         reference_iterations.push(reference.iterations);
@@ -335,8 +351,13 @@ pub fn bench_solve(
         push(&solution, &mut fast_cams, &mut fast_joints)?;
         push(&reference, &mut reference_cams, &mut reference_joints)?;
         // The ablations on the same timestamp.
-        for (k, &(_, mode, ablation, alpha_init)) in variants.iter().enumerate() {
-            let ab = solve_cold_with_options(
+        let truth_of = |ids: &[u32]| -> PeopleJoints {
+            ids.iter()
+                .filter_map(|id| frame.truth.person(*id).map(|p| p.coco17()))
+                .collect()
+        };
+        for (k, &(name, mode, ablation, alpha_init)) in variants.iter().enumerate() {
+            let ab = match solve_cold_with_options(
                 body,
                 &frame.frame,
                 &ColdOptions {
@@ -345,14 +366,31 @@ pub fn bench_solve(
                     alpha_init,
                     reference_iterations: options.reference_iterations,
                 },
-            )?;
-            push(&ab, &mut variant_cams[k], &mut variant_joints[k])?;
+            ) {
+                Ok(s) => s,
+                Err(e) => {
+                    failures.push(format!("seed {seed}, {name}: {e}"));
+                    continue;
+                }
+            };
+            variant_rows[k].push(Scored {
+                cams: ab.camera_from_world(),
+                joints: coco17_joints(body, &ab.bodies)?,
+                truth_cams: frame.truth.camera_from_world.clone(),
+                truth_joints: truth_of(&ab.person_ids),
+            });
         }
         // The number of humans and of cameras.
         let people = frame.truth.people.len();
         for subset in subsets(frame.frame.cameras.len(), people) {
             let sub = subset_frame(&frame.frame, subset.cameras, subset.humans);
-            let solved = solve_cold_with_options(body, &sub, &ColdOptions::default())?;
+            let solved = match solve_cold_with_options(body, &sub, &ColdOptions::default()) {
+                Ok(s) => s,
+                Err(e) => {
+                    failures.push(format!("seed {seed}, {}: {e}", subset.name));
+                    continue;
+                }
+            };
             let scored = Scored {
                 cams: solved.camera_from_world(),
                 joints: coco17_joints(body, &solved.bodies)?,
@@ -399,7 +437,7 @@ pub fn bench_solve(
     for (k, (name, ..)) in variants.iter().enumerate() {
         rows.push(MethodRow {
             method: (*name).into(),
-            metrics: report(&variant_cams[k], &variant_joints[k])?,
+            metrics: evaluate(&variant_rows[k])?,
         });
     }
     for (subset, timestamps) in &subset_rows {
@@ -458,6 +496,7 @@ pub fn bench_solve(
         warm_ms_p95: percentile(&warm_ms, 0.95),
         warm_w_mpjpe_m,
         peak_memory_mib: peak_memory_mib(),
+        failures,
     })
 }
 
@@ -547,6 +586,16 @@ impl fmt::Display for SolveBenchReport {
         )?;
         if let Some(m) = self.peak_memory_mib {
             writeln!(f, "  peak memory: {m:.0} MiB")?;
+        }
+        if !self.failures.is_empty() {
+            writeln!(
+                f,
+                "  failed solves ({}; left out of their rows):",
+                self.failures.len()
+            )?;
+            for failure in &self.failures {
+                writeln!(f, "    {failure}")?;
+            }
         }
         Ok(())
     }
