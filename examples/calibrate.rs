@@ -1,6 +1,6 @@
 //! Scene-only vs HSfM ablations under pointmap pose errors of several sizes (rig4, fast mode):
 //! how realistic the simulator's DUSt3R errors must be for the paper's trends to show.
-//! `cargo run --release --example calibrate -- ROT_DEG TRANS_SHARE WARP SEEDS`
+//! `cargo run --release --example calibrate -- ROT_DEG TRANS_SHARE WARP SEEDS [JOINT_BIAS_M]`
 use hsfm::body::{BodyModel, COCO17_COUNT};
 use hsfm::geometry::Se3;
 use hsfm::metrics::{EvalFrame, MetricsConfig, MetricsReport};
@@ -14,6 +14,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .filter_map(|a| a.parse().ok())
         .collect();
     let (rot, trans, warp, seeds) = (args[0], args[1], args[2], args[3] as u64);
+    let joint_bias = args.get(4).copied().unwrap_or(0.0);
     let body = BodyModel::open_body()?;
     let coco: Vec<usize> = (0..COCO17_COUNT).collect();
     let names = ["init", "M1", "M2", "full"];
@@ -29,6 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         config.pointmap_noise.pose_rotation_sigma_deg = rot;
         config.pointmap_noise.pose_translation_sigma = trans;
         config.pointmap_noise.warp_amplitude = warp;
+        config.keypoint_noise.joint_bias_m = joint_bias;
         config.images = false;
         config.seconds = 0.1;
         let sim = Simulation::new(config, &body, seed)?;

@@ -127,6 +127,10 @@ pub struct KeypointNoise {
     pub occlusion_margin_m: f64,
     /// σ of the bounding-box corners as a share of the box size.
     pub bbox_jitter: f64,
+    /// σ per axis, metres, of each keypoint's fixed offset from the body model's joint (a
+    /// detector's own joint definitions; 0 = the model's joints, the default).
+    #[serde(default)]
+    pub joint_bias_m: f64,
     /// A person is detected in a view when at least this many of the 17 body keypoints are
     /// visible.
     pub min_visible_body_keypoints: usize,
@@ -220,6 +224,7 @@ impl Default for KeypointNoise {
             self_occlusion_margin_m: 0.15,
             occlusion_margin_m: 0.05,
             bbox_jitter: 0.02,
+            joint_bias_m: 0.0,
             min_visible_body_keypoints: 3,
             occlusion_downsample: 4,
         }

@@ -423,6 +423,18 @@ impl<'m> Simulation<'m> {
         };
         let mut people = Vec::new();
         let mut truths = Vec::with_capacity(posed.len());
+        let biased: Vec<PosedPerson>;
+        let posed = if self.config.keypoint_noise.joint_bias_m > 0.0 {
+            biased = posed
+                .iter()
+                .map(|p| {
+                    observe::with_joint_bias(p, self.seed, self.config.keypoint_noise.joint_bias_m)
+                })
+                .collect();
+            &biased[..]
+        } else {
+            posed
+        };
         for (h, person) in posed.iter().enumerate() {
             let mut rng = stream(self.seed, &[STREAM_KEYPOINTS, k as u64, c as u64, h as u64]);
             let projected = renders.2.get(h).copied().flatten();

@@ -75,6 +75,26 @@ pub(crate) struct ViewContext<'a> {
     pub occlusion_camera: PinholeCamera,
 }
 
+/// The person as a detector with its own joint definitions sees them: every keypoint moved by
+/// a fixed offset in the body's frame (per person and keypoint, N(0, σ²) per axis, the same at
+/// every timestamp and in every view), as COCO's hips and shoulders sit centimetres away from
+/// SMPL-X's. The mesh and the ground truth are not moved.
+pub(crate) fn with_joint_bias(person: &PosedPerson, seed: u64, sigma_m: f64) -> PosedPerson {
+    let rotation = crate::geometry::So3::exp(&person.params.pose[0]);
+    let mut rng = super::random::stream(
+        seed,
+        &[
+            super::random::STREAM_JOINT_BIAS,
+            u64::from(person.person_id),
+        ],
+    );
+    let mut biased = person.clone();
+    for x in biased.keypoints.iter_mut() {
+        *x += rotation.act(&(sigma_m * super::random::normal3(&mut rng)));
+    }
+    biased
+}
+
 /// The exact projection and visibility of every keypoint of person `h` in a view.
 pub(crate) fn keypoint_truth(
     ctx: &ViewContext,

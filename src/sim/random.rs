@@ -16,6 +16,7 @@ pub(crate) const STREAM_PEOPLE: u64 = 3;
 pub(crate) const STREAM_KEYPOINTS: u64 = 10;
 pub(crate) const STREAM_BODY_INIT: u64 = 11;
 pub(crate) const STREAM_POINTMAPS: u64 = 12;
+pub(crate) const STREAM_JOINT_BIAS: u64 = 13;
 
 /// SplitMix64's finaliser: a bijective mix of 64 bits.
 pub(crate) fn mix(mut z: u64) -> u64 {

@@ -141,6 +141,84 @@ fn noise_free_keypoints_project_onto_the_body() {
     assert!(detections >= 8, "{detections} detections");
 }
 
+/// With a joint-definition bias and no other noise, every keypoint lands where its own fixed
+/// body-frame offset projects: the same offset at two timestamps, a different one per person,
+/// of the configured size.
+#[test]
+fn joint_bias_is_a_fixed_body_frame_offset_per_person_and_keypoint() {
+    let mut config = short("rig4", 0.0);
+    config.keypoint_noise.joint_bias_m = 0.05;
+    let sim = Simulation::new(config, body(), 5).unwrap();
+    let mut offsets: std::collections::BTreeMap<u32, Vec<Vec<Vector3<f64>>>> = Default::default();
+    for k in [0, 7] {
+        let f = sim.frame(k).unwrap();
+        for person in &f.truth.people {
+            // Each person's offsets in its body frame, as the simulator draws them.
+            let biased = observe::with_joint_bias(
+                &crate::sim::people::PosedPerson {
+                    person_id: person.person_id,
+                    params: person.params.clone(),
+                    joints: Vec::new(),
+                    vertices: Vec::new(),
+                    keypoints: person.keypoints.clone(),
+                    keypoint_available: vec![true; person.keypoints.len()],
+                    jumping: false,
+                    lowest_vertex_y: 0.0,
+                },
+                5,
+                0.05,
+            );
+            let rotation = crate::geometry::So3::exp(&person.params.pose[0]).inverse();
+            offsets.entry(person.person_id).or_default().push(
+                biased
+                    .keypoints
+                    .iter()
+                    .zip(&person.keypoints)
+                    .map(|(b, x)| rotation.act(&(b - x)))
+                    .collect(),
+            );
+        }
+        // The observed keypoints are the biased ones, projected.
+        for (c, obs) in f.frame.cameras.iter().enumerate() {
+            let cam = &sim.cameras()[c];
+            for det in &obs.people {
+                let person = f.truth.person(det.person_id).unwrap();
+                let body_offsets = offsets[&det.person_id].last().unwrap();
+                let to_world = crate::geometry::So3::exp(&person.params.pose[0]);
+                for (i, kp) in det.keypoints.iter().enumerate() {
+                    if kp[2] <= 0.0 {
+                        continue;
+                    }
+                    let x = person.keypoints[i] + to_world.act(&body_offsets[i]);
+                    let px = cam
+                        .intrinsics
+                        .project(&f.truth.camera_from_world[c], &x)
+                        .unwrap();
+                    let obs_px = Vector2::new(f64::from(kp[0]), f64::from(kp[1]));
+                    assert!((px - obs_px).norm() < 1e-3, "{px:?} vs {obs_px:?}");
+                }
+            }
+        }
+    }
+    let all: Vec<f64> = offsets
+        .values()
+        .flat_map(|frames| {
+            assert!(frames[0]
+                .iter()
+                .zip(&frames[1])
+                .all(|(a, b)| (a - b).norm() < 1e-9));
+            frames[0]
+                .iter()
+                .flat_map(|o| [o.x, o.y, o.z])
+                .collect::<Vec<_>>()
+        })
+        .collect();
+    let rms = (all.iter().map(|v| v * v).sum::<f64>() / all.len() as f64).sqrt();
+    assert!((rms - 0.05).abs() < 0.005, "rms offset {rms}");
+    let firsts: Vec<&Vector3<f64>> = offsets.values().map(|f| &f[0][0]).collect();
+    assert!(firsts.windows(2).all(|w| (w[0] - w[1]).norm() > 1e-6));
+}
+
 /// One person at the origin facing +z, one camera 4 m in front; optionally a wall-sized box
 /// between them or a second person in front.
 fn line_up(blocker: Option<SceneBox>, second_person: bool) -> FrameTruth {
