@@ -435,11 +435,12 @@ pub fn solve_joint_stage(
             .collect();
         let (mut views, mut pairs) = params_of(state);
         if options.places.is_on() {
-            let (_, blocks) = moments_pass(problem, state, &world);
+            // The moments pass also gives L_Places at this state: the majoriser's constant.
+            let (objective, blocks) = moments_pass(problem, state, &world);
             let places = PlacesMajoriser {
                 term: options.places,
                 scale: 1.0 / (2.0 * problem.area()),
-                constant: 0.5 * problem.objective(state),
+                constant: 0.5 * objective,
             };
             solve_block(
                 model, people, params, &mut views, &mut pairs, alpha, &blocks, &places, sum_s, pp,
