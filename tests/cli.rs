@@ -17,6 +17,23 @@ fn hsfm(args: &[&str]) -> Output {
         .expect("run the hsfm binary")
 }
 
+/// Runs `hsfm` with `args`, which must succeed and print one JSON object.
+fn hsfm_json(args: &[&str]) -> serde_json::Value {
+    let out = hsfm(args);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    serde_json::from_slice(&out.stdout).expect("one JSON object")
+}
+
+/// The solve kinds of a `bench sequence` report, in its `times` order.
+fn solve_kinds(report: &serde_json::Value) -> Vec<&str> {
+    report["times"]
+        .as_array()
+        .expect("times")
+        .iter()
+        .filter_map(|t| t["kind"].as_str())
+        .collect()
+}
+
 fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
@@ -152,9 +169,7 @@ fn usage_errors_exit_2() {
 
 #[test]
 fn bench_body_prints_one_json_object_with_units_in_keys() {
-    let out = hsfm(&["bench", "body", "--json", "--budget-ms", "5"]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let report: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
+    let report = hsfm_json(&["bench", "body", "--json", "--budget-ms", "5"]);
     let models = report["models"].as_array().expect("models");
     assert_eq!(models.len(), 2);
     assert_eq!(models[0]["model"], "open_body");
@@ -172,7 +187,7 @@ fn bench_body_prints_one_json_object_with_units_in_keys() {
 
 #[test]
 fn bench_sequence_compares_warm_and_cold_solves_of_one_sequence() {
-    let out = hsfm(&[
+    let r = hsfm_json(&[
         "bench",
         "sequence",
         "--preset",
@@ -183,18 +198,11 @@ fn bench_sequence_compares_warm_and_cold_solves_of_one_sequence() {
         "6",
         "--json",
     ]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     assert_eq!(r["frames"], 12);
     assert_eq!(r["cold_every"], 6);
     assert_eq!(r["sampled_timestamps"], 2, "{r:#}");
     assert_eq!(r["identity_swaps"], 0, "{r:#}");
-    let kinds: Vec<&str> = r["times"]
-        .as_array()
-        .expect("times")
-        .iter()
-        .filter_map(|t| t["kind"].as_str())
-        .collect();
+    let kinds = solve_kinds(&r);
     assert_eq!(kinds, ["cold", "keypoints-only"], "{r:#}");
     for table in ["warm_all", "warm_sampled", "cold_sampled"] {
         let w = r[table]["w_mpjpe_m"].as_f64().expect("W-MPJPE");
@@ -214,7 +222,7 @@ fn bench_sequence_compares_warm_and_cold_solves_of_one_sequence() {
 /// another view, so the "1 human" ablation has no world initialisation.
 #[test]
 fn bench_solve_reports_a_failed_ablation_and_goes_on() {
-    let out = hsfm(&[
+    let r = hsfm_json(&[
         "bench",
         "solve",
         "--preset",
@@ -225,8 +233,6 @@ fn bench_solve_reports_a_failed_ablation_and_goes_on() {
         "1",
         "--json",
     ]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     assert_eq!(r["seeds"], 1, "{r:#}");
     let failures: Vec<&str> = r["failures"]
         .as_array()
@@ -252,7 +258,7 @@ fn bench_solve_reports_a_failed_ablation_and_goes_on() {
 /// refused by name.
 #[test]
 fn bench_sequence_takes_the_pointmap_period() {
-    let out = hsfm(&[
+    let r = hsfm_json(&[
         "bench",
         "sequence",
         "--preset",
@@ -265,15 +271,8 @@ fn bench_sequence_takes_the_pointmap_period() {
         "0.3",
         "--json",
     ]);
-    assert!(out.status.success(), "{}", text(&out.stderr));
-    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     assert_eq!(r["pointmap_every_s"], 0.3, "{r:#}");
-    let kinds: Vec<&str> = r["times"]
-        .as_array()
-        .expect("times")
-        .iter()
-        .filter_map(|t| t["kind"].as_str())
-        .collect();
+    let kinds = solve_kinds(&r);
     assert!(kinds.contains(&"full (warm joint)"), "{kinds:?}");
     let bad = hsfm(&["bench", "sequence", "--pointmaps-every", "0"]);
     assert!(!bad.status.success());

@@ -397,11 +397,7 @@ pub fn bench_solve(
                 truth_cams: frame.truth.camera_from_world
                     [..subset.cameras.min(frame.truth.camera_from_world.len())]
                     .to_vec(),
-                truth_joints: solved
-                    .person_ids
-                    .iter()
-                    .filter_map(|id| frame.truth.person(*id).map(|p| p.coco17()))
-                    .collect(),
+                truth_joints: truth_of(&solved.person_ids),
             };
             match subset_rows.iter_mut().find(|(s, _)| *s == subset) {
                 Some((_, timestamps)) => timestamps.push(scored),
@@ -409,13 +405,7 @@ pub fn bench_solve(
             }
         }
         truth_cams.push(frame.truth.camera_from_world.clone());
-        truth_joints.push(
-            solution
-                .person_ids
-                .iter()
-                .filter_map(|id| frame.truth.person(*id).map(|p| p.coco17()))
-                .collect(),
-        );
+        truth_joints.push(truth_of(&solution.person_ids));
     }
     let report = |cams: &[Vec<Se3>],
                   joints: &[Vec<Vec<Vector3<f64>>>]|
