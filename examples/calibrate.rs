@@ -1,11 +1,14 @@
 //! Scene-only vs HSfM ablations under pointmap pose errors of several sizes (rig4, fast mode):
 //! how realistic the simulator's DUSt3R errors must be for the paper's trends to show.
-//! `cargo run --release --example calibrate -- ROT_DEG TRANS_SHARE WARP SEEDS [JOINT_BIAS_M]`
+//! `cargo run --release --example calibrate -- ROT_DEG TRANS_SHARE WARP SEEDS [JOINT_BIAS_M [REF]]`
+//! (REF = 1 adds the reference mode, the release's schedule). Pointmaps are 256×144 unless
+//! `HSFM_CALIBRATE_FULL` is set (the preset's 512×288).
 use hsfm::body::{BodyModel, COCO17_COUNT};
 use hsfm::geometry::Se3;
 use hsfm::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use hsfm::sim::{PointmapSize, SimConfig, Simulation};
 use hsfm::solver::cold::{solve_cold_with_options, Ablation, ColdOptions};
+use hsfm::solver::SolverMode;
 use nalgebra::Vector3;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -15,18 +18,22 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect();
     let (rot, trans, warp, seeds) = (args[0], args[1], args[2], args[3] as u64);
     let joint_bias = args.get(4).copied().unwrap_or(0.0);
+    let with_reference = args.get(5).is_some_and(|r| *r > 0.0);
     let body = BodyModel::open_body()?;
     let coco: Vec<usize> = (0..COCO17_COUNT).collect();
-    let names = ["init", "M1", "M2", "full"];
-    let mut cams: Vec<Vec<Vec<Se3>>> = vec![Vec::new(); 4];
-    let mut joints: Vec<Vec<Vec<Vec<Vector3<f64>>>>> = vec![Vec::new(); 4];
+    let names = ["init", "M1", "M2", "full", "ref"];
+    let methods = if with_reference { 5 } else { 4 };
+    let mut cams: Vec<Vec<Vec<Se3>>> = vec![Vec::new(); 5];
+    let mut joints: Vec<Vec<Vec<Vec<Vector3<f64>>>>> = vec![Vec::new(); 5];
     let (mut tc, mut tj) = (Vec::new(), Vec::new());
     for seed in 0..seeds {
         let mut config = SimConfig::preset("rig4")?;
-        config.pointmap_size = PointmapSize::Fixed {
-            width: 256,
-            height: 144,
-        };
+        if std::env::var("HSFM_CALIBRATE_FULL").is_err() {
+            config.pointmap_size = PointmapSize::Fixed {
+                width: 256,
+                height: 144,
+            };
+        }
         config.pointmap_noise.pose_rotation_sigma_deg = rot;
         config.pointmap_noise.pose_translation_sigma = trans;
         config.pointmap_noise.warp_amplitude = warp;
@@ -47,16 +54,21 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             );
             Ok(())
         };
-        for (k, ab) in [
-            (1, Ablation::Detached),
-            (2, Ablation::NoPlaces),
-            (3, Ablation::Full),
+        for (k, ab, mode) in [
+            (1, Ablation::Detached, SolverMode::Fast),
+            (2, Ablation::NoPlaces, SolverMode::Fast),
+            (3, Ablation::Full, SolverMode::Fast),
+            (4, Ablation::Full, SolverMode::Reference),
         ] {
+            if k >= methods {
+                continue;
+            }
             let s = solve_cold_with_options(
                 &body,
                 &f.frame,
                 &ColdOptions {
                     ablation: ab,
+                    mode,
                     ..ColdOptions::default()
                 },
             )?;
@@ -84,7 +96,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         "{:<6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
         "", "W-MPJPE", "PA", "TE", "s-TE", "AE", "RRA@10"
     );
-    for k in 0..4 {
+    for k in 0..methods {
         let frames: Vec<EvalFrame> = (0..tc.len())
             .map(|i| EvalFrame {
                 pred_camera_from_world: &cams[k][i],

@@ -1,5 +1,6 @@
 //! Times the fast cold solve of `rig4` timestamps (for `perf record`):
-//! `cargo run --release --example cold_profile -- SEEDS`.
+//! `cargo run --release --example cold_profile -- SEEDS` (with `COLD_ONLY` set, the
+//! full-resolution scene alignment is not timed on its own first).
 use std::time::Instant;
 
 use hsfm::body::BodyModel;
@@ -21,18 +22,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let sim = Simulation::new(config, &body, seed)?;
         let frame = sim.frame(0)?.frame;
         let ids: Vec<String> = frame.cameras.iter().map(|c| c.camera_id.clone()).collect();
-        let t = Instant::now();
-        let problem = SceneProblem::new(&ids, &frame.pointmaps)?;
-        let init = init_mst(&problem)?;
-        let t_init = t.elapsed().as_secs_f64();
-        let (_, report) = align_fast(&problem, &init, &FastOptions::default())?;
-        println!(
+        if std::env::var("COLD_ONLY").is_err() {
+            let t = Instant::now();
+            let problem = SceneProblem::new(&ids, &frame.pointmaps)?;
+            let init = init_mst(&problem)?;
+            let t_init = t.elapsed().as_secs_f64();
+            let (_, report) = align_fast(&problem, &init, &FastOptions::default())?;
+            println!(
             "  scene alignment: problem + MST {:.3} s, alignment {:.3} s ({} coarse + {} full sweeps)",
             t_init,
             t.elapsed().as_secs_f64() - t_init,
             report.coarse_sweeps,
             report.sweeps
         );
+        }
         let t = Instant::now();
         let cold = solve_cold(&body, &frame)?;
         println!(

@@ -65,8 +65,8 @@ type SideMap<'a> = (&'a [[f32; 3]], &'a [f32], Matrix3<f64>, Vector3<f64>);
 /// Pixels per task of the depth pass.
 const DEPTH_CHUNK: usize = 2048;
 /// Safeguarded Newton iterations per pixel and sweep, at most.
-const DEPTH_ITERATIONS: usize = 20;
-const DEPTH_TOLERANCE: f64 = 1e-9;
+pub(crate) const DEPTH_ITERATIONS: usize = 20;
+pub(crate) const DEPTH_TOLERANCE: f64 = 1e-9;
 
 /// One pass over every residual: the objective, and each pair side's IRLS moments.
 pub(crate) fn moments_pass(
@@ -140,6 +140,19 @@ pub(crate) fn depth_pass_with(
     max_iterations: usize,
     tolerance: f64,
 ) -> Vec<f64> {
+    depth_pass_and_cost(problem, state, v, max_iterations, tolerance).0
+}
+
+/// [`depth_pass_with`], and view v's share of L_Places · A at the new depths: Σ over its pair
+/// sides and pixels of w ‖S_v − σ_e P_e X‖, which the solve has at hand. Summed per chunk in
+/// chunk order, so the same bits on any thread count.
+pub(crate) fn depth_pass_and_cost(
+    problem: &SceneProblem,
+    state: &SceneState,
+    v: usize,
+    max_iterations: usize,
+    tolerance: f64,
+) -> (Vec<f64>, f64) {
     let sides: Vec<(usize, usize)> = problem
         .pairs
         .iter()
@@ -171,10 +184,12 @@ pub(crate) fn depth_pass_with(
     let depth0 = &state.depth[v];
     let mut out = vec![0.0; depth0.len()];
     // Chunks of pixels share one scratch list of (t, h², w), so no pixel allocates or clears.
-    out.par_chunks_mut(DEPTH_CHUNK)
+    let costs: Vec<f64> = out
+        .par_chunks_mut(DEPTH_CHUNK)
         .enumerate()
-        .for_each(|(c, chunk)| {
+        .map(|(c, chunk)| {
             let mut targets: Vec<(f64, f64, f64)> = Vec::with_capacity(maps.len());
+            let mut cost = 0.0;
             for (k, slot) in chunk.iter_mut().enumerate() {
                 let px = c * DEPTH_CHUNK + k;
                 let d0 = depth0[px];
@@ -194,26 +209,39 @@ pub(crate) fn depth_pass_with(
                 *slot = if targets.is_empty() {
                     d0
                 } else {
-                    solve_depth(&targets, uu, d0, max_iterations, tolerance)
+                    let (d, f) = solve_depth(&targets, uu, d0, max_iterations, tolerance);
+                    cost += f;
+                    d
                 };
             }
-        });
-    out
+            cost
+        })
+        .collect();
+    (out, costs.iter().sum())
 }
 
-/// Minimises f(d) = Σ w √(uu (d − t)² + h²) over d from `d0`.
+/// Σ w √(uu (d − t)² + h²): a pixel's distances to its targets along the ray at depth d.
+fn depth_cost(targets: &[(f64, f64, f64)], uu: f64, d: f64) -> f64 {
+    targets
+        .iter()
+        .map(|&(t, h2, w)| w * (uu * (d - t) * (d - t) + h2).sqrt())
+        .sum()
+}
+
+/// Minimises f(d) = Σ w √(uu (d − t)² + h²) over d from `d0`; returns the last evaluated
+/// point that lowered f (within the tolerance of the minimum when the steps converged) and
+/// f there.
 fn solve_depth(
     targets: &[(f64, f64, f64)],
     uu: f64,
     d0: f64,
     max_iterations: usize,
     tolerance: f64,
-) -> f64 {
+) -> (f64, f64) {
     // Newton steps, checked at the next iterate (where f comes with the derivatives): one
     // that raised f is undone for the Weiszfeld step from the point before, which never does.
     let mut d = d0;
     let mut best = (f64::INFINITY, d0, d0); // (f, d, Weiszfeld step from d)
-    let mut converged = false;
     for _ in 0..max_iterations {
         let (mut f, mut g, mut hess, mut num, mut den) = (0.0, 0.0, 0.0, 0.0, 0.0);
         for &(t, h2, w) in targets {
@@ -240,14 +268,17 @@ fn solve_depth(
         let step = (next - d).abs();
         d = next;
         if step <= tolerance * d.abs() {
-            converged = true;
             break;
         }
     }
-    if !converged {
-        d = best.1;
+    // The point itself, not the step that would follow it: its f is known.
+    let (f, d) = (best.0, best.1);
+    let floor = 1e-6 * d0;
+    if d >= floor && f.is_finite() {
+        (d, f)
+    } else {
+        (floor.max(d), depth_cost(targets, uu, floor.max(d)))
     }
-    d.max(1e-6 * d0)
 }
 
 /// Sweeps on one grid until a sweep gains less than the tolerance; returns the objective
@@ -488,13 +519,37 @@ mod brute_force {
             .map(f)
             .fold(f64::MAX, f64::min);
         for d0 in [0.01, 0.5, 1.9, 2.05, 4.0, 40.0] {
-            let d = solve_depth(&targets, uu, d0, DEPTH_ITERATIONS, DEPTH_TOLERANCE);
+            let (d, _) = solve_depth(&targets, uu, d0, DEPTH_ITERATIONS, DEPTH_TOLERANCE);
             assert!(
                 f(d) <= best + 1e-9,
                 "start {d0}: f({d}) = {} vs {best}",
                 f(d)
             );
         }
+    }
+
+    /// The depth pass's cost is L_Places at its new depths: summed over the views and divided
+    /// by A it is the full objective pass's value (and it is 0 nowhere it should not be).
+    #[test]
+    fn depth_pass_cost_is_the_objective_at_the_new_depths() {
+        let (problem, _) = exact_problem(3, 20, 12, 23, 0.05);
+        let mut state = init_mst(&problem).unwrap();
+        let mut total = 0.0;
+        let mut depths = Vec::new();
+        for v in 0..problem.num_cameras() {
+            let (d, cost) = depth_pass_and_cost(&problem, &state, v, 3, 1e-4);
+            assert!(cost > 0.0, "view {v}");
+            total += cost;
+            depths.push(d);
+        }
+        state.depth = depths;
+        let objective = problem.objective(&state);
+        let from_pass = total / problem.area();
+        assert!(
+            // The pass measures each distance as √(|u|²(d − t)² + h²): rounding at 1e-11.
+            (from_pass - objective).abs() <= 1e-9 * objective,
+            "{from_pass} vs {objective}"
+        );
     }
 
     /// The pose block's solution is a minimum of its surrogate: no single-parameter nudge of

@@ -307,6 +307,9 @@ pub fn fit_bodies(
     } else {
         0.0
     };
+    if !options.fit_alpha {
+        return fit_bodies_separately(model, people, params, cameras, *alpha, options, prior_scale);
+    }
     let mut cost = human_objective(model, people, params, cameras, *alpha, options)?;
     let initial_cost = cost;
     let mut lambda = 1e-4;
@@ -396,6 +399,101 @@ pub fn fit_bodies(
     })
 }
 
+/// One person's share of [`human_objective`]: weight · (L_h + SHAPE_PRIOR · Σ_{β of h} β² / N),
+/// with N the betas of everyone (`prior_scale` = weight · SHAPE_PRIOR / N).
+fn person_objective(
+    model: &BodyModel,
+    person: &PersonViews,
+    params: &BodyParams,
+    cameras: &[MetricCamera],
+    alpha: f64,
+    options: &BodyFitOptions,
+    prior_scale: f64,
+) -> Result<f64, SolverError> {
+    let indices = stage_keypoints(options.all_keypoints);
+    let data = person_loss(
+        person,
+        &model.keypoints(params, &indices)?,
+        cameras,
+        alpha,
+        indices.len(),
+    );
+    let prior: f64 = params.betas.iter().map(|b| b * b).sum();
+    Ok(options.weight * data + prior_scale * prior)
+}
+
+/// [`fit_bodies`] with α held: the problem separates into one per person, each solved by its
+/// own Levenberg–Marquardt loop (its own damping; a rejected step re-solves that person
+/// alone), people in parallel. The costs are summed in person order: the same bits on any
+/// thread count.
+fn fit_bodies_separately(
+    model: &BodyModel,
+    people: &[PersonViews],
+    params: &mut [BodyParams],
+    cameras: &[MetricCamera],
+    alpha: f64,
+    options: &BodyFitOptions,
+    prior_scale: f64,
+) -> Result<BodyFitReport, SolverError> {
+    let fits = people
+        .par_iter()
+        .zip(params.par_iter_mut())
+        .map(|(person, p)| {
+            let cost_of = |q: &BodyParams| {
+                person_objective(model, person, q, cameras, alpha, options, prior_scale)
+            };
+            let mut cost = cost_of(p)?;
+            let initial = cost;
+            let mut lambda = 1e-4;
+            let mut iterations = 0;
+            for _ in 0..options.max_iterations {
+                let sys = person_system(
+                    model,
+                    person,
+                    p,
+                    cameras,
+                    alpha,
+                    options,
+                    prior_scale,
+                    false,
+                )?;
+                let mut improved = false;
+                for _ in 0..10 {
+                    let mut hd = sys.h.clone();
+                    for k in 0..hd.nrows() {
+                        hd[(k, k)] += lambda * sys.h[(k, k)].max(1e-9);
+                    }
+                    let Some(chol) = PersonCholesky::new(&hd) else {
+                        lambda *= 10.0;
+                        continue;
+                    };
+                    let candidate = apply(p, &options.params, &(-chol.solve(&sys.g)));
+                    let new_cost = cost_of(&candidate)?;
+                    if new_cost.is_finite() && new_cost < cost {
+                        let gain = cost - new_cost;
+                        *p = candidate;
+                        cost = new_cost;
+                        lambda = (lambda * 0.3).max(1e-12);
+                        improved = gain > options.relative_tolerance * cost;
+                        break;
+                    }
+                    lambda *= 10.0;
+                }
+                iterations += 1;
+                if !improved {
+                    break;
+                }
+            }
+            Ok((initial, cost, iterations))
+        })
+        .collect::<Result<Vec<_>, SolverError>>()?;
+    Ok(BodyFitReport {
+        iterations: fits.iter().map(|f| f.2).max().unwrap_or(0),
+        initial_cost: fits.iter().map(|f| f.0).sum(),
+        final_cost: fits.iter().map(|f| f.1).sum(),
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -403,6 +501,68 @@ mod tests {
     use crate::observation::PersonObservation;
     use crate::solver::humans::view_keypoints;
     use nalgebra::Vector2;
+
+    /// With α held the fit is one problem per person: a person's result does not depend on
+    /// where anybody else started, and the reported cost is the objective at the result.
+    #[test]
+    fn fits_with_alpha_held_separate_into_people() {
+        let model = BodyModel::open_body().unwrap();
+        let mut config = crate::sim::SimConfig::preset("rig4").unwrap();
+        config.seconds = 0.0;
+        config.images = false;
+        config.pointmap_size = crate::sim::PointmapSize::Fixed {
+            width: 64,
+            height: 36,
+        };
+        let frame = crate::sim::Simulation::new(config, &model, 2)
+            .unwrap()
+            .frame(0)
+            .unwrap()
+            .frame;
+        let solved = crate::solver::cold::solve_cold(&model, &frame).unwrap();
+        let people: Vec<PersonViews> = crate::solver::humans::people_views(
+            &frame.cameras,
+            &solved.crops,
+            solved.problem.width,
+            solved.problem.height,
+        )
+        .into_iter()
+        .filter(|p| solved.person_ids.contains(&p.person_id))
+        .collect();
+        assert!(people.len() >= 2);
+        let cameras = crate::solver::joint::cameras_of(&solved.problem, &solved.scene);
+        let options = BodyFitOptions {
+            params: BodyParamSet::ALL,
+            all_keypoints: true,
+            fit_alpha: false,
+            max_iterations: 3,
+            ..BodyFitOptions::default()
+        };
+        let fit = |nudge: f64| {
+            let mut bodies = solved.bodies.clone();
+            bodies[0].transl.x += 0.05;
+            bodies[1].transl.y += nudge;
+            bodies[1].pose[3].x += nudge;
+            let mut alpha = solved.alpha;
+            let report =
+                fit_bodies(&model, &people, &mut bodies, &cameras, &mut alpha, &options).unwrap();
+            assert_eq!(alpha, solved.alpha);
+            (bodies, report)
+        };
+        let (a, report) = fit(0.02);
+        // Far enough that person 1's first steps fail (a shared damping would slow person 0).
+        let (b, _) = fit(1.5);
+        assert_eq!(a[0], b[0], "person 0 moved with person 1's start");
+        assert_ne!(a[1], b[1]);
+        assert!(report.final_cost < report.initial_cost);
+        let measured =
+            human_objective(&model, &people, &a, &cameras, solved.alpha, &options).unwrap();
+        assert!(
+            (report.final_cost - measured).abs() <= 1e-12 * measured,
+            "{} vs {measured}",
+            report.final_cost
+        );
+    }
 
     /// The assembled gradient J^T r of every parameter (and α) against central differences of
     /// the objective (= ½ ∇ Σ r²).

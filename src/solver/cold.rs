@@ -10,7 +10,8 @@ use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
 use super::humans::{people_views, PersonViews};
 use super::init::{initialise_world_with, AlphaInit, WorldInit};
 use super::joint::{
-    cameras_of, joint_objective, solve_joint_stage, JointOptions, JointReport, PlacesTerm,
+    cameras_of, joint_objective, solve_joint_stage, solve_joint_stage_measured, JointOptions,
+    JointReport, PlacesTerm,
 };
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
@@ -267,6 +268,28 @@ pub(crate) fn cold_start(
     })
 }
 
+/// [`final_objective`] from L_Places (scene units, full resolution) already measured at this
+/// state, e.g. by the last depth pass.
+pub(crate) fn final_objective_with_places(
+    model: &BodyModel,
+    people: &[PersonViews],
+    bodies: &[BodyParams],
+    problem: &SceneProblem,
+    scene: &SceneState,
+    alpha: f64,
+    places: f64,
+) -> Result<f64, SolverError> {
+    Ok(places
+        + super::bodies::human_objective(
+            model,
+            people,
+            bodies,
+            &cameras_of(problem, scene),
+            alpha,
+            &stage(BodyParamSet::ALL, 5.0, true),
+        )?)
+}
+
 /// The objective both modes end on (stage 3's): 5 · L_Humans over all 133 keypoints +
 /// L_Places, at full resolution.
 #[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
@@ -316,6 +339,7 @@ fn solve_fast(
         &mut alpha,
         &stage(BodyParamSet::STAGE1, 5.0, false),
     )?;
+    let mut places_at_end = None;
     let (stage2, stage3) = match ablation {
         Ablation::Detached => {
             // Stages 2–3 on the bodies alone, cameras held where the scene put them.
@@ -342,18 +366,27 @@ fn solve_fast(
             };
             (report(&s2), report(&s3))
         }
-        Ablation::Full | Ablation::NoPlaces | Ablation::MetricPlaces => joint_stages(
-            model,
-            &people,
-            &mut bodies,
-            &problem,
-            &mut scene,
-            &mut alpha,
-            ablation.places(),
-            &JointSchedule::COLD,
-        )?,
+        Ablation::Full | Ablation::NoPlaces | Ablation::MetricPlaces => {
+            let (s2, s3, places) = joint_stages(
+                model,
+                &people,
+                &mut bodies,
+                &problem,
+                &mut scene,
+                &mut alpha,
+                ablation.places(),
+                &JointSchedule::COLD,
+            )?;
+            places_at_end = Some(places);
+            (s2, s3)
+        }
     };
-    let final_objective = final_objective(model, &people, &bodies, &problem, &scene, alpha)?;
+    let final_objective = match places_at_end {
+        Some(places) => {
+            final_objective_with_places(model, &people, &bodies, &problem, &scene, alpha, places)?
+        }
+        None => final_objective(model, &people, &bodies, &problem, &scene, alpha)?,
+    };
     Ok(ColdSolution {
         mode: SolverMode::Fast,
         iterations: stage1.iterations + stage2.sweeps + stage3.sweeps,
@@ -397,7 +430,8 @@ pub(crate) struct JointSchedule {
 }
 
 impl JointSchedule {
-    /// A cold solve's. Three coarse sweeps of ten LM iterations reach the metrics of ten
+    /// A cold solve's. Its full-resolution depth pass needs only to start the last sweep,
+    /// which solves the depths again to 1e-9. Three coarse sweeps of ten LM iterations reach the metrics of ten
     /// sweeps of twenty (rig4 at DUSt3R-level pair errors, seeds 0–3: W-MPJPE 0.121 vs
     /// 0.148 m, s-TE 0.130 vs 0.165 m; `examples/calibrate`) in 37 % of the time: past that
     /// the solve mostly trades the keypoints against the pairs' systematic errors.
@@ -406,8 +440,8 @@ impl JointSchedule {
         coarse_sweeps: 3,
         lm_iterations: 10,
         full_resolution_sweep: true,
-        depth_iterations: 20,
-        depth_tolerance: 1e-9,
+        depth_iterations: 4,
+        depth_tolerance: 1e-4,
     };
 }
 
@@ -424,7 +458,7 @@ pub(crate) fn joint_stages(
     alpha: &mut f64,
     places: PlacesTerm,
     schedule: &JointSchedule,
-) -> Result<(JointReport, JointReport), SolverError> {
+) -> Result<(JointReport, JointReport, f64), SolverError> {
     let joint = |bodies: BodyFitOptions| JointOptions {
         bodies,
         max_sweeps: schedule.coarse_sweeps,
@@ -484,9 +518,9 @@ pub(crate) fn joint_stages(
     for (d, s) in scene.depth.iter_mut().zip(&depth_scale) {
         d.iter_mut().for_each(|x| *x *= s);
     }
-    scene.depth = (0..problem.num_cameras())
+    let (depth, cost): (Vec<Vec<f64>>, Vec<f64>) = (0..problem.num_cameras())
         .map(|v| {
-            crate::scene::fast::depth_pass_with(
+            crate::scene::fast::depth_pass_and_cost(
                 problem,
                 scene,
                 v,
@@ -494,9 +528,11 @@ pub(crate) fn joint_stages(
                 schedule.depth_tolerance,
             )
         })
-        .collect();
+        .unzip();
+    scene.depth = depth;
+    let mut places_at_end = cost.iter().sum::<f64>() / problem.area();
     if schedule.full_resolution_sweep {
-        let last = solve_joint_stage(
+        let (last, places) = solve_joint_stage_measured(
             model,
             people,
             bodies,
@@ -508,10 +544,15 @@ pub(crate) fn joint_stages(
                 ..joint(stage(BodyParamSet::ALL, 5.0, true))
             },
         )?;
+        // Without L_Places the sweep moved the cameras under the old depths: measure again.
+        places_at_end = match places {
+            Some(p) => p,
+            None => problem.objective(scene),
+        };
         stage3.sweeps += last.sweeps;
         stage3.objective_history.extend(last.objective_history);
     }
-    Ok((stage2, stage3))
+    Ok((stage2, stage3, places_at_end))
 }
 
 #[cfg(test)]
@@ -530,6 +571,34 @@ mod tests {
             .unwrap()
             .frame(0)
             .unwrap()
+    }
+
+    /// The objective a fast solve reports, taken from its last depth pass (or measured again
+    /// after a sweep without L_Places), is the one a full pass measures at its state.
+    #[test]
+    fn reported_final_objective_is_the_state_s_objective() {
+        let body = BodyModel::open_body().unwrap();
+        let f = rig4_timestamp(&body, 64, 36, 4);
+        for ablation in [Ablation::Full, Ablation::NoPlaces] {
+            let s = solve_cold_with(&body, &f.frame, ablation).unwrap();
+            let people: Vec<PersonViews> = people_views(
+                &f.frame.cameras,
+                &s.crops,
+                s.problem.width,
+                s.problem.height,
+            )
+            .into_iter()
+            .filter(|p| s.person_ids.contains(&p.person_id))
+            .collect();
+            assert_eq!(people.len(), s.person_ids.len());
+            let measured =
+                final_objective(&body, &people, &s.bodies, &s.problem, &s.scene, s.alpha).unwrap();
+            assert!(
+                (s.final_objective - measured).abs() <= 1e-9 * measured,
+                "{ablation:?}: reported {} vs measured {measured}",
+                s.final_objective
+            );
+        }
     }
 
     /// Deterministic for given inputs and thread count (issue 5): two fast solves of one

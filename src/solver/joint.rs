@@ -13,7 +13,7 @@ use super::cholesky::PersonCholesky;
 use super::humans::{MetricCamera, PersonViews, SHAPE_PRIOR_WEIGHT};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams};
-use crate::scene::fast::{depth_pass, moments_pass};
+use crate::scene::fast::{depth_pass_and_cost, moments_pass, DEPTH_ITERATIONS, DEPTH_TOLERANCE};
 use crate::scene::poses::{
     apply_view, eliminate_pairs, linearise_pairs, params_of, step_pairs, total_cost, write_back,
     PairBlock, PairParams, PairTerms, ViewParams,
@@ -414,29 +414,55 @@ pub fn solve_joint_stage(
     alpha: &mut f64,
     options: &JointOptions,
 ) -> Result<JointReport, SolverError> {
+    solve_joint_stage_measured(model, people, params, problem, state, alpha, options)
+        .map(|(report, _)| report)
+}
+
+/// [`solve_joint_stage`], and L_Places (scene units) at the state it leaves when the stage
+/// measured it there (L_Places on and at least one sweep): the last depth pass has it.
+#[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
+pub(crate) fn solve_joint_stage_measured(
+    model: &BodyModel,
+    people: &[PersonViews],
+    params: &mut [BodyParams],
+    problem: &SceneProblem,
+    state: &mut SceneState,
+    alpha: &mut f64,
+    options: &JointOptions,
+) -> Result<(JointReport, Option<f64>), SolverError> {
     let (cx, cy) = problem.principal_point();
     let pp = Vector2::new(cx, cy);
     let sum_s = problem.pairs.len() as f64 * BASE_PAIR_SCALE.ln();
-    let mut history = vec![joint_objective(
-        model,
-        people,
-        params,
-        problem,
-        state,
-        *alpha,
-        &options.bodies,
-        options.places,
-    )?];
+    let humans = |params: &[BodyParams], state: &SceneState, alpha: f64| {
+        human_objective(
+            model,
+            people,
+            params,
+            &cameras_of(problem, state),
+            alpha,
+            &options.bodies,
+        )
+    };
+    // Every objective comes from a pass the sweep makes anyway: the moments pass measures
+    // L_Places where a sweep starts, the depth pass where it ends.
+    let mut history = Vec::new();
+    let mut places_at_end = None;
     let mut sweeps = 0;
     while sweeps < options.max_sweeps {
         sweeps += 1;
-        let world: Vec<Vec<Vector3<f64>>> = (0..problem.num_cameras())
-            .map(|v| problem.world_points(state, v))
-            .collect();
         let (mut views, mut pairs) = params_of(state);
         if options.places.is_on() {
+            let world: Vec<Vec<Vector3<f64>>> = (0..problem.num_cameras())
+                .into_par_iter()
+                .map(|v| problem.world_points(state, v))
+                .collect();
             // The moments pass also gives L_Places at this state: the majoriser's constant.
             let (objective, blocks) = moments_pass(problem, state, &world);
+            if history.is_empty() {
+                history.push(
+                    options.places.factor(*alpha) * objective + humans(params, state, *alpha)?,
+                );
+            }
             let places = PlacesMajoriser {
                 term: options.places,
                 scale: 1.0 / (2.0 * problem.area()),
@@ -446,7 +472,16 @@ pub fn solve_joint_stage(
                 model, people, params, &mut views, &mut pairs, alpha, &blocks, &places, sum_s, pp,
                 options,
             )?;
+            write_back(state, &views, &pairs);
+            let (depth, cost): (Vec<Vec<f64>>, Vec<f64>) = (0..problem.num_cameras())
+                .map(|v| depth_pass_and_cost(problem, state, v, DEPTH_ITERATIONS, DEPTH_TOLERANCE))
+                .unzip();
+            state.depth = depth;
+            places_at_end = Some(cost.iter().sum::<f64>() / problem.area());
         } else {
+            if history.is_empty() {
+                history.push(humans(params, state, *alpha)?);
+            }
             solve_block(
                 model,
                 people,
@@ -460,14 +495,18 @@ pub fn solve_joint_stage(
                 pp,
                 options,
             )?;
+            write_back(state, &views, &pairs);
         }
-        write_back(state, &views, &pairs);
-        if options.places.is_on() {
-            state.depth = (0..problem.num_cameras())
-                .map(|v| depth_pass(problem, state, v))
-                .collect();
+        let places = places_at_end.map_or(0.0, |p| options.places.factor(*alpha) * p);
+        let objective = places + humans(params, state, *alpha)?;
+        let previous = *history.last().unwrap_or(&objective);
+        history.push(objective);
+        if previous - objective < options.relative_tolerance * previous {
+            break;
         }
-        let objective = joint_objective(
+    }
+    if history.is_empty() {
+        history.push(joint_objective(
             model,
             people,
             params,
@@ -476,17 +515,15 @@ pub fn solve_joint_stage(
             *alpha,
             &options.bodies,
             options.places,
-        )?;
-        let previous = *history.last().unwrap_or(&objective);
-        history.push(objective);
-        if previous - objective < options.relative_tolerance * previous {
-            break;
-        }
+        )?);
     }
-    Ok(JointReport {
-        sweeps,
-        objective_history: history,
-    })
+    Ok((
+        JointReport {
+            sweeps,
+            objective_history: history,
+        },
+        places_at_end,
+    ))
 }
 
 #[cfg(test)]

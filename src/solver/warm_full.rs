@@ -9,7 +9,7 @@
 
 use super::bodies::BodyFitReport;
 use super::cold::{
-    crops_from_pointmaps, final_objective, joint_stages, ColdSolution, JointSchedule,
+    crops_from_pointmaps, final_objective_with_places, joint_stages, ColdSolution, JointSchedule,
 };
 use super::humans::{people_views, PersonViews};
 use super::init::{InitSource, WorldInit};
@@ -114,7 +114,7 @@ pub fn solve_warm_full(
         depth_iterations: options.depth_iterations,
         depth_tolerance: options.depth_tolerance,
     };
-    let (stage2, stage3) = joint_stages(
+    let (stage2, stage3, places) = joint_stages(
         model,
         &people,
         &mut bodies,
@@ -124,7 +124,8 @@ pub fn solve_warm_full(
         PlacesTerm::Scene,
         &schedule,
     )?;
-    let objective = final_objective(model, &people, &bodies, &problem, &scene, alpha)?;
+    let objective =
+        final_objective_with_places(model, &people, &bodies, &problem, &scene, alpha, places)?;
     // The "initialisation" of a warm solve is where it started: the previous cameras and the
     // people as the keypoints-only step left them.
     let init = WorldInit {
