@@ -190,8 +190,8 @@ struct BenchArgs {
     #[arg(long, value_name = "LIST", value_delimiter = ',', default_values_t = [0.5, 1.0, 2.0, 4.0])]
     noise_levels: Vec<f64>,
     /// Iterations of the reference solver: bench scene runs this many (default 300, DUSt3R's);
-    /// bench solve caps the reference cold solve at this many, for quick runs (default: no
-    /// cap, the release's schedule).
+    /// bench solve runs the reference cold solve for this many instead of the release's
+    /// schedule (fewer: quick runs; more: where Adam converges; default: the schedule).
     #[arg(long, value_name = "N")]
     reference_iterations: Option<usize>,
     /// Also run the scaling table (bench scene: 2–16 cameras × three resolutions; minutes).

@@ -31,8 +31,8 @@ pub struct SolveBenchOptions {
     pub preset: String,
     pub seeds: Range<u64>,
     pub noise: f64,
-    /// A cap on the reference solve's Adam iterations, to make quick runs possible (`None`:
-    /// the release's schedule, the baseline proper).
+    /// The reference solve's Adam iterations instead of the release's schedule (`None`, the
+    /// baseline proper): fewer for quick runs, more to see where Adam converges.
     pub reference_iterations: Option<usize>,
 }
 
@@ -71,8 +71,9 @@ pub struct SolveBenchReport {
     pub reference_s_median: f64,
     pub reference_s_max: f64,
     pub reference_iterations_median: usize,
-    /// The iteration cap of this run, if any (`None`: the release's schedule).
-    pub reference_iteration_cap: Option<usize>,
+    /// The iteration count of this run instead of the schedule's, if any (`None`: the release's
+    /// schedule).
+    pub reference_iterations_set: Option<usize>,
     /// Median over timestamps of reference seconds / fast seconds.
     pub time_ratio_reference_over_fast: f64,
     /// Median over timestamps of the final objective (5·L_Humans + L_Places), fast over
@@ -477,7 +478,7 @@ pub fn bench_solve(
             .get(reference_iterations.len() / 2)
             .copied()
             .unwrap_or(0),
-        reference_iteration_cap: options.reference_iterations,
+        reference_iterations_set: options.reference_iterations,
         time_ratio_reference_over_fast: median_max(&time_ratios).0,
         objective_ratio_fast_over_reference: median_max(&objective_ratios).0,
         ratios,
@@ -560,9 +561,9 @@ impl fmt::Display for SolveBenchReport {
             self.reference_s_median,
             self.reference_s_max,
             self.reference_iterations_median,
-            self.reference_iteration_cap.map_or(
+            self.reference_iterations_set.map_or(
                 "the release's schedule".to_string(),
-                |c| format!("capped at {c} for a quick run, not the baseline")
+                |c| format!("{c} set for this run, not the release's schedule")
             ),
             self.time_ratio_reference_over_fast
         )?;

@@ -122,8 +122,9 @@ pub struct ColdOptions {
     pub ablation: Ablation,
     /// α's world initialisation (the paper's Table S.1 ablation).
     pub alpha_init: AlphaInit,
-    /// Reference mode only: a cap on the Adam iterations (`None`: the release's schedule). The
-    /// stages keep their shares of the capped run; for quick runs and tests, never the
+    /// Reference mode only: run exactly this many Adam iterations (`None`: the release's
+    /// schedule). The stages keep their shares of the run. Fewer are for quick runs and tests,
+    /// more for checking where the schedule stops against where Adam converges; neither is the
     /// baseline itself.
     pub reference_iterations: Option<usize>,
 }

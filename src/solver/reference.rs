@@ -345,12 +345,13 @@ pub(crate) fn objective_and_gradient(
     Ok((humans + factor * places, grad))
 }
 
-/// The reference mode from the shared prefix; `cap` limits the iterations (quick runs only).
+/// The reference mode from the shared prefix; `iterations` replaces the release's count (quick
+/// runs, convergence checks).
 pub(crate) fn solve_reference(
     model: &BodyModel,
     start: ColdStart,
     ablation: Ablation,
-    cap: Option<usize>,
+    iterations: Option<usize>,
 ) -> Result<ColdSolution, SolverError> {
     let ColdStart {
         problem,
@@ -375,7 +376,7 @@ pub(crate) fn solve_reference(
     let rho0 = ALPHA_BUMP.powi(init.alpha_bumps as i32);
     let alpha0 = init.alpha * mean_scale / BASE_PAIR_SCALE / rho0;
     let release = release_iterations(init.alpha, init.alpha_bumps);
-    let niter = cap.map_or(release, |c| c.min(release));
+    let niter = iterations.unwrap_or(release);
     let bounds = stage_bounds(niter);
     let mut params = JointParams {
         scene: Params::from_state(&scene),
