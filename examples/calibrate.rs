@@ -1,7 +1,8 @@
 //! Scene-only vs HSfM ablations under pointmap pose errors of several sizes (rig4, fast mode):
 //! how realistic the simulator's DUSt3R errors must be for the paper's trends to show.
 //! `cargo run --release --example calibrate -- ROT_DEG TRANS_SHARE WARP SEEDS [JOINT_BIAS_M [REF]]`
-//! (REF = 1 adds the reference mode, the release's schedule). Pointmaps are 256×144 unless
+//! (REF = 1 adds the reference mode by the release's schedule; REF = N > 1 runs its Adam for N
+//! iterations instead). Pointmaps are 256×144 unless
 //! `HSFM_CALIBRATE_FULL` is set (the preset's 512×288).
 use hsfm::body::{BodyModel, COCO17_COUNT};
 use hsfm::geometry::Se3;
@@ -18,7 +19,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .collect();
     let (rot, trans, warp, seeds) = (args[0], args[1], args[2], args[3] as u64);
     let joint_bias = args.get(4).copied().unwrap_or(0.0);
-    let with_reference = args.get(5).is_some_and(|r| *r > 0.0);
+    let reference = args.get(5).copied().unwrap_or(0.0);
+    let with_reference = reference > 0.0;
+    let reference_iterations = (reference > 1.0).then_some(reference as usize);
     let body = BodyModel::open_body()?;
     let coco: Vec<usize> = (0..COCO17_COUNT).collect();
     let names = ["init", "M1", "M2", "full", "ref"];
@@ -26,6 +29,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut cams: Vec<Vec<Vec<Se3>>> = vec![Vec::new(); 5];
     let mut joints: Vec<Vec<Vec<Vec<Vector3<f64>>>>> = vec![Vec::new(); 5];
     let (mut tc, mut tj) = (Vec::new(), Vec::new());
+    // Final objectives (5·L_Humans + L_Places) of the fast full solve and the reference.
+    let (mut objective_fast, mut objective_reference) = (Vec::new(), Vec::new());
     for seed in 0..seeds {
         let mut config = SimConfig::preset("rig4")?;
         if std::env::var("HSFM_CALIBRATE_FULL").is_err() {
@@ -69,6 +74,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 &ColdOptions {
                     ablation: ab,
                     mode,
+                    reference_iterations,
                     ..ColdOptions::default()
                 },
             )?;
@@ -88,10 +94,28 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                         .collect::<Vec<_>>(),
                 );
             }
+            match k {
+                3 => objective_fast.push(s.final_objective),
+                4 => objective_reference.push(s.final_objective),
+                _ => {}
+            }
             push(k, s.camera_from_world(), &s.bodies)?;
         }
     }
     println!("rot {rot}° trans {trans} warp {warp}, {seeds} seeds");
+    if with_reference {
+        let mut ratios: Vec<f64> = objective_reference
+            .iter()
+            .zip(&objective_fast)
+            .map(|(r, f)| r / f)
+            .collect();
+        ratios.sort_by(f64::total_cmp);
+        println!(
+            "final objective, reference / fast: median {:.3} ({} iterations)",
+            ratios[ratios.len() / 2],
+            reference_iterations.map_or("the release's schedule".into(), |n| n.to_string())
+        );
+    }
     println!(
         "{:<6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
         "", "W-MPJPE", "PA", "TE", "s-TE", "AE", "RRA@10"
