@@ -111,9 +111,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .collect();
         ratios.sort_by(f64::total_cmp);
         println!(
-            "final objective, reference / fast: median {:.3} ({} iterations)",
+            "final objective, reference / fast: median {:.3} ({})",
             ratios[ratios.len() / 2],
-            reference_iterations.map_or("the release's schedule".into(), |n| n.to_string())
+            reference_iterations.map_or("the release's schedule".into(), |n| format!(
+                "{n} Adam iterations"
+            ))
         );
     }
     println!(
