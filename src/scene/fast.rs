@@ -529,7 +529,7 @@ mod brute_force {
     }
 
     /// The depth pass's cost is L_Places at its new depths: summed over the views and divided
-    /// by A it is the full objective pass's value (and it is 0 nowhere it should not be).
+    /// by A it is the full objective pass's value, and every view has its share.
     #[test]
     fn depth_pass_cost_is_the_objective_at_the_new_depths() {
         let (problem, _) = exact_problem(3, 20, 12, 23, 0.05);
