@@ -269,6 +269,15 @@ pub(crate) fn person_system(
     })
 }
 
+/// H with Levenberg–Marquardt's scaled damping: λ · max(H_kk, 1e-9) added to each diagonal entry.
+pub(crate) fn damped(h: &DMatrix<f64>, lambda: f64) -> DMatrix<f64> {
+    let mut hd = h.clone();
+    for k in 0..hd.nrows() {
+        hd[(k, k)] += lambda * h[(k, k)].max(1e-9);
+    }
+    hd
+}
+
 pub(crate) fn apply(params: &BodyParams, set: &BodyParamSet, delta: &DVector<f64>) -> BodyParams {
     let mut p = params.clone();
     let mut k = 0;
@@ -340,11 +349,7 @@ pub fn fit_bodies(
             let solves: Vec<Option<(DVector<f64>, DVector<f64>)>> = systems
                 .par_iter()
                 .map(|sys| {
-                    let mut hd = sys.h.clone();
-                    for k in 0..hd.nrows() {
-                        hd[(k, k)] += lambda * sys.h[(k, k)].max(1e-9);
-                    }
-                    let chol = PersonCholesky::new(&hd)?;
+                    let chol = PersonCholesky::new(&damped(&sys.h, lambda))?;
                     Some((chol.solve(&sys.g), chol.solve(&sys.h_alpha)))
                 })
                 .collect();
@@ -459,11 +464,7 @@ fn fit_bodies_separately(
                 )?;
                 let mut improved = false;
                 for _ in 0..10 {
-                    let mut hd = sys.h.clone();
-                    for k in 0..hd.nrows() {
-                        hd[(k, k)] += lambda * sys.h[(k, k)].max(1e-9);
-                    }
-                    let Some(chol) = PersonCholesky::new(&hd) else {
+                    let Some(chol) = PersonCholesky::new(&damped(&sys.h, lambda)) else {
                         lambda *= 10.0;
                         continue;
                     };

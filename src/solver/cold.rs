@@ -10,8 +10,8 @@ use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
 use super::humans::{people_views, PersonViews};
 use super::init::{initialise_world_with, AlphaInit, WorldInit};
 use super::joint::{
-    cameras_of, joint_objective, solve_joint_stage, solve_joint_stage_measured, JointOptions,
-    JointReport, PlacesTerm,
+    cameras_of, solve_joint_stage, solve_joint_stage_measured, JointOptions, JointReport,
+    PlacesTerm,
 };
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
@@ -293,7 +293,6 @@ pub(crate) fn final_objective_with_places(
 
 /// The objective both modes end on (stage 3's): 5 · L_Humans over all 133 keypoints +
 /// L_Places, at full resolution.
-#[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
 pub(crate) fn final_objective(
     model: &BodyModel,
     people: &[PersonViews],
@@ -302,16 +301,8 @@ pub(crate) fn final_objective(
     scene: &SceneState,
     alpha: f64,
 ) -> Result<f64, SolverError> {
-    joint_objective(
-        model,
-        people,
-        bodies,
-        problem,
-        scene,
-        alpha,
-        &stage(BodyParamSet::ALL, 5.0, true),
-        PlacesTerm::Scene,
-    )
+    let places = problem.objective(scene);
+    final_objective_with_places(model, people, bodies, problem, scene, alpha, places)
 }
 
 /// The fast mode from the shared prefix.

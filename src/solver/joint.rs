@@ -8,7 +8,7 @@
 use nalgebra::{DMatrix, DVector, Vector2, Vector3};
 use rayon::prelude::*;
 
-use super::bodies::{apply, human_objective, person_system, BodyFitOptions};
+use super::bodies::{apply, damped, human_objective, person_system, BodyFitOptions};
 use super::cholesky::PersonCholesky;
 use super::humans::{MetricCamera, PersonViews, SHAPE_PRIOR_WEIGHT};
 use super::SolverError;
@@ -302,11 +302,7 @@ fn solve_block(
             let eliminated = systems
                 .par_iter()
                 .map(|sys| {
-                    let mut hd = sys.h.clone();
-                    for k in 0..hd.nrows() {
-                        hd[(k, k)] += lambda * sys.h[(k, k)].max(1e-9);
-                    }
-                    let chol = PersonCholesky::new(&hd)
+                    let chol = PersonCholesky::new(&damped(&sys.h, lambda))
                         .ok_or_else(|| SolverError::Scale("a person block is singular".into()))?;
                     // Columns: each coupled camera's 8, then α, then g.
                     let coupled: Vec<usize> =
