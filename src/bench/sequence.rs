@@ -89,6 +89,13 @@ pub struct SequenceBenchReport {
     /// one; its mean and its standard deviation over the mean across the sequence.
     pub metric_scale_mean: f64,
     pub metric_scale_relative_std: f64,
+    /// The metric scale after each joint (cold or full) solve, in order: keypoints-only
+    /// timestamps keep the cameras, so this is the whole series.
+    pub metric_scale_at_joint_solves: Vec<f64>,
+    /// The metric scale of the independent cold solves at the sampled timestamps: mean, and
+    /// standard deviation over the mean (what a solver without memory achieves).
+    pub cold_metric_scale_mean: f64,
+    pub cold_metric_scale_relative_std: f64,
     /// Timestamps at which a solved person is nearer another person's ground truth than their
     /// own (after the W-MPJPE world alignment), and the number of such persons in total.
     pub identity_swap_timestamps: usize,
@@ -204,7 +211,8 @@ pub fn bench_sequence(
     let mut latest_pointmaps: Vec<PairPointmap> = Vec::new();
     let (mut warm, mut cold, mut warm_at_cold) = (Vec::new(), Vec::new(), Vec::new());
     let (mut alphas, mut joint_alphas) = (Vec::new(), Vec::new());
-    let mut metric_scales = Vec::new();
+    let (mut metric_scales, mut joint_scales, mut cold_scales) =
+        (Vec::new(), Vec::new(), Vec::new());
     let mut times: Vec<(SolveKind, f64)> = Vec::new();
     let mut cold_ms = Vec::new();
     let (mut swap_timestamps, mut swaps) = (0, 0);
@@ -226,7 +234,11 @@ pub fn bench_sequence(
             .iter()
             .map(|c| c.camera_from_world)
             .collect();
-        metric_scales.push(rig_size(&cams) / rig_size(&f.truth.camera_from_world));
+        let scale = rig_size(&cams) / rig_size(&f.truth.camera_from_world);
+        metric_scales.push(scale);
+        if solution.kind != SolveKind::KeypointsOnly {
+            joint_scales.push(scale);
+        }
         let s = scored(body, &f, cams, &solution.people)?;
         let ids: Vec<u32> = solution
             .people
@@ -243,6 +255,8 @@ pub fn bench_sequence(
             let t = Instant::now();
             let c = solve_cold(body, &frame)?;
             cold_ms.push(t.elapsed().as_secs_f64() * 1e3);
+            cold_scales
+                .push(rig_size(&c.camera_from_world()) / rig_size(&f.truth.camera_from_world));
             let people: Vec<(u32, BodyParams)> = c
                 .person_ids
                 .iter()
@@ -272,6 +286,7 @@ pub fn bench_sequence(
     }
     let (mean, alpha_std) = mean_std(&alphas);
     let (scale_mean, scale_std) = mean_std(&metric_scales);
+    let (cold_scale_mean, cold_scale_std) = mean_std(&cold_scales);
     let mut kinds: Vec<KindTimes> = Vec::new();
     for kind in [SolveKind::Cold, SolveKind::Full, SolveKind::KeypointsOnly] {
         let mut ms: Vec<f64> = times
@@ -310,6 +325,9 @@ pub fn bench_sequence(
         alpha_relative_std: alpha_std / mean.abs(),
         metric_scale_mean: scale_mean,
         metric_scale_relative_std: scale_std / scale_mean.abs(),
+        metric_scale_at_joint_solves: joint_scales,
+        cold_metric_scale_mean: cold_scale_mean,
+        cold_metric_scale_relative_std: cold_scale_std / cold_scale_mean.abs(),
         alpha_at_joint_solves: joint_alphas,
         identity_swap_timestamps: swap_timestamps,
         identity_swaps: swaps,
@@ -374,21 +392,24 @@ impl fmt::Display for SequenceBenchReport {
         )?;
         writeln!(
             f,
-            "  metric scale (camera spread / true): mean {:.4}, std / mean {:.2} %",
+            "  metric scale (camera spread / true): warm mean {:.4}, std / mean {:.2} %; \
+             cold (sampled) mean {:.4}, std / mean {:.2} %; after each joint solve {}",
             self.metric_scale_mean,
-            100.0 * self.metric_scale_relative_std
-        )?;
-        writeln!(
-            f,
-            "  α (scene units → m; each pointmap group has its own scale): mean {:.4}, std / \
-             mean {:.2} %, after each joint solve {}; identity swaps: {} at {} timestamps",
-            self.alpha_mean,
-            100.0 * self.alpha_relative_std,
-            self.alpha_at_joint_solves
+            100.0 * self.metric_scale_relative_std,
+            self.cold_metric_scale_mean,
+            100.0 * self.cold_metric_scale_relative_std,
+            self.metric_scale_at_joint_solves
                 .iter()
                 .map(|a| format!("{a:.3}"))
                 .collect::<Vec<_>>()
                 .join(", "),
+        )?;
+        writeln!(
+            f,
+            "  α (scene units → m; each pointmap group has its own scale): mean {:.4}, std / \
+             mean {:.2} %; identity swaps: {} at {} timestamps",
+            self.alpha_mean,
+            100.0 * self.alpha_relative_std,
             self.identity_swaps,
             self.identity_swap_timestamps
         )?;

@@ -377,6 +377,7 @@ pub(crate) fn step_pairs(
     pairs: &[PairParams],
     dv: &DVector<f64>,
     mu: f64,
+    step: f64,
 ) -> Vec<PairParams> {
     let e_s = gauge_row();
     blocks
@@ -387,7 +388,7 @@ pub(crate) fn step_pairs(
         .map(|(((b, t), inv), p)| {
             let dvi = SVector::<f64, 8>::from_column_slice(dv.rows(8 * b.i, 8).as_slice());
             let dvj = SVector::<f64, 8>::from_column_slice(dv.rows(8 * b.j, 8).as_slice());
-            let dp = inv * (-t.g_p - t.h_pv[0] * dvi - t.h_pv[1] * dvj - e_s * mu);
+            let dp = step * (inv * (-t.g_p - t.h_pv[0] * dvi - t.h_pv[1] * dvj - e_s * mu));
             apply_pair(p, dp.as_slice())
         })
         .collect()
@@ -440,7 +441,7 @@ pub(crate) fn solve_pose_block(
         let new_views: Vec<ViewParams> = (0..nv)
             .map(|v| apply_view(&views[v], dv.rows(8 * v, 8).as_slice()))
             .collect();
-        let new_pairs = step_pairs(&terms, &inverses, blocks, pairs, &dv, solution[dim_v]);
+        let new_pairs = step_pairs(&terms, &inverses, blocks, pairs, &dv, solution[dim_v], 1.0);
         let new_cost = total_cost(&new_views, &new_pairs, blocks);
         if new_cost.is_finite() && new_cost <= cost {
             let gain = cost - new_cost;

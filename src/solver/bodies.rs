@@ -269,11 +269,24 @@ pub(crate) fn person_system(
     })
 }
 
-/// H with Levenberg–Marquardt's scaled damping: λ · max(H_kk, 1e-9) added to each diagonal entry.
+/// The damping every person-block step gets whatever λ is, as a fraction of the block's
+/// largest curvature. A hand joint whose keypoints are missing or below the confidence
+/// threshold has a curvature 10⁻⁷–10⁻⁹ of the translation's (rig4), so the scaled damping
+/// alone lets a Gauss–Newton step turn it by hundreds of radians; the cost then rises, every
+/// step is rejected until λ has grown enough to stall the whole body. With the floor such a
+/// joint turns by at most ~|g_k| / (10⁻⁵ · max H) (tenths of a radian) while the observed
+/// joints (curvature ≥ 10⁻³ of the largest) are unaffected. It changes the steps, never the
+/// minimum. (rig4 warm sequence, pointmaps every 0.5 s: warm PA-MPJPE 0.034 → 0.028 m,
+/// metric scale std 2.07 → 1.71 %.)
+pub(crate) const DAMPING_FLOOR: f64 = 1e-5;
+
+/// H with Levenberg–Marquardt's scaled damping, λ · max(H_kk, 1e-9), and the floor
+/// [`DAMPING_FLOOR`] · max_k H_kk added to each diagonal entry.
 pub(crate) fn damped(h: &DMatrix<f64>, lambda: f64) -> DMatrix<f64> {
     let mut hd = h.clone();
+    let floor = DAMPING_FLOOR * (0..h.nrows()).map(|k| h[(k, k)]).fold(0.0, f64::max);
     for k in 0..hd.nrows() {
-        hd[(k, k)] += lambda * h[(k, k)].max(1e-9);
+        hd[(k, k)] += lambda * h[(k, k)].max(1e-9) + floor;
     }
     hd
 }
@@ -503,10 +516,16 @@ mod tests {
     use crate::solver::humans::view_keypoints;
     use nalgebra::Vector2;
 
-    /// With α held the fit is one problem per person: a person's result does not depend on
-    /// where anybody else started, and the reported cost is the objective at the result.
-    #[test]
-    fn fits_with_alpha_held_separate_into_people() {
+    /// A cold-solved 64×36 rig4 frame: the model, the solution, its people's views and its
+    /// metric cameras.
+    fn solved_rig(
+        seed: u64,
+    ) -> (
+        BodyModel,
+        crate::solver::cold::ColdSolution,
+        Vec<PersonViews>,
+        Vec<MetricCamera>,
+    ) {
         let model = BodyModel::open_body().unwrap();
         let mut config = crate::sim::SimConfig::preset("rig4").unwrap();
         config.seconds = 0.0;
@@ -515,7 +534,7 @@ mod tests {
             width: 64,
             height: 36,
         };
-        let frame = crate::sim::Simulation::new(config, &model, 2)
+        let frame = crate::sim::Simulation::new(config, &model, seed)
             .unwrap()
             .frame(0)
             .unwrap()
@@ -530,8 +549,85 @@ mod tests {
         .into_iter()
         .filter(|p| solved.person_ids.contains(&p.person_id))
         .collect();
-        assert!(people.len() >= 2);
         let cameras = crate::solver::joint::cameras_of(&solved.problem, &solved.scene);
+        (model, solved, people, cameras)
+    }
+
+    /// The damping floor bounds the step of a joint the keypoints hardly see (a hand joint
+    /// whose keypoints fall below the confidence threshold), where the scaled damping alone
+    /// lets a Gauss–Newton step turn it by radians; the floored step lowers every person's
+    /// cost at least as much.
+    #[test]
+    fn the_damping_floor_bounds_the_steps_of_unseen_joints() {
+        let (model, solved, people, cameras) = solved_rig(2);
+        let options = BodyFitOptions {
+            params: BodyParamSet::ALL,
+            all_keypoints: true,
+            fit_alpha: false,
+            ..BodyFitOptions::default()
+        };
+        let count: usize = solved.bodies.iter().map(|p| p.betas.len()).sum();
+        let prior_scale = options.weight * super::super::humans::SHAPE_PRIOR_WEIGHT / count as f64;
+        let lambda = 1e-4;
+        let (mut largest_plain, mut largest_floored) = (0.0_f64, 0.0_f64);
+        for (person, body) in people.iter().zip(&solved.bodies) {
+            let mut start = body.clone();
+            start.pose[4].x += 0.1; // a knee, so that the gradient is not zero
+            let sys = person_system(
+                &model,
+                person,
+                &start,
+                &cameras,
+                solved.alpha,
+                &options,
+                prior_scale,
+                false,
+            )
+            .unwrap();
+            let mut plain = sys.h.clone();
+            for k in 0..plain.nrows() {
+                plain[(k, k)] += lambda * sys.h[(k, k)].max(1e-9);
+            }
+            let step_plain = -plain.cholesky().unwrap().solve(&sys.g);
+            let step_floored = -damped(&sys.h, lambda).cholesky().unwrap().solve(&sys.g);
+            largest_plain = largest_plain.max(step_plain.amax());
+            largest_floored = largest_floored.max(step_floored.amax());
+            let cost = |step: &DVector<f64>| {
+                person_objective(
+                    &model,
+                    person,
+                    &apply(&start, &options.params, step),
+                    &cameras,
+                    solved.alpha,
+                    &options,
+                    prior_scale,
+                )
+                .unwrap()
+            };
+            let before = cost(&DVector::zeros(step_plain.len()));
+            let (plain_cost, floored_cost) = (cost(&step_plain), cost(&step_floored));
+            assert!(
+                floored_cost < before && floored_cost <= plain_cost,
+                "person {}: cost {before} → {floored_cost} floored, {plain_cost} without the floor",
+                person.person_id
+            );
+        }
+        assert!(
+            largest_plain > 1.0,
+            "the premise: without the floor some unseen joint turns by over a radian ({largest_plain})"
+        );
+        assert!(
+            largest_floored < 0.5,
+            "with the floor every step stays under half a radian ({largest_floored})"
+        );
+    }
+
+    /// With α held the fit is one problem per person: a person's result does not depend on
+    /// where anybody else started, and the reported cost is the objective at the result.
+    #[test]
+    fn fits_with_alpha_held_separate_into_people() {
+        let (model, solved, people, cameras) = solved_rig(2);
+        assert!(people.len() >= 2);
         let options = BodyFitOptions {
             params: BodyParamSet::ALL,
             all_keypoints: true,

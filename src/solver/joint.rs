@@ -211,6 +211,9 @@ fn places_system(
     (h_vv, g, pair_terms)
 }
 
+/// Fractions of a Gauss–Newton step tried, in order, before the damping grows.
+const STEP_LENGTHS: [f64; 3] = [1.0, 0.5, 0.25];
+
 /// One LM solve of the surrogate over cameras, pairs, α and bodies.
 #[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
 fn solve_block(
@@ -346,40 +349,58 @@ fn solve_block(
             let dv = solution.rows(0, dim_v).into_owned();
             let da = if bodies.fit_alpha { solution[ia] } else { 0.0 };
             let mu = solution[im];
-            let new_views: Vec<ViewParams> = (0..nv)
-                .map(|v| apply_view(&views[v], dv.rows(8 * v, 8).as_slice()))
-                .collect();
-            let new_pairs = step_pairs(&pair_terms, &pair_inverses, blocks, pairs, &dv, mu);
-            let new_params: Vec<BodyParams> = params
+            // The people's full steps given the cameras' and α's: −H⁻¹ (g + H_px x).
+            let person_steps: Vec<DVector<f64>> = person_solves
                 .iter()
-                .zip(&person_solves)
                 .zip(&systems)
-                .map(|((p, (chol, h_px, index)), sys)| {
+                .map(|((chol, h_px, index), sys)| {
                     let x = DVector::from_iterator(
                         index.len(),
                         index
                             .iter()
                             .map(|&k| if k == ia { da } else { solution[k] }),
                     );
-                    // The person's step given the cameras' and α's: −H⁻¹ (g + H_px x).
-                    let delta = -chol.solve(&(&sys.g + h_px * x));
-                    apply(p, &bodies.params, &delta)
+                    -chol.solve(&(&sys.g + h_px * x))
                 })
                 .collect();
-            let new_alpha = *alpha + da;
-            let new_cost = surrogate_cost(
-                model,
-                people,
-                &new_params,
-                &new_views,
-                &new_pairs,
-                blocks,
-                places,
-                new_alpha,
-                pp,
-                bodies,
-            )?;
-            if new_cost.is_finite() && new_cost < cost && new_alpha > 0.0 {
+            // The Gauss–Newton step's length along its own direction first (cheap: one cost
+            // each), then more damping: the scale mode (α with the bodies' size and the
+            // cameras' spread) is curved enough that the full step often overshoots, and
+            // damping alone turns the step away from it.
+            let mut step_accepted = None;
+            for step in STEP_LENGTHS {
+                let new_views: Vec<ViewParams> = (0..nv)
+                    .map(|v| {
+                        let d: Vec<f64> = dv.rows(8 * v, 8).iter().map(|x| step * x).collect();
+                        apply_view(&views[v], &d)
+                    })
+                    .collect();
+                let new_pairs =
+                    step_pairs(&pair_terms, &pair_inverses, blocks, pairs, &dv, mu, step);
+                let new_params: Vec<BodyParams> = params
+                    .iter()
+                    .zip(&person_steps)
+                    .map(|(p, delta)| apply(p, &bodies.params, &(delta * step)))
+                    .collect();
+                let new_alpha = *alpha + step * da;
+                let new_cost = surrogate_cost(
+                    model,
+                    people,
+                    &new_params,
+                    &new_views,
+                    &new_pairs,
+                    blocks,
+                    places,
+                    new_alpha,
+                    pp,
+                    bodies,
+                )?;
+                if new_cost.is_finite() && new_cost < cost && new_alpha > 0.0 {
+                    step_accepted = Some((new_views, new_pairs, new_params, new_alpha, new_cost));
+                    break;
+                }
+            }
+            if let Some((new_views, new_pairs, new_params, new_alpha, new_cost)) = step_accepted {
                 let gain = cost - new_cost;
                 views.copy_from_slice(&new_views);
                 pairs.copy_from_slice(&new_pairs);
