@@ -13,7 +13,6 @@ use super::{coco17_joints, evaluate, peak_memory_mib, percentile, BenchError, Sc
 use crate::body::{BodyModel, BodyParams};
 use crate::geometry::Se3;
 use crate::metrics::{world_alignment_from_cameras, MetricsReport};
-use crate::observation::PairPointmap;
 use crate::sim::{SimConfig, SimFrame, Simulation};
 use crate::solver::cold::solve_cold;
 use crate::solver::sequence::{FrameSolution, SequenceOptions, SequenceSolver, SolveKind};
@@ -208,7 +207,10 @@ pub fn bench_sequence(
     let pointmap_every_s = config.pointmap_every_s;
     let sim = Simulation::new(config, body, options.seed)?;
     let mut solver = SequenceSolver::new(body, SequenceOptions::default());
-    let mut latest_pointmaps: Vec<PairPointmap> = Vec::new();
+    // The timestamp of the latest pointmap group, and the sampled timestamps with theirs (the
+    // cold solves use the latest group; the simulator makes it again on demand).
+    let mut latest_pointmaps = 0;
+    let mut sampled: Vec<(usize, usize)> = Vec::new();
     let (mut warm, mut cold, mut warm_at_cold) = (Vec::new(), Vec::new(), Vec::new());
     let (mut alphas, mut joint_alphas) = (Vec::new(), Vec::new());
     let (mut metric_scales, mut joint_scales, mut cold_scales) =
@@ -220,7 +222,7 @@ pub fn bench_sequence(
     for k in 0..frames {
         let f = sim.frame(k)?;
         if !f.frame.pointmaps.is_empty() {
-            latest_pointmaps = f.frame.pointmaps.clone();
+            latest_pointmaps = k;
         }
         let t = Instant::now();
         let solution: FrameSolution = solver.solve(&f.frame)?;
@@ -250,26 +252,33 @@ pub fn bench_sequence(
         swaps += n;
         swap_timestamps += usize::from(n > 0);
         if k % options.cold_every == 0 {
-            let mut frame = f.frame.clone();
-            frame.pointmaps = latest_pointmaps.clone();
-            let t = Instant::now();
-            let c = solve_cold(body, &frame)?;
-            cold_ms.push(t.elapsed().as_secs_f64() * 1e3);
-            cold_scales
-                .push(rig_size(&c.camera_from_world()) / rig_size(&f.truth.camera_from_world));
-            let people: Vec<(u32, BodyParams)> = c
-                .person_ids
-                .iter()
-                .copied()
-                .zip(c.bodies.iter().cloned())
-                .collect();
-            cold.push(scored(body, &f, c.camera_from_world(), &people)?);
+            sampled.push((k, latest_pointmaps));
             warm_at_cold.push(warm.len());
         }
         warm.push(s);
         if k % 50 == 49 {
             eprintln!("hsfm bench sequence: {}/{frames} timestamps", k + 1);
         }
+    }
+    // The independent cold solves after the sequence, not between its timestamps: a live node
+    // makes none, and their memory traffic would slow the warm solve that follows each one.
+    for (k, pointmaps_at) in sampled {
+        let f = sim.frame(k)?;
+        let mut frame = f.frame.clone();
+        if pointmaps_at != k {
+            frame.pointmaps = sim.frame(pointmaps_at)?.frame.pointmaps;
+        }
+        let t = Instant::now();
+        let c = solve_cold(body, &frame)?;
+        cold_ms.push(t.elapsed().as_secs_f64() * 1e3);
+        cold_scales.push(rig_size(&c.camera_from_world()) / rig_size(&f.truth.camera_from_world));
+        let people: Vec<(u32, BodyParams)> = c
+            .person_ids
+            .iter()
+            .copied()
+            .zip(c.bodies.iter().cloned())
+            .collect();
+        cold.push(scored(body, &f, c.camera_from_world(), &people)?);
     }
     let warm_sampled_refs: Vec<&Scored> = warm_at_cold.iter().map(|&i| &warm[i]).collect();
     let per = |s: &Scored| -> Result<MetricsReport, BenchError> { evaluate([s]) };

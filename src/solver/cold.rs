@@ -33,6 +33,9 @@ pub struct ColdSolution {
     /// The objective both modes end on (stage 3's: 5 · L_Humans over all 133 keypoints +
     /// L_Places) at the solution, whatever the ablation: the modes' common yardstick.
     pub final_objective: f64,
+    /// L_Places (scene units, full resolution) at the solution: `final_objective`'s scene part,
+    /// kept so that nobody makes another pass over the pixels for it.
+    pub final_places: f64,
     pub problem: SceneProblem,
     /// Each camera's crop (image → pointmap pixels).
     pub crops: Vec<[f64; 4]>,
@@ -292,7 +295,9 @@ pub(crate) fn final_objective_with_places(
 }
 
 /// The objective both modes end on (stage 3's): 5 · L_Humans over all 133 keypoints +
-/// L_Places, at full resolution.
+/// L_Places, at full resolution, from a full pass (the tests' yardstick for the solvers'
+/// reported values).
+#[cfg(test)]
 pub(crate) fn final_objective(
     model: &BodyModel,
     people: &[PersonViews],
@@ -373,16 +378,21 @@ fn solve_fast(
             (s2, s3)
         }
     };
-    let final_objective = match places_at_end {
-        Some(places) => {
-            final_objective_with_places(model, &people, &bodies, &problem, &scene, alpha, places)?
-        }
-        None => final_objective(model, &people, &bodies, &problem, &scene, alpha)?,
-    };
+    let final_places = places_at_end.unwrap_or_else(|| problem.objective(&scene));
+    let final_objective = final_objective_with_places(
+        model,
+        &people,
+        &bodies,
+        &problem,
+        &scene,
+        alpha,
+        final_places,
+    )?;
     Ok(ColdSolution {
         mode: SolverMode::Fast,
         iterations: stage1.iterations + stage2.sweeps + stage3.sweeps,
         final_objective,
+        final_places,
         problem,
         crops,
         scene,
@@ -566,7 +576,8 @@ mod tests {
     }
 
     /// The objective a fast solve reports, taken from its last depth pass (or measured again
-    /// after a sweep without L_Places), is the one a full pass measures at its state.
+    /// after a sweep without L_Places), is the one a full pass measures at its state; so is
+    /// its L_Places part.
     #[test]
     fn reported_final_objective_is_the_state_s_objective() {
         let body = BodyModel::open_body().unwrap();
@@ -589,6 +600,12 @@ mod tests {
                 (s.final_objective - measured).abs() <= 1e-9 * measured,
                 "{ablation:?}: reported {} vs measured {measured}",
                 s.final_objective
+            );
+            let places = s.problem.objective(&s.scene);
+            assert!(
+                (s.final_places - places).abs() <= 1e-9 * places,
+                "{ablation:?}: reported L_Places {} vs measured {places}",
+                s.final_places
             );
         }
     }

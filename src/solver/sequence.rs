@@ -263,7 +263,7 @@ impl<'m> SequenceSolver<'m> {
             .last()
             .copied()
             .unwrap_or(f64::NAN);
-        let loss_places = full.problem.objective(&full.scene);
+        let loss_places = full.final_places;
         let previous_people = self.state.take().map(|s| s.people).unwrap_or_default();
         let mut people: BTreeMap<u32, Tracked> = BTreeMap::new();
         for (id, params) in full.person_ids.iter().zip(&full.bodies) {

@@ -144,6 +144,7 @@ pub fn solve_warm_full(
         mode: SolverMode::Fast,
         iterations: stage3.sweeps,
         final_objective: objective,
+        final_places: places,
         problem,
         crops,
         scene,
@@ -336,6 +337,12 @@ mod tests {
             "warm W-MPJPE {w_warm} vs cold {w_cold}"
         );
         assert!(warm.full.final_objective.is_finite());
+        let places = warm.full.problem.objective(&warm.full.scene);
+        assert!(
+            (warm.full.final_places - places).abs() <= 1e-9 * places,
+            "reported L_Places {} vs measured {places}",
+            warm.full.final_places
+        );
         assert!(warm.full.scene.depth.iter().flatten().all(|d| *d > 0.0));
     }
 
