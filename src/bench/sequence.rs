@@ -271,14 +271,15 @@ pub fn bench_sequence(
         let t = Instant::now();
         let c = solve_cold(body, &frame)?;
         cold_ms.push(t.elapsed().as_secs_f64() * 1e3);
-        cold_scales.push(rig_size(&c.camera_from_world()) / rig_size(&f.truth.camera_from_world));
+        let cams = c.camera_from_world();
+        cold_scales.push(rig_size(&cams) / rig_size(&f.truth.camera_from_world));
         let people: Vec<(u32, BodyParams)> = c
             .person_ids
             .iter()
             .copied()
             .zip(c.bodies.iter().cloned())
             .collect();
-        cold.push(scored(body, &f, c.camera_from_world(), &people)?);
+        cold.push(scored(body, &f, cams, &people)?);
     }
     let warm_sampled_refs: Vec<&Scored> = warm_at_cold.iter().map(|&i| &warm[i]).collect();
     let per = |s: &Scored| -> Result<MetricsReport, BenchError> { evaluate([s]) };

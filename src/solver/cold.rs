@@ -272,32 +272,10 @@ pub(crate) fn cold_start(
     })
 }
 
-/// [`final_objective`] from L_Places (scene units, full resolution) already measured at this
-/// state, e.g. by the last depth pass.
-pub(crate) fn final_objective_with_places(
-    model: &BodyModel,
-    people: &[PersonViews],
-    bodies: &[BodyParams],
-    problem: &SceneProblem,
-    scene: &SceneState,
-    alpha: f64,
-    places: f64,
-) -> Result<f64, SolverError> {
-    Ok(places
-        + super::bodies::human_objective(
-            model,
-            people,
-            bodies,
-            &cameras_of(problem, scene),
-            alpha,
-            &stage(BodyParamSet::ALL, 5.0, true),
-        )?)
-}
-
 /// The objective both modes end on (stage 3's): 5 · L_Humans over all 133 keypoints +
-/// L_Places, at full resolution, from a full pass (the tests' yardstick for the solvers'
-/// reported values).
-#[cfg(test)]
+/// L_Places at full resolution, and its L_Places part (scene units). `places` is L_Places
+/// when it was already measured at this state (e.g. by the last depth pass); without it a full
+/// pass over the pixels measures it.
 pub(crate) fn final_objective(
     model: &BodyModel,
     people: &[PersonViews],
@@ -305,9 +283,18 @@ pub(crate) fn final_objective(
     problem: &SceneProblem,
     scene: &SceneState,
     alpha: f64,
-) -> Result<f64, SolverError> {
-    let places = problem.objective(scene);
-    final_objective_with_places(model, people, bodies, problem, scene, alpha, places)
+    places: Option<f64>,
+) -> Result<(f64, f64), SolverError> {
+    let places = places.unwrap_or_else(|| problem.objective(scene));
+    let humans = super::bodies::human_objective(
+        model,
+        people,
+        bodies,
+        &cameras_of(problem, scene),
+        alpha,
+        &stage(BodyParamSet::ALL, 5.0, true),
+    )?;
+    Ok((places + humans, places))
 }
 
 /// The fast mode from the shared prefix.
@@ -378,15 +365,14 @@ fn solve_fast(
             (s2, s3)
         }
     };
-    let final_places = places_at_end.unwrap_or_else(|| problem.objective(&scene));
-    let final_objective = final_objective_with_places(
+    let (final_objective, final_places) = final_objective(
         model,
         &people,
         &bodies,
         &problem,
         &scene,
         alpha,
-        final_places,
+        places_at_end,
     )?;
     Ok(ColdSolution {
         mode: SolverMode::Fast,
@@ -594,8 +580,11 @@ mod tests {
             .filter(|p| s.person_ids.contains(&p.person_id))
             .collect();
             assert_eq!(people.len(), s.person_ids.len());
-            let measured =
-                final_objective(&body, &people, &s.bodies, &s.problem, &s.scene, s.alpha).unwrap();
+            let measured = final_objective(
+                &body, &people, &s.bodies, &s.problem, &s.scene, s.alpha, None,
+            )
+            .unwrap()
+            .0;
             assert!(
                 (s.final_objective - measured).abs() <= 1e-9 * measured,
                 "{ablation:?}: reported {} vs measured {measured}",

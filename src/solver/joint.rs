@@ -371,7 +371,7 @@ fn solve_block(
             for step in STEP_LENGTHS {
                 let new_views: Vec<ViewParams> = (0..nv)
                     .map(|v| {
-                        let d: Vec<f64> = dv.rows(8 * v, 8).iter().map(|x| step * x).collect();
+                        let d: [f64; 8] = std::array::from_fn(|a| step * dv[8 * v + a]);
                         apply_view(&views[v], &d)
                     })
                     .collect();

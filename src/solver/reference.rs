@@ -51,7 +51,7 @@ use rayon::prelude::*;
 
 use super::bodies::BodyParamSet;
 use super::bodies::{apply, human_objective, person_system, BodyFitOptions, BodyFitReport};
-use super::cold::{final_objective_with_places, stage, Ablation, ColdSolution, ColdStart, STAGE2};
+use super::cold::{final_objective, stage, Ablation, ColdSolution, ColdStart, STAGE2};
 use super::humans::{MetricCamera, PersonViews, SHAPE_PRIOR_WEIGHT};
 use super::init::{ALPHA_BUMP, MAX_ALPHA_BUMPS};
 use super::joint::{JointReport, PlacesTerm};
@@ -444,16 +444,8 @@ pub(crate) fn solve_reference(
     let scene = params.scene.to_state();
     let alpha = alpha0 * params.rho;
     let bodies = params.bodies;
-    let final_places = problem.objective(&scene);
-    let final_objective = final_objective_with_places(
-        model,
-        &people,
-        &bodies,
-        &problem,
-        &scene,
-        alpha,
-        final_places,
-    )?;
+    let (final_objective, final_places) =
+        final_objective(model, &people, &bodies, &problem, &scene, alpha, None)?;
     Ok(ColdSolution {
         mode: SolverMode::Reference,
         iterations: run,
@@ -612,8 +604,6 @@ mod tests {
         }
     }
 
-    use crate::solver::cold::final_objective;
-
     /// The objective both modes end on, at the world initialisation.
     fn initial_objective(model: &BodyModel, frame: &crate::observation::Frame) -> f64 {
         let start = cold_start(model, frame, AlphaInit::Ours).unwrap();
@@ -624,8 +614,10 @@ mod tests {
             &start.problem,
             &start.scene,
             start.init.alpha,
+            None,
         )
         .unwrap()
+        .0
     }
 
     /// The full schedule on a noise-free small rig: every stage lowers its own objective, the

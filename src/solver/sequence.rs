@@ -655,6 +655,17 @@ mod tests {
         );
     }
 
+    /// The sum of the distances between every two camera centres: the rig's size.
+    fn spread(c: &[Vector3<f64>]) -> f64 {
+        let mut sum = 0.0;
+        for i in 0..c.len() {
+            for j in i + 1..c.len() {
+                sum += (c[i] - c[j]).norm();
+            }
+        }
+        sum
+    }
+
     /// Over many warm joint solves the metric scale does not wander: each starts from the last,
     /// so a solve that stops short of its minimum along the scale mode (α with the bodies'
     /// size and the cameras' spread) would pass its shortfall on, and the rig would shrink or
@@ -671,18 +682,18 @@ mod tests {
             if s.kind == SolveKind::KeypointsOnly {
                 continue;
             }
-            let size = |cams: &[Se3]| {
-                let c: Vec<Vector3<f64>> = cams.iter().map(Se3::camera_centre).collect();
-                let mut sum = 0.0;
-                for i in 0..c.len() {
-                    for j in i + 1..c.len() {
-                        sum += (c[i] - c[j]).norm();
-                    }
-                }
-                sum
-            };
-            let cams: Vec<Se3> = s.cameras.iter().map(|c| c.camera_from_world).collect();
-            scales.push(size(&cams) / size(&f.truth.camera_from_world));
+            let est: Vec<Vector3<f64>> = s
+                .cameras
+                .iter()
+                .map(|c| c.camera_from_world.camera_centre())
+                .collect();
+            let truth: Vec<Vector3<f64>> = f
+                .truth
+                .camera_from_world
+                .iter()
+                .map(Se3::camera_centre)
+                .collect();
+            scales.push(spread(&est) / spread(&truth));
         }
         let n = scales.len() as f64;
         let mean = scales.iter().sum::<f64>() / n;
@@ -746,15 +757,6 @@ mod tests {
             // The metric scale is the rig's size: α also carries each pointmap group's own
             // scale (the simulator draws σ_e per pair, as DUSt3R per inference), so α itself
             // moves by ~10 % between groups while the metric world keeps its size.
-            let spread = |c: &[Vector3<f64>]| {
-                let mut sum = 0.0;
-                for i in 0..c.len() {
-                    for j in i + 1..c.len() {
-                        sum += (c[i] - c[j]).norm();
-                    }
-                }
-                sum
-            };
             spreads.push(spread(&est_centres) / spread(&true_centres));
             // Every solved person is within 0.35 m (pelvis) of its truth.
             for (id, params) in &s.people {

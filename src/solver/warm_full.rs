@@ -9,7 +9,7 @@
 
 use super::bodies::BodyFitReport;
 use super::cold::{
-    crops_from_pointmaps, final_objective_with_places, joint_stages, ColdSolution, JointSchedule,
+    crops_from_pointmaps, final_objective, joint_stages, ColdSolution, JointSchedule,
 };
 use super::humans::{people_views, PersonViews};
 use super::init::{InitSource, WorldInit};
@@ -124,8 +124,15 @@ pub fn solve_warm_full(
         PlacesTerm::Scene,
         &schedule,
     )?;
-    let objective =
-        final_objective_with_places(model, &people, &bodies, &problem, &scene, alpha, places)?;
+    let (objective, places) = final_objective(
+        model,
+        &people,
+        &bodies,
+        &problem,
+        &scene,
+        alpha,
+        Some(places),
+    )?;
     // The "initialisation" of a warm solve is where it started: the previous cameras and the
     // people as the keypoints-only step left them.
     let init = WorldInit {
