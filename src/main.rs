@@ -220,6 +220,9 @@ struct BenchArgs {
     /// Seconds between pointmap groups (bench sequence; default: the preset's, 5 s on rig4).
     #[arg(long, value_name = "S")]
     pointmaps_every: Option<f64>,
+    /// LM iterations of a keypoints-only timestamp (bench sequence; default: the solver's).
+    #[arg(long, value_name = "N")]
+    keypoints_iterations: Option<usize>,
 }
 
 #[derive(Debug, Args)]
@@ -590,6 +593,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             frames,
             cold_every,
             pointmaps_every,
+            keypoints_iterations,
             ..
         }) => {
             let body = load_body(body_model.as_deref())?;
@@ -600,6 +604,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 fps: 10.0,
                 cold_every,
                 pointmap_every_s: pointmaps_every,
+                keypoints_iterations,
             };
             let report = hsfm::bench::bench_sequence(&options, &body)?;
             print_report(&report, json)?;

@@ -30,6 +30,8 @@ pub struct SequenceBenchOptions {
     /// Seconds between pointmap groups (`None`: the preset's, 5 s on rig4). Shorter runs more
     /// warm joint timestamps, for their latency percentiles.
     pub pointmap_every_s: Option<f64>,
+    /// LM iterations of a keypoints-only timestamp (`None`: the solver's default).
+    pub keypoints_iterations: Option<usize>,
 }
 
 impl Default for SequenceBenchOptions {
@@ -41,6 +43,7 @@ impl Default for SequenceBenchOptions {
             fps: 10.0,
             cold_every: 10,
             pointmap_every_s: None,
+            keypoints_iterations: None,
         }
     }
 }
@@ -64,6 +67,8 @@ pub struct SequenceBenchReport {
     pub pointmap_every_s: f64,
     /// Every this-many-th timestamp was also solved cold.
     pub cold_every: usize,
+    /// LM iterations of each keypoints-only timestamp.
+    pub keypoints_iterations: usize,
     pub people: usize,
     pub cameras: usize,
     /// The warm sequence over every timestamp.
@@ -206,7 +211,17 @@ pub fn bench_sequence(
     }
     let pointmap_every_s = config.pointmap_every_s;
     let sim = Simulation::new(config, body, options.seed)?;
-    let mut solver = SequenceSolver::new(body, SequenceOptions::default());
+    let mut sequence_options = SequenceOptions::default();
+    if let Some(n) = options.keypoints_iterations {
+        if n == 0 {
+            return Err(BenchError::Other(
+                "bench sequence: --keypoints-iterations must be at least 1".into(),
+            ));
+        }
+        sequence_options.keypoints_iterations = n;
+    }
+    let keypoints_iterations = sequence_options.keypoints_iterations;
+    let mut solver = SequenceSolver::new(body, sequence_options);
     // The timestamp of the latest pointmap group, and the sampled timestamps with theirs (the
     // cold solves use the latest group; the simulator makes it again on demand).
     let mut latest_pointmaps = 0;
@@ -323,6 +338,7 @@ pub fn bench_sequence(
         fps: options.fps,
         pointmap_every_s,
         cold_every: options.cold_every,
+        keypoints_iterations,
         people: sim.people().len(),
         cameras: sim.cameras().len(),
         warm_all: evaluate(&warm)?,
@@ -352,7 +368,8 @@ impl fmt::Display for SequenceBenchReport {
         writeln!(
             f,
             "hsfm bench sequence: {} seed {}, {} timestamps at {} Hz ({} cameras, {} people), \
-             pointmaps every {} s; every {}-th timestamp also solved cold",
+             pointmaps every {} s, {} LM iterations per keypoints-only timestamp; every {}-th \
+             timestamp also solved cold",
             self.preset,
             self.seed,
             self.frames,
@@ -360,6 +377,7 @@ impl fmt::Display for SequenceBenchReport {
             self.cameras,
             self.people,
             self.pointmap_every_s,
+            self.keypoints_iterations,
             self.cold_every
         )?;
         let opt = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));

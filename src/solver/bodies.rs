@@ -4,10 +4,10 @@
 //! Schur complement over people (people are independent given the cameras and α). Stage 1 of
 //! HSfM, and a keypoints-only timestamp on the last scene.
 
-use nalgebra::{DMatrix, DVector, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use rayon::prelude::*;
 
-use super::cholesky::PersonCholesky;
+use super::cholesky::{fill_reducing_order, PersonCholesky};
 use super::humans::{person_loss, person_residuals, stage_keypoints, MetricCamera, PersonViews};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams, LEFT_HAND_START, NUM_BODY_JOINTS, NUM_JOINTS};
@@ -141,6 +141,8 @@ pub(crate) struct PersonSystem {
     pub h_alpha_alpha: f64,
     /// Per camera: H_person,camera (p×8), H_camera,camera (8×8), g_camera (8), H_camera,α (8).
     pub cameras: Vec<Option<CameraCoupling>>,
+    /// H's elimination order ([`fill_reducing_order`]), shared by every damping of it.
+    pub order: Vec<usize>,
 }
 
 /// A person's coupling with one camera.
@@ -183,69 +185,104 @@ pub(crate) fn person_system(
     let mut h_alpha = DVector::<f64>::zeros(dim);
     let (mut g_alpha, mut h_alpha_alpha) = (0.0, 0.0);
     let mut couplings: Vec<Option<CameraCoupling>> = (0..cameras.len()).map(|_| None).collect();
-    // Each residual touches the translation, the betas and its keypoint's chain of joints only:
-    // accumulate over those columns (a sparse row), not the whole width.
-    let mut cols: Vec<(usize, [f64; 2])> = Vec::with_capacity(3 + nb + 3 * 16);
-    for r in &residuals {
+    // A residual depends on the body only through its keypoint's 3D position p_k:
+    // J_v = A_v B_k with A_v = ∂r_v/∂p_k (2×3) and B_k = ∂p_k/∂body (3×n), so a keypoint seen in
+    // several views adds B_kᵀ (Σ_v A_vᵀ A_v) B_k to H: 3 products per entry of B_k's sparse
+    // row pair, not 2 per view. Group the residuals by keypoint.
+    let mut by_keypoint: Vec<usize> = (0..residuals.len()).collect();
+    by_keypoint.sort_by_key(|&i| residuals[i].row);
+    // B_k's non-zero columns: the translation, the betas and the keypoint's chain of joints.
+    let mut cols: Vec<(usize, Vector3<f64>)> = Vec::with_capacity(3 + nb + 3 * 16);
+    // M_k B_k's columns, in `cols`' order.
+    let mut m_cols: Vec<Vector3<f64>> = Vec::with_capacity(3 + nb + 3 * 16);
+    let mut start = 0;
+    while start < by_keypoint.len() {
+        let row = residuals[by_keypoint[start]].row;
+        let mut end = start;
+        while end < by_keypoint.len() && residuals[by_keypoint[end]].row == row {
+            end += 1;
+        }
+        let group = &by_keypoint[start..end];
+        start = end;
         cols.clear();
-        let (d_betas, d_pose, d_transl) = super::humans::body_blocks(r, &jac);
         if set.transl {
             for k in 0..3 {
-                cols.push((k, [sw * d_transl[(0, k)], sw * d_transl[(1, k)]]));
+                cols.push((k, Vector3::ith(k, 1.0)));
             }
         }
-        for (b, d) in d_betas.iter().take(nb).enumerate() {
-            cols.push((nt + b, [sw * d[0], sw * d[1]]));
+        let db = jac.d_betas_of(row);
+        let stride = jac.num_betas;
+        for b in 0..nb {
+            cols.push((
+                nt + b,
+                Vector3::new(db[b], db[stride + b], db[2 * stride + b]),
+            ));
         }
-        for (j, block) in &d_pose {
-            if slot[*j] != usize::MAX {
+        for (j, block) in jac.pose_blocks_of(row) {
+            if slot[j] != usize::MAX {
                 for k in 0..3 {
-                    cols.push((slot[*j] + k, [sw * block[(0, k)], sw * block[(1, k)]]));
+                    cols.push((slot[j] + k, block.column(k).into_owned()));
                 }
             }
         }
-        let res = sw * r.residual;
-        let da = sw * r.d_alpha;
+        // Σ_v over this keypoint's views, the stage weight folded in.
+        let mut m = Matrix3::<f64>::zeros();
+        let mut m_res = Vector3::<f64>::zeros();
+        let mut m_alpha = Vector3::<f64>::zeros();
+        for &i in group {
+            let r = &residuals[i];
+            let a = options.weight * r.d_point.transpose();
+            m += a * r.d_point;
+            m_res += a * r.residual;
+            m_alpha += a * r.d_alpha;
+            let res = sw * r.residual;
+            let da = sw * r.d_alpha;
+            g_alpha += da.dot(&res);
+            h_alpha_alpha += da.dot(&da);
+            if with_cameras {
+                let mut jc = nalgebra::SMatrix::<f64, 2, 8>::zeros();
+                jc.fixed_view_mut::<2, 3>(0, 0)
+                    .copy_from(&(sw * r.d_rotation));
+                jc.fixed_view_mut::<2, 3>(0, 3)
+                    .copy_from(&(sw * r.d_centre));
+                jc.fixed_view_mut::<2, 1>(0, 7).copy_from(&(sw * r.d_log_g));
+                let c = couplings[r.camera].get_or_insert_with(|| CameraCoupling {
+                    h_pc: DMatrix::zeros(dim, 8),
+                    h_cc: DMatrix::zeros(8, 8),
+                    g_c: DVector::zeros(8),
+                    h_ca: DVector::zeros(8),
+                });
+                // ∂r/∂p_k's share of H_person,camera: B_kᵀ (A_vᵀ J_camera).
+                let point_camera = (sw * r.d_point).transpose() * jc;
+                for &(ca, va) in &cols {
+                    for k in 0..8 {
+                        c.h_pc[(ca, k)] += va.dot(&point_camera.column(k));
+                    }
+                }
+                let jtj = jc.transpose() * jc;
+                let jtr = jc.transpose() * res;
+                let jta = jc.transpose() * da;
+                for a in 0..8 {
+                    c.g_c[a] += jtr[a];
+                    c.h_ca[a] += jta[a];
+                    for b in 0..8 {
+                        c.h_cc[(a, b)] += jtj[(a, b)];
+                    }
+                }
+            }
+        }
+        m_cols.clear();
+        m_cols.extend(cols.iter().map(|(_, v)| m * v));
         // H is symmetric: accumulate its upper triangle (column-major storage, no bounds
         // checks in the inner loop) and mirror it once at the end.
         let hs = h.as_mut_slice();
         for (a, &(ca, va)) in cols.iter().enumerate() {
-            g[ca] += va[0] * res.x + va[1] * res.y;
-            h_alpha[ca] += va[0] * da.x + va[1] * da.y;
+            g[ca] += va.dot(&m_res);
+            h_alpha[ca] += va.dot(&m_alpha);
+            let mva = &m_cols[a];
             for &(cb, vb) in &cols[a..] {
                 let (row, col) = if ca <= cb { (ca, cb) } else { (cb, ca) };
-                hs[row + col * dim] += va[0] * vb[0] + va[1] * vb[1];
-            }
-        }
-        g_alpha += da.dot(&res);
-        h_alpha_alpha += da.dot(&da);
-        if with_cameras {
-            let mut jc = nalgebra::SMatrix::<f64, 2, 8>::zeros();
-            jc.fixed_view_mut::<2, 3>(0, 0)
-                .copy_from(&(sw * r.d_rotation));
-            jc.fixed_view_mut::<2, 3>(0, 3)
-                .copy_from(&(sw * r.d_centre));
-            jc.fixed_view_mut::<2, 1>(0, 7).copy_from(&(sw * r.d_log_g));
-            let c = couplings[r.camera].get_or_insert_with(|| CameraCoupling {
-                h_pc: DMatrix::zeros(dim, 8),
-                h_cc: DMatrix::zeros(8, 8),
-                g_c: DVector::zeros(8),
-                h_ca: DVector::zeros(8),
-            });
-            for &(ca, va) in &cols {
-                for k in 0..8 {
-                    c.h_pc[(ca, k)] += va[0] * jc[(0, k)] + va[1] * jc[(1, k)];
-                }
-            }
-            let jtj = jc.transpose() * jc;
-            let jtr = jc.transpose() * res;
-            let jta = jc.transpose() * da;
-            for a in 0..8 {
-                c.g_c[a] += jtr[a];
-                c.h_ca[a] += jta[a];
-                for b in 0..8 {
-                    c.h_cc[(a, b)] += jtj[(a, b)];
-                }
+                hs[row + col * dim] += mva.dot(&vb);
             }
         }
     }
@@ -259,8 +296,10 @@ pub(crate) fn person_system(
         h[(nt + b, nt + b)] += prior_scale;
         g[nt + b] += prior_scale * params.betas[b];
     }
+    let order = fill_reducing_order(&h);
     Ok(PersonSystem {
         h,
+        order,
         g,
         h_alpha,
         g_alpha,
@@ -280,15 +319,30 @@ pub(crate) fn person_system(
 /// metric scale std 2.07 → 1.71 %.)
 pub(crate) const DAMPING_FLOOR: f64 = 1e-5;
 
-/// H with Levenberg–Marquardt's scaled damping, λ · max(H_kk, 1e-9), and the floor
-/// [`DAMPING_FLOOR`] · max_k H_kk added to each diagonal entry.
+/// Levenberg–Marquardt's scaled damping, λ · max(H_kk, 1e-9), plus the floor
+/// [`DAMPING_FLOOR`] · max_k H_kk: what each diagonal entry of H gets.
+pub(crate) fn damping(h: &DMatrix<f64>, lambda: f64) -> Vec<f64> {
+    let floor = DAMPING_FLOOR * (0..h.nrows()).map(|k| h[(k, k)]).fold(0.0, f64::max);
+    (0..h.nrows())
+        .map(|k| lambda * h[(k, k)].max(1e-9) + floor)
+        .collect()
+}
+
+/// H with [`damping`] added to its diagonal.
+#[cfg(test)]
 pub(crate) fn damped(h: &DMatrix<f64>, lambda: f64) -> DMatrix<f64> {
     let mut hd = h.clone();
-    let floor = DAMPING_FLOOR * (0..h.nrows()).map(|k| h[(k, k)]).fold(0.0, f64::max);
-    for k in 0..hd.nrows() {
-        hd[(k, k)] += lambda * h[(k, k)].max(1e-9) + floor;
+    for (k, d) in damping(h, lambda).into_iter().enumerate() {
+        hd[(k, k)] += d;
     }
     hd
+}
+
+impl PersonSystem {
+    /// The Cholesky factor of H with [`damping`] at λ.
+    pub(crate) fn factor(&self, lambda: f64) -> Option<PersonCholesky> {
+        PersonCholesky::with_order(&self.h, &self.order, Some(&damping(&self.h, lambda)))
+    }
 }
 
 pub(crate) fn apply(params: &BodyParams, set: &BodyParamSet, delta: &DVector<f64>) -> BodyParams {
@@ -362,7 +416,7 @@ pub fn fit_bodies(
             let solves: Vec<Option<(DVector<f64>, DVector<f64>)>> = systems
                 .par_iter()
                 .map(|sys| {
-                    let chol = PersonCholesky::new(&damped(&sys.h, lambda))?;
+                    let chol = sys.factor(lambda)?;
                     Some((chol.solve(&sys.g), chol.solve(&sys.h_alpha)))
                 })
                 .collect();
@@ -477,7 +531,7 @@ fn fit_bodies_separately(
                 )?;
                 let mut improved = false;
                 for _ in 0..10 {
-                    let Some(chol) = PersonCholesky::new(&damped(&sys.h, lambda)) else {
+                    let Some(chol) = sys.factor(lambda) else {
                         lambda *= 10.0;
                         continue;
                     };
@@ -663,6 +717,130 @@ mod tests {
 
     /// The assembled gradient J^T r of every parameter (and α) against central differences of
     /// the objective (= ½ ∇ Σ r²).
+    /// The normal equations grouped by keypoint equal JᵀJ, Jᵀr of the residual-by-residual
+    /// Jacobian (every block: body, α, each camera's coupling), on a solved rig4 frame whose
+    /// keypoints are seen by several views.
+    #[test]
+    fn normal_equations_match_the_dense_jacobian() {
+        let (model, solved, people, cameras) = solved_rig(0);
+        let options = BodyFitOptions {
+            params: BodyParamSet::ALL,
+            all_keypoints: true,
+            ..BodyFitOptions::default()
+        };
+        let person = &people[0];
+        let params = &solved.bodies[0];
+        let sys = person_system(
+            &model,
+            person,
+            params,
+            &cameras,
+            solved.alpha,
+            &options,
+            0.0,
+            true,
+        )
+        .unwrap();
+        let indices = stage_keypoints(true);
+        let (kp, jac) = model.keypoints_with_jacobians(params, &indices).unwrap();
+        let residuals = person_residuals(person, &kp, &cameras, solved.alpha, indices.len());
+        let mut rows_per_keypoint = std::collections::HashMap::new();
+        for r in &residuals {
+            *rows_per_keypoint.entry(r.row).or_insert(0) += 1;
+        }
+        assert!(
+            rows_per_keypoint.values().any(|&n| n >= 3),
+            "no keypoint seen thrice"
+        );
+        let dim = sys.g.len();
+        let nb = params.betas.len();
+        // Joints the set does not move (jaw, eyes) have no column.
+        let joints = options.params.joints();
+        let slot = |j: usize| joints.iter().position(|&x| x == j).map(|k| 3 + nb + 3 * k);
+        let sw = options.weight.sqrt();
+        let m = 2 * residuals.len();
+        let mut j_body = DMatrix::<f64>::zeros(m, dim);
+        let mut j_cameras = DMatrix::<f64>::zeros(m, 8 * cameras.len());
+        let mut j_alpha = DVector::<f64>::zeros(m);
+        let mut r = DVector::<f64>::zeros(m);
+        for (i, res) in residuals.iter().enumerate() {
+            let (d_betas, d_pose, d_transl) = crate::solver::humans::body_blocks(res, &jac);
+            for e in 0..2 {
+                let row = 2 * i + e;
+                for k in 0..3 {
+                    j_body[(row, k)] = sw * d_transl[(e, k)];
+                }
+                for (b, d) in d_betas.iter().enumerate() {
+                    j_body[(row, 3 + b)] = sw * d[e];
+                }
+                for (joint, block) in &d_pose {
+                    if let Some(col) = slot(*joint) {
+                        for k in 0..3 {
+                            j_body[(row, col + k)] = sw * block[(e, k)];
+                        }
+                    }
+                }
+                for k in 0..3 {
+                    j_cameras[(row, 8 * res.camera + k)] = sw * res.d_rotation[(e, k)];
+                    j_cameras[(row, 8 * res.camera + 3 + k)] = sw * res.d_centre[(e, k)];
+                }
+                j_cameras[(row, 8 * res.camera + 7)] = sw * res.d_log_g[e];
+                j_alpha[row] = sw * res.d_alpha[e];
+                r[row] = sw * res.residual[e];
+            }
+        }
+        // Compares column-major storage: the same shapes on both sides.
+        let close = |a: &[f64], b: &[f64], what: &str| {
+            assert_eq!(a.len(), b.len(), "{what}: shapes differ");
+            let scale = b.iter().fold(1e-12, |m, x| f64::max(m, x.abs()));
+            let err = a
+                .iter()
+                .zip(b)
+                .fold(0.0, |m, (x, y)| f64::max(m, (x - y).abs()));
+            assert!(err <= 1e-9 * scale, "{what}: off by {err} (max {scale})");
+        };
+        close(
+            sys.h.as_slice(),
+            (j_body.transpose() * &j_body).as_slice(),
+            "H",
+        );
+        close(sys.g.as_slice(), (j_body.transpose() * &r).as_slice(), "g");
+        close(
+            sys.h_alpha.as_slice(),
+            (j_body.transpose() * &j_alpha).as_slice(),
+            "H_body,α",
+        );
+        close(&[sys.g_alpha], &[j_alpha.dot(&r)], "g_α");
+        close(&[sys.h_alpha_alpha], &[j_alpha.dot(&j_alpha)], "H_α,α");
+        for (c, coupling) in sys.cameras.iter().enumerate() {
+            let jc = j_cameras.columns(8 * c, 8).into_owned();
+            let Some(cp) = coupling else {
+                assert_eq!(jc.amax(), 0.0, "camera {c} has residuals but no coupling");
+                continue;
+            };
+            close(
+                cp.h_pc.as_slice(),
+                (j_body.transpose() * &jc).as_slice(),
+                "H_body,camera",
+            );
+            close(
+                cp.h_cc.as_slice(),
+                (jc.transpose() * &jc).as_slice(),
+                "H_camera,camera",
+            );
+            close(
+                cp.g_c.as_slice(),
+                (jc.transpose() * &r).as_slice(),
+                "g_camera",
+            );
+            close(
+                cp.h_ca.as_slice(),
+                (jc.transpose() * &j_alpha).as_slice(),
+                "H_camera,α",
+            );
+        }
+    }
+
     #[test]
     fn normal_equation_gradient_matches_finite_differences() {
         let model = BodyModel::synthetic(300, 12, true, 60);

@@ -9,7 +9,8 @@
 
 use nalgebra::{DMatrix, DVector};
 
-/// L Lᵀ = P H Pᵀ, with P ordering the parameters by their number of non-zeros in H.
+/// L Lᵀ = P (H + D) Pᵀ, with P ordering the parameters by their number of non-zeros in H and D
+/// an optional diagonal (the damping).
 #[derive(Debug, Clone)]
 pub(crate) struct PersonCholesky {
     n: usize,
@@ -17,31 +18,55 @@ pub(crate) struct PersonCholesky {
     order: Vec<usize>,
     /// L, column-major n × n (lower triangle used).
     l: Vec<f64>,
-    /// Per column k, the rows below the diagonal where L is non-zero, ascending.
-    below: Vec<Vec<usize>>,
+    /// Column k's rows below the diagonal where L is non-zero, ascending, are
+    /// `below[below_start[k]..below_start[k + 1]]`.
+    below: Vec<usize>,
+    below_start: Vec<usize>,
+}
+
+/// The elimination order of [`PersonCholesky`]: the parameters by their number of non-zeros
+/// in H, stable on ties (the same order for the same pattern). A damped H has the same
+/// pattern, so one order serves every damping of it.
+pub(crate) fn fill_reducing_order(h: &DMatrix<f64>) -> Vec<usize> {
+    let n = h.nrows().max(1);
+    let mut count: Vec<(usize, usize)> = h
+        .as_slice()
+        .chunks(n)
+        .enumerate()
+        .map(|(c, column)| (column.iter().map(|x| usize::from(*x != 0.0)).sum(), c))
+        .collect();
+    count.sort();
+    count.into_iter().map(|(_, c)| c).collect()
 }
 
 impl PersonCholesky {
     /// Factors a symmetric matrix; `None` if it is not positive definite.
+    #[cfg(test)]
     pub fn new(h: &DMatrix<f64>) -> Option<Self> {
+        Self::with_order(h, &fill_reducing_order(h), None)
+    }
+
+    /// Factors H + diag(`diagonal`) eliminating in `order` (a permutation of H's parameters,
+    /// see [`fill_reducing_order`]); `None` if it is not positive definite or the shapes do
+    /// not match.
+    pub fn with_order(h: &DMatrix<f64>, order: &[usize], diagonal: Option<&[f64]>) -> Option<Self> {
         let n = h.nrows();
-        if h.ncols() != n {
+        if h.ncols() != n || order.len() != n || diagonal.is_some_and(|d| d.len() != n) {
             return None;
         }
-        let mut count: Vec<(usize, usize)> = (0..n)
-            .map(|c| (h.column(c).iter().filter(|x| **x != 0.0).count(), c))
-            .collect();
-        // Stable on ties: the same order for the same pattern.
-        count.sort();
-        let order: Vec<usize> = count.into_iter().map(|(_, c)| c).collect();
         let mut l = vec![0.0; n * n];
+        let hs = h.as_slice();
         for (j, &cj) in order.iter().enumerate() {
+            let column = hs.get(cj * n..(cj + 1) * n)?;
             for (i, &ci) in order.iter().enumerate().skip(j) {
-                l[i + j * n] = h[(ci, cj)];
+                l[i + j * n] = *column.get(ci)?;
+            }
+            if let Some(d) = diagonal {
+                l[j + j * n] += d[cj];
             }
         }
-        let mut below: Vec<Vec<usize>> = Vec::with_capacity(n);
-        let mut rows: Vec<usize> = Vec::with_capacity(n);
+        let mut below: Vec<usize> = Vec::with_capacity(n * 8);
+        let mut below_start: Vec<usize> = Vec::with_capacity(n + 1);
         for k in 0..n {
             let pivot = l[k + k * n];
             if pivot.is_nan() || pivot <= 0.0 || pivot.is_infinite() {
@@ -49,14 +74,16 @@ impl PersonCholesky {
             }
             let lkk = pivot.sqrt();
             l[k + k * n] = lkk;
-            rows.clear();
+            let start = below.len();
+            below_start.push(start);
             for i in k + 1..n {
                 let v = l[i + k * n];
                 if v != 0.0 {
                     l[i + k * n] = v / lkk;
-                    rows.push(i);
+                    below.push(i);
                 }
             }
+            let rows = &below[start..];
             // The trailing update A[i, j] -= L[i, k] L[j, k] over the non-zero rows only.
             for (a, &j) in rows.iter().enumerate() {
                 let ljk = l[j + k * n];
@@ -67,9 +94,20 @@ impl PersonCholesky {
                     col_j[i] -= col_k[i] * ljk;
                 }
             }
-            below.push(rows.clone());
         }
-        Some(Self { n, order, l, below })
+        below_start.push(below.len());
+        Some(Self {
+            n,
+            order: order.to_vec(),
+            l,
+            below,
+            below_start,
+        })
+    }
+
+    /// Column k's non-zero rows below the diagonal.
+    fn below(&self, k: usize) -> &[usize] {
+        &self.below[self.below_start[k]..self.below_start[k + 1]]
     }
 
     /// y ← L⁻¹ y on a permuted vector.
@@ -78,7 +116,7 @@ impl PersonCholesky {
         for k in 0..n {
             y[k] /= self.l[k + k * n];
             let yk = y[k];
-            for &i in &self.below[k] {
+            for &i in self.below(k) {
                 y[i] -= self.l[i + k * n] * yk;
             }
         }
@@ -105,7 +143,7 @@ impl PersonCholesky {
         self.forward_permuted(y);
         for k in (0..n).rev() {
             let mut s = y[k];
-            for &i in &self.below[k] {
+            for &i in self.below(k) {
                 s -= self.l[i + k * n] * y[i];
             }
             y[k] = s / self.l[k + k * n];
@@ -183,12 +221,33 @@ mod tests {
         let schur = m.transpose() * &rm;
         assert!((w.transpose() * &w - &schur).norm() <= 1e-10 * schur.norm());
         // The chains were eliminated before the root: little fill-in.
-        let stored: usize = ours.below.iter().map(Vec::len).sum();
+        let stored = ours.below.len();
         assert!(
             stored < n * (n - 1) / 2 / 2,
             "{stored} of {}",
             n * (n - 1) / 2
         );
+    }
+
+    #[test]
+    fn a_diagonal_added_in_the_factorisation_equals_a_damped_matrix() {
+        let h = arrow(13, 10, 9);
+        let n = h.nrows();
+        let d: Vec<f64> = (0..n).map(|k| 0.01 * (1 + k % 7) as f64).collect();
+        let ours = PersonCholesky::with_order(&h, &fill_reducing_order(&h), Some(&d))
+            .expect("positive definite");
+        let damped = &h + DMatrix::from_diagonal(&DVector::from_column_slice(&d));
+        let b = DVector::from_fn(n, |i, _| (i as f64 * 0.53).cos());
+        let reference = damped
+            .clone()
+            .cholesky()
+            .expect("positive definite")
+            .solve(&b);
+        let x = ours.solve(&b);
+        assert!((&x - &reference).norm() <= 1e-10 * reference.norm());
+        // A wrong-length order or diagonal is refused, not indexed out of bounds.
+        assert!(PersonCholesky::with_order(&h, &[0, 1], None).is_none());
+        assert!(PersonCholesky::with_order(&h, &fill_reducing_order(&h), Some(&d[1..])).is_none());
     }
 
     #[test]

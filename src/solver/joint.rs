@@ -8,8 +8,7 @@
 use nalgebra::{DMatrix, DVector, Vector2, Vector3};
 use rayon::prelude::*;
 
-use super::bodies::{apply, damped, human_objective, person_system, BodyFitOptions};
-use super::cholesky::PersonCholesky;
+use super::bodies::{apply, human_objective, person_system, BodyFitOptions};
 use super::humans::{MetricCamera, PersonViews, SHAPE_PRIOR_WEIGHT};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams};
@@ -305,7 +304,8 @@ fn solve_block(
             let eliminated = systems
                 .par_iter()
                 .map(|sys| {
-                    let chol = PersonCholesky::new(&damped(&sys.h, lambda))
+                    let chol = sys
+                        .factor(lambda)
                         .ok_or_else(|| SolverError::Scale("a person block is singular".into()))?;
                     // Columns: each coupled camera's 8, then α, then g.
                     let coupled: Vec<usize> =

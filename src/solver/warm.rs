@@ -26,12 +26,13 @@ pub struct WarmOptions {
 }
 
 impl Default for WarmOptions {
-    /// Two LM iterations: from the previous timestamp's bodies they reach the accuracy of ten
-    /// (rig4, 30 Hz: W-MPJPE 0.2029 m vs 0.2024 m; one iteration 0.2072 m; examples/warm_profile)
-    /// at a fifth of the time.
+    /// Four LM iterations: over a 300-timestamp rig4 sequence (`hsfm bench sequence`,
+    /// pointmaps every 5 s) they bring the warm PA-MPJPE of the sampled timestamps to the
+    /// independent cold solves' (0.026 m; two iterations 0.032 m, three 0.027 m) at 4.5 ms
+    /// median per timestamp.
     fn default() -> Self {
         Self {
-            max_iterations: 2,
+            max_iterations: 4,
             relative_tolerance: 1e-6,
             place_newcomers: true,
         }
