@@ -384,7 +384,16 @@ pub fn fit_bodies(
         0.0
     };
     if !options.fit_alpha {
-        return fit_bodies_separately(model, people, params, cameras, *alpha, options, prior_scale);
+        return fit_bodies_separately(
+            model,
+            people,
+            params,
+            cameras,
+            *alpha,
+            options,
+            prior_scale,
+            None,
+        );
     }
     let mut cost = human_objective(model, people, params, cameras, *alpha, options)?;
     let initial_cost = cost;
@@ -494,10 +503,44 @@ fn person_objective(
     Ok(options.weight * data + prior_scale * prior)
 }
 
+/// [`fit_bodies`] with α held and each person's own parameter set, `sets[h]` for person h
+/// (`options.params` for a person without one). The objective is [`human_objective`]'s, its
+/// shape prior over everyone's betas, moved or not.
+pub(crate) fn fit_bodies_with_sets(
+    model: &BodyModel,
+    people: &[PersonViews],
+    params: &mut [BodyParams],
+    cameras: &[MetricCamera],
+    alpha: f64,
+    options: &BodyFitOptions,
+    sets: &[BodyParamSet],
+) -> Result<BodyFitReport, SolverError> {
+    let count: usize = params.iter().map(|p| p.betas.len()).sum();
+    let prior_scale = if count > 0 {
+        options.weight * super::humans::SHAPE_PRIOR_WEIGHT / count as f64
+    } else {
+        0.0
+    };
+    fit_bodies_separately(
+        model,
+        people,
+        params,
+        cameras,
+        alpha,
+        options,
+        prior_scale,
+        Some(sets),
+    )
+}
+
 /// [`fit_bodies`] with α held: the problem separates into one per person, each solved by its
 /// own Levenberg–Marquardt loop (its own damping; a rejected step re-solves that person
 /// alone), people in parallel. The costs are summed in person order: the same bits on any
-/// thread count.
+/// thread count. `sets` gives a person's own parameter set.
+#[allow(
+    clippy::too_many_arguments,
+    reason = "the problem data of the person blocks"
+)]
 fn fit_bodies_separately(
     model: &BodyModel,
     people: &[PersonViews],
@@ -506,11 +549,20 @@ fn fit_bodies_separately(
     alpha: f64,
     options: &BodyFitOptions,
     prior_scale: f64,
+    sets: Option<&[BodyParamSet]>,
 ) -> Result<BodyFitReport, SolverError> {
     let fits = people
         .par_iter()
         .zip(params.par_iter_mut())
-        .map(|(person, p)| {
+        .enumerate()
+        .map(|(h, (person, p))| {
+            let options = &BodyFitOptions {
+                params: sets
+                    .and_then(|s| s.get(h))
+                    .copied()
+                    .unwrap_or(options.params),
+                ..*options
+            };
             let cost_of = |q: &BodyParams| {
                 person_objective(model, person, q, cameras, alpha, options, prior_scale)
             };

@@ -10,17 +10,19 @@
 use nalgebra::{DMatrix, DVector};
 
 /// L Lᵀ = P (H + D) Pᵀ, with P ordering the parameters by their number of non-zeros in H and D
-/// an optional diagonal (the damping).
+/// an optional diagonal (the damping). L is stored by columns, its non-zeros only.
 #[derive(Debug, Clone)]
 pub(crate) struct PersonCholesky {
     n: usize,
     /// `order[k]` is the parameter eliminated k-th.
     order: Vec<usize>,
-    /// L, column-major n × n (lower triangle used).
-    l: Vec<f64>,
+    /// L's diagonal.
+    diagonal: Vec<f64>,
     /// Column k's rows below the diagonal where L is non-zero, ascending, are
-    /// `below[below_start[k]..below_start[k + 1]]`.
+    /// `below[below_start[k]..below_start[k + 1]]`, and L's entries there are `values[…]`
+    /// over the same range.
     below: Vec<usize>,
+    values: Vec<f64>,
     below_start: Vec<usize>,
 }
 
@@ -54,7 +56,20 @@ impl PersonCholesky {
         if h.ncols() != n || order.len() != n || diagonal.is_some_and(|d| d.len() != n) {
             return None;
         }
-        let mut l = vec![0.0; n * n];
+        // Only the lower triangle is written and read.
+        let mut dense = vec![0.0; n * n];
+        Self::factor_in(h, order, diagonal, &mut dense)
+    }
+
+    /// The right-looking factorisation in `l` (n × n, column-major; only its lower triangle
+    /// is written and read).
+    fn factor_in(
+        h: &DMatrix<f64>,
+        order: &[usize],
+        diagonal: Option<&[f64]>,
+        l: &mut [f64],
+    ) -> Option<Self> {
+        let n = h.nrows();
         let hs = h.as_slice();
         for (j, &cj) in order.iter().enumerate() {
             let column = hs.get(cj * n..(cj + 1) * n)?;
@@ -65,33 +80,53 @@ impl PersonCholesky {
                 l[j + j * n] += d[cj];
             }
         }
+        let mut diag = Vec::with_capacity(n);
         let mut below: Vec<usize> = Vec::with_capacity(n * 8);
+        let mut values: Vec<f64> = Vec::with_capacity(n * 8);
         let mut below_start: Vec<usize> = Vec::with_capacity(n + 1);
+        let mut runs: Vec<(usize, usize)> = Vec::with_capacity(n);
         for k in 0..n {
             let pivot = l[k + k * n];
             if pivot.is_nan() || pivot <= 0.0 || pivot.is_infinite() {
                 return None;
             }
             let lkk = pivot.sqrt();
-            l[k + k * n] = lkk;
+            diag.push(lkk);
             let start = below.len();
             below_start.push(start);
             for i in k + 1..n {
                 let v = l[i + k * n];
                 if v != 0.0 {
-                    l[i + k * n] = v / lkk;
                     below.push(i);
+                    values.push(v / lkk);
                 }
             }
             let rows = &below[start..];
-            // The trailing update A[i, j] -= L[i, k] L[j, k] over the non-zero rows only.
-            for (a, &j) in rows.iter().enumerate() {
-                let ljk = l[j + k * n];
-                let (head, tail) = l.split_at_mut(j * n);
-                let col_k = &head[k * n..k * n + n];
-                let col_j = &mut tail[..n];
-                for &i in &rows[a..] {
-                    col_j[i] -= col_k[i] * ljk;
+            let column = &values[start..];
+            // The non-zero rows come in runs of consecutive indices (a joint's three
+            // parameters share their pattern and are eliminated together; the dense root
+            // block closes the order): (first position in `rows`, one past the last).
+            runs.clear();
+            for (p, &i) in rows.iter().enumerate() {
+                match runs.last_mut() {
+                    Some((first, end)) if rows[*first] + (*end - *first) == i => *end = p + 1,
+                    _ => runs.push((p, p + 1)),
+                }
+            }
+            // The trailing update A[i, j] -= L[i, k] L[j, k] over the non-zero rows only
+            // (the lower triangle, i ≥ j), run by run on slices.
+            for (a, (&j, &ljk)) in rows.iter().zip(column).enumerate() {
+                let col_j = &mut l[j * n..(j + 1) * n];
+                for &(first, end) in &runs {
+                    if end <= a {
+                        continue;
+                    }
+                    let from = first.max(a);
+                    let i0 = rows[from];
+                    let target = &mut col_j[i0..i0 + (end - from)];
+                    for (x, &lik) in target.iter_mut().zip(&column[from..end]) {
+                        *x -= lik * ljk;
+                    }
                 }
             }
         }
@@ -99,25 +134,27 @@ impl PersonCholesky {
         Some(Self {
             n,
             order: order.to_vec(),
-            l,
+            diagonal: diag,
             below,
+            values,
             below_start,
         })
     }
 
-    /// Column k's non-zero rows below the diagonal.
-    fn below(&self, k: usize) -> &[usize] {
-        &self.below[self.below_start[k]..self.below_start[k + 1]]
+    /// Column k's non-zero rows below the diagonal and L's entries there.
+    fn below(&self, k: usize) -> (&[usize], &[f64]) {
+        let range = self.below_start[k]..self.below_start[k + 1];
+        (&self.below[range.clone()], &self.values[range])
     }
 
     /// y ← L⁻¹ y on a permuted vector.
     fn forward_permuted(&self, y: &mut [f64]) {
-        let n = self.n;
-        for k in 0..n {
-            y[k] /= self.l[k + k * n];
+        for k in 0..self.n {
+            y[k] /= self.diagonal[k];
             let yk = y[k];
-            for &i in self.below(k) {
-                y[i] -= self.l[i + k * n] * yk;
+            let (rows, column) = self.below(k);
+            for (&i, &lik) in rows.iter().zip(column) {
+                y[i] -= lik * yk;
             }
         }
     }
@@ -139,14 +176,14 @@ impl PersonCholesky {
 
     /// Solves H x = b in place on the permuted vector.
     fn solve_permuted(&self, y: &mut [f64]) {
-        let n = self.n;
         self.forward_permuted(y);
-        for k in (0..n).rev() {
+        for k in (0..self.n).rev() {
+            let (rows, column) = self.below(k);
             let mut s = y[k];
-            for &i in self.below(k) {
-                s -= self.l[i + k * n] * y[i];
+            for (&i, &lik) in rows.iter().zip(column) {
+                s -= lik * y[i];
             }
-            y[k] = s / self.l[k + k * n];
+            y[k] = s / self.diagonal[k];
         }
     }
 

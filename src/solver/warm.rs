@@ -5,7 +5,7 @@
 
 use nalgebra::Vector2;
 
-use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
+use super::bodies::{fit_bodies_with_sets, BodyFitOptions, BodyFitReport, BodyParamSet};
 use super::cold::ColdSolution;
 use super::humans::{people_views, PersonViews};
 use super::init::place_person;
@@ -28,8 +28,7 @@ pub struct WarmOptions {
 impl Default for WarmOptions {
     /// Four LM iterations: over a 300-timestamp rig4 sequence (`hsfm bench sequence`,
     /// pointmaps every 5 s) they bring the warm PA-MPJPE of the sampled timestamps to the
-    /// independent cold solves' (0.026 m; two iterations 0.032 m, three 0.027 m) at 4.5 ms
-    /// median per timestamp.
+    /// independent cold solves' (0.026 m; two iterations 0.032 m, three 0.027 m).
     fn default() -> Self {
         Self {
             max_iterations: 4,
@@ -108,7 +107,23 @@ pub fn solve_keypoints(
             )),
         }
     }
-    let mut alpha = scene.alpha;
+    // A person's shape does not change between timestamps: known people keep the betas of
+    // the last joint solve (which re-estimates them with the scene), newcomers fit theirs.
+    // Holding them drops 10 parameters that couple with every other one, the densest part of
+    // each person's normal equations (rig4 keypoints-only timestamp 4.5 → 3.7 ms).
+    let sets: Vec<BodyParamSet> = people
+        .iter()
+        .map(|p| {
+            if new_people.contains(&p.person_id) {
+                BodyParamSet::ALL
+            } else {
+                BodyParamSet {
+                    betas: false,
+                    ..BodyParamSet::ALL
+                }
+            }
+        })
+        .collect();
     let fit = BodyFitOptions {
         params: BodyParamSet::ALL,
         fit_alpha: false,
@@ -117,7 +132,15 @@ pub fn solve_keypoints(
         max_iterations: options.max_iterations,
         relative_tolerance: options.relative_tolerance,
     };
-    let report = fit_bodies(model, &people, &mut bodies, &metric, &mut alpha, &fit)?;
+    let report = fit_bodies_with_sets(
+        model,
+        &people,
+        &mut bodies,
+        &metric,
+        scene.alpha,
+        &fit,
+        &sets,
+    )?;
     // The fit tracks this very objective (same options) at its accepted solution.
     let loss_humans = if people.is_empty() {
         0.0
@@ -160,4 +183,84 @@ pub fn solve_keypoints_only(
             ..WarmOptions::default()
         },
     )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Known people keep their betas (their shape is the last joint solve's) while their pose
+    /// and translation follow the keypoints; a newcomer, placed at this timestamp, fits its
+    /// betas too.
+    #[test]
+    fn known_people_keep_their_betas_and_newcomers_fit_theirs() {
+        let model = BodyModel::open_body().unwrap();
+        let mut config = crate::sim::SimConfig::preset("rig4").unwrap();
+        config.seconds = 1.0;
+        config.pointmap_every_s = 0.0;
+        config.images = false;
+        config.pointmap_size = crate::sim::PointmapSize::Fixed {
+            width: 64,
+            height: 36,
+        };
+        let sim = crate::sim::Simulation::new(config, &model, 0).unwrap();
+        let scene = crate::solver::cold::solve_cold(&model, &sim.frame(0).unwrap().frame).unwrap();
+        let frame = sim.frame(3).unwrap().frame;
+        let newcomer = scene.person_ids[0];
+        let known = |id: u32| {
+            (id != newcomer)
+                .then(|| scene.person_ids.iter().position(|p| *p == id))
+                .flatten()
+                .map(|k| scene.bodies[k].clone())
+        };
+        // The newcomer's placement, as solve_keypoints makes it.
+        let views = people_views(
+            &frame.cameras,
+            &scene.crops,
+            scene.problem.width,
+            scene.problem.height,
+        );
+        let (cx, cy) = scene.problem.principal_point();
+        let placed = place_person(
+            &model,
+            views.iter().find(|p| p.person_id == newcomer).unwrap(),
+            &scene.scene.focal,
+            Vector2::new(cx, cy),
+            &scene.scene.world_from_camera,
+            scene.alpha,
+        )
+        .unwrap()
+        .unwrap();
+        let warm = solve_keypoints(
+            &model,
+            &frame.cameras,
+            &scene,
+            &known,
+            &WarmOptions::default(),
+        )
+        .unwrap();
+        assert_eq!(warm.new_people, vec![newcomer]);
+        assert!(warm.report.final_cost < warm.report.initial_cost);
+        for (id, body) in warm.person_ids.iter().zip(&warm.bodies) {
+            let k = scene.person_ids.iter().position(|p| p == id).unwrap();
+            if *id == newcomer {
+                assert!(
+                    body.betas
+                        .iter()
+                        .zip(&placed.betas)
+                        .any(|(a, b)| (a - b).abs() > 1e-6),
+                    "newcomer's betas held"
+                );
+            } else {
+                assert_eq!(
+                    body.betas, scene.bodies[k].betas,
+                    "person {id}'s betas moved"
+                );
+                assert!(
+                    (body.transl - scene.bodies[k].transl).norm() > 1e-6,
+                    "person {id} did not move"
+                );
+            }
+        }
+    }
 }
