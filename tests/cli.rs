@@ -283,6 +283,46 @@ fn bench_sequence_takes_the_pointmap_period() {
     );
 }
 
+/// `--keypoints-iterations` sets the keypoints-only timestamps' LM budget (reported back), each
+/// kind's time is also given against the independent cold solves' median, and 0 iterations
+/// is refused by name.
+#[test]
+fn bench_sequence_takes_the_keypoints_iterations() {
+    let r = hsfm_json(&[
+        "bench",
+        "sequence",
+        "--preset",
+        "rig2",
+        "--frames",
+        "6",
+        "--cold-every",
+        "3",
+        "--keypoints-iterations",
+        "1",
+        "--json",
+    ]);
+    assert_eq!(r["keypoints_iterations"], 1, "{r:#}");
+    let times = r["times"].as_array().expect("times");
+    let cold_p50 = r["cold_ms_p50"].as_f64().expect("cold p50");
+    for t in times {
+        let (p50, ratio) = (
+            t["p50_ms"].as_f64().expect("p50"),
+            t["p50_over_cold_p50"].as_f64().expect("ratio"),
+        );
+        assert!(
+            (ratio - p50 / cold_p50).abs() <= 1e-9 * ratio.abs(),
+            "{t:#}"
+        );
+    }
+    let bad = hsfm(&["bench", "sequence", "--keypoints-iterations", "0"]);
+    assert!(!bad.status.success());
+    assert!(
+        text(&bad.stderr).contains("--keypoints-iterations"),
+        "{}",
+        text(&bad.stderr)
+    );
+}
+
 #[test]
 fn demo_writes_its_bags_metrics_and_picture() {
     let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli_demo");

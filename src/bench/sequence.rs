@@ -55,6 +55,9 @@ pub struct KindTimes {
     pub count: usize,
     pub p50_ms: f64,
     pub p95_ms: f64,
+    /// p50 over the independent cold solves' p50: the same run's yardstick, steadier than
+    /// milliseconds on a machine whose speed varies.
+    pub p50_over_cold_p50: f64,
 }
 
 /// The report of `hsfm bench sequence`.
@@ -197,6 +200,11 @@ pub fn bench_sequence(
             "bench sequence: --frames and the cold sampling step must be at least 1".into(),
         ));
     }
+    if options.keypoints_iterations == Some(0) {
+        return Err(BenchError::Other(
+            "bench sequence: --keypoints-iterations must be at least 1".into(),
+        ));
+    }
     let mut config = SimConfig::preset(&options.preset)?;
     config.fps = options.fps;
     config.seconds = (options.frames as f64 - 0.5) / options.fps;
@@ -213,11 +221,6 @@ pub fn bench_sequence(
     let sim = Simulation::new(config, body, options.seed)?;
     let mut sequence_options = SequenceOptions::default();
     if let Some(n) = options.keypoints_iterations {
-        if n == 0 {
-            return Err(BenchError::Other(
-                "bench sequence: --keypoints-iterations must be at least 1".into(),
-            ));
-        }
         sequence_options.keypoints_iterations = n;
     }
     let keypoints_iterations = sequence_options.keypoints_iterations;
@@ -312,6 +315,8 @@ pub fn bench_sequence(
     let (mean, alpha_std) = mean_std(&alphas);
     let (scale_mean, scale_std) = mean_std(&metric_scales);
     let (cold_scale_mean, cold_scale_std) = mean_std(&cold_scales);
+    cold_ms.sort_by(f64::total_cmp);
+    let cold_p50 = percentile(&cold_ms, 0.5);
     let mut kinds: Vec<KindTimes> = Vec::new();
     for kind in [SolveKind::Cold, SolveKind::Full, SolveKind::KeypointsOnly] {
         let mut ms: Vec<f64> = times
@@ -328,9 +333,9 @@ pub fn bench_sequence(
             count: ms.len(),
             p50_ms: percentile(&ms, 0.5),
             p95_ms: percentile(&ms, 0.95),
+            p50_over_cold_p50: percentile(&ms, 0.5) / cold_p50,
         });
     }
-    cold_ms.sort_by(f64::total_cmp);
     Ok(SequenceBenchReport {
         preset: options.preset.clone(),
         seed: options.seed,
@@ -358,7 +363,7 @@ pub fn bench_sequence(
         identity_swap_timestamps: swap_timestamps,
         identity_swaps: swaps,
         times: kinds,
-        cold_ms_p50: percentile(&cold_ms, 0.5),
+        cold_ms_p50: cold_p50,
         peak_memory_mib: peak_memory_mib(),
     })
 }
@@ -444,8 +449,9 @@ impl fmt::Display for SequenceBenchReport {
         for t in &self.times {
             writeln!(
                 f,
-                "  warm {:<18} {:>4} timestamps, p50 {:>8.1} ms, p95 {:>8.1} ms",
-                t.kind, t.count, t.p50_ms, t.p95_ms
+                "  warm {:<18} {:>4} timestamps, p50 {:>8.1} ms, p95 {:>8.1} ms ({:.4} × the \
+                 independent cold solves' p50)",
+                t.kind, t.count, t.p50_ms, t.p95_ms, t.p50_over_cold_p50
             )?;
         }
         writeln!(
