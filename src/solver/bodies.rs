@@ -365,6 +365,20 @@ pub(crate) fn apply(params: &BodyParams, set: &BodyParamSet, delta: &DVector<f64
     p
 }
 
+/// The shape prior's curvature per beta, weight · SHAPE_PRIOR / N with N everyone's betas (0
+/// without betas). d²/dβ² of weight · SHAPE_PRIOR · Σβ²/N is 2·weight/N; in Gauss–Newton form
+/// (½‖r‖²) the prior contributes weight·SHAPE_PRIOR/N·β to g and to H's diagonal, with the
+/// cost ×½ — we keep the cost unhalved and scale the data terms the same way, so both use
+/// JᵀJ and Jᵀr.
+pub(crate) fn prior_scale(params: &[BodyParams], weight: f64) -> f64 {
+    let count: usize = params.iter().map(|p| p.betas.len()).sum();
+    if count > 0 {
+        weight * super::humans::SHAPE_PRIOR_WEIGHT / count as f64
+    } else {
+        0.0
+    }
+}
+
 /// Fits the bodies (and α when asked) to the keypoints with the cameras held.
 pub fn fit_bodies(
     model: &BodyModel,
@@ -374,15 +388,7 @@ pub fn fit_bodies(
     alpha: &mut f64,
     options: &BodyFitOptions,
 ) -> Result<BodyFitReport, SolverError> {
-    let count: usize = params.iter().map(|p| p.betas.len()).sum();
-    // d²/dβ² of weight · SHAPE_PRIOR · Σβ²/N is 2·weight/N; in Gauss–Newton form (½‖r‖²) the
-    // prior contributes weight·SHAPE_PRIOR/N·β to g and to H's diagonal, with the cost ×½ — we
-    // keep the cost unhalved and scale the data terms the same way, so both use J^T J and J^T r.
-    let prior_scale = if count > 0 {
-        options.weight * super::humans::SHAPE_PRIOR_WEIGHT / count as f64
-    } else {
-        0.0
-    };
+    let prior_scale = prior_scale(params, options.weight);
     if !options.fit_alpha {
         return fit_bodies_separately(
             model,
@@ -515,12 +521,7 @@ pub(crate) fn fit_bodies_with_sets(
     options: &BodyFitOptions,
     sets: &[BodyParamSet],
 ) -> Result<BodyFitReport, SolverError> {
-    let count: usize = params.iter().map(|p| p.betas.len()).sum();
-    let prior_scale = if count > 0 {
-        options.weight * super::humans::SHAPE_PRIOR_WEIGHT / count as f64
-    } else {
-        0.0
-    };
+    let prior_scale = prior_scale(params, options.weight);
     fit_bodies_separately(
         model,
         people,

@@ -8,8 +8,8 @@
 use nalgebra::{DMatrix, DVector, Vector2, Vector3};
 use rayon::prelude::*;
 
-use super::bodies::{apply, human_objective, person_system, BodyFitOptions};
-use super::humans::{MetricCamera, PersonViews, SHAPE_PRIOR_WEIGHT};
+use super::bodies::{apply, human_objective, person_system, prior_scale, BodyFitOptions};
+use super::humans::{MetricCamera, PersonViews};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams};
 use crate::scene::fast::{depth_pass_and_cost, moments_pass, DEPTH_ITERATIONS, DEPTH_TOLERANCE};
@@ -232,13 +232,8 @@ fn solve_block(
     let dim_v = 8 * nv;
     let ia = dim_v; // α
     let im = dim_v + 1; // gauge multiplier
-    let count: usize = params.iter().map(|p| p.betas.len()).sum();
     let bodies = &options.bodies;
-    let prior_scale = if count > 0 {
-        bodies.weight * SHAPE_PRIOR_WEIGHT / count as f64
-    } else {
-        0.0
-    };
+    let prior_scale = prior_scale(params, bodies.weight);
     let mut lambda = 1e-4;
     let mut cost = surrogate_cost(
         model, people, params, views, pairs, blocks, places, *alpha, pp, bodies,

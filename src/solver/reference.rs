@@ -50,9 +50,11 @@ use nalgebra::{DVector, Vector2, Vector3};
 use rayon::prelude::*;
 
 use super::bodies::BodyParamSet;
-use super::bodies::{apply, human_objective, person_system, BodyFitOptions, BodyFitReport};
+use super::bodies::{
+    apply, human_objective, person_system, prior_scale, BodyFitOptions, BodyFitReport,
+};
 use super::cold::{final_objective, stage, Ablation, ColdSolution, ColdStart, STAGE2};
-use super::humans::{MetricCamera, PersonViews, SHAPE_PRIOR_WEIGHT};
+use super::humans::{MetricCamera, PersonViews};
 use super::init::{ALPHA_BUMP, MAX_ALPHA_BUMPS};
 use super::joint::{JointReport, PlacesTerm};
 use super::{SolverError, SolverMode};
@@ -273,12 +275,7 @@ pub(crate) fn objective_and_gradient(
     let cams = cameras(problem, &params.scene);
     let alpha = alpha0 * params.rho;
     let options = &stage.bodies;
-    let count: usize = params.bodies.iter().map(|p| p.betas.len()).sum();
-    let prior_scale = if count > 0 {
-        options.weight * SHAPE_PRIOR_WEIGHT / count as f64
-    } else {
-        0.0
-    };
+    let prior_scale = prior_scale(&params.bodies, options.weight);
     let humans = human_objective(model, people, &params.bodies, &cams, alpha, options)?;
     let systems = people
         .par_iter()
