@@ -1075,6 +1075,8 @@ fn iceoryx2_feed_gives_the_cold_cameras_of_replay() {
             ros2_client::NodeOptions::new().enable_rosout(false),
         )
         .expect("listener node");
+    // Its spinner keeps the matched-writer counts current.
+    let _listener_spinner = hsfm::node::spawn_spinner(&mut listener).expect("listener spinner");
     let qos = hsfm::node::qos_profile(QosChoice::Reliable, 100);
     let cameras_sub = hsfm::node::raw_subscription(
         &context,
@@ -1141,6 +1143,19 @@ fn iceoryx2_feed_gives_the_cold_cameras_of_replay() {
         damaged.subscribers(),
         1,
         "the node did not subscribe to {cam0_service} within 60 s{}",
+        report(&[&node])
+    );
+    // The node's outputs are volatile: the first frame's PoseArray is lost unless our reader
+    // has matched the node's writer before the feeder starts (under load, DDS discovery can
+    // take longer than the node's iceoryx2 subscription).
+    let t = Instant::now();
+    while cameras_sub.get_publisher_count(&listener) == 0 && t.elapsed() < Duration::from_secs(60) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    assert_eq!(
+        cameras_sub.get_publisher_count(&listener),
+        1,
+        "our /hsfm/cameras reader did not match the node's writer within 60 s{}",
         report(&[&node])
     );
     damaged

@@ -8,7 +8,8 @@ looking at `hsfm node`.
    (PointCloud2), /hsfm/<cam>/camera_info (CameraInfo), /hsfm/body_meshes (MarkerArray) and
    /diagnostics (DiagnosticArray);
 2. waits until the node is in the graph and every one of those topics has a publisher, then
-   prints the line READY on stdout;
+   prints the line READY on stdout (always the first line: messages received before it are
+   printed right after it);
 3. reads the --param parameters through the node's parameter service;
    and, with --publish-image TOPIC, publishes a small sensor_msgs/Image into the node (five times);
 4. prints `DIAG <stamp_ns>` on stdout for every /diagnostics message and, with --stream,
@@ -161,6 +162,18 @@ def main():
         streams[f"{pre}/hsfm/{c}/camera_info"] = CameraInfo
     received = {t: {"count": 0, "stamps": [], "first": None, "last": None} for t in streams}
 
+    # READY is always the first stdout line (the tests wait for it): a message that arrives
+    # while the graph is still being discovered (the node's 1 Hz /diagnostics usually matches
+    # first) is held and printed right after READY, not before it and not dropped.
+    held = []
+    ready_printed = False
+
+    def emit(line):
+        if ready_printed:
+            print(line, flush=True)
+        else:
+            held.append(line)
+
     def callback(topic):
         def on(msg):
             r = received[topic]
@@ -169,13 +182,13 @@ def main():
             if "stamp_ns" in d:
                 r["stamps"].append(d["stamp_ns"])
                 if topic == f"{pre}/diagnostics":
-                    print(f"DIAG {d['stamp_ns']}", flush=True)
+                    emit(f"DIAG {d['stamp_ns']}")
             if args.stream and topic in (
                 f"{pre}/diagnostics",
                 f"{pre}/hsfm/cameras",
                 f"{pre}/hsfm/body_meshes",
             ):
-                print(f"MSG {topic} {json.dumps(d)}", flush=True)
+                emit(f"MSG {topic} {json.dumps(d)}")
             if r["first"] is None:
                 r["first"] = d
             r["last"] = d
@@ -214,6 +227,10 @@ def main():
         print("READY", flush=True)
     else:
         log("graph not ready before timeout or stop")
+    ready_printed = True
+    for line in held:
+        print(line, flush=True)
+    held.clear()
 
     # 2. parameters through the parameter service.
     params = {}
