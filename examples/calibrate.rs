@@ -1,5 +1,6 @@
-//! Scene-only vs HSfM ablations under pointmap pose errors of several sizes (rig4, fast mode):
-//! how realistic the simulator's DUSt3R errors must be for the paper's trends to show.
+//! Scene-only vs HSfM ablations under pointmap pose errors of several sizes (rig4, fast mode;
+//! "free": the joint stages moving the focals, `JointFocals::Free`): how realistic the
+//! simulator's DUSt3R errors must be for the paper's trends to show.
 //! `cargo run --release --example calibrate -- ROT_DEG TRANS_SHARE WARP SEEDS [JOINT_BIAS_M [REF]]`
 //! (REF = 1 adds the reference mode by the release's schedule; REF = N > 1 runs its Adam for N
 //! iterations instead). Pointmaps are 256×144 unless
@@ -9,6 +10,7 @@ use hsfm::geometry::Se3;
 use hsfm::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use hsfm::sim::{PointmapSize, SimConfig, Simulation};
 use hsfm::solver::cold::{solve_cold_with_options, Ablation, ColdOptions};
+use hsfm::solver::joint::JointFocals;
 use hsfm::solver::SolverMode;
 use nalgebra::Vector3;
 
@@ -24,10 +26,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let reference_iterations = (reference > 1.0).then_some(reference as usize);
     let body = BodyModel::open_body()?;
     let coco: Vec<usize> = (0..COCO17_COUNT).collect();
-    let names = ["init", "M1", "M2", "full", "ref"];
-    let methods = if with_reference { 5 } else { 4 };
-    let mut cams: Vec<Vec<Vec<Se3>>> = vec![Vec::new(); 5];
-    let mut joints: Vec<Vec<Vec<Vec<Vector3<f64>>>>> = vec![Vec::new(); 5];
+    let names = ["init", "M1", "M2", "full", "free", "ref"];
+    let methods = if with_reference { 6 } else { 5 };
+    let mut cams: Vec<Vec<Vec<Se3>>> = vec![Vec::new(); 6];
+    let mut joints: Vec<Vec<Vec<Vec<Vector3<f64>>>>> = vec![Vec::new(); 6];
     let (mut tc, mut tj) = (Vec::new(), Vec::new());
     // Final objectives (5·L_Humans + L_Places) of the fast full solve and the reference.
     let (mut objective_fast, mut objective_reference) = (Vec::new(), Vec::new());
@@ -59,11 +61,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             );
             Ok(())
         };
-        for (k, ab, mode) in [
-            (1, Ablation::Detached, SolverMode::Fast),
-            (2, Ablation::NoPlaces, SolverMode::Fast),
-            (3, Ablation::Full, SolverMode::Fast),
-            (4, Ablation::Full, SolverMode::Reference),
+        for (k, ab, mode, focals) in [
+            (1, Ablation::Detached, SolverMode::Fast, JointFocals::Held),
+            (2, Ablation::NoPlaces, SolverMode::Fast, JointFocals::Held),
+            (3, Ablation::Full, SolverMode::Fast, JointFocals::Held),
+            (4, Ablation::Full, SolverMode::Fast, JointFocals::Free),
+            (5, Ablation::Full, SolverMode::Reference, JointFocals::Held),
         ] {
             if k >= methods {
                 continue;
@@ -75,6 +78,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     ablation: ab,
                     mode,
                     reference_iterations,
+                    focals,
                     ..ColdOptions::default()
                 },
             )?;
@@ -96,7 +100,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             }
             match k {
                 3 => objective_fast.push(s.final_objective),
-                4 => objective_reference.push(s.final_objective),
+                5 => objective_reference.push(s.final_objective),
                 _ => {}
             }
             push(k, s.camera_from_world(), &s.bodies)?;

@@ -19,6 +19,7 @@ use crate::observation::{CameraObservation, Frame};
 use crate::sim::{SimConfig, Simulation};
 use crate::solver::cold::{solve_cold_with_options, Ablation, ColdOptions, ColdSolution};
 use crate::solver::init::AlphaInit;
+use crate::solver::joint::JointFocals;
 use crate::solver::warm::solve_keypoints_only;
 use crate::solver::SolverMode;
 
@@ -213,44 +214,47 @@ pub fn bench_solve(
     let (mut times, mut reference_times, mut reference_iterations) =
         (Vec::new(), Vec::new(), Vec::new());
     let (mut time_ratios, mut objective_ratios) = (Vec::new(), Vec::new());
-    // Per variant (M1, M2, α = 1, α = 100, L_Places in metres by both modes): cameras and joints per timestamp.
-    let variants = [
-        (
-            "M1 (detached)",
-            SolverMode::Fast,
-            Ablation::Detached,
-            AlphaInit::Ours,
-        ),
+    // Per variant (M1, M2, α = 1, α = 100, focals free, L_Places in metres by both modes):
+    // cameras and joints per timestamp.
+    let fast = |ablation: Ablation, alpha_init: AlphaInit| ColdOptions {
+        ablation,
+        alpha_init,
+        reference_iterations: options.reference_iterations,
+        ..ColdOptions::default()
+    };
+    let variants: [(&str, ColdOptions); 7] = [
+        ("M1 (detached)", fast(Ablation::Detached, AlphaInit::Ours)),
         (
             "M2 (no L_Places)",
-            SolverMode::Fast,
-            Ablation::NoPlaces,
-            AlphaInit::Ours,
+            fast(Ablation::NoPlaces, AlphaInit::Ours),
         ),
         (
             "α = 1 (fast)",
-            SolverMode::Fast,
-            Ablation::Full,
-            AlphaInit::Fixed(ALPHA_ABLATION[0]),
+            fast(Ablation::Full, AlphaInit::Fixed(ALPHA_ABLATION[0])),
         ),
         (
             "α = 100 (fast)",
-            SolverMode::Fast,
-            Ablation::Full,
-            AlphaInit::Fixed(ALPHA_ABLATION[1]),
+            fast(Ablation::Full, AlphaInit::Fixed(ALPHA_ABLATION[1])),
+        ),
+        // The joint stages moving the focals too (DESIGN §5.4's variables; `JointFocals`).
+        (
+            "focals free (fast)",
+            ColdOptions {
+                focals: JointFocals::Free,
+                ..fast(Ablation::Full, AlphaInit::Ours)
+            },
         ),
         // The release's exact objective (L_Places in metres), minimised and by its schedule.
         (
             "L_Places in m (fast)",
-            SolverMode::Fast,
-            Ablation::MetricPlaces,
-            AlphaInit::Ours,
+            fast(Ablation::MetricPlaces, AlphaInit::Ours),
         ),
         (
             "L_Places in m (ref.)",
-            SolverMode::Reference,
-            Ablation::MetricPlaces,
-            AlphaInit::Ours,
+            ColdOptions {
+                mode: SolverMode::Reference,
+                ..fast(Ablation::MetricPlaces, AlphaInit::Ours)
+            },
         ),
     ];
     let mut variant_rows: Vec<Vec<Scored>> = vec![Vec::new(); variants.len()];
@@ -357,17 +361,8 @@ pub fn bench_solve(
                 .filter_map(|id| frame.truth.person(*id).map(|p| p.coco17()))
                 .collect()
         };
-        for (k, &(name, mode, ablation, alpha_init)) in variants.iter().enumerate() {
-            let ab = match solve_cold_with_options(
-                body,
-                &frame.frame,
-                &ColdOptions {
-                    mode,
-                    ablation,
-                    alpha_init,
-                    reference_iterations: options.reference_iterations,
-                },
-            ) {
+        for (k, (name, variant)) in variants.iter().enumerate() {
+            let ab = match solve_cold_with_options(body, &frame.frame, variant) {
                 Ok(s) => s,
                 Err(e) => {
                     failures.push(format!("seed {seed}, {name}: {e}"));

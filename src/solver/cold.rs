@@ -10,8 +10,8 @@ use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
 use super::humans::{people_views, PersonViews};
 use super::init::{initialise_world_with, AlphaInit, WorldInit};
 use super::joint::{
-    cameras_of, solve_joint_stage, solve_joint_stage_measured, JointOptions, JointReport,
-    PlacesTerm,
+    cameras_of, solve_joint_stage, solve_joint_stage_measured, JointFocals, JointOptions,
+    JointReport, PlacesTerm,
 };
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
@@ -130,6 +130,9 @@ pub struct ColdOptions {
     /// more for checking where the schedule stops against where Adam converges; neither is the
     /// baseline itself.
     pub reference_iterations: Option<usize>,
+    /// Fast mode only: whether the joint stages move the focal lengths ([`JointFocals`]). The
+    /// reference mode is the release's schedule, whose Adam always moves them.
+    pub focals: JointFocals,
 }
 
 /// Solves one timestamp from scratch with the fast solver.
@@ -179,7 +182,7 @@ pub fn solve_cold_with_options(
 ) -> Result<ColdSolution, SolverError> {
     let start = cold_start(model, frame, options.alpha_init)?;
     match options.mode {
-        SolverMode::Fast => solve_fast(model, start, options.ablation),
+        SolverMode::Fast => solve_fast(model, start, options.ablation, options.focals),
         SolverMode::Reference => super::reference::solve_reference(
             model,
             start,
@@ -302,6 +305,7 @@ fn solve_fast(
     model: &BodyModel,
     start: ColdStart,
     ablation: Ablation,
+    focals: JointFocals,
 ) -> Result<ColdSolution, SolverError> {
     let ColdStart {
         problem,
@@ -359,6 +363,7 @@ fn solve_fast(
                 &mut scene,
                 &mut alpha,
                 ablation.places(),
+                focals,
                 &JointSchedule::COLD,
             )?;
             places_at_end = Some(places);
@@ -445,6 +450,7 @@ pub(crate) fn joint_stages(
     scene: &mut SceneState,
     alpha: &mut f64,
     places: PlacesTerm,
+    focals: JointFocals,
     schedule: &JointSchedule,
 ) -> Result<(JointReport, JointReport, f64), SolverError> {
     let joint = |bodies: BodyFitOptions| JointOptions {
@@ -453,6 +459,7 @@ pub(crate) fn joint_stages(
         lm_iterations: schedule.lm_iterations,
         relative_tolerance: 1e-4,
         places,
+        focals,
     };
     let (coarse, kept) = problem.subsampled(COARSE_STRIDE);
     let mut coarse_scene = SceneState {
@@ -597,6 +604,47 @@ mod tests {
                 s.final_places
             );
         }
+    }
+
+    /// The fast mode's joint stages keep the scene alignment's focals to the last bit (M2
+    /// too), and move them when told to (`JointFocals::Free`), with a lower objective: the
+    /// focals are free variables of the same objective, held because it is flat along them.
+    #[test]
+    fn the_joint_stages_hold_the_focals_unless_told_otherwise() {
+        let body = BodyModel::open_body().unwrap();
+        let f = rig4_timestamp(&body, 64, 36, 1);
+        let aligned = cold_start(&body, &f.frame, AlphaInit::Ours)
+            .unwrap()
+            .scene
+            .focal;
+        for ablation in [Ablation::Full, Ablation::NoPlaces] {
+            let s = solve_cold_with(&body, &f.frame, ablation).unwrap();
+            assert_eq!(s.scene.focal, aligned, "{ablation:?}");
+        }
+        let held = solve_cold(&body, &f.frame).unwrap();
+        let free = solve_cold_with_options(
+            &body,
+            &f.frame,
+            &ColdOptions {
+                focals: JointFocals::Free,
+                ..ColdOptions::default()
+            },
+        )
+        .unwrap();
+        let moved = free
+            .scene
+            .focal
+            .iter()
+            .zip(&aligned)
+            .map(|(a, b)| (a / b - 1.0).abs())
+            .fold(0.0, f64::max);
+        assert!(moved > 1e-3, "free focals moved by {moved}");
+        assert!(
+            free.final_objective < held.final_objective,
+            "free {} vs held {}",
+            free.final_objective,
+            held.final_objective
+        );
     }
 
     /// Deterministic for given inputs and thread count (issue 5): two fast solves of one

@@ -28,7 +28,46 @@ pub struct JointOptions {
     pub relative_tolerance: f64,
     /// How L_Places enters (`Off`: the ablation M2, cameras moved by the people alone).
     pub places: PlacesTerm,
+    /// Whether the focal lengths move.
+    pub focals: JointFocals,
 }
+
+/// Whether the joint stages move the cameras' focal lengths.
+///
+/// The joint objective is nearly flat along each camera's zoom-against-distance direction: a
+/// person 4 m away looks the same to a camera 14 % farther with a 17 % longer focal, and the
+/// pointmaps' depth spread hardly tells them apart under DUSt3R-level pair errors (rig4 seed
+/// 0: moving the focals that far changes 5 · L_Humans + L_Places by 1 %). Minimised to
+/// convergence, the focals then follow the keypoints' noise and carry the camera centres
+/// along (W-MPJPE 0.156 m against 0.073 m held; `examples/calibrate`). Held, they stay at the
+/// scene alignment's (DUSt3R's focal estimate, 1–4 % off), as the release's early-stopped Adam
+/// keeps them in practice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum JointFocals {
+    /// The focals stay at the scene alignment's (the default).
+    #[default]
+    Held,
+    /// The focals move with the cameras (DESIGN §5.4's stage 2 variables): an ablation.
+    Free,
+}
+
+/// Holds every camera's focal in the reduced camera system: its row and column become the
+/// identity with a zero right-hand side. Applied after the pairs and people are eliminated,
+/// this is the system with the focal coordinates deleted (elimination commutes with deleting
+/// camera coordinates), so the back-substituted steps are the held problem's.
+fn hold_focals(reduced: &mut DMatrix<f64>, rhs: &mut DVector<f64>, num_views: usize) {
+    for v in 0..num_views {
+        let k = 8 * v + FOCAL_COORDINATE;
+        reduced.row_mut(k).fill(0.0);
+        reduced.column_mut(k).fill(0.0);
+        reduced[(k, k)] = 1.0;
+        rhs[k] = 0.0;
+    }
+}
+
+/// A view's focal coordinate among its 8 (rotation 3, centre 3, log depth scale, log 1/focal).
+const FOCAL_COORDINATE: usize = 7;
 
 /// How L_Places enters a joint stage.
 ///
@@ -337,6 +376,9 @@ fn solve_block(
                 }
                 person_solves.push((chol, h_px, index));
             }
+            if options.focals == JointFocals::Held {
+                hold_focals(&mut reduced, &mut rhs, nv);
+            }
             let Some(solution) = reduced.clone().lu().solve(&rhs) else {
                 lambda *= 10.0;
                 continue;
@@ -543,6 +585,52 @@ mod tests {
     use super::*;
     use crate::scene::{align_fast, init_mst, FastOptions};
     use crate::sim::{SimConfig, Simulation};
+
+    /// Holding the focals in the reduced camera system after the people are eliminated gives
+    /// the steps of the full system with the focal coordinates deleted (cameras and people).
+    #[test]
+    fn holding_the_focals_equals_deleting_their_coordinates() {
+        let nv = 3;
+        let (nc, np) = (8 * nv + 1, 7);
+        let n = nc + np;
+        // A symmetric positive definite system with every coupling present.
+        let a = DMatrix::<f64>::from_fn(n, n, |i, j| (((i * 7 + j * 13) % 11) as f64 - 5.0) / 7.0);
+        let h = &a * a.transpose() + DMatrix::<f64>::identity(n, n) * 0.5;
+        let g = DVector::<f64>::from_fn(n, |i, _| ((i * 5) % 9) as f64 - 4.0);
+        let (h_cc, h_cp, h_pp) = (
+            h.view((0, 0), (nc, nc)).into_owned(),
+            h.view((0, nc), (nc, np)).into_owned(),
+            h.view((nc, nc), (np, np)).into_owned(),
+        );
+        let (g_c, g_p) = (g.rows(0, nc).into_owned(), g.rows(nc, np).into_owned());
+        let h_pp_inv = h_pp.clone().try_inverse().unwrap();
+        let mut reduced = &h_cc - &h_cp * &h_pp_inv * h_cp.transpose();
+        let mut rhs = -&g_c + &h_cp * &h_pp_inv * &g_p;
+        hold_focals(&mut reduced, &mut rhs, nv);
+        let x_c = reduced.lu().solve(&rhs).unwrap();
+        let x_p = -&h_pp_inv * (&g_p + h_cp.transpose() * &x_c);
+        // The same system with the focal rows and columns deleted, solved whole.
+        let kept: Vec<usize> = (0..n)
+            .filter(|&i| i >= nc || i % 8 != FOCAL_COORDINATE)
+            .collect();
+        let h_kept = DMatrix::from_fn(kept.len(), kept.len(), |i, j| h[(kept[i], kept[j])]);
+        let g_kept = DVector::from_fn(kept.len(), |i, _| g[kept[i]]);
+        let x_kept = h_kept.lu().solve(&(-g_kept)).unwrap();
+        let mut x = DVector::<f64>::zeros(n);
+        for (k, &i) in kept.iter().enumerate() {
+            x[i] = x_kept[k];
+        }
+        for v in 0..nv {
+            assert_eq!(x_c[8 * v + FOCAL_COORDINATE], 0.0);
+        }
+        let mut ours = DVector::<f64>::zeros(n);
+        ours.rows_mut(0, nc).copy_from(&x_c);
+        ours.rows_mut(nc, np).copy_from(&x_p);
+        assert!(
+            (&ours - &x).norm() < 1e-10 * x.norm(),
+            "held {ours} vs deleted {x}"
+        );
+    }
 
     /// The places system's gradient over the cameras and α against central differences of
     /// factor(α) · majoriser, in scene units and in metres.

@@ -13,7 +13,7 @@ use super::cold::{
 };
 use super::humans::{people_views, PersonViews};
 use super::init::{InitSource, WorldInit};
-use super::joint::PlacesTerm;
+use super::joint::{JointFocals, PlacesTerm};
 use super::warm::{solve_keypoints, WarmOptions, WarmSolution};
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
@@ -122,6 +122,8 @@ pub fn solve_warm_full(
         &mut scene,
         &mut alpha,
         PlacesTerm::Scene,
+        // A rig's focals do not change: they stay at the cold solve's.
+        JointFocals::Held,
         &schedule,
     )?;
     let (objective, places) = final_objective(
