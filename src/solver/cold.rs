@@ -424,10 +424,10 @@ pub(crate) struct JointSchedule {
 
 impl JointSchedule {
     /// A cold solve's. Its full-resolution depth pass needs only to start the last sweep,
-    /// which solves the depths again to 1e-9. Three coarse sweeps of ten LM iterations reach the metrics of ten
-    /// sweeps of twenty (rig4 at DUSt3R-level pair errors, seeds 0–3: W-MPJPE 0.121 vs
-    /// 0.148 m, s-TE 0.130 vs 0.165 m; `examples/calibrate`) in 37 % of the time: past that
-    /// the solve mostly trades the keypoints against the pairs' systematic errors.
+    /// which solves the depths again to 1e-9. With the focals held, three coarse sweeps of ten
+    /// LM iterations reach the metrics of six and twelve (rig4 at DUSt3R-level pair errors,
+    /// seeds 0–5, 256×144: W-MPJPE 0.073 m in all three, TE 0.109 vs 0.112 m;
+    /// `examples/calibrate`).
     pub const COLD: Self = Self {
         stage2: true,
         coarse_sweeps: 3,
