@@ -24,6 +24,13 @@ fn hsfm_json(args: &[&str]) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).expect("one JSON object")
 }
 
+/// Runs `hsfm` with `args`, which must fail with a message naming `flag`.
+fn assert_refused_naming(args: &[&str], flag: &str) {
+    let bad = hsfm(args);
+    assert!(!bad.status.success());
+    assert!(text(&bad.stderr).contains(flag), "{}", text(&bad.stderr));
+}
+
 /// The solve kinds of a `bench sequence` report, in its `times` order.
 fn solve_kinds(report: &serde_json::Value) -> Vec<&str> {
     report["times"]
@@ -274,12 +281,9 @@ fn bench_sequence_takes_the_pointmap_period() {
     assert_eq!(r["pointmap_every_s"], 0.3, "{r:#}");
     let kinds = solve_kinds(&r);
     assert!(kinds.contains(&"full (warm joint)"), "{kinds:?}");
-    let bad = hsfm(&["bench", "sequence", "--pointmaps-every", "0"]);
-    assert!(!bad.status.success());
-    assert!(
-        text(&bad.stderr).contains("--pointmaps-every"),
-        "{}",
-        text(&bad.stderr)
+    assert_refused_naming(
+        &["bench", "sequence", "--pointmaps-every", "0"],
+        "--pointmaps-every",
     );
 }
 
@@ -314,12 +318,9 @@ fn bench_sequence_takes_the_keypoints_iterations() {
             "{t:#}"
         );
     }
-    let bad = hsfm(&["bench", "sequence", "--keypoints-iterations", "0"]);
-    assert!(!bad.status.success());
-    assert!(
-        text(&bad.stderr).contains("--keypoints-iterations"),
-        "{}",
-        text(&bad.stderr)
+    assert_refused_naming(
+        &["bench", "sequence", "--keypoints-iterations", "0"],
+        "--keypoints-iterations",
     );
 }
 

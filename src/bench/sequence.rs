@@ -328,12 +328,13 @@ pub fn bench_sequence(
             continue;
         }
         ms.sort_by(f64::total_cmp);
+        let p50 = percentile(&ms, 0.5);
         kinds.push(KindTimes {
             kind: kind_name(kind).into(),
             count: ms.len(),
-            p50_ms: percentile(&ms, 0.5),
+            p50_ms: p50,
             p95_ms: percentile(&ms, 0.95),
-            p50_over_cold_p50: percentile(&ms, 0.5) / cold_p50,
+            p50_over_cold_p50: p50 / cold_p50,
         });
     }
     Ok(SequenceBenchReport {

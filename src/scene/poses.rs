@@ -14,6 +14,10 @@ pub(crate) type Matrix3x7 = SMatrix<f64, 3, 7>;
 type Matrix6 = SMatrix<f64, 6, 6>;
 type Vector6 = SVector<f64, 6>;
 
+/// A view's log(1/f) coordinate among its 8 step coordinates (rotation 3, centre 3, log depth
+/// scale, log(1/f); [`apply_view`]).
+pub(crate) const FOCAL_COORDINATE: usize = 7;
+
 /// Per view: rotation (world from camera), centre, log depth scale, log(1/f).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct ViewParams {
@@ -252,7 +256,7 @@ pub(crate) fn apply_view(v: &ViewParams, d: &[f64]) -> ViewParams {
             .compose(&So3::exp(&Vector3::new(d[0], d[1], d[2]))),
         centre: v.centre + Vector3::new(d[3], d[4], d[5]),
         log_kappa: v.log_kappa + d[6],
-        log_g: v.log_g + d[7],
+        log_g: v.log_g + d[FOCAL_COORDINATE],
     }
 }
 

@@ -15,7 +15,7 @@ use crate::body::{BodyModel, BodyParams};
 use crate::scene::fast::{depth_pass_and_cost, moments_pass, DEPTH_ITERATIONS, DEPTH_TOLERANCE};
 use crate::scene::poses::{
     apply_view, eliminate_pairs, linearise_pairs, params_of, step_pairs, total_cost, write_back,
-    PairBlock, PairParams, PairTerms, ViewParams,
+    PairBlock, PairParams, PairTerms, ViewParams, FOCAL_COORDINATE,
 };
 use crate::scene::{SceneProblem, SceneState, BASE_PAIR_SCALE};
 
@@ -65,9 +65,6 @@ fn hold_focals(reduced: &mut DMatrix<f64>, rhs: &mut DVector<f64>, num_views: us
         rhs[k] = 0.0;
     }
 }
-
-/// A view's focal coordinate among its 8 (rotation 3, centre 3, log depth scale, log 1/focal).
-const FOCAL_COORDINATE: usize = 7;
 
 /// How L_Places enters a joint stage.
 ///
