@@ -181,38 +181,57 @@ pub(crate) fn depth_pass_and_cost(
             )
         })
         .collect();
+    // The rays' x and y per column and row, as `SceneProblem::ray` computes them: a pixel's
+    // ray is then two lookups, not an integer division.
+    let width = problem.width;
+    let column_ray: Vec<f64> = (0..width)
+        .map(|x| problem.pixel_offset(x).0 / focal)
+        .collect();
+    let row_ray: Vec<f64> = (0..problem.height)
+        .map(|y| problem.pixel_offset(y * width).1 / focal)
+        .collect();
     let depth0 = &state.depth[v];
     let mut out = vec![0.0; depth0.len()];
-    // Chunks of pixels share one scratch list of (t, h², w), so no pixel allocates or clears.
+    // Chunks of pixels share one scratch, so no pixel allocates; within a chunk, DEPTH_LANES
+    // pixels at a time are solved in lockstep.
     let costs: Vec<f64> = out
         .par_chunks_mut(DEPTH_CHUNK)
         .enumerate()
         .map(|(c, chunk)| {
-            let mut targets: Vec<(f64, f64, f64)> = Vec::with_capacity(maps.len());
+            let mut lanes = DepthLanes::new(maps.len());
             let mut cost = 0.0;
-            for (k, slot) in chunk.iter_mut().enumerate() {
-                let px = c * DEPTH_CHUNK + k;
-                let d0 = depth0[px];
-                let u = rotation * problem.ray(px, focal);
-                let uu = u.norm_squared();
-                targets.clear();
-                for (pts, w, m, b) in &maps {
-                    let w = w[px] as f64;
-                    if w <= 0.0 {
+            let (mut x, mut y) = ((c * DEPTH_CHUNK) % width, (c * DEPTH_CHUNK) / width);
+            for (g, group) in chunk.chunks_mut(DEPTH_LANES).enumerate() {
+                let first = c * DEPTH_CHUNK + g * DEPTH_LANES;
+                for lane in 0..DEPTH_LANES {
+                    if lane >= group.len() {
+                        lanes.clear(lane);
                         continue;
                     }
-                    let y = m * to_f64(&pts[px]) + b;
-                    let t = u.dot(&y) / uu;
-                    let h2 = (y - t * u).norm_squared();
-                    targets.push((t, h2, w));
+                    let px = first + lane;
+                    let u = rotation * Vector3::new(column_ray[x], row_ray[y], 1.0);
+                    x += 1;
+                    if x == width {
+                        (x, y) = (0, y + 1);
+                    }
+                    let uu = u.norm_squared();
+                    lanes.start_pixel(lane, depth0[px], uu);
+                    for (side, (pts, w, m, b)) in maps.iter().enumerate() {
+                        let w = w[px] as f64;
+                        if w > 0.0 {
+                            let y = m * to_f64(&pts[px]) + b;
+                            let t = u.dot(&y) / uu;
+                            let h2 = (y - t * u).norm_squared();
+                            lanes.set_target(side, lane, t, h2, w);
+                        } else {
+                            lanes.set_target(side, lane, 1.0, 1.0, 0.0);
+                        }
+                    }
                 }
-                *slot = if targets.is_empty() {
-                    d0
-                } else {
-                    let (d, f) = solve_depth(&targets, uu, d0, max_iterations, tolerance);
+                for (slot, (d, f)) in group.iter_mut().zip(lanes.solve(max_iterations, tolerance)) {
+                    *slot = d;
                     cost += f;
-                    d
-                };
+                }
             }
             cost
         })
@@ -220,7 +239,133 @@ pub(crate) fn depth_pass_and_cost(
     (out, costs.iter().sum())
 }
 
+/// Pixels whose depths are solved in lockstep. Each pixel's Newton iterations are one long
+/// chain of square roots and divisions; interleaving independent pixels fills the pipeline
+/// (on rig4's warm joint solves the pass took about 0.8× the time of one pixel at a time).
+const DEPTH_LANES: usize = 8;
+
+/// The 1-D depth problems of DEPTH_LANES pixels, side-major. A side without weight holds
+/// w = 0 (and t = h² = 1), so that it adds exact zeros to every sum: each lane computes the
+/// same bits as [`solve_depth`] on its pixel's weighted targets alone.
+struct DepthLanes {
+    t: Vec<[f64; DEPTH_LANES]>,
+    h2: Vec<[f64; DEPTH_LANES]>,
+    w: Vec<[f64; DEPTH_LANES]>,
+    uu: [f64; DEPTH_LANES],
+    start: [f64; DEPTH_LANES],
+    /// Sides with weight per lane: a pixel with none keeps its start and adds no cost.
+    count: [usize; DEPTH_LANES],
+}
+
+impl DepthLanes {
+    fn new(sides: usize) -> Self {
+        Self {
+            t: vec![[1.0; DEPTH_LANES]; sides],
+            h2: vec![[1.0; DEPTH_LANES]; sides],
+            w: vec![[0.0; DEPTH_LANES]; sides],
+            uu: [1.0; DEPTH_LANES],
+            start: [1.0; DEPTH_LANES],
+            count: [0; DEPTH_LANES],
+        }
+    }
+
+    fn start_pixel(&mut self, lane: usize, d0: f64, uu: f64) {
+        self.start[lane] = d0;
+        self.uu[lane] = uu;
+        self.count[lane] = 0;
+    }
+
+    fn set_target(&mut self, side: usize, lane: usize, t: f64, h2: f64, w: f64) {
+        self.t[side][lane] = t;
+        self.h2[side][lane] = h2;
+        self.w[side][lane] = w;
+        if w > 0.0 {
+            self.count[lane] += 1;
+        }
+    }
+
+    /// A lane past the end of the pixels: finite numbers, no targets.
+    fn clear(&mut self, lane: usize) {
+        self.start_pixel(lane, 1.0, 1.0);
+        for side in 0..self.t.len() {
+            self.set_target(side, lane, 1.0, 1.0, 0.0);
+        }
+    }
+
+    /// [`solve_depth`] on every lane at once: (depth, f) per lane, f = 0 for a lane without
+    /// targets.
+    fn solve(&self, max_iterations: usize, tolerance: f64) -> [(f64, f64); DEPTH_LANES] {
+        const L: usize = DEPTH_LANES;
+        let uu = self.uu;
+        let mut d = self.start;
+        // The last point that lowered f, its f, and the Weiszfeld step from it.
+        let (mut best_f, mut best_d, mut best_weiszfeld) = ([f64::INFINITY; L], d, d);
+        let mut done = self.count.map(|c| c == 0);
+        for _ in 0..max_iterations {
+            if done.iter().all(|x| *x) {
+                break;
+            }
+            let (mut f, mut g, mut hess) = ([0.0; L], [0.0; L], [0.0; L]);
+            let (mut num, mut den) = ([0.0; L], [0.0; L]);
+            for ((t, h2), w) in self.t.iter().zip(&self.h2).zip(&self.w) {
+                for l in 0..L {
+                    let rho = (uu[l] * (d[l] - t[l]) * (d[l] - t[l]) + h2[l])
+                        .sqrt()
+                        .max(EPSILON);
+                    let inv = 1.0 / rho;
+                    f[l] += w[l] * rho;
+                    g[l] += w[l] * uu[l] * (d[l] - t[l]) * inv;
+                    hess[l] += w[l] * uu[l] * h2[l].max(EPSILON * EPSILON) * inv * inv * inv;
+                    num[l] += w[l] * t[l] * inv;
+                    den[l] += w[l] * inv;
+                }
+            }
+            for l in 0..L {
+                if done[l] {
+                    continue;
+                }
+                // A step that raised f is undone for the Weiszfeld step from the point before.
+                if f[l] > best_f[l] {
+                    d[l] = best_weiszfeld[l];
+                    continue;
+                }
+                let weiszfeld = num[l] / den[l];
+                (best_f[l], best_d[l], best_weiszfeld[l]) = (f[l], d[l], weiszfeld);
+                let newton = d[l] - g[l] / hess[l];
+                let next = if newton.is_finite() && newton > 0.0 {
+                    newton
+                } else {
+                    weiszfeld
+                };
+                let step = (next - d[l]).abs();
+                d[l] = next;
+                done[l] = step <= tolerance * d[l].abs();
+            }
+        }
+        std::array::from_fn(|l| {
+            if self.count[l] == 0 {
+                return (self.start[l], 0.0);
+            }
+            let floor = 1e-6 * self.start[l];
+            if best_d[l] >= floor && best_f[l].is_finite() {
+                (best_d[l], best_f[l])
+            } else {
+                let d = floor.max(best_d[l]);
+                let f = (0..self.t.len())
+                    .filter(|&s| self.w[s][l] > 0.0)
+                    .map(|s| {
+                        let (t, h2, w) = (self.t[s][l], self.h2[s][l], self.w[s][l]);
+                        w * (uu[l] * (d - t) * (d - t) + h2).sqrt()
+                    })
+                    .sum();
+                (d, f)
+            }
+        })
+    }
+}
+
 /// Σ w √(uu (d − t)² + h²): a pixel's distances to its targets along the ray at depth d.
+#[cfg(test)]
 fn depth_cost(targets: &[(f64, f64, f64)], uu: f64, d: f64) -> f64 {
     targets
         .iter()
@@ -230,7 +375,9 @@ fn depth_cost(targets: &[(f64, f64, f64)], uu: f64, d: f64) -> f64 {
 
 /// Minimises f(d) = Σ w √(uu (d − t)² + h²) over d from `d0`; returns the last evaluated
 /// point that lowered f (within the tolerance of the minimum when the steps converged) and
-/// f there.
+/// f there. One pixel at a time: the reference of [`DepthLanes::solve`], which the depth pass
+/// runs.
+#[cfg(test)]
 fn solve_depth(
     targets: &[(f64, f64, f64)],
     uu: f64,
@@ -518,14 +665,112 @@ mod brute_force {
             .map(|k| k as f64 * 5e-5)
             .map(f)
             .fold(f64::MAX, f64::min);
-        for d0 in [0.01, 0.5, 1.9, 2.05, 4.0, 40.0] {
-            let (d, _) = solve_depth(&targets, uu, d0, DEPTH_ITERATIONS, DEPTH_TOLERANCE);
+        let starts = [0.01, 0.5, 1.9, 2.05, 4.0, 40.0];
+        // The same starts in one set of lanes (the last two empty).
+        let mut lanes = DepthLanes::new(targets.len());
+        for lane in 0..DEPTH_LANES {
+            if lane >= starts.len() {
+                lanes.clear(lane);
+                continue;
+            }
+            lanes.start_pixel(lane, starts[lane], uu);
+            for (side, &(t, h2, w)) in targets.iter().enumerate() {
+                lanes.set_target(side, lane, t, h2, w);
+            }
+        }
+        let solved = lanes.solve(DEPTH_ITERATIONS, DEPTH_TOLERANCE);
+        for (lane, &d0) in starts.iter().enumerate() {
+            let (d, fd) = solve_depth(&targets, uu, d0, DEPTH_ITERATIONS, DEPTH_TOLERANCE);
             assert!(
                 f(d) <= best + 1e-9,
                 "start {d0}: f({d}) = {} vs {best}",
                 f(d)
             );
+            assert_eq!(solved[lane], (d, fd), "start {d0}: lanes vs one pixel");
         }
+        assert_eq!(solved[DEPTH_LANES - 1], (1.0, 0.0), "an empty lane");
+    }
+
+    /// The depth pass one pixel at a time with `SceneProblem::ray`: the lockstep pass's
+    /// reference. Returns the depths and the summed cost.
+    fn per_pixel_depth_pass(
+        problem: &SceneProblem,
+        state: &SceneState,
+        v: usize,
+        max_iterations: usize,
+        tolerance: f64,
+    ) -> (Vec<f64>, f64) {
+        let pose = &state.world_from_camera[v];
+        let mut cost = 0.0;
+        let depths = (0..problem.num_pixels())
+            .map(|px| {
+                let u = pose.rotation.matrix() * problem.ray(px, state.focal[v]);
+                let uu = u.norm_squared();
+                let mut targets = Vec::new();
+                for (e, pair) in problem.pairs.iter().enumerate() {
+                    for side in 0..2 {
+                        let (view, pts, w) = pair.side(side);
+                        if view != v || w[px] <= 0.0 {
+                            continue;
+                        }
+                        let sim = &state.world_from_pair[e];
+                        let y = sim.scale * sim.rotation.matrix() * to_f64(&pts[px])
+                            + (sim.translation - pose.translation);
+                        let t = u.dot(&y) / uu;
+                        targets.push((t, (y - t * u).norm_squared(), w[px] as f64));
+                    }
+                }
+                let d0 = state.depth[v][px];
+                if targets.is_empty() {
+                    return d0;
+                }
+                let (d, f) = solve_depth(&targets, uu, d0, max_iterations, tolerance);
+                cost += f;
+                d
+            })
+            .collect();
+        (depths, cost)
+    }
+
+    /// The lockstep depth pass is the per-pixel solve, bit for bit: on a grid whose pixel count
+    /// is no multiple of the lanes, with sides without weight, a pixel without any, and
+    /// starts far enough off for the Weiszfeld fallback.
+    #[test]
+    fn lockstep_depth_pass_is_the_per_pixel_solve_bit_for_bit() {
+        let (mut problem, _) = exact_problem(3, 21, 11, 5, 0.05);
+        assert_ne!(problem.num_pixels() % DEPTH_LANES, 0);
+        let view0_sides: Vec<(usize, usize)> = (0..problem.pairs.len())
+            .flat_map(|e| [(e, 0), (e, 1)])
+            .filter(|&(e, s)| problem.pairs[e].side(s).0 == 0)
+            .collect();
+        for (k, &(e, s)) in view0_sides.iter().enumerate() {
+            let pair = &mut problem.pairs[e];
+            let w = if s == 0 { &mut pair.w_i } else { &mut pair.w_j };
+            for (px, x) in w.iter_mut().enumerate() {
+                if px == 7 || (px + k) % 5 == 0 {
+                    *x = 0.0;
+                }
+            }
+        }
+        let mut state = init_mst(&problem).unwrap();
+        for (v, d) in state.depth.iter_mut().enumerate() {
+            for (px, x) in d.iter_mut().enumerate() {
+                *x *= 1.0 + 0.6 * (((px * 7 + v * 3) % 11) as f64 / 10.0 - 0.5);
+            }
+        }
+        for (iterations, tolerance) in [(3, 1e-4), (DEPTH_ITERATIONS, DEPTH_TOLERANCE)] {
+            for v in 0..problem.num_cameras() {
+                let (lanes, lanes_cost) =
+                    depth_pass_and_cost(&problem, &state, v, iterations, tolerance);
+                let (one, one_cost) =
+                    per_pixel_depth_pass(&problem, &state, v, iterations, tolerance);
+                assert_eq!(lanes, one, "view {v}, {iterations} iterations");
+                assert_eq!(lanes_cost, one_cost, "view {v}, {iterations} iterations");
+            }
+        }
+        // Pixel 7 of view 0 has no weighted side: it keeps its start.
+        let (d, _) = depth_pass_and_cost(&problem, &state, 0, 3, 1e-4);
+        assert_eq!(d[7], state.depth[0][7]);
     }
 
     /// The depth pass's cost is L_Places at its new depths: summed over the views and divided

@@ -20,6 +20,7 @@ use crate::body::{BodyModel, BodyParams};
 use crate::geometry::umeyama_sim3;
 use crate::observation::{CameraObservation, PairPointmap};
 use crate::scene::{SceneProblem, SceneState};
+use rayon::prelude::*;
 
 /// The budget of a warm joint solve.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -189,36 +190,40 @@ fn place_pairs(
 ) -> Result<(SceneState, f64), SolverError> {
     let stride = stride.max(1);
     let old = &previous.scene;
-    let mut world_from_pair = Vec::with_capacity(problem.pairs.len());
-    for pair in &problem.pairs {
-        let (mut source, mut target, mut weights) = (Vec::new(), Vec::new(), Vec::new());
-        for side in 0..2 {
-            let (v, pts, w) = pair.side(side);
-            for y in (0..problem.height).step_by(stride) {
-                for x in (0..problem.width).step_by(stride) {
-                    let px = y * problem.width + x;
-                    let target_point = previous.problem.world_point(old, v, px);
-                    if w[px] > 0.0 && target_point.iter().all(|c| c.is_finite()) {
-                        let [a, b, c] = pts[px];
-                        source.push(nalgebra::Vector3::new(
-                            f64::from(a),
-                            f64::from(b),
-                            f64::from(c),
-                        ));
-                        target.push(target_point);
-                        weights.push(f64::from(w[px]));
+    // One independent fit per pair: in parallel, each on its own (the same bits on any
+    // thread count).
+    let world_from_pair = problem
+        .pairs
+        .par_iter()
+        .map(|pair| {
+            let (mut source, mut target, mut weights) = (Vec::new(), Vec::new(), Vec::new());
+            for side in 0..2 {
+                let (v, pts, w) = pair.side(side);
+                for y in (0..problem.height).step_by(stride) {
+                    for x in (0..problem.width).step_by(stride) {
+                        let px = y * problem.width + x;
+                        let target_point = previous.problem.world_point(old, v, px);
+                        if w[px] > 0.0 && target_point.iter().all(|c| c.is_finite()) {
+                            let [a, b, c] = pts[px];
+                            source.push(nalgebra::Vector3::new(
+                                f64::from(a),
+                                f64::from(b),
+                                f64::from(c),
+                            ));
+                            target.push(target_point);
+                            weights.push(f64::from(w[px]));
+                        }
                     }
                 }
             }
-        }
-        let sim = umeyama_sim3(&source, &target, Some(&weights)).map_err(|e| {
-            SolverError::WarmStart(format!(
-                "placing pair ({}, {}) in the previous scene: {e}",
-                problem.camera_ids[pair.i], problem.camera_ids[pair.j]
-            ))
-        })?;
-        world_from_pair.push(sim);
-    }
+            umeyama_sim3(&source, &target, Some(&weights)).map_err(|e| {
+                SolverError::WarmStart(format!(
+                    "placing pair ({}, {}) in the previous scene: {e}",
+                    problem.camera_ids[pair.i], problem.camera_ids[pair.j]
+                ))
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
     let mut scene = SceneState {
         world_from_camera: old.world_from_camera.clone(),
         focal: old.focal.clone(),
