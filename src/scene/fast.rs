@@ -293,8 +293,25 @@ impl DepthLanes {
     }
 
     /// [`solve_depth`] on every lane at once: (depth, f) per lane, f = 0 for a lane without
-    /// targets.
+    /// targets. With AVX2 where the CPU has it: four lanes per instruction instead of two, and
+    /// the same bits (the same IEEE operations, none fused).
     fn solve(&self, max_iterations: usize, tolerance: f64) -> [(f64, f64); DEPTH_LANES] {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { self.solve_avx2(max_iterations, tolerance) };
+        }
+        self.solve_lanes(max_iterations, tolerance)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn solve_avx2(&self, max_iterations: usize, tolerance: f64) -> [(f64, f64); DEPTH_LANES] {
+        self.solve_lanes(max_iterations, tolerance)
+    }
+
+    #[inline(always)]
+    fn solve_lanes(&self, max_iterations: usize, tolerance: f64) -> [(f64, f64); DEPTH_LANES] {
         const L: usize = DEPTH_LANES;
         let uu = self.uu;
         let mut d = self.start;
