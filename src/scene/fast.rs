@@ -696,6 +696,8 @@ mod brute_force {
             }
         }
         let solved = lanes.solve(DEPTH_ITERATIONS, DEPTH_TOLERANCE);
+        // The portable build of the lanes, whichever one `solve` picked on this CPU.
+        assert_eq!(lanes.solve_lanes(DEPTH_ITERATIONS, DEPTH_TOLERANCE), solved);
         for (lane, &d0) in starts.iter().enumerate() {
             let (d, fd) = solve_depth(&targets, uu, d0, DEPTH_ITERATIONS, DEPTH_TOLERANCE);
             assert!(
