@@ -113,6 +113,13 @@ fn main() -> Result<(), Error> {
             },
         ),
         (
+            "warm, betas free",
+            WarmFullOptions {
+                hold_betas: false,
+                ..default
+            },
+        ),
+        (
             "warm, full-resolution sweep",
             WarmFullOptions {
                 full_resolution_sweep: true,

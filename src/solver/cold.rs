@@ -420,6 +420,8 @@ pub(crate) struct JointSchedule {
     /// most, and the relative step that ends them.
     pub depth_iterations: usize,
     pub depth_tolerance: f64,
+    /// Stage 3 holds every body's betas (a warm solve's people keep their shapes).
+    pub hold_betas: bool,
 }
 
 impl JointSchedule {
@@ -435,6 +437,7 @@ impl JointSchedule {
         full_resolution_sweep: true,
         depth_iterations: 4,
         depth_tolerance: 1e-4,
+        hold_betas: false,
     };
 }
 
@@ -460,6 +463,10 @@ pub(crate) fn joint_stages(
         relative_tolerance: 1e-4,
         places,
         focals,
+    };
+    let stage3_params = BodyParamSet {
+        betas: !schedule.hold_betas,
+        ..BodyParamSet::ALL
     };
     let (coarse, kept) = problem.subsampled(COARSE_STRIDE);
     let mut coarse_scene = SceneState {
@@ -493,7 +500,7 @@ pub(crate) fn joint_stages(
         &coarse,
         &mut coarse_scene,
         alpha,
-        &joint(stage(BodyParamSet::ALL, 5.0, true)),
+        &joint(stage(stage3_params, 5.0, true)),
     )?;
     // Carry the cameras, focals and pairs up; each view's depths keep their coarse change of scale.
     let depth_scale: Vec<f64> = (0..problem.num_cameras())
@@ -536,7 +543,7 @@ pub(crate) fn joint_stages(
             alpha,
             &JointOptions {
                 max_sweeps: 1,
-                ..joint(stage(BodyParamSet::ALL, 5.0, true))
+                ..joint(stage(stage3_params, 5.0, true))
             },
         )?;
         // Without L_Places the sweep moved the cameras under the old depths: measure again.

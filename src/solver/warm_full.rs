@@ -38,6 +38,12 @@ pub struct WarmFullOptions {
     /// step that ends them (the depths start from the coarse solve's, so a few suffice).
     pub depth_iterations: usize,
     pub depth_tolerance: f64,
+    /// Every body keeps its betas: a known person's from the solve that last fitted them, a
+    /// newcomer's from the keypoints step that placed it. A person's shape does not change,
+    /// and the joint problem is nearly flat along body size against camera distance: freed,
+    /// the betas let the rig's metric scale creep from one joint solve to the next (rig4,
+    /// 300 timestamps, pointmaps every 0.5 s: warm TE 0.099 m free, 0.096 held; cold 0.092).
+    pub hold_betas: bool,
 }
 
 impl Default for WarmFullOptions {
@@ -49,6 +55,7 @@ impl Default for WarmFullOptions {
             placement_stride: 4,
             depth_iterations: 4,
             depth_tolerance: 1e-4,
+            hold_betas: true,
         }
     }
 }
@@ -114,6 +121,7 @@ pub fn solve_warm_full(
         full_resolution_sweep: options.full_resolution_sweep,
         depth_iterations: options.depth_iterations,
         depth_tolerance: options.depth_tolerance,
+        hold_betas: options.hold_betas,
     };
     let (stage2, stage3, places) = joint_stages(
         model,
@@ -358,6 +366,61 @@ mod tests {
             warm.full.final_places
         );
         assert!(warm.full.scene.depth.iter().flatten().all(|d| *d > 0.0));
+    }
+
+    /// Known people keep their shapes through a warm joint solve unless told otherwise: held,
+    /// every body's betas are the earlier solve's to the last bit; freed, they move.
+    #[test]
+    fn a_warm_joint_solve_holds_the_known_shapes_unless_told_otherwise() {
+        let model = BodyModel::open_body().expect("open body");
+        let sim = rig(&model, 64, 36, 1);
+        let first = solve_cold(&model, &sim.frame(0).expect("frame").frame).expect("cold");
+        let k = (1..sim.num_frames())
+            .find(|&k| sim.has_pointmaps(k))
+            .expect("a second pointmap timestamp");
+        let f = sim.frame(k).expect("frame");
+        let known = |id: u32| {
+            first
+                .person_ids
+                .iter()
+                .position(|p| *p == id)
+                .map(|i| first.bodies[i].clone())
+        };
+        let solve = |hold_betas: bool| {
+            let options = WarmFullOptions {
+                hold_betas,
+                ..WarmFullOptions::default()
+            };
+            solve_warm_full(
+                &model,
+                &f.frame.cameras,
+                &f.frame.pointmaps,
+                &first,
+                &known,
+                &options,
+            )
+            .expect("warm")
+            .full
+        };
+        let betas_moved = |s: &ColdSolution| {
+            s.person_ids
+                .iter()
+                .zip(&s.bodies)
+                .map(|(id, b)| {
+                    let before = known(*id).expect("known person");
+                    b.betas
+                        .iter()
+                        .zip(&before.betas)
+                        .map(|(x, y)| (x - y).abs())
+                        .fold(0.0, f64::max)
+                })
+                .fold(0.0, f64::max)
+        };
+        let held = solve(true);
+        assert_eq!(held.person_ids, first.person_ids);
+        assert_eq!(betas_moved(&held), 0.0);
+        let free = solve(false);
+        assert!(betas_moved(&free) > 1e-4, "{}", betas_moved(&free));
     }
 
     /// Pointmaps at another resolution cannot start from the previous scene: a `WarmStart`
