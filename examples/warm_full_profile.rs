@@ -113,9 +113,16 @@ fn main() -> Result<(), Error> {
             },
         ),
         (
-            "warm, betas free",
+            "warm, no stage 2",
             WarmFullOptions {
-                hold_betas: false,
+                stage2: false,
+                ..default
+            },
+        ),
+        (
+            "warm, betas held",
+            WarmFullOptions {
+                hold_betas: true,
                 ..default
             },
         ),

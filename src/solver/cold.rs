@@ -420,7 +420,7 @@ pub(crate) struct JointSchedule {
     /// most, and the relative step that ends them.
     pub depth_iterations: usize,
     pub depth_tolerance: f64,
-    /// Stage 3 holds every body's betas (a warm solve's people keep their shapes).
+    /// Stages 2 and 3 hold every body's betas (a warm solve's people keep their shapes).
     pub hold_betas: bool,
 }
 
@@ -464,10 +464,11 @@ pub(crate) fn joint_stages(
         places,
         focals,
     };
-    let stage3_params = BodyParamSet {
-        betas: !schedule.hold_betas,
-        ..BodyParamSet::ALL
+    let hold = |set: BodyParamSet| BodyParamSet {
+        betas: set.betas && !schedule.hold_betas,
+        ..set
     };
+    let (stage2_params, stage3_params) = (hold(STAGE2), hold(BodyParamSet::ALL));
     let (coarse, kept) = problem.subsampled(COARSE_STRIDE);
     let mut coarse_scene = SceneState {
         depth: scene
@@ -485,7 +486,7 @@ pub(crate) fn joint_stages(
             &coarse,
             &mut coarse_scene,
             alpha,
-            &joint(stage(STAGE2, 10.0, false)),
+            &joint(stage(stage2_params, 10.0, false)),
         )?
     } else {
         JointReport {

@@ -1,10 +1,10 @@
 //! A warm joint solve: new pointmaps on a rig already solved. The joint problem of a cold
-//! solve's stage 3 (people, places, cameras, α), started from the previous solution instead of
-//! a fresh scene alignment and world initialisation, with a smaller budget.
+//! solve's stages 2 and 3 (people, places, cameras, α), started from the previous solution
+//! instead of a fresh scene alignment and world initialisation, with a smaller budget.
 //!
 //! The new pairs are placed in the previous world in closed form (each pair's similarity from
 //! its points to the previous scene's, weighted Umeyama), the depths follow in closed form, and
-//! a short coarse joint stage moves everything together. The world frame and the metric scale
+//! short coarse joint stages move everything together. The world frame and the metric scale
 //! carry over, so a sequence needs no re-anchoring between joint solves.
 
 use super::bodies::BodyFitReport;
@@ -25,7 +25,14 @@ use rayon::prelude::*;
 /// The budget of a warm joint solve.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct WarmFullOptions {
-    /// Coarse stage-3 sweeps, at most.
+    /// Stage 2 (global orientations and shapes, body and feet keypoints, weight 10) before
+    /// stage 3, as in a cold solve: it moves the cameras with the people's torsos and legs
+    /// before the hands and faces enter. Without it the warm solutions trailed independent
+    /// cold solves on every camera metric (rig4, 300 timestamps, pointmaps every 0.5 s,
+    /// sampled TE / s-TE / AE: 0.099 m / 0.076 m / 1.74° without, 0.092 / 0.063 / 1.51° with;
+    /// cold 0.092 / 0.071 / 1.57°), for about 10 ms of the warm joint solve's time.
+    pub stage2: bool,
+    /// Coarse sweeps of each stage, at most.
     pub sweeps: usize,
     /// LM iterations of the camera–α–body block per sweep.
     pub lm_iterations: usize,
@@ -39,23 +46,26 @@ pub struct WarmFullOptions {
     pub depth_iterations: usize,
     pub depth_tolerance: f64,
     /// Every body keeps its betas: a known person's from the solve that last fitted them, a
-    /// newcomer's from the keypoints step that placed it. A person's shape does not change,
-    /// and the joint problem is nearly flat along body size against camera distance: freed,
-    /// the betas let the rig's metric scale creep from one joint solve to the next (rig4,
-    /// 300 timestamps, pointmaps every 0.5 s: warm TE 0.099 m free, 0.096 held; cold 0.092).
+    /// newcomer's from the keypoints step that placed it. Off by default: with stage 2 the
+    /// free shapes do better. Without stage 2, holding them kept the metric scale from
+    /// creeping between joint solves (rig4, 300 timestamps, pointmaps every 0.5 s: TE 0.099 m
+    /// free, 0.096 held); with it, sampled W-MPJPE / PA-MPJPE / TE are 0.060 / 0.027 / 0.092
+    /// free and 0.061 / 0.028 / 0.092 held, and with pointmaps every 5 s 0.059 / 0.027 / 0.084
+    /// free and 0.061 / 0.029 / 0.085 held.
     pub hold_betas: bool,
 }
 
 impl Default for WarmFullOptions {
     fn default() -> Self {
         Self {
+            stage2: true,
             sweeps: 1,
             lm_iterations: 5,
             full_resolution_sweep: false,
             placement_stride: 4,
             depth_iterations: 4,
             depth_tolerance: 1e-4,
-            hold_betas: true,
+            hold_betas: false,
         }
     }
 }
@@ -115,7 +125,7 @@ pub fn solve_warm_full(
     let start_alpha = alpha;
     let start_cameras = scene.world_from_camera.clone();
     let schedule = JointSchedule {
-        stage2: false,
+        stage2: options.stage2,
         coarse_sweeps: options.sweeps,
         lm_iterations: options.lm_iterations,
         full_resolution_sweep: options.full_resolution_sweep,
@@ -368,8 +378,9 @@ mod tests {
         assert!(warm.full.scene.depth.iter().flatten().all(|d| *d > 0.0));
     }
 
-    /// Known people keep their shapes through a warm joint solve unless told otherwise: held,
-    /// every body's betas are the earlier solve's to the last bit; freed, they move.
+    /// Known people keep their shapes through a warm joint solve when told to: held, every
+    /// body's betas are the earlier solve's to the last bit (through stages 2 and 3); free (the
+    /// default), they move.
     #[test]
     fn a_warm_joint_solve_holds_the_known_shapes_unless_told_otherwise() {
         let model = BodyModel::open_body().expect("open body");
