@@ -107,9 +107,9 @@ pub fn solve_keypoints(
             )),
         }
     }
-    // A person's shape does not change between timestamps: known people keep their betas
-    // (a cold solve's, or those fitted when they were placed; warm joint solves hold them
-    // too), newcomers fit theirs.
+    // A person's shape does not change between timestamps: known people keep the betas of
+    // the last joint solve (cold or warm, which re-estimate them with the scene), newcomers
+    // fit theirs.
     // Holding them drops 10 parameters that couple with every other one, the densest part of
     // each person's normal equations (rig4 keypoints-only timestamp 4.5 → 3.7 ms).
     let sets: Vec<BodyParamSet> = people

@@ -328,6 +328,8 @@ mod tests {
         .expect("warm");
         assert_eq!(warm.full.person_ids, first.person_ids);
         assert!(warm.new_people.is_empty() && warm.unsolved.is_empty());
+        // Stage 2 ran before stage 3, as in a cold solve.
+        assert!(warm.full.stage2.sweeps >= 1 && warm.full.stage3.sweeps >= 1);
         for (a, b) in warm
             .full
             .camera_from_world()
