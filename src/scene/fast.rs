@@ -368,25 +368,21 @@ impl DepthLanes {
                 (best_d[l], best_f[l])
             } else {
                 let d = floor.max(best_d[l]);
-                let f = (0..self.t.len())
+                let targets = (0..self.t.len())
                     .filter(|&s| self.w[s][l] > 0.0)
-                    .map(|s| {
-                        let (t, h2, w) = (self.t[s][l], self.h2[s][l], self.w[s][l]);
-                        w * (uu[l] * (d - t) * (d - t) + h2).sqrt()
-                    })
-                    .sum();
-                (d, f)
+                    .map(|s| (self.t[s][l], self.h2[s][l], self.w[s][l]));
+                (d, depth_cost(targets, uu[l], d))
             }
         })
     }
 }
 
-/// Σ w √(uu (d − t)² + h²): a pixel's distances to its targets along the ray at depth d.
-#[cfg(test)]
-fn depth_cost(targets: &[(f64, f64, f64)], uu: f64, d: f64) -> f64 {
+/// Σ w √(uu (d − t)² + h²): a pixel's distances to its targets (t, h², w) along the ray at
+/// depth d.
+fn depth_cost(targets: impl IntoIterator<Item = (f64, f64, f64)>, uu: f64, d: f64) -> f64 {
     targets
-        .iter()
-        .map(|&(t, h2, w)| w * (uu * (d - t) * (d - t) + h2).sqrt())
+        .into_iter()
+        .map(|(t, h2, w)| w * (uu * (d - t) * (d - t) + h2).sqrt())
         .sum()
 }
 
@@ -441,7 +437,10 @@ fn solve_depth(
     if d >= floor && f.is_finite() {
         (d, f)
     } else {
-        (floor.max(d), depth_cost(targets, uu, floor.max(d)))
+        (
+            floor.max(d),
+            depth_cost(targets.iter().copied(), uu, floor.max(d)),
+        )
     }
 }
 

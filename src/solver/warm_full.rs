@@ -298,25 +298,33 @@ mod tests {
         e.iter().sum::<f64>() / e.len() as f64
     }
 
+    /// A cold solve of the first timestamp of a 64×36 rig4 and the next timestamp with
+    /// pointmaps.
+    fn cold_then_next_pointmaps(model: &BodyModel, seed: u64) -> (ColdSolution, SimFrame) {
+        let sim = rig(model, 64, 36, seed);
+        let first = solve_cold(model, &sim.frame(0).expect("frame").frame).expect("cold");
+        let k = (1..sim.num_frames())
+            .find(|&k| sim.has_pointmaps(k))
+            .expect("a second pointmap timestamp");
+        (first, sim.frame(k).expect("frame"))
+    }
+
+    /// Person `id`'s body in a solution.
+    fn body_of(s: &ColdSolution, id: u32) -> Option<BodyParams> {
+        s.person_ids
+            .iter()
+            .position(|p| *p == id)
+            .map(|i| s.bodies[i].clone())
+    }
+
     /// New pointmaps on the solved rig: the warm solve stays in the previous world and metric
     /// scale (cameras move by decimetres at most, the rig's size by a few per cent) and is as
     /// accurate as a cold solve of the same timestamp.
     #[test]
     fn a_warm_joint_solve_keeps_the_world_and_matches_a_cold_solve() {
         let model = BodyModel::open_body().expect("open body");
-        let sim = rig(&model, 64, 36, 3);
-        let first = solve_cold(&model, &sim.frame(0).expect("frame").frame).expect("cold");
-        let k = (1..sim.num_frames())
-            .find(|&k| sim.has_pointmaps(k))
-            .expect("a second pointmap timestamp");
-        let f = sim.frame(k).expect("frame");
-        let known = |id: u32| {
-            first
-                .person_ids
-                .iter()
-                .position(|p| *p == id)
-                .map(|i| first.bodies[i].clone())
-        };
+        let (first, f) = cold_then_next_pointmaps(&model, 3);
+        let known = |id: u32| body_of(&first, id);
         let warm = solve_warm_full(
             &model,
             &f.frame.cameras,
@@ -386,19 +394,8 @@ mod tests {
     #[test]
     fn a_warm_joint_solve_holds_the_known_shapes_unless_told_otherwise() {
         let model = BodyModel::open_body().expect("open body");
-        let sim = rig(&model, 64, 36, 1);
-        let first = solve_cold(&model, &sim.frame(0).expect("frame").frame).expect("cold");
-        let k = (1..sim.num_frames())
-            .find(|&k| sim.has_pointmaps(k))
-            .expect("a second pointmap timestamp");
-        let f = sim.frame(k).expect("frame");
-        let known = |id: u32| {
-            first
-                .person_ids
-                .iter()
-                .position(|p| *p == id)
-                .map(|i| first.bodies[i].clone())
-        };
+        let (first, f) = cold_then_next_pointmaps(&model, 1);
+        let known = |id: u32| body_of(&first, id);
         let solve = |hold_betas: bool| {
             let options = WarmFullOptions {
                 hold_betas,
