@@ -226,7 +226,8 @@ fn bench_sequence_compares_warm_and_cold_solves_of_one_sequence() {
 
 /// A timestamp an ablation cannot solve is reported by seed, method and reason, and the bench
 /// goes on: on rig4 seed 8 the first person alone is not seen by the reference camera and
-/// another view, so the "1 human" ablation has no world initialisation.
+/// another view, so the "1 human" ablation has no world initialisation. The seed's warm
+/// timestamps are timed too.
 #[test]
 fn bench_solve_reports_a_failed_ablation_and_goes_on() {
     let r = hsfm_json(&[
@@ -259,6 +260,17 @@ fn bench_solve_reports_a_failed_ablation_and_goes_on() {
         .find(|row| row["method"] == "HSfM (fast)")
         .expect("fast row");
     assert!(fast["metrics"]["w_mpjpe_m"].as_f64().is_some(), "{fast:#}");
+    // Timestamps 3, 6 and 9 bring new pointmaps: three warm joint solves, timed and scored.
+    assert_eq!(r["warm_timestamps"], 10, "{r:#}");
+    assert_eq!(r["warm_joint_timestamps"], 3, "{r:#}");
+    assert!(
+        r["warm_joint_ms_p50"].as_f64().is_some_and(|ms| ms > 0.0),
+        "{r:#}"
+    );
+    let w = r["warm_joint_w_mpjpe_m"]
+        .as_f64()
+        .expect("warm joint W-MPJPE");
+    assert!(w < 0.5, "{w}");
 }
 
 /// `--pointmaps-every` brings warm joint timestamps into a short sequence; a bad value is

@@ -2,7 +2,8 @@
 //! for the world initialisation, the ablations M1 and M2 (its Table 3), the α-initialisation
 //! ablation (its Table S.1: α fixed at 1 and 100), the fast solve and the reference solve (the
 //! release's Adam schedule) of the same timestamps in the same run, pooled over seeds, with the
-//! fast-to-reference ratio of every metric, both solve times and peak memory.
+//! fast-to-reference ratio of every metric, both solve times and peak memory; then each seed's
+//! next timestamps warm (keypoints-only, and joint where new pointmaps arrive), timed.
 
 use std::fmt;
 use std::ops::Range;
@@ -20,11 +21,17 @@ use crate::sim::{SimConfig, Simulation};
 use crate::solver::cold::{solve_cold_with_options, Ablation, ColdOptions, ColdSolution};
 use crate::solver::init::AlphaInit;
 use crate::solver::joint::JointFocals;
+use crate::solver::sequence::aligned_cameras;
 use crate::solver::warm::solve_keypoints_only;
+use crate::solver::warm_full::{solve_warm_full, WarmFullOptions};
 use crate::solver::SolverMode;
 
 /// Keypoints-only timestamps solved warm after each cold solve.
 const WARM_FRAMES: usize = 10;
+
+/// New pointmaps arrive every this-many seconds in each seed's sequence (timestamps 3, 6 and 9
+/// at 10 Hz): those timestamps are also solved by a warm joint solve, each from the last.
+const WARM_JOINT_EVERY_S: f64 = 0.3;
 
 /// What to run.
 #[derive(Debug, Clone, PartialEq)]
@@ -88,6 +95,14 @@ pub struct SolveBenchReport {
     pub warm_ms_p95: f64,
     /// W-MPJPE over the warm timestamps, cameras from the cold solve.
     pub warm_w_mpjpe_m: Option<f64>,
+    /// Warm joint solves of the timestamps with new pointmaps (three per seed), each from the
+    /// seed's previous solution (the cold solve, then the last warm joint solve).
+    pub warm_joint_timestamps: usize,
+    pub warm_joint_ms_p50: f64,
+    pub warm_joint_ms_p95: f64,
+    /// W-MPJPE and TE over the warm joint timestamps.
+    pub warm_joint_w_mpjpe_m: Option<f64>,
+    pub warm_joint_te_m: Option<f64>,
     pub peak_memory_mib: Option<f64>,
     /// Solves that failed with a solver error (e.g. nobody seen in the reference camera and
     /// another view), as "seed N, method: error". A failed fast or reference solve drops the
@@ -261,10 +276,8 @@ pub fn bench_solve(
     let mut failures: Vec<String> = Vec::new();
     let (mut fast_cams, mut fast_joints) = (Vec::new(), Vec::new());
     let (mut reference_cams, mut reference_joints) = (Vec::new(), Vec::new());
-    let mut warm_ms: Vec<f64> = Vec::new();
-    let (mut warm_cams, mut warm_truth_cams): (Vec<Vec<Se3>>, Vec<Vec<Se3>>) =
-        (Vec::new(), Vec::new());
-    let (mut warm_joints, mut warm_truth): (Vec<PeopleJoints>, Vec<PeopleJoints>) =
+    let (mut warm_ms, mut warm_rows): (Vec<f64>, Vec<Scored>) = (Vec::new(), Vec::new());
+    let (mut warm_joint_ms, mut warm_joint_rows): (Vec<f64>, Vec<Scored>) =
         (Vec::new(), Vec::new());
     // Per subset, its timestamps.
     let mut subset_rows: Vec<(Subset, Vec<Scored>)> = Vec::new();
@@ -273,7 +286,7 @@ pub fn bench_solve(
         config.noise = options.noise;
         config.fps = 10.0;
         config.seconds = (WARM_FRAMES as f64 + 0.5) / config.fps;
-        config.pointmap_every_s = 0.0;
+        config.pointmap_every_s = WARM_JOINT_EVERY_S;
         config.images = false;
         let sim = Simulation::new(config, body, seed)?;
         let frame = sim.frame(0)?;
@@ -308,8 +321,10 @@ pub fn bench_solve(
         reference_iterations.push(reference.iterations);
         time_ratios.push(reference_s / fast_s);
         objective_ratios.push(solution.final_objective / reference.final_objective);
-        // Warm keypoints-only timestamps on the cold solve's scene.
+        // Warm keypoints-only timestamps on the cold solve's scene; those with new pointmaps
+        // also by a warm joint solve from the seed's last solution.
         let mut bodies = solution.bodies.clone();
+        let mut last_joint: Option<ColdSolution> = None;
         for k in 1..=WARM_FRAMES.min(sim.num_frames().saturating_sub(1)) {
             let next = sim.frame(k)?;
             let t = Instant::now();
@@ -318,16 +333,50 @@ pub fn bench_solve(
             if warm.person_ids == solution.person_ids {
                 bodies = warm.bodies;
             }
-            warm_cams.push(solution.camera_from_world());
-            warm_joints.push(coco17_joints(body, &bodies)?);
-            warm_truth_cams.push(next.truth.camera_from_world.clone());
-            warm_truth.push(
-                solution
+            let truth_of = |ids: &[u32]| -> PeopleJoints {
+                ids.iter()
+                    .filter_map(|id| next.truth.person(*id).map(|p| p.coco17()))
+                    .collect()
+            };
+            warm_rows.push(Scored {
+                cams: solution.camera_from_world(),
+                joints: coco17_joints(body, &bodies)?,
+                truth_cams: next.truth.camera_from_world.clone(),
+                truth_joints: truth_of(&solution.person_ids),
+            });
+            if next.frame.pointmaps.is_empty() {
+                continue;
+            }
+            let previous = last_joint.as_ref().unwrap_or(&solution);
+            let cameras = aligned_cameras(&next.frame, &previous.problem.camera_ids);
+            let known = |id: u32| {
+                previous
                     .person_ids
                     .iter()
-                    .filter_map(|id| next.truth.person(*id).map(|p| p.coco17()))
-                    .collect(),
-            );
+                    .position(|p| *p == id)
+                    .map(|i| previous.bodies[i].clone())
+            };
+            let t = Instant::now();
+            match solve_warm_full(
+                body,
+                &cameras,
+                &next.frame.pointmaps,
+                previous,
+                &known,
+                &WarmFullOptions::default(),
+            ) {
+                Ok(joint) => {
+                    warm_joint_ms.push(t.elapsed().as_secs_f64() * 1e3);
+                    warm_joint_rows.push(Scored {
+                        cams: joint.full.camera_from_world(),
+                        joints: coco17_joints(body, &joint.full.bodies)?,
+                        truth_cams: next.truth.camera_from_world.clone(),
+                        truth_joints: truth_of(&joint.full.person_ids),
+                    });
+                    last_joint = Some(joint.full);
+                }
+                Err(e) => failures.push(format!("seed {seed}, warm joint at timestamp {k}: {e}")),
+            }
         }
         let metric = |cams: &[Se3], alpha: f64| -> Vec<Se3> {
             cams.iter()
@@ -443,20 +492,18 @@ pub fn bench_solve(
         method: "HSfM (reference)".into(),
         metrics: reference,
     });
-    let warm_frames: Vec<EvalFrame> = (0..warm_cams.len())
-        .map(|k| EvalFrame {
-            pred_camera_from_world: &warm_cams[k],
-            true_camera_from_world: &warm_truth_cams[k],
-            pred_joints: &warm_joints[k],
-            true_joints: &warm_truth[k],
-        })
-        .collect();
-    let warm_w_mpjpe_m = if warm_frames.is_empty() {
+    let warm_w_mpjpe_m = if warm_rows.is_empty() {
         None
     } else {
-        MetricsReport::evaluate(&warm_frames, &MetricsConfig::default())?.w_mpjpe_m
+        evaluate(&warm_rows)?.w_mpjpe_m
+    };
+    let warm_joint = if warm_joint_rows.is_empty() {
+        None
+    } else {
+        Some(evaluate(&warm_joint_rows)?)
     };
     warm_ms.sort_by(f64::total_cmp);
+    warm_joint_ms.sort_by(f64::total_cmp);
     let (solve_s_median, solve_s_max) = median_max(&times);
     let (reference_s_median, reference_s_max) = median_max(&reference_times);
     reference_iterations.sort_unstable();
@@ -481,6 +528,11 @@ pub fn bench_solve(
         warm_ms_p50: percentile(&warm_ms, 0.5),
         warm_ms_p95: percentile(&warm_ms, 0.95),
         warm_w_mpjpe_m,
+        warm_joint_timestamps: warm_joint_ms.len(),
+        warm_joint_ms_p50: percentile(&warm_joint_ms, 0.5),
+        warm_joint_ms_p95: percentile(&warm_joint_ms, 0.95),
+        warm_joint_w_mpjpe_m: warm_joint.as_ref().and_then(|m| m.w_mpjpe_m),
+        warm_joint_te_m: warm_joint.as_ref().and_then(|m| m.te_m),
         peak_memory_mib: peak_memory_mib(),
         failures,
     })
@@ -569,6 +621,16 @@ impl fmt::Display for SolveBenchReport {
             self.warm_ms_p50,
             self.warm_ms_p95,
             opt(self.warm_w_mpjpe_m)
+        )?;
+        writeln!(
+            f,
+            "  warm joint timestamps (new pointmaps every {WARM_JOINT_EVERY_S} s): {} at median \
+             {:.1} ms, p95 {:.1} ms; W-MPJPE {}, TE {}",
+            self.warm_joint_timestamps,
+            self.warm_joint_ms_p50,
+            self.warm_joint_ms_p95,
+            opt(self.warm_joint_w_mpjpe_m),
+            opt(self.warm_joint_te_m)
         )?;
         if let Some(m) = self.peak_memory_mib {
             writeln!(f, "  peak memory: {m:.0} MiB")?;

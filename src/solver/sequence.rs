@@ -436,7 +436,7 @@ fn scene_frame(frame: &Frame) -> Frame {
 
 /// The frame's observations in the order of `ids`; an empty one (no people, size 0) for a
 /// camera the frame lacks. Cameras outside `ids` are left out.
-fn aligned_cameras(frame: &Frame, ids: &[String]) -> Vec<CameraObservation> {
+pub(crate) fn aligned_cameras(frame: &Frame, ids: &[String]) -> Vec<CameraObservation> {
     ids.iter()
         .map(|id| {
             frame
