@@ -179,8 +179,8 @@ impl<'m> SequenceSolver<'m> {
         self.solve_keypoints(frame, start)
     }
 
-    fn solve_full(&mut self, frame: &Frame, start: Instant) -> Result<FrameSolution, SolverError> {
-        let frame = scene_frame(frame);
+    fn solve_full(&mut self, input: &Frame, start: Instant) -> Result<FrameSolution, SolverError> {
+        let frame = scene_frame(input);
         // A warm joint solve when the rig is known (fast mode); a cold one when that is not
         // possible, its reason kept.
         let mut warm_failure = None;
@@ -192,7 +192,7 @@ impl<'m> SequenceSolver<'m> {
             match solve_warm_full(
                 self.model,
                 &cameras,
-                &frame.pointmaps,
+                &input.pointmaps,
                 &previous.full,
                 &known,
                 &options,
@@ -204,6 +204,10 @@ impl<'m> SequenceSolver<'m> {
                 Err(e) => warm_failure = Some(e.to_string()),
             }
         }
+        let frame = Frame {
+            pointmaps: input.pointmaps.clone(),
+            ..frame
+        };
         let mut full = solve_cold_with_options(self.model, &frame, &self.options.cold)?;
         let image_sizes: Vec<(u32, u32)> =
             frame.cameras.iter().map(|c| (c.width, c.height)).collect();
@@ -395,7 +399,9 @@ impl<'m> SequenceSolver<'m> {
 }
 
 /// The frame restricted to the cameras its pointmaps cover, in the frame's camera order, with
-/// an empty observation for a camera that has pointmaps but no keypoints message.
+/// an empty observation for a camera that has pointmaps but no keypoints message. Without the
+/// pointmaps: they stay the caller's (a copy is about 60 MB on rig4) until a cold solve needs
+/// them in the frame.
 fn scene_frame(frame: &Frame) -> Frame {
     let mut ids: Vec<&str> = frame
         .cameras
@@ -419,7 +425,7 @@ fn scene_frame(frame: &Frame) -> Frame {
     let mut out = Frame {
         stamp_ns: frame.stamp_ns,
         cameras: aligned_cameras(frame, &ids),
-        pointmaps: frame.pointmaps.clone(),
+        pointmaps: Vec::new(),
     };
     // A camera without observations: its image size from its pointmap's crop.
     for cam in &mut out.cameras {
