@@ -579,6 +579,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 seeds: seeds.map_or(0..20, |s| s.0),
                 noise,
                 reference_iterations,
+                progress: true,
             };
             let report = hsfm::bench::bench_solve(&options, &body)?;
             print_report(&report, json)?;

@@ -227,10 +227,10 @@ fn bench_sequence_compares_warm_and_cold_solves_of_one_sequence() {
 /// A timestamp an ablation cannot solve is reported by seed, method and reason, and the bench
 /// goes on: on rig4 seed 8 the first person alone is not seen by the reference camera and
 /// another view, so the "1 human" ablation has no world initialisation. The seed's warm
-/// timestamps are timed too.
+/// timestamps are timed too, and its end is reported on stderr.
 #[test]
 fn bench_solve_reports_a_failed_ablation_and_goes_on() {
-    let r = hsfm_json(&[
+    let out = hsfm(&[
         "bench",
         "solve",
         "--preset",
@@ -241,6 +241,14 @@ fn bench_solve_reports_a_failed_ablation_and_goes_on() {
         "1",
         "--json",
     ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    // Each finished seed is a progress line on stderr; stdout stays one JSON object.
+    let progress = text(&out.stderr);
+    assert!(
+        progress.contains("bench solve: seed 8 (1/1) in "),
+        "{progress}"
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).expect("one JSON object");
     assert_eq!(r["seeds"], 1, "{r:#}");
     let failures: Vec<&str> = r["failures"]
         .as_array()

@@ -42,6 +42,9 @@ pub struct SolveBenchOptions {
     /// The reference solve's Adam iterations instead of the release's schedule (`None`, the
     /// baseline proper): fewer for quick runs, more to see where Adam converges.
     pub reference_iterations: Option<usize>,
+    /// One line on stderr per finished seed, with the time left: a 20-seed run takes tens of
+    /// minutes, most of them in the reference solves.
+    pub progress: bool,
 }
 
 /// The fixed α values of the α-initialisation ablation (paper Table S.1).
@@ -281,7 +284,10 @@ pub fn bench_solve(
         (Vec::new(), Vec::new());
     // Per subset, its timestamps.
     let mut subset_rows: Vec<(Subset, Vec<Scored>)> = Vec::new();
-    for seed in options.seeds.clone() {
+    let started = Instant::now();
+    let total = options.seeds.clone().count();
+    for (done, seed) in options.seeds.clone().enumerate() {
+        let seed_started = Instant::now();
         let mut config = SimConfig::preset(&options.preset)?;
         config.noise = options.noise;
         config.fps = 10.0;
@@ -451,6 +457,17 @@ pub fn bench_solve(
         }
         truth_cams.push(frame.truth.camera_from_world.clone());
         truth_joints.push(truth_of(&solution.person_ids));
+        if options.progress {
+            let left =
+                started.elapsed().as_secs_f64() / (done + 1) as f64 * (total - done - 1) as f64;
+            eprintln!(
+                "bench solve: seed {seed} ({}/{total}) in {:.0} s (fast {fast_s:.2} s, \
+                 reference {reference_s:.1} s); about {:.0} min left",
+                done + 1,
+                seed_started.elapsed().as_secs_f64(),
+                left / 60.0
+            );
+        }
     }
     let report = |cams: &[Vec<Se3>],
                   joints: &[Vec<Vec<Vector3<f64>>>]|
