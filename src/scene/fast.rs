@@ -153,6 +153,19 @@ pub(crate) fn depth_pass_and_cost(
     max_iterations: usize,
     tolerance: f64,
 ) -> (Vec<f64>, f64) {
+    depth_pass_built(problem, state, v, max_iterations, tolerance, false)
+}
+
+/// [`depth_pass_and_cost`] by the portable build of the lanes when asked (the tests' check
+/// that both builds give the same bits), else by the CPU's best.
+fn depth_pass_built(
+    problem: &SceneProblem,
+    state: &SceneState,
+    v: usize,
+    max_iterations: usize,
+    tolerance: f64,
+    portable: bool,
+) -> (Vec<f64>, f64) {
     let sides: Vec<(usize, usize)> = problem
         .pairs
         .iter()
@@ -192,51 +205,92 @@ pub(crate) fn depth_pass_and_cost(
         .collect();
     let depth0 = &state.depth[v];
     let mut out = vec![0.0; depth0.len()];
+    let pass = DepthPass {
+        maps: &maps,
+        rotation: *rotation,
+        column_ray: &column_ray,
+        row_ray: &row_ray,
+        depth0,
+        max_iterations,
+        tolerance,
+    };
     // Chunks of pixels share one scratch, so no pixel allocates; within a chunk, DEPTH_LANES
     // pixels at a time are solved in lockstep.
     let costs: Vec<f64> = out
         .par_chunks_mut(DEPTH_CHUNK)
         .enumerate()
-        .map(|(c, chunk)| {
-            let mut lanes = DepthLanes::new(maps.len());
-            let mut cost = 0.0;
-            let (mut x, mut y) = ((c * DEPTH_CHUNK) % width, (c * DEPTH_CHUNK) / width);
-            for (g, group) in chunk.chunks_mut(DEPTH_LANES).enumerate() {
-                let first = c * DEPTH_CHUNK + g * DEPTH_LANES;
-                for lane in 0..DEPTH_LANES {
-                    if lane >= group.len() {
-                        lanes.clear(lane);
-                        continue;
-                    }
-                    let px = first + lane;
-                    let u = rotation * Vector3::new(column_ray[x], row_ray[y], 1.0);
-                    x += 1;
-                    if x == width {
-                        (x, y) = (0, y + 1);
-                    }
-                    let uu = u.norm_squared();
-                    lanes.start_pixel(lane, depth0[px], uu);
-                    for (side, (pts, w, m, b)) in maps.iter().enumerate() {
-                        let w = w[px] as f64;
-                        if w > 0.0 {
-                            let y = m * to_f64(&pts[px]) + b;
-                            let t = u.dot(&y) / uu;
-                            let h2 = (y - t * u).norm_squared();
-                            lanes.set_target(side, lane, t, h2, w);
-                        } else {
-                            lanes.set_target(side, lane, 1.0, 1.0, 0.0);
-                        }
-                    }
-                }
-                for (slot, (d, f)) in group.iter_mut().zip(lanes.solve(max_iterations, tolerance)) {
-                    *slot = d;
-                    cost += f;
-                }
-            }
-            cost
+        .map(|(c, chunk)| match portable {
+            true => pass.chunk_lanes(c * DEPTH_CHUNK, chunk),
+            false => pass.chunk(c * DEPTH_CHUNK, chunk),
         })
         .collect();
     (out, costs.iter().sum())
+}
+
+/// What every chunk of one view's depth pass reads.
+struct DepthPass<'a> {
+    maps: &'a [SideMap<'a>],
+    rotation: Matrix3<f64>,
+    /// The rays' x and y per column and row.
+    column_ray: &'a [f64],
+    row_ray: &'a [f64],
+    depth0: &'a [f64],
+    max_iterations: usize,
+    tolerance: f64,
+}
+
+impl DepthPass<'_> {
+    /// The depths of the pixels from `first` on into `out`; returns their cost. With AVX2
+    /// where the CPU has it: the same bits (the same IEEE operations, none fused).
+    fn chunk(&self, first: usize, out: &mut [f64]) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe { self.chunk_avx2(first, out) };
+        }
+        self.chunk_lanes(first, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn chunk_avx2(&self, first: usize, out: &mut [f64]) -> f64 {
+        self.chunk_lanes(first, out)
+    }
+
+    #[inline(always)]
+    fn chunk_lanes(&self, first: usize, out: &mut [f64]) -> f64 {
+        let width = self.column_ray.len();
+        let mut lanes = DepthLanes::new(self.maps.len());
+        let mut cost = 0.0;
+        let (mut x, mut y) = (first % width, first / width);
+        for (g, group) in out.chunks_mut(DEPTH_LANES).enumerate() {
+            let first = first + g * DEPTH_LANES;
+            let mut rays = [[0.0; 3]; DEPTH_LANES];
+            for (lane, ray) in rays.iter_mut().enumerate() {
+                if lane >= group.len() {
+                    lanes.clear(lane);
+                    continue;
+                }
+                let u = self.rotation * Vector3::new(self.column_ray[x], self.row_ray[y], 1.0);
+                x += 1;
+                if x == width {
+                    (x, y) = (0, y + 1);
+                }
+                *ray = [u.x, u.y, u.z];
+                lanes.start_pixel(lane, self.depth0[first + lane], u.norm_squared());
+            }
+            let pixels = first..first + group.len();
+            for (side, (pts, w, m, b)) in self.maps.iter().enumerate() {
+                lanes.set_side(side, &pts[pixels.clone()], &w[pixels.clone()], m, b, &rays);
+            }
+            let solved = lanes.solve_lanes(self.max_iterations, self.tolerance);
+            for (slot, (d, f)) in group.iter_mut().zip(solved) {
+                *slot = d;
+                cost += f;
+            }
+        }
+        cost
+    }
 }
 
 /// Pixels whose depths are solved in lockstep. Each pixel's Newton iterations are one long
@@ -275,26 +329,75 @@ impl DepthLanes {
         self.count[lane] = 0;
     }
 
-    fn set_target(&mut self, side: usize, lane: usize, t: f64, h2: f64, w: f64) {
-        self.t[side][lane] = t;
-        self.h2[side][lane] = h2;
-        self.w[side][lane] = w;
-        if w > 0.0 {
-            self.count[lane] += 1;
+    /// One side's targets on the lanes' pixels (`pts` and `w` from the group's first pixel;
+    /// lanes past them keep their cleared sides): the map y = m p + b of each point, its foot
+    /// t along the lane's ray u and its squared distance h² from the ray, t = u·y / u·u and
+    /// h² = ‖y − t u‖², in nalgebra's operation order (so the bits of [`SceneProblem::ray`]'s
+    /// formulas), without a branch.
+    #[inline(always)]
+    fn set_side(
+        &mut self,
+        side: usize,
+        pts: &[[f32; 3]],
+        w: &[f32],
+        m: &Matrix3<f64>,
+        b: &Vector3<f64>,
+        rays: &[[f64; 3]; DEPTH_LANES],
+    ) {
+        const L: usize = DEPTH_LANES;
+        // Lane-major copies (lanes past the pixels: weight 0), so that every step below is one
+        // operation over all lanes.
+        let (mut px, mut py, mut pz, mut wl) = ([0.0; L], [0.0; L], [0.0; L], [0.0; L]);
+        for (lane, (p, &w)) in pts.iter().zip(w).enumerate().take(L) {
+            (px[lane], py[lane], pz[lane]) = (p[0] as f64, p[1] as f64, p[2] as f64);
+            wl[lane] = w as f64;
         }
+        let (ux, uy, uz): ([f64; L], [f64; L], [f64; L]) = (
+            std::array::from_fn(|l| rays[l][0]),
+            std::array::from_fn(|l| rays[l][1]),
+            std::array::from_fn(|l| rays[l][2]),
+        );
+        let n = pts.len().min(w.len()).min(L);
+        let (ts, h2s, ws) = (&mut self.t[side], &mut self.h2[side], &mut self.w[side]);
+        let (mut t_new, mut h2_new) = ([1.0; L], [1.0; L]);
+        for l in 0..L {
+            // nalgebra's m * p + b: column by column, then the offset.
+            let y0 = m[(0, 0)] * px[l] + m[(0, 1)] * py[l] + m[(0, 2)] * pz[l] + b[0];
+            let y1 = m[(1, 0)] * px[l] + m[(1, 1)] * py[l] + m[(1, 2)] * pz[l] + b[1];
+            let y2 = m[(2, 0)] * px[l] + m[(2, 1)] * py[l] + m[(2, 2)] * pz[l] + b[2];
+            let t = (ux[l] * y0 + uy[l] * y1 + uz[l] * y2) / self.uu[l];
+            let (e0, e1, e2) = (y0 - t * ux[l], y1 - t * uy[l], y2 - t * uz[l]);
+            t_new[l] = t;
+            h2_new[l] = e0 * e0 + e1 * e1 + e2 * e2;
+        }
+        for l in 0..n {
+            let weighted = wl[l] > 0.0;
+            ts[l] = if weighted { t_new[l] } else { 1.0 };
+            h2s[l] = if weighted { h2_new[l] } else { 1.0 };
+            ws[l] = if weighted { wl[l] } else { 0.0 };
+            self.count[l] += weighted as usize;
+        }
+    }
+
+    /// One target of one lane, as given (the tests' way in).
+    #[cfg(test)]
+    fn set_target(&mut self, side: usize, lane: usize, t: f64, h2: f64, w: f64) {
+        (self.t[side][lane], self.h2[side][lane], self.w[side][lane]) = (t, h2, w);
+        self.count[lane] += (w > 0.0) as usize;
     }
 
     /// A lane past the end of the pixels: finite numbers, no targets.
     fn clear(&mut self, lane: usize) {
         self.start_pixel(lane, 1.0, 1.0);
         for side in 0..self.t.len() {
-            self.set_target(side, lane, 1.0, 1.0, 0.0);
+            (self.t[side][lane], self.h2[side][lane], self.w[side][lane]) = (1.0, 1.0, 0.0);
         }
     }
 
     /// [`solve_depth`] on every lane at once: (depth, f) per lane, f = 0 for a lane without
     /// targets. With AVX2 where the CPU has it: four lanes per instruction instead of two, and
     /// the same bits (the same IEEE operations, none fused).
+    #[cfg(test)]
     fn solve(&self, max_iterations: usize, tolerance: f64) -> [(f64, f64); DEPTH_LANES] {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -304,7 +407,7 @@ impl DepthLanes {
         self.solve_lanes(max_iterations, tolerance)
     }
 
-    #[cfg(target_arch = "x86_64")]
+    #[cfg(all(test, target_arch = "x86_64"))]
     #[target_feature(enable = "avx2")]
     fn solve_avx2(&self, max_iterations: usize, tolerance: f64) -> [(f64, f64); DEPTH_LANES] {
         self.solve_lanes(max_iterations, tolerance)
@@ -388,7 +491,7 @@ fn depth_cost(targets: impl IntoIterator<Item = (f64, f64, f64)>, uu: f64, d: f6
 
 /// Minimises f(d) = Σ w √(uu (d − t)² + h²) over d from `d0`; returns the last evaluated
 /// point that lowered f (within the tolerance of the minimum when the steps converged) and
-/// f there. One pixel at a time: the reference of [`DepthLanes::solve`], which the depth pass
+/// f there. One pixel at a time: the reference of [`DepthLanes::solve_lanes`], which the depth pass
 /// runs.
 #[cfg(test)]
 fn solve_depth(
@@ -750,9 +853,10 @@ mod brute_force {
         (depths, cost)
     }
 
-    /// The lockstep depth pass is the per-pixel solve, bit for bit: on a grid whose pixel count
-    /// is no multiple of the lanes, with sides without weight, a pixel without any, and
-    /// starts far enough off for the Weiszfeld fallback.
+    /// The lockstep depth pass (its targets and its solves, in both builds) is the per-pixel
+    /// solve, bit for bit: on a grid whose pixel count is no multiple of the lanes, with sides
+    /// without weight, a pixel without any, and starts far enough off for the Weiszfeld
+    /// fallback.
     #[test]
     fn lockstep_depth_pass_is_the_per_pixel_solve_bit_for_bit() {
         let (mut problem, _) = exact_problem(3, 21, 11, 5, 0.05);
@@ -784,6 +888,9 @@ mod brute_force {
                     per_pixel_depth_pass(&problem, &state, v, iterations, tolerance);
                 assert_eq!(lanes, one, "view {v}, {iterations} iterations");
                 assert_eq!(lanes_cost, one_cost, "view {v}, {iterations} iterations");
+                // The portable build too, whichever one the pass picked on this CPU.
+                let portable = depth_pass_built(&problem, &state, v, iterations, tolerance, true);
+                assert_eq!(portable, (lanes, lanes_cost), "view {v}: portable build");
             }
         }
         // Pixel 7 of view 0 has no weighted side: it keeps its start.
