@@ -10,6 +10,10 @@ use rayon::prelude::*;
 use super::problem::{to_f64, SceneProblem, SceneState, BASE_PAIR_SCALE};
 use crate::geometry::{Se3, Sim3, So3};
 
+/// Pixels per parallel chunk of the gradient: fixed, so the sums' grouping (and so their bits)
+/// does not depend on the thread count or on scheduling.
+const CHUNK: usize = 4096;
+
 /// Options of the reference solver (DUSt3R's defaults).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReferenceOptions {
@@ -289,33 +293,40 @@ pub(crate) fn objective_and_gradient(problem: &SceneProblem, params: &Params) ->
         let mut d_t = Vector3::zeros();
         for side in 0..2 {
             let (v, pts, w) = pair.side(side);
-            let (l, ds, dr, dt) = grad_world[v]
-                .par_iter_mut()
-                .zip(pts.par_iter().zip(w.par_iter()).zip(world[v].par_iter()))
-                .fold(
-                    || (0.0, 0.0, Matrix3::zeros(), Vector3::zeros()),
-                    |(mut l, mut ds, mut dr, mut dt), (gs, ((p, &w), sv))| {
+            // Fixed chunks folded in parallel, merged in chunk order: the grouping of the
+            // floating-point sums depends only on the pixel count, never on work stealing.
+            let parts: Vec<_> = grad_world[v]
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .map(|(c, gs_chunk)| {
+                    let start = c * CHUNK;
+                    let mut acc = (0.0, 0.0, Matrix3::zeros(), Vector3::zeros());
+                    for (k, gs) in gs_chunk.iter_mut().enumerate() {
+                        let px = start + k;
+                        let w = w[px];
                         if w > 0.0 {
-                            let x = to_f64(p);
+                            let x = to_f64(&pts[px]);
                             let q = r_mat * x + t;
-                            let r = sv - s * q;
+                            let r = world[v][px] - s * q;
                             let norm = r.norm();
-                            l += w as f64 * norm;
+                            acc.0 += w as f64 * norm;
                             if norm > 0.0 {
                                 let g = (w as f64 / (norm * area)) * r;
                                 *gs += g;
-                                ds -= g.dot(&q);
-                                dr -= s * g * x.transpose();
-                                dt -= s * g;
+                                acc.1 -= g.dot(&q);
+                                acc.2 -= s * g * x.transpose();
+                                acc.3 -= s * g;
                             }
                         }
-                        (l, ds, dr, dt)
-                    },
-                )
-                .reduce(
-                    || (0.0, 0.0, Matrix3::zeros(), Vector3::zeros()),
-                    |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3),
-                );
+                    }
+                    acc
+                })
+                .collect();
+            let (l, ds, dr, dt) = parts
+                .into_iter()
+                .fold((0.0, 0.0, Matrix3::zeros(), Vector3::zeros()), |a, b| {
+                    (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3)
+                });
             loss += l;
             d_sigma[e] += ds;
             d_r += dr;
@@ -338,27 +349,31 @@ pub(crate) fn objective_and_gradient(problem: &SceneProblem, params: &Params) ->
             let r_mat = *state.world_from_camera[v].rotation.matrix();
             let f = state.focal[v];
             let mut d_log = vec![0.0; n];
-            let (dr, dt, df) = d_log
-                .par_iter_mut()
+            let parts: Vec<_> = d_log
+                .par_chunks_mut(CHUNK)
                 .enumerate()
-                .fold(
-                    || (Matrix3::zeros(), Vector3::zeros(), 0.0),
-                    |(mut dr, mut dt, mut df), (px, dl)| {
+                .map(|(c, dl_chunk)| {
+                    let start = c * CHUNK;
+                    let mut acc = (Matrix3::zeros(), Vector3::zeros(), 0.0);
+                    for (k, dl) in dl_chunk.iter_mut().enumerate() {
+                        let px = start + k;
                         let gs = grad_world[v][px];
                         let d = state.depth[v][px];
                         let ray = problem.ray(px, f);
                         let world_dir = r_mat * ray;
                         *dl = gs.dot(&world_dir) * d;
-                        dr += gs * (d * ray).transpose();
-                        dt += gs;
-                        df += gs.dot(&(r_mat * Vector3::new(-ray.x / f, -ray.y / f, 0.0))) * d;
-                        (dr, dt, df)
-                    },
-                )
-                .reduce(
-                    || (Matrix3::zeros(), Vector3::zeros(), 0.0),
-                    |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2),
-                );
+                        acc.0 += gs * (d * ray).transpose();
+                        acc.1 += gs;
+                        acc.2 += gs.dot(&(r_mat * Vector3::new(-ray.x / f, -ray.y / f, 0.0))) * d;
+                    }
+                    acc
+                })
+                .collect();
+            let (dr, dt, df) = parts
+                .into_iter()
+                .fold((Matrix3::zeros(), Vector3::zeros(), 0.0), |a, b| {
+                    (a.0 + b.0, a.1 + b.1, a.2 + b.2)
+                });
             (d_log, dr, dt, df)
         })
         .collect();
@@ -493,5 +508,50 @@ mod tests {
         );
         let h = &report.objective_history;
         assert!(h.last().unwrap() < &h[0], "{h:?}");
+    }
+
+    /// The reference solver is bitwise reproducible (issue 5's determinism): its per-pixel
+    /// sums run in fixed chunks, so 1, 2 and 3 threads give the same gradient and the same
+    /// Adam trajectory. Rayon's `fold`/`reduce` grouped them by work stealing, and two runs of
+    /// one binary differed in the eighth digit of W-MPJPE.
+    #[test]
+    fn the_gradient_and_the_solve_have_the_same_bits_on_any_thread_count() {
+        // 9216 pixels per view: three chunks.
+        let (problem, truth) = exact_problem(3, 128, 72, 5, 0.05);
+        assert!(problem.num_pixels() > 2 * CHUNK);
+        let mut params = Params::from_state(&truth);
+        params.visit_mut(|k, x| *x += 0.01 * ((k * 7919 % 13) as f64 / 13.0 - 0.5));
+        let init = params.to_state();
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| {
+                    let (l, grad) = objective_and_gradient(&problem, &params);
+                    let (state, report) = align_reference(
+                        &problem,
+                        &init,
+                        &ReferenceOptions {
+                            iterations: 5,
+                            ..Default::default()
+                        },
+                    );
+                    (l.to_bits(), grad.to_flat(), state, report)
+                })
+        };
+        let one = on(1);
+        for threads in [2, 3, 2, 3] {
+            let other = on(threads);
+            assert_eq!(one.0, other.0, "{threads} threads: objective");
+            let same = one
+                .1
+                .iter()
+                .zip(&other.1)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+            assert!(same, "{threads} threads: gradient");
+            assert_eq!(one.2, other.2, "{threads} threads: solved state");
+            assert_eq!(one.3, other.3, "{threads} threads: report");
+        }
     }
 }

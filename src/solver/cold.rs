@@ -679,6 +679,34 @@ mod tests {
         }
     }
 
+    /// The reference mode is as reproducible as the fast one: two threads and three give the
+    /// bits of one (its scene gradient sums per-pixel terms in fixed chunks).
+    #[test]
+    fn the_reference_solve_is_deterministic_on_any_thread_count() {
+        let body = BodyModel::open_body().unwrap();
+        // 5184 pixels per view: the scene gradient's sums run in two chunks.
+        let frame = rig4_timestamp(&body, 96, 54, 2).frame;
+        let options = ColdOptions {
+            mode: SolverMode::Reference,
+            ..ColdOptions::default()
+        };
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| solve_cold_with_options(&body, &frame, &options).unwrap())
+        };
+        let a = on(1);
+        for b in [on(2), on(3)] {
+            assert_eq!(a.alpha.to_bits(), b.alpha.to_bits());
+            assert_eq!(a.camera_from_world(), b.camera_from_world());
+            assert_eq!(a.scene, b.scene);
+            assert_eq!(a.bodies, b.bodies);
+            assert_eq!(a.final_objective.to_bits(), b.final_objective.to_bits());
+        }
+    }
+
     /// The paper's Table S.1 trend on rig4 timestamps: α initialised by our closed form gives a
     /// far lower W-MPJPE than α fixed at 1, in both modes (α = 100 is in `hsfm bench solve`).
     /// Measured (64×36 pointmaps, seeds 0–1): fast 0.048 m vs 2.27 m, reference 0.078 m vs
