@@ -160,12 +160,7 @@ fn main() -> Result<(), Error> {
             )?;
             for (b, (_, options)) in budgets.iter().enumerate() {
                 let prev = &previous[b];
-                let known = |id: u32| {
-                    prev.person_ids
-                        .iter()
-                        .position(|p| *p == id)
-                        .map(|i| prev.bodies[i].clone())
-                };
+                let known = |id: u32| prev.body(id);
                 let (t, c) = (Instant::now(), cpu_s());
                 let warm = solve_warm_full(
                     &body,

@@ -124,23 +124,37 @@ fn median_max(values: &[f64]) -> (f64, f64) {
 }
 
 /// The number-of-humans and number-of-cameras ablations (paper Table S.1): the same timestamp
-/// solved (fast) with the first `humans` people and the first `cameras` cameras only.
+/// solved (fast) with the first `humans` people and the first `cameras` cameras only, by the
+/// full method or without L_Places (M2: what the scene adds when the people are few).
 #[derive(Debug, Clone, PartialEq)]
 struct Subset {
     name: String,
     cameras: usize,
     humans: usize,
+    ablation: Ablation,
 }
 
 /// The subsets of a timestamp with `cameras` cameras and `humans` people: 1..humans−1 people
-/// (all cameras), and 2, 4 and 8 cameras below `cameras` (all people). The complete set is the
-/// "HSfM (fast)" row.
+/// (all cameras), each also without L_Places, and 2, 4 and 8 cameras below `cameras` (all
+/// people). The complete set is the "HSfM (fast)" row, and without L_Places the M2 row.
 fn subsets(cameras: usize, humans: usize) -> Vec<Subset> {
     let mut out: Vec<Subset> = (1..humans.min(5))
-        .map(|h| Subset {
-            name: format!("{h} human{} (fast)", if h == 1 { "" } else { "s" }),
-            cameras,
-            humans: h,
+        .flat_map(|h| {
+            let people = format!("{h} human{}", if h == 1 { "" } else { "s" });
+            [
+                Subset {
+                    name: format!("{people} (fast)"),
+                    cameras,
+                    humans: h,
+                    ablation: Ablation::Full,
+                },
+                Subset {
+                    name: format!("{people}, M2 (fast)"),
+                    cameras,
+                    humans: h,
+                    ablation: Ablation::NoPlaces,
+                },
+            ]
         })
         .collect();
     out.extend(
@@ -151,6 +165,7 @@ fn subsets(cameras: usize, humans: usize) -> Vec<Subset> {
                 name: format!("{c} cameras (fast)"),
                 cameras: c,
                 humans,
+                ablation: Ablation::Full,
             }),
     );
     out
@@ -355,13 +370,7 @@ pub fn bench_solve(
             }
             let previous = last_joint.as_ref().unwrap_or(&solution);
             let cameras = aligned_cameras(&next.frame, &previous.problem.camera_ids);
-            let known = |id: u32| {
-                previous
-                    .person_ids
-                    .iter()
-                    .position(|p| *p == id)
-                    .map(|i| previous.bodies[i].clone())
-            };
+            let known = |id: u32| previous.body(id);
             let t = Instant::now();
             match solve_warm_full(
                 body,
@@ -435,7 +444,11 @@ pub fn bench_solve(
         let people = frame.truth.people.len();
         for subset in subsets(frame.frame.cameras.len(), people) {
             let sub = subset_frame(&frame.frame, subset.cameras, subset.humans);
-            let solved = match solve_cold_with_options(body, &sub, &ColdOptions::default()) {
+            let subset_options = ColdOptions {
+                ablation: subset.ablation,
+                ..ColdOptions::default()
+            };
+            let solved = match solve_cold_with_options(body, &sub, &subset_options) {
                 Ok(s) => s,
                 Err(e) => {
                     failures.push(format!("seed {seed}, {}: {e}", subset.name));
@@ -711,16 +724,21 @@ mod tests {
             names,
             [
                 "1 human (fast)",
+                "1 human, M2 (fast)",
                 "2 humans (fast)",
+                "2 humans, M2 (fast)",
                 "3 humans (fast)",
+                "3 humans, M2 (fast)",
                 "4 humans (fast)",
+                "4 humans, M2 (fast)",
                 "2 cameras (fast)",
                 "4 cameras (fast)"
             ]
         );
         let rig4 = subsets(4, 4);
-        assert_eq!(rig4.len(), 4);
-        assert_eq!((rig4[3].cameras, rig4[3].humans), (2, 4));
+        assert_eq!(rig4.len(), 7);
+        assert_eq!((rig4[6].cameras, rig4[6].humans), (2, 4));
+        assert_eq!((rig4[1].humans, rig4[1].ablation), (1, Ablation::NoPlaces));
         assert!(subsets(2, 1).is_empty());
     }
 

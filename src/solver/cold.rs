@@ -64,6 +64,14 @@ impl ColdSolution {
             .map(|c| Se3::new(c.rotation, self.alpha * c.translation).inverse())
             .collect()
     }
+
+    /// Person `person_id`'s body, if this solution placed them.
+    pub fn body(&self, person_id: u32) -> Option<BodyParams> {
+        self.person_ids
+            .iter()
+            .position(|p| *p == person_id)
+            .and_then(|k| self.bodies.get(k).cloned())
+    }
 }
 
 /// Each camera's crop, from a pair in which it is the first view.

@@ -309,14 +309,6 @@ mod tests {
         (first, sim.frame(k).expect("frame"))
     }
 
-    /// Person `id`'s body in a solution.
-    fn body_of(s: &ColdSolution, id: u32) -> Option<BodyParams> {
-        s.person_ids
-            .iter()
-            .position(|p| *p == id)
-            .map(|i| s.bodies[i].clone())
-    }
-
     /// New pointmaps on the solved rig: the warm solve stays in the previous world and metric
     /// scale (cameras move by decimetres at most, the rig's size by a few per cent) and is as
     /// accurate as a cold solve of the same timestamp.
@@ -324,7 +316,7 @@ mod tests {
     fn a_warm_joint_solve_keeps_the_world_and_matches_a_cold_solve() {
         let model = BodyModel::open_body().expect("open body");
         let (first, f) = cold_then_next_pointmaps(&model, 3);
-        let known = |id: u32| body_of(&first, id);
+        let known = |id: u32| first.body(id);
         let warm = solve_warm_full(
             &model,
             &f.frame.cameras,
@@ -395,7 +387,7 @@ mod tests {
     fn a_warm_joint_solve_holds_the_known_shapes_unless_told_otherwise() {
         let model = BodyModel::open_body().expect("open body");
         let (first, f) = cold_then_next_pointmaps(&model, 1);
-        let known = |id: u32| body_of(&first, id);
+        let known = |id: u32| first.body(id);
         let solve = |hold_betas: bool| {
             let options = WarmFullOptions {
                 hold_betas,
