@@ -7,12 +7,10 @@
 use std::time::Instant;
 
 use hsfm::body::{BodyModel, COCO17_COUNT};
-use hsfm::geometry::Se3;
-use hsfm::metrics::{EvalFrame, MetricsConfig, MetricsReport};
+use hsfm::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use hsfm::sim::{SimConfig, SimFrame, Simulation};
 use hsfm::solver::cold::{solve_cold, ColdSolution};
 use hsfm::solver::warm_full::{solve_warm_full, WarmFullOptions};
-use nalgebra::Vector3;
 
 type Error = Box<dyn std::error::Error>;
 
@@ -26,10 +24,7 @@ fn cpu_s() -> f64 {
 
 #[derive(Default)]
 struct Row {
-    cams: Vec<Vec<Se3>>,
-    truth_cams: Vec<Vec<Se3>>,
-    joints: Vec<Vec<Vec<Vector3<f64>>>>,
-    truth: Vec<Vec<Vec<Vector3<f64>>>>,
+    frames: Vec<ScoredFrame>,
     wall_ms: Vec<f64>,
     cpu_ms: Vec<f64>,
 }
@@ -46,33 +41,25 @@ impl Row {
         let coco: Vec<usize> = (0..COCO17_COUNT).collect();
         self.wall_ms.push(wall_ms);
         self.cpu_ms.push(cpu_ms);
-        self.cams.push(s.camera_from_world());
-        self.truth_cams.push(f.truth.camera_from_world.clone());
-        self.joints.push(
-            s.bodies
+        self.frames.push(ScoredFrame {
+            pred_camera_from_world: s.camera_from_world(),
+            true_camera_from_world: f.truth.camera_from_world.clone(),
+            pred_joints: s
+                .bodies
                 .iter()
                 .map(|p| body.keypoints(p, &coco).map(|k| k.positions))
                 .collect::<Result<_, _>>()?,
-        );
-        self.truth.push(
-            s.person_ids
+            true_joints: s
+                .person_ids
                 .iter()
                 .filter_map(|id| f.truth.person(*id).map(|p| p.coco17()))
                 .collect(),
-        );
+        });
         Ok(())
     }
 
     fn print(&mut self, name: &str) -> Result<(), Error> {
-        let frames: Vec<EvalFrame> = (0..self.cams.len())
-            .map(|k| EvalFrame {
-                pred_camera_from_world: &self.cams[k],
-                true_camera_from_world: &self.truth_cams[k],
-                pred_joints: &self.joints[k],
-                true_joints: &self.truth[k],
-            })
-            .collect();
-        let m = MetricsReport::evaluate(&frames, &MetricsConfig::default())?;
+        let m = MetricsReport::evaluate_scored(&self.frames, &MetricsConfig::default())?;
         let median = |v: &mut Vec<f64>| {
             v.sort_by(f64::total_cmp);
             v[v.len() / 2]
@@ -80,7 +67,7 @@ impl Row {
         let f = |v: Option<f64>| v.map_or("n/a".into(), |x| format!("{x:.3}"));
         println!(
             "{name:<32} n {:>3}  cpu {:>7.1} ms  wall {:>7.1} ms  W-MPJPE {}  TE {}  RRA@10 {}",
-            self.cams.len(),
+            self.frames.len(),
             median(&mut self.cpu_ms),
             median(&mut self.wall_ms),
             f(m.w_mpjpe_m),

@@ -37,8 +37,7 @@ use std::time::Instant;
 use nalgebra::Vector3;
 
 use crate::body::{BodyModel, BodyParams, COCO17_COUNT};
-use crate::geometry::Se3;
-use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
+use crate::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 
 /// Joints of several people, one list per person.
 type PeopleJoints = Vec<Vec<Vector3<f64>>>;
@@ -60,30 +59,14 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
         .unwrap_or(f64::NAN)
 }
 
-/// One timestamp's prediction and ground truth, for the metrics.
-#[derive(Debug, Clone)]
-struct Scored {
-    cams: Vec<Se3>,
-    joints: PeopleJoints,
-    truth_cams: Vec<Se3>,
-    truth_joints: PeopleJoints,
-}
-
-impl Scored {
-    fn eval(&self) -> EvalFrame<'_> {
-        EvalFrame {
-            pred_camera_from_world: &self.cams,
-            true_camera_from_world: &self.truth_cams,
-            pred_joints: &self.joints,
-            true_joints: &self.truth_joints,
-        }
-    }
-}
-
 /// The metrics pooled over timestamps.
-fn evaluate<'a>(scored: impl IntoIterator<Item = &'a Scored>) -> Result<MetricsReport, BenchError> {
-    let frames: Vec<EvalFrame> = scored.into_iter().map(Scored::eval).collect();
-    Ok(MetricsReport::evaluate(&frames, &MetricsConfig::default())?)
+fn evaluate<'a>(
+    scored: impl IntoIterator<Item = &'a ScoredFrame>,
+) -> Result<MetricsReport, BenchError> {
+    Ok(MetricsReport::evaluate_scored(
+        scored,
+        &MetricsConfig::default(),
+    )?)
 }
 
 /// Timing of one benchmarked operation: the median and 95th percentile of per-call times.

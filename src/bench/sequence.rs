@@ -9,9 +9,10 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 
-use super::{coco17_joints, evaluate, peak_memory_mib, percentile, BenchError, Scored};
+use super::{coco17_joints, evaluate, peak_memory_mib, percentile, BenchError};
 use crate::body::{BodyModel, BodyParams};
 use crate::geometry::Se3;
+use crate::metrics::ScoredFrame;
 use crate::metrics::{world_alignment_from_cameras, MetricsReport};
 use crate::sim::{SimConfig, SimFrame, Simulation};
 use crate::solver::cold::solve_cold;
@@ -117,17 +118,17 @@ fn scored(
     sim_frame: &SimFrame,
     cams: Vec<Se3>,
     people: &[(u32, BodyParams)],
-) -> Result<Scored, BenchError> {
+) -> Result<ScoredFrame, BenchError> {
     let (ids, bodies): (Vec<u32>, Vec<BodyParams>) = people
         .iter()
         .filter(|(id, _)| sim_frame.truth.person(*id).is_some())
         .cloned()
         .unzip();
-    Ok(Scored {
-        cams,
-        joints: coco17_joints(body, &bodies)?,
-        truth_cams: sim_frame.truth.camera_from_world.clone(),
-        truth_joints: ids
+    Ok(ScoredFrame {
+        pred_camera_from_world: cams,
+        pred_joints: coco17_joints(body, &bodies)?,
+        true_camera_from_world: sim_frame.truth.camera_from_world.clone(),
+        true_joints: ids
             .iter()
             .filter_map(|id| sim_frame.truth.person(*id).map(|p| p.coco17()))
             .collect(),
@@ -136,8 +137,8 @@ fn scored(
 
 /// Solved persons nearer another person's true joints than their own, after the W-MPJPE world
 /// alignment.
-fn identity_swaps(sim_frame: &SimFrame, s: &Scored, ids: &[u32]) -> Result<usize, BenchError> {
-    let world = world_alignment_from_cameras(&s.cams, &s.truth_cams)?;
+fn identity_swaps(sim_frame: &SimFrame, s: &ScoredFrame, ids: &[u32]) -> Result<usize, BenchError> {
+    let world = world_alignment_from_cameras(&s.pred_camera_from_world, &s.true_camera_from_world)?;
     let centroid = |js: &[Vector3<f64>]| js.iter().sum::<Vector3<f64>>() / js.len().max(1) as f64;
     let truth: Vec<(u32, Vector3<f64>)> = sim_frame
         .truth
@@ -146,7 +147,7 @@ fn identity_swaps(sim_frame: &SimFrame, s: &Scored, ids: &[u32]) -> Result<usize
         .map(|p| (p.person_id, centroid(&p.coco17())))
         .collect();
     let mut swaps = 0;
-    for (id, js) in ids.iter().zip(&s.joints) {
+    for (id, js) in ids.iter().zip(&s.pred_joints) {
         let c = world.act(&centroid(js));
         let nearest = truth
             .iter()
@@ -299,8 +300,8 @@ pub fn bench_sequence(
             .collect();
         cold.push(scored(body, &f, cams, &people)?);
     }
-    let warm_sampled_refs: Vec<&Scored> = warm_at_cold.iter().map(|&i| &warm[i]).collect();
-    let per = |s: &Scored| -> Result<MetricsReport, BenchError> { evaluate([s]) };
+    let warm_sampled_refs: Vec<&ScoredFrame> = warm_at_cold.iter().map(|&i| &warm[i]).collect();
+    let per = |s: &ScoredFrame| -> Result<MetricsReport, BenchError> { evaluate([s]) };
     let (mut w_ok, mut te_ok) = (0, 0);
     for (w, c) in warm_sampled_refs.iter().zip(&cold) {
         let (rw, rc) = (per(w)?, per(c)?);

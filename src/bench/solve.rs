@@ -11,10 +11,11 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 
+use super::PeopleJoints;
 use super::{coco17_joints, evaluate, peak_memory_mib, percentile, BenchError};
-use super::{PeopleJoints, Scored};
 use crate::body::BodyModel;
 use crate::geometry::Se3;
+use crate::metrics::ScoredFrame;
 use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use crate::observation::{CameraObservation, Frame};
 use crate::sim::{SimConfig, Simulation};
@@ -290,15 +291,15 @@ pub fn bench_solve(
             },
         ),
     ];
-    let mut variant_rows: Vec<Vec<Scored>> = vec![Vec::new(); variants.len()];
+    let mut variant_rows: Vec<Vec<ScoredFrame>> = vec![Vec::new(); variants.len()];
     let mut failures: Vec<String> = Vec::new();
     let (mut fast_cams, mut fast_joints) = (Vec::new(), Vec::new());
     let (mut reference_cams, mut reference_joints) = (Vec::new(), Vec::new());
-    let (mut warm_ms, mut warm_rows): (Vec<f64>, Vec<Scored>) = (Vec::new(), Vec::new());
-    let (mut warm_joint_ms, mut warm_joint_rows): (Vec<f64>, Vec<Scored>) =
+    let (mut warm_ms, mut warm_rows): (Vec<f64>, Vec<ScoredFrame>) = (Vec::new(), Vec::new());
+    let (mut warm_joint_ms, mut warm_joint_rows): (Vec<f64>, Vec<ScoredFrame>) =
         (Vec::new(), Vec::new());
     // Per subset, its timestamps.
-    let mut subset_rows: Vec<(Subset, Vec<Scored>)> = Vec::new();
+    let mut subset_rows: Vec<(Subset, Vec<ScoredFrame>)> = Vec::new();
     let started = Instant::now();
     let total = options.seeds.clone().count();
     for (done, seed) in options.seeds.clone().enumerate() {
@@ -359,11 +360,11 @@ pub fn bench_solve(
                     .filter_map(|id| next.truth.person(*id).map(|p| p.coco17()))
                     .collect()
             };
-            warm_rows.push(Scored {
-                cams: solution.camera_from_world(),
-                joints: coco17_joints(body, &bodies)?,
-                truth_cams: next.truth.camera_from_world.clone(),
-                truth_joints: truth_of(&solution.person_ids),
+            warm_rows.push(ScoredFrame {
+                pred_camera_from_world: solution.camera_from_world(),
+                pred_joints: coco17_joints(body, &bodies)?,
+                true_camera_from_world: next.truth.camera_from_world.clone(),
+                true_joints: truth_of(&solution.person_ids),
             });
             if next.frame.pointmaps.is_empty() {
                 continue;
@@ -382,11 +383,11 @@ pub fn bench_solve(
             ) {
                 Ok(joint) => {
                     warm_joint_ms.push(t.elapsed().as_secs_f64() * 1e3);
-                    warm_joint_rows.push(Scored {
-                        cams: joint.full.camera_from_world(),
-                        joints: coco17_joints(body, &joint.full.bodies)?,
-                        truth_cams: next.truth.camera_from_world.clone(),
-                        truth_joints: truth_of(&joint.full.person_ids),
+                    warm_joint_rows.push(ScoredFrame {
+                        pred_camera_from_world: joint.full.camera_from_world(),
+                        pred_joints: coco17_joints(body, &joint.full.bodies)?,
+                        true_camera_from_world: next.truth.camera_from_world.clone(),
+                        true_joints: truth_of(&joint.full.person_ids),
                     });
                     last_joint = Some(joint.full);
                 }
@@ -433,11 +434,11 @@ pub fn bench_solve(
                     continue;
                 }
             };
-            variant_rows[k].push(Scored {
-                cams: ab.camera_from_world(),
-                joints: coco17_joints(body, &ab.bodies)?,
-                truth_cams: frame.truth.camera_from_world.clone(),
-                truth_joints: truth_of(&ab.person_ids),
+            variant_rows[k].push(ScoredFrame {
+                pred_camera_from_world: ab.camera_from_world(),
+                pred_joints: coco17_joints(body, &ab.bodies)?,
+                true_camera_from_world: frame.truth.camera_from_world.clone(),
+                true_joints: truth_of(&ab.person_ids),
             });
         }
         // The number of humans and of cameras.
@@ -455,13 +456,13 @@ pub fn bench_solve(
                     continue;
                 }
             };
-            let scored = Scored {
-                cams: solved.camera_from_world(),
-                joints: coco17_joints(body, &solved.bodies)?,
-                truth_cams: frame.truth.camera_from_world
+            let scored = ScoredFrame {
+                pred_camera_from_world: solved.camera_from_world(),
+                pred_joints: coco17_joints(body, &solved.bodies)?,
+                true_camera_from_world: frame.truth.camera_from_world
                     [..subset.cameras.min(frame.truth.camera_from_world.len())]
                     .to_vec(),
-                truth_joints: truth_of(&solved.person_ids),
+                true_joints: truth_of(&solved.person_ids),
             };
             match subset_rows.iter_mut().find(|(s, _)| *s == subset) {
                 Some((_, timestamps)) => timestamps.push(scored),

@@ -12,7 +12,7 @@ pub use cameras::{
 pub use humans::{
     ga_mpjpe_errors, pa_mpjpe_errors, w_mpjpe_errors, world_alignment_from_cameras, PeopleJoints,
 };
-pub use report::{EvalFrame, MetricsConfig, MetricsReport};
+pub use report::{EvalFrame, MetricsConfig, MetricsReport, ScoredFrame};
 
 use crate::geometry::GeometryError;
 

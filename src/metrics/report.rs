@@ -24,6 +24,28 @@ pub struct EvalFrame<'a> {
     pub true_joints: &'a [Vec<Vector3<f64>>],
 }
 
+/// One timestamp's prediction and ground truth, owned: what a benchmark collects over a run
+/// before it pools the metrics ([`MetricsReport::evaluate_scored`]).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct ScoredFrame {
+    pub pred_camera_from_world: Vec<Se3>,
+    pub true_camera_from_world: Vec<Se3>,
+    pub pred_joints: Vec<Vec<Vector3<f64>>>,
+    pub true_joints: Vec<Vec<Vector3<f64>>>,
+}
+
+impl ScoredFrame {
+    /// The borrowed view the metrics read.
+    pub fn as_eval(&self) -> EvalFrame<'_> {
+        EvalFrame {
+            pred_camera_from_world: &self.pred_camera_from_world,
+            true_camera_from_world: &self.true_camera_from_world,
+            pred_joints: &self.pred_joints,
+            true_joints: &self.true_joints,
+        }
+    }
+}
+
 /// Thresholds of the accuracy metrics.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MetricsConfig {
@@ -77,6 +99,15 @@ fn relative(errors: &[f64], scale: f64) -> impl Iterator<Item = f64> + '_ {
 }
 
 impl MetricsReport {
+    /// [`MetricsReport::evaluate`] over owned frames.
+    pub fn evaluate_scored<'a>(
+        frames: impl IntoIterator<Item = &'a ScoredFrame>,
+        config: &MetricsConfig,
+    ) -> Result<Self, MetricsError> {
+        let frames: Vec<EvalFrame> = frames.into_iter().map(ScoredFrame::as_eval).collect();
+        Self::evaluate(&frames, config)
+    }
+
     /// Computes every metric over the frames.
     pub fn evaluate(
         frames: &[EvalFrame<'_>],
@@ -389,5 +420,45 @@ mod tests {
             ..MetricsConfig::default()
         };
         assert!(MetricsReport::evaluate(&[frame], &bad).is_err());
+    }
+
+    /// Owned frames pool to the same report as the borrowed ones, predictions on the
+    /// prediction side: a world that is 10 % too big shows in TE against the truth's own size.
+    #[test]
+    fn owned_frames_give_the_borrowed_frames_report() {
+        let truth = rig(4);
+        let big: Vec<Se3> = truth
+            .iter()
+            .map(|c| Se3::new(c.rotation, 1.1 * c.translation))
+            .collect();
+        let joints = people();
+        let owned = vec![ScoredFrame {
+            pred_camera_from_world: big.clone(),
+            true_camera_from_world: truth.clone(),
+            pred_joints: joints.clone(),
+            true_joints: joints.clone(),
+        }];
+        let borrowed = [EvalFrame {
+            pred_camera_from_world: &big,
+            true_camera_from_world: &truth,
+            pred_joints: &joints,
+            true_joints: &joints,
+        }];
+        let config = MetricsConfig::default();
+        let a = MetricsReport::evaluate_scored(&owned, &config).unwrap();
+        let b = MetricsReport::evaluate(&borrowed, &config).unwrap();
+        assert_eq!(a, b);
+        let view = owned[0].as_eval();
+        assert!(std::ptr::eq(
+            view.pred_camera_from_world,
+            &owned[0].pred_camera_from_world[..]
+        ));
+        assert!(std::ptr::eq(
+            view.true_camera_from_world,
+            &owned[0].true_camera_from_world[..]
+        ));
+        assert!(std::ptr::eq(view.pred_joints, &owned[0].pred_joints[..]));
+        assert!(std::ptr::eq(view.true_joints, &owned[0].true_joints[..]));
+        assert!(a.te_m.unwrap() > 0.01);
     }
 }
