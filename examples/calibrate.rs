@@ -1,152 +1,222 @@
-//! Scene-only vs HSfM ablations under pointmap pose errors of several sizes (rig4, fast mode;
-//! "free": the joint stages moving the focals, `JointFocals::Free`): how realistic the
-//! simulator's DUSt3R errors must be for the paper's trends to show.
-//! `cargo run --release --example calibrate -- ROT_DEG TRANS_SHARE WARP SEEDS [JOINT_BIAS_M [REF]]`
-//! (REF = 1 adds the reference mode by the release's schedule; REF = N > 1 runs its Adam for N
-//! iterations instead). Pointmaps are 256×144 unless
-//! `HSFM_CALIBRATE_FULL` is set (the preset's 512×288).
-use hsfm::body::{BodyModel, COCO17_COUNT};
+//! How realistic the simulator's DUSt3R errors must be for the paper's trends to show: rig4
+//! timestamps solved (fast) as the scene-only initialisation, M1, M2, the full method and the
+//! full method with free focals (`JointFocals::Free`), optionally the reference mode, for a list
+//! of pair-pose error levels.
+//!
+//! `cargo run --release --example calibrate -- [--seeds N] [--pair-rotation-deg 10,5,2.5,1]
+//! [--pair-translation-share X] [--warp X] [--people N] [--keypoint-sigma-factor X]
+//! [--joint-bias-m M] [--reference ITERATIONS] [--small]`
+//!
+//! Defaults: 10 seeds, the preset's errors (10° per axis; the translation error scaled with the
+//! rotation error, 10 % of the baseline at 10°), people (4) and keypoint noise, 512×288
+//! pointmaps (`--small`: 256×144). `--reference 0` adds the reference mode by the release's
+//! schedule, `--reference N` its Adam for N iterations, with the median objective ratio.
+use hsfm::body::{BodyModel, BodyParams, COCO17_COUNT};
 use hsfm::geometry::Se3;
-use hsfm::metrics::{EvalFrame, MetricsConfig, MetricsReport};
+use hsfm::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use hsfm::sim::{PointmapSize, SimConfig, Simulation};
-use hsfm::solver::cold::{solve_cold_with_options, Ablation, ColdOptions};
+use hsfm::solver::cold::{solve_cold_with_options, Ablation, ColdOptions, ColdSolution};
 use hsfm::solver::joint::JointFocals;
 use hsfm::solver::SolverMode;
-use nalgebra::Vector3;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args: Vec<f64> = std::env::args()
-        .skip(1)
-        .filter_map(|a| a.parse().ok())
-        .collect();
-    let (rot, trans, warp, seeds) = (args[0], args[1], args[2], args[3] as u64);
-    let joint_bias = args.get(4).copied().unwrap_or(0.0);
-    let reference = args.get(5).copied().unwrap_or(0.0);
-    let with_reference = reference > 0.0;
-    let reference_iterations = (reference > 1.0).then_some(reference as usize);
+type Error = Box<dyn std::error::Error>;
+
+struct Args {
+    seeds: u64,
+    sigmas_deg: Vec<f64>,
+    translation_share: Option<f64>,
+    warp: Option<f64>,
+    people: Option<usize>,
+    keypoint_sigma_factor: f64,
+    joint_bias_m: Option<f64>,
+    /// `Some(None)`: the release's schedule; `Some(Some(n))`: n Adam iterations.
+    reference: Option<Option<usize>>,
+    small: bool,
+}
+
+fn parse() -> Result<Args, Error> {
+    let mut args = Args {
+        seeds: 10,
+        sigmas_deg: vec![10.0],
+        translation_share: None,
+        warp: None,
+        people: None,
+        keypoint_sigma_factor: 1.0,
+        joint_bias_m: None,
+        reference: None,
+        small: false,
+    };
+    let mut it = std::env::args().skip(1);
+    while let Some(flag) = it.next() {
+        if flag == "--small" {
+            args.small = true;
+            continue;
+        }
+        let value = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
+        match flag.as_str() {
+            "--seeds" => args.seeds = value.parse()?,
+            "--pair-rotation-deg" => {
+                args.sigmas_deg = value.split(',').map(str::parse).collect::<Result<_, _>>()?
+            }
+            "--pair-translation-share" => args.translation_share = Some(value.parse()?),
+            "--warp" => args.warp = Some(value.parse()?),
+            "--people" => args.people = Some(value.parse()?),
+            "--keypoint-sigma-factor" => args.keypoint_sigma_factor = value.parse()?,
+            "--joint-bias-m" => args.joint_bias_m = Some(value.parse()?),
+            "--reference" => {
+                let n: usize = value.parse()?;
+                args.reference = Some((n > 0).then_some(n));
+            }
+            other => return Err(format!("unknown flag {other}").into()),
+        }
+    }
+    Ok(args)
+}
+
+fn config(args: &Args, sigma_deg: f64) -> Result<SimConfig, Error> {
+    let mut config = SimConfig::preset("rig4")?;
+    config.images = false;
+    config.seconds = 0.2;
+    if args.small {
+        config.pointmap_size = PointmapSize::Fixed {
+            width: 256,
+            height: 144,
+        };
+    }
+    let noise = &mut config.pointmap_noise;
+    noise.pose_translation_sigma = args
+        .translation_share
+        .unwrap_or(noise.pose_translation_sigma * sigma_deg / noise.pose_rotation_sigma_deg);
+    noise.pose_rotation_sigma_deg = sigma_deg;
+    if let Some(warp) = args.warp {
+        noise.warp_amplitude = warp;
+    }
+    let kp = &mut config.keypoint_noise;
+    kp.sigma_px = (
+        kp.sigma_px.0 * args.keypoint_sigma_factor,
+        kp.sigma_px.1 * args.keypoint_sigma_factor,
+    );
+    if let Some(bias) = args.joint_bias_m {
+        kp.joint_bias_m = bias;
+    }
+    if let Some(n) = args.people {
+        config.people.count = (n, n);
+    }
+    Ok(config)
+}
+
+fn main() -> Result<(), Error> {
+    let args = parse()?;
     let body = BodyModel::open_body()?;
     let coco: Vec<usize> = (0..COCO17_COUNT).collect();
-    let names = ["init", "M1", "M2", "full", "free", "ref"];
-    let methods = if with_reference { 6 } else { 5 };
-    let mut cams: Vec<Vec<Vec<Se3>>> = vec![Vec::new(); 6];
-    let mut joints: Vec<Vec<Vec<Vec<Vector3<f64>>>>> = vec![Vec::new(); 6];
-    let (mut tc, mut tj) = (Vec::new(), Vec::new());
-    // Final objectives (5·L_Humans + L_Places) of the fast full solve and the reference.
-    let (mut objective_fast, mut objective_reference) = (Vec::new(), Vec::new());
-    for seed in 0..seeds {
-        let mut config = SimConfig::preset("rig4")?;
-        if std::env::var("HSFM_CALIBRATE_FULL").is_err() {
-            config.pointmap_size = PointmapSize::Fixed {
-                width: 256,
-                height: 144,
-            };
-        }
-        config.pointmap_noise.pose_rotation_sigma_deg = rot;
-        config.pointmap_noise.pose_translation_sigma = trans;
-        config.pointmap_noise.warp_amplitude = warp;
-        config.keypoint_noise.joint_bias_m = joint_bias;
-        config.images = false;
-        config.seconds = 0.1;
-        let sim = Simulation::new(config, &body, seed)?;
-        let f = sim.frame(0)?;
-        let mut push = |k: usize,
-                        c: Vec<Se3>,
-                        b: &[hsfm::body::BodyParams]|
-         -> Result<(), Box<dyn std::error::Error>> {
-            cams[k].push(c);
-            joints[k].push(
-                b.iter()
-                    .map(|p| body.keypoints(p, &coco).map(|x| x.positions))
-                    .collect::<Result<_, _>>()?,
-            );
-            Ok(())
-        };
-        for (k, ab, mode, focals) in [
-            (1, Ablation::Detached, SolverMode::Fast, JointFocals::Held),
-            (2, Ablation::NoPlaces, SolverMode::Fast, JointFocals::Held),
-            (3, Ablation::Full, SolverMode::Fast, JointFocals::Held),
-            (4, Ablation::Full, SolverMode::Fast, JointFocals::Free),
-            (5, Ablation::Full, SolverMode::Reference, JointFocals::Held),
-        ] {
-            if k >= methods {
-                continue;
-            }
-            let s = solve_cold_with_options(
-                &body,
-                &f.frame,
-                &ColdOptions {
-                    ablation: ab,
-                    mode,
-                    reference_iterations,
-                    focals,
-                    ..ColdOptions::default()
-                },
-            )?;
-            if k == 3 {
-                let init: Vec<Se3> = s
-                    .init
-                    .world_from_camera
-                    .iter()
-                    .map(|c| Se3::new(c.rotation, s.init_alpha * c.translation).inverse())
-                    .collect();
-                push(0, init, &s.init_bodies)?;
-                tc.push(f.truth.camera_from_world.clone());
-                tj.push(
-                    s.person_ids
-                        .iter()
-                        .filter_map(|id| f.truth.person(*id).map(|p| p.coco17()))
-                        .collect::<Vec<_>>(),
-                );
-            }
-            match k {
-                3 => objective_fast.push(s.final_objective),
-                5 => objective_reference.push(s.final_objective),
-                _ => {}
-            }
-            push(k, s.camera_from_world(), &s.bodies)?;
-        }
-    }
-    println!("rot {rot}° trans {trans} warp {warp}, {seeds} seeds");
-    if with_reference {
-        let mut ratios: Vec<f64> = objective_reference
+    let joints_of = |bodies: &[BodyParams]| -> Result<Vec<_>, Error> {
+        Ok(bodies
             .iter()
-            .zip(&objective_fast)
-            .map(|(r, f)| r / f)
-            .collect();
-        ratios.sort_by(f64::total_cmp);
-        println!(
-            "final objective, reference / fast: median {:.3} ({})",
-            ratios[ratios.len() / 2],
-            reference_iterations.map_or("the release's schedule".into(), |n| format!(
-                "{n} Adam iterations"
-            ))
-        );
+            .map(|p| body.keypoints(p, &coco).map(|k| k.positions))
+            .collect::<Result<_, _>>()?)
+    };
+    let fast = |ablation, focals| ColdOptions {
+        ablation,
+        focals,
+        ..ColdOptions::default()
+    };
+    let mut methods = vec![
+        ("M1", fast(Ablation::Detached, JointFocals::Held)),
+        ("M2", fast(Ablation::NoPlaces, JointFocals::Held)),
+        ("full", fast(Ablation::Full, JointFocals::Held)),
+        ("free", fast(Ablation::Full, JointFocals::Free)),
+    ];
+    if let Some(iterations) = args.reference {
+        methods.push((
+            "ref",
+            ColdOptions {
+                mode: SolverMode::Reference,
+                reference_iterations: iterations,
+                ..ColdOptions::default()
+            },
+        ));
     }
     println!(
-        "{:<6} {:>8} {:>8} {:>8} {:>8} {:>8} {:>8}",
-        "", "W-MPJPE", "PA", "TE", "s-TE", "AE", "RRA@10"
+        "rig4, {} seeds, fast mode unless `ref`; init = the scene-only cameras and the world \
+         initialisation",
+        args.seeds
     );
-    for k in 0..methods {
-        let frames: Vec<EvalFrame> = (0..tc.len())
-            .map(|i| EvalFrame {
-                pred_camera_from_world: &cams[k][i],
-                true_camera_from_world: &tc[i],
-                pred_joints: &joints[k][i],
-                true_joints: &tj[i],
-            })
-            .collect();
-        let r = MetricsReport::evaluate(&frames, &MetricsConfig::default())?;
-        let f = |x: Option<f64>| x.map_or(f64::NAN, |v| v);
+    for &sigma in &args.sigmas_deg {
+        // rows[0]: init; rows[k + 1]: methods[k].
+        let mut rows: Vec<Vec<ScoredFrame>> = vec![Vec::new(); methods.len() + 1];
+        let mut objective_ratios = Vec::new();
+        for seed in 0..args.seeds {
+            let sim = Simulation::new(config(&args, sigma)?, &body, seed)?;
+            let f = sim.frame(0)?;
+            let scored = |cams: Vec<Se3>, bodies: &[BodyParams], s: &ColdSolution| {
+                Ok::<_, Error>(ScoredFrame {
+                    pred_camera_from_world: cams,
+                    true_camera_from_world: f.truth.camera_from_world.clone(),
+                    pred_joints: joints_of(bodies)?,
+                    true_joints: s
+                        .person_ids
+                        .iter()
+                        .filter_map(|id| f.truth.person(*id).map(|p| p.coco17()))
+                        .collect(),
+                })
+            };
+            let mut full_objective = None;
+            for (k, (name, options)) in methods.iter().enumerate() {
+                let s = match solve_cold_with_options(&body, &f.frame, options) {
+                    Ok(s) => s,
+                    Err(e) => {
+                        eprintln!("σ {sigma}°, seed {seed}, {name}: {e}");
+                        continue;
+                    }
+                };
+                match *name {
+                    "full" => {
+                        full_objective = Some(s.final_objective);
+                        let init: Vec<Se3> = s
+                            .init
+                            .world_from_camera
+                            .iter()
+                            .map(|c| Se3::new(c.rotation, s.init_alpha * c.translation).inverse())
+                            .collect();
+                        rows[0].push(scored(init, &s.init_bodies, &s)?);
+                    }
+                    "ref" => {
+                        if let Some(fast) = full_objective {
+                            objective_ratios.push(s.final_objective / fast);
+                        }
+                    }
+                    _ => {}
+                }
+                rows[k + 1].push(scored(s.camera_from_world(), &s.bodies, &s)?);
+            }
+        }
+        let noise = &config(&args, sigma)?.pointmap_noise;
         println!(
-            "{:<6} {:>8.3} {:>8.3} {:>8.3} {:>8.3} {:>8.2} {:>8.3}",
-            names[k],
-            f(r.w_mpjpe_m),
-            f(r.pa_mpjpe_m),
-            f(r.te_m),
-            f(r.s_te_m),
-            f(r.ae_deg),
-            f(r.rra[0])
+            "pair rotation σ {sigma}° per axis, translation σ {} of the baseline, warp {}",
+            noise.pose_translation_sigma, noise.warp_amplitude
         );
+        if !objective_ratios.is_empty() {
+            objective_ratios.sort_by(f64::total_cmp);
+            println!(
+                "  final objective, reference / fast: median {:.3}",
+                objective_ratios[objective_ratios.len() / 2]
+            );
+        }
+        println!("  method  W-MPJPE PA-MPJPE      TE    s-TE     AE°  RRA@10");
+        let names = std::iter::once("init").chain(methods.iter().map(|(name, _)| *name));
+        for (name, row) in names.zip(&rows) {
+            let m = MetricsReport::evaluate_scored(row, &MetricsConfig::default())?;
+            let f = |v: Option<f64>| v.map_or("n/a".into(), |x| format!("{x:.3}"));
+            println!(
+                "  {name:<6} {:>8} {:>8} {:>7} {:>7} {:>7} {:>7}",
+                f(m.w_mpjpe_m),
+                f(m.pa_mpjpe_m),
+                f(m.te_m),
+                f(m.s_te_m),
+                m.ae_deg.map_or("n/a".into(), |x| format!("{x:.2}")),
+                f(m.rra.first().copied().flatten()),
+            );
+        }
     }
     Ok(())
 }
