@@ -201,9 +201,10 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     // Each frame's pointmaps 90 ms ahead of its keypoints (1.8 s at the feed's pace; frames are
     // 100 ms apart, so still after the previous frame's keypoints): the simulator logs them
     // microseconds apart, and over two transports the keypoints could overtake the pointmaps
-    // and make the frame keypoints-only in the node but not in replay. A lead of 40 ms (0.8 s)
-    // was overtaken once in CI, with the other node tests running beside this one on 2 cores:
-    // frame 0 was solved without its pointmaps.
+    // and make the frame keypoints-only in the node but not in replay. In CI, with the other
+    // node tests running beside this one on 2 cores, frame 0 was solved without its pointmaps
+    // with a lead of 40 ms and once more with 90 ms; the namespaced tests now run one at a
+    // time (`enter_private_netns`).
     let (w, _) = common::copy_bag(&recorded, &bag, |m| {
         Some(if m.topic().ends_with("/pointmaps") {
             m.log_time - 90_000_000

@@ -40,6 +40,14 @@ pub fn enter_private_netns(test: &str) -> bool {
         );
         return false;
     }
+    // One namespaced test at a time per test binary: these tests race real transports against
+    // each other's timing (a frame's pointmaps over iceoryx2 ahead of its keypoints over DDS),
+    // and side by side on 2 cores their nodes starved each other (CI once solved the rclpy
+    // test's frame 0 without its pointmaps). A test that panicked poisons nothing we need.
+    static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _turn = ONE_AT_A_TIME
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
     let exe = std::env::current_exe().expect("test binary path");
     let status = Command::new("unshare")
         .args(["-n", "bash", "-c", NETNS_SCRIPT, "_"])
