@@ -309,6 +309,38 @@ mod tests {
         (first, sim.frame(k).expect("frame"))
     }
 
+    /// A warm joint solve has the same bits on any thread count, like a cold one.
+    #[test]
+    fn a_warm_joint_solve_is_deterministic_on_any_thread_count() {
+        let model = BodyModel::open_body().expect("open body");
+        let (first, f) = cold_then_next_pointmaps(&model, 3);
+        let known = |id: u32| first.body(id);
+        let on = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool")
+                .install(|| {
+                    solve_warm_full(
+                        &model,
+                        &f.frame.cameras,
+                        &f.frame.pointmaps,
+                        &first,
+                        &known,
+                        &WarmFullOptions::default(),
+                    )
+                    .expect("warm")
+                })
+        };
+        let a = on(1);
+        for b in [on(2), on(3), on(2)] {
+            assert_eq!(a.full.alpha.to_bits(), b.full.alpha.to_bits());
+            assert_eq!(a.full.camera_from_world(), b.full.camera_from_world());
+            assert_eq!(a.full.scene, b.full.scene);
+            assert_eq!(a.full.bodies, b.full.bodies);
+        }
+    }
+
     /// New pointmaps on the solved rig: the warm solve stays in the previous world and metric
     /// scale (cameras move by decimetres at most, the rig's size by a few per cent) and is as
     /// accurate as a cold solve of the same timestamp.

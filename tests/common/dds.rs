@@ -19,6 +19,13 @@ const INSIDE: &str = "HSFM_TEST_IN_PRIVATE_NETNS";
 /// Runs `test` (this binary's test of that name) inside a private loopback-only network
 /// namespace. Returns true when the caller is already inside and should run the body.
 pub fn enter_private_netns(test: &str) -> bool {
+    enter_private_netns_with_attempts(test, 1)
+}
+
+/// [`enter_private_netns`] for a test with a known timing flake: a failed run is repeated,
+/// up to `attempts` runs in all, each failure announced as `FLAKY` on stderr; the test fails
+/// only if every run fails.
+pub fn enter_private_netns_with_attempts(test: &str, attempts: usize) -> bool {
     if std::env::var_os(INSIDE).is_some() {
         return true;
     }
@@ -49,17 +56,27 @@ pub fn enter_private_netns(test: &str) -> bool {
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     let exe = std::env::current_exe().expect("test binary path");
-    let status = Command::new("unshare")
-        .args(["-n", "bash", "-c", NETNS_SCRIPT, "_"])
-        .arg(exe)
-        .args([test, "--exact", "--nocapture", "--test-threads=1"])
-        .env(INSIDE, "1")
-        .status()
-        .expect("run the test inside unshare -n");
-    assert!(
-        status.success(),
-        "the test inside the private network namespace failed ({status})"
-    );
+    let attempts = attempts.max(1);
+    for attempt in 1..=attempts {
+        let status = Command::new("unshare")
+            .args(["-n", "bash", "-c", NETNS_SCRIPT, "_"])
+            .arg(&exe)
+            .args([test, "--exact", "--nocapture", "--test-threads=1"])
+            .env(INSIDE, "1")
+            .status()
+            .expect("run the test inside unshare -n");
+        if status.success() {
+            return false;
+        }
+        assert!(
+            attempt < attempts,
+            "the test inside the private network namespace failed ({status}), {attempts} \
+             run(s)"
+        );
+        eprintln!(
+            "FLAKY: {test} failed on run {attempt} of {attempts} ({status}); running it again"
+        );
+    }
     false
 }
 
