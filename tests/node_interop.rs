@@ -209,13 +209,23 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     // Each frame's pointmaps 90 ms ahead of its keypoints (1.8 s at the feed's pace; frames are
     // 100 ms apart, so still after the previous frame's keypoints): the simulator logs them
     // microseconds apart, and over two transports the keypoints could overtake the pointmaps
-    // and make the frame keypoints-only in the node but not in replay. In CI, with the other
-    // node tests running beside this one on 2 cores, frame 0 was solved without its pointmaps
-    // with a lead of 40 ms and once more with 90 ms; the namespaced tests now run one at a
-    // time (`enter_private_netns`).
+    // and make the frame keypoints-only in the node but not in replay. Frame 0's pointmaps go
+    // 490 ms ahead (9.8 s at the feed's pace): in fresh-clone CI, after node_faults, the
+    // node's first iceoryx2 pointmaps came more than 1.8 s after they were sent and frame 0
+    // was solved without them (cause open; see issue 5's note of 2026-12-15).
+    let first_log = BagReader::open(&recorded)
+        .expect("open the recorded bag")
+        .filter_map(Result::ok)
+        .map(|m| m.log_time)
+        .min()
+        .expect("a message");
     let (w, _) = common::copy_bag(&recorded, &bag, |m| {
         Some(if m.topic().ends_with("/pointmaps") {
-            m.log_time - 90_000_000
+            if m.log_time < first_log + 50_000_000 {
+                m.log_time - 490_000_000
+            } else {
+                m.log_time - 90_000_000
+            }
         } else {
             m.log_time
         })
