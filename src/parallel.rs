@@ -23,6 +23,17 @@ where
     parts.into_iter().reduce(merge)
 }
 
+/// Runs `f` on a fresh pool of `threads` threads: the tests' way of checking that a result
+/// has the same bits on any thread count.
+#[cfg(test)]
+pub(crate) fn on_threads<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool")
+        .install(f)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -38,11 +49,7 @@ mod tests {
     }
 
     fn sum_of(v: &[f64], threads: usize) -> f64 {
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .expect("thread pool");
-        pool.install(|| {
+        on_threads(threads, || {
             chunked_reduce(v.len(), 1000, |r| v[r].iter().sum::<f64>(), |a, b| a + b).unwrap_or(0.0)
         })
     }

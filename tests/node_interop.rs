@@ -189,9 +189,9 @@ fn replay_outputs(bag: &Path, model: &BodyModel, out: &str) -> Replayed {
 
 #[test]
 fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
-    // Two runs: in fresh-clone CI this test has failed about one run in three since
-    // 2026-12-15 (frame 0 solved without its iceoryx2 pointmaps, or a warm joint stamp apart
-    // from replay's), and passes when repeated; the cause is not found yet (issue 5's note).
+    // Two runs: since 2026-12-15 this test has failed in fresh-clone CI after node_faults
+    // (frame 0 solved without its iceoryx2 pointmaps) and locally now and then (a warm joint
+    // stamp apart from replay's); the cause is not found yet (issue 5's note).
     if !enter_private_netns_with_attempts(
         "rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters",
         2,

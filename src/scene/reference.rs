@@ -523,22 +523,18 @@ mod tests {
         params.visit_mut(|k, x| *x += 0.01 * ((k * 7919 % 13) as f64 / 13.0 - 0.5));
         let init = params.to_state();
         let on = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| {
-                    let (l, grad) = objective_and_gradient(&problem, &params);
-                    let (state, report) = align_reference(
-                        &problem,
-                        &init,
-                        &ReferenceOptions {
-                            iterations: 5,
-                            ..Default::default()
-                        },
-                    );
-                    (l.to_bits(), grad.to_flat(), state, report)
-                })
+            crate::parallel::on_threads(threads, || {
+                let (l, grad) = objective_and_gradient(&problem, &params);
+                let (state, report) = align_reference(
+                    &problem,
+                    &init,
+                    &ReferenceOptions {
+                        iterations: 5,
+                        ..Default::default()
+                    },
+                );
+                (l.to_bits(), grad.to_flat(), state, report)
+            })
         };
         let one = on(1);
         for threads in [2, 3, 2, 3] {

@@ -570,6 +570,7 @@ pub(crate) fn joint_stages(
 mod tests {
     use super::*;
     use crate::body::COCO17_COUNT;
+    use crate::parallel::on_threads;
     use crate::sim::{PointmapSize, SimConfig, SimFrame, Simulation};
 
     /// The first timestamp of a simulated rig4 with `width`×`height` pointmaps.
@@ -670,21 +671,20 @@ mod tests {
         let body = BodyModel::open_body().unwrap();
         // Large enough that the per-pixel reductions run in several chunks.
         let frame = rig4_timestamp(&body, 192, 108, 4).frame;
-        let on = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| solve_cold(&body, &frame).unwrap())
-        };
+        let on = |threads: usize| on_threads(threads, || solve_cold(&body, &frame).unwrap());
         let a = on(1);
         for b in [on(2), on(3), on(2)] {
-            assert_eq!(a.alpha.to_bits(), b.alpha.to_bits());
-            assert_eq!(a.camera_from_world(), b.camera_from_world());
-            assert_eq!(a.scene, b.scene);
-            assert_eq!(a.bodies, b.bodies);
-            assert_eq!(a.final_objective.to_bits(), b.final_objective.to_bits());
+            assert_same_bits(&a, &b);
         }
+    }
+
+    /// Two solutions agree to the last bit, in cameras, α, scene, bodies and objective.
+    fn assert_same_bits(a: &ColdSolution, b: &ColdSolution) {
+        assert_eq!(a.alpha.to_bits(), b.alpha.to_bits());
+        assert_eq!(a.camera_from_world(), b.camera_from_world());
+        assert_eq!(a.scene, b.scene);
+        assert_eq!(a.bodies, b.bodies);
+        assert_eq!(a.final_objective.to_bits(), b.final_objective.to_bits());
     }
 
     /// The reference mode is as reproducible as the fast one: two threads and three give the
@@ -699,19 +699,13 @@ mod tests {
             ..ColdOptions::default()
         };
         let on = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap()
-                .install(|| solve_cold_with_options(&body, &frame, &options).unwrap())
+            on_threads(threads, || {
+                solve_cold_with_options(&body, &frame, &options).unwrap()
+            })
         };
         let a = on(1);
         for b in [on(2), on(3)] {
-            assert_eq!(a.alpha.to_bits(), b.alpha.to_bits());
-            assert_eq!(a.camera_from_world(), b.camera_from_world());
-            assert_eq!(a.scene, b.scene);
-            assert_eq!(a.bodies, b.bodies);
-            assert_eq!(a.final_objective.to_bits(), b.final_objective.to_bits());
+            assert_same_bits(&a, &b);
         }
     }
 

@@ -316,21 +316,17 @@ mod tests {
         let (first, f) = cold_then_next_pointmaps(&model, 3);
         let known = |id: u32| first.body(id);
         let on = |threads: usize| {
-            rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .expect("pool")
-                .install(|| {
-                    solve_warm_full(
-                        &model,
-                        &f.frame.cameras,
-                        &f.frame.pointmaps,
-                        &first,
-                        &known,
-                        &WarmFullOptions::default(),
-                    )
-                    .expect("warm")
-                })
+            crate::parallel::on_threads(threads, || {
+                solve_warm_full(
+                    &model,
+                    &f.frame.cameras,
+                    &f.frame.pointmaps,
+                    &first,
+                    &known,
+                    &WarmFullOptions::default(),
+                )
+                .expect("warm")
+            })
         };
         let a = on(1);
         for b in [on(2), on(3), on(2)] {

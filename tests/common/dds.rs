@@ -47,10 +47,10 @@ pub fn enter_private_netns_with_attempts(test: &str, attempts: usize) -> bool {
         );
         return false;
     }
-    // One namespaced test at a time per test binary: these tests race real transports against
-    // each other's timing (a frame's pointmaps over iceoryx2 ahead of its keypoints over DDS),
-    // and side by side on 2 cores their nodes starved each other (CI once solved the rclpy
-    // test's frame 0 without its pointmaps). A test that panicked poisons nothing we need.
+    // One namespaced test at a time per test binary: these tests race real transports (a
+    // frame's pointmaps over iceoryx2 ahead of its keypoints over DDS), so their nodes should
+    // not compete for the 2 cores. This did not cure the rclpy test's frame-0 failure (issue
+    // 5's note of 2026-12-15). A test that panicked poisons nothing we need.
     static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
     let _turn = ONE_AT_A_TIME
         .lock()
