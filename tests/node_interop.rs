@@ -30,9 +30,7 @@
 
 mod common;
 
-use common::dds::{
-    enter_private_netns, enter_private_netns_with_attempts, lines_of, report, ros_env, Proc,
-};
+use common::dds::{enter_private_netns, lines_of, report, ros_env, Proc};
 
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader, Write};
@@ -189,13 +187,7 @@ fn replay_outputs(bag: &Path, model: &BodyModel, out: &str) -> Replayed {
 
 #[test]
 fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
-    // Two runs: since 2026-12-15 this test has failed in fresh-clone CI after node_faults
-    // (frame 0 solved without its iceoryx2 pointmaps) and locally now and then (a warm joint
-    // stamp apart from replay's); the cause is not found yet (issue 5's note).
-    if !enter_private_netns_with_attempts(
-        "rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters",
-        2,
-    ) {
+    if !enter_private_netns("rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters") {
         return;
     }
     let Some(python) = common::peer_python() else {
@@ -206,26 +198,14 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     let recorded = scratch("rig4_recorded.mcap");
     let rec = record_simulation(small_rig4(), &model, 5, &recorded, |_, _| {}).expect("record");
     assert_eq!(rec.frames, 10);
-    // Each frame's pointmaps 90 ms ahead of its keypoints (1.8 s at the feed's pace; frames are
-    // 100 ms apart, so still after the previous frame's keypoints): the simulator logs them
-    // microseconds apart, and over two transports the keypoints could overtake the pointmaps
-    // and make the frame keypoints-only in the node but not in replay. Frame 0's pointmaps go
-    // 490 ms ahead (9.8 s at the feed's pace): in fresh-clone CI, after node_faults, the
-    // node's first iceoryx2 pointmaps came more than 1.8 s after they were sent and frame 0
-    // was solved without them (cause open; see issue 5's note of 2026-12-15).
-    let first_log = BagReader::open(&recorded)
-        .expect("open the recorded bag")
-        .filter_map(Result::ok)
-        .map(|m| m.log_time)
-        .min()
-        .expect("a message");
+    // Each frame's pointmaps logged 90 ms ahead of its keypoints (1.8 s at the feed's pace;
+    // frames are 100 ms apart, so still after the previous frame's keypoints), and written
+    // where the recorder put them, after the frame's images: the feed plays in log-time order.
+    // The simulator logs them microseconds apart, and over two transports the keypoints could
+    // overtake the pointmaps and make the frame keypoints-only in the node but not in replay.
     let (w, _) = common::copy_bag(&recorded, &bag, |m| {
         Some(if m.topic().ends_with("/pointmaps") {
-            if m.log_time < first_log + 50_000_000 {
-                m.log_time - 490_000_000
-            } else {
-                m.log_time - 90_000_000
-            }
+            m.log_time - 90_000_000
         } else {
             m.log_time
         })
@@ -233,9 +213,11 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     w.finish().expect("finish the test bag");
     let mut frame_stamps = Vec::new();
     let mut biggest = 0usize;
+    let mut pointmap_messages = 0usize;
     for m in BagReader::open(&bag).expect("open bag") {
         let m = m.expect("intact bag");
         biggest = biggest.max(m.data.len());
+        pointmap_messages += usize::from(m.topic().ends_with("/pointmaps"));
         if m.topic() == "/ground_truth/rig" {
             let r: hsfm::msgs::hsfm_msgs::RigEstimate = m.decode().expect("rig");
             frame_stamps.push(r.header.stamp.as_nanos());
@@ -337,6 +319,13 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     );
     let feed_text = feed.stderr_text();
     eprintln!("{feed_text}");
+    assert!(
+        feed_text.contains(&format!(
+            "order     {pointmap_messages} messages put back in log-time order, 0 beyond"
+        )),
+        "the feeder did not play the pointmaps ahead of the keypoints written before them:\n\
+         {feed_text}"
+    );
     assert!(
         !feed_text.contains("no subscriber"),
         "the feeder found topics without the node subscribed:{}",

@@ -834,3 +834,94 @@ fn messages_over_the_size_limit_are_refused_before_decoding() {
     assert_eq!(s.dropped.get("oversized"), Some(&1), "{}", s.table());
     assert_solved_like_clean(&s);
 }
+
+#[test]
+fn pointmaps_written_after_their_frames_keypoints_are_replayed_in_log_time_order() {
+    // The same messages and log times as the clean recording, but each frame's pointmaps are
+    // written after the frame's keypoints (as a merge of separately recorded topics would put
+    // them), though logged before. Read in file order, frame 0's keypoints would complete the
+    // frame before its pointmaps arrive: no scene for the cold start.
+    let (msgs, errors) = read_all(clean_bag());
+    assert!(errors.is_empty(), "{errors:?}");
+    let mut file_order: Vec<&BagMessage> = Vec::new();
+    let mut held: Vec<&BagMessage> = Vec::new();
+    let mut after_keypoints = false;
+    for m in &msgs {
+        let keypoints = m.topic().ends_with("/keypoints");
+        if after_keypoints && !keypoints {
+            file_order.append(&mut held);
+        }
+        after_keypoints = keypoints;
+        if m.topic().ends_with("/pointmaps") {
+            held.push(m);
+        } else {
+            file_order.push(m);
+        }
+    }
+    file_order.append(&mut held);
+    let pointmaps = msgs
+        .iter()
+        .filter(|m| m.topic().ends_with("/pointmaps"))
+        .count();
+    assert_eq!(file_order.len(), msgs.len());
+
+    let input = scratch("pointmaps_after_keypoints.mcap");
+    let mut w = BagWriter::create(&input).expect("create");
+    let mut channels: Vec<&Arc<ChannelInfo>> = msgs.iter().map(|m| &m.channel).collect();
+    channels.sort_by(|a, b| a.topic.cmp(&b.topic));
+    channels.dedup_by(|a, b| a.topic == b.topic);
+    for c in channels {
+        w.add_topic(&c.topic, &c.schema_name, &c.schema_data, Qos::default())
+            .expect("add topic");
+    }
+    for m in &file_order {
+        w.write_cdr(
+            m.topic(),
+            m.schema_name(),
+            &m.data,
+            m.log_time,
+            m.publish_time,
+        )
+        .expect("write");
+    }
+    w.finish().expect("finish");
+
+    let clean = replay_lib(
+        clean_bag(),
+        &scratch("pointmaps_after_keypoints_clean_out.mcap"),
+    );
+    let output = scratch("pointmaps_after_keypoints_out.mcap");
+    let s = replay_lib(&input, &output);
+    let table = s.table();
+    assert_solved_like_clean(&s);
+    assert_eq!(s.reordered as usize, pointmaps, "{table}");
+    assert_eq!(s.late, 0, "{table}");
+    assert_eq!(clean.reordered, 0, "{}", clean.table());
+    assert!(
+        table.contains("messages put back in log-time order"),
+        "{table}"
+    );
+    // The same estimates, frame by frame.
+    let rigs = |path: &Path| -> Vec<RigEstimate> {
+        BagReader::open(path)
+            .expect("open output")
+            .map(|m| m.expect("intact output"))
+            .filter(|m| m.topic() == "/hsfm/rig")
+            .map(|m| m.decode().expect("rig"))
+            .collect()
+    };
+    let (want, got) = (
+        rigs(&scratch("pointmaps_after_keypoints_clean_out.mcap")),
+        rigs(&output),
+    );
+    assert_eq!(got.len() as u64, FRAMES);
+    for (mut g, w) in got.into_iter().zip(want) {
+        // The solve time is the one field that is not a function of the input.
+        g.solve_time_s = w.solve_time_s;
+        assert!(
+            g == w,
+            "at stamp {}: the reordered bag's rig estimate differs from the clean one's",
+            w.header.stamp.as_nanos()
+        );
+    }
+}

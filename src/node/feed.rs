@@ -1,6 +1,7 @@
 //! `hsfm feed IN.mcap --transport dds|iceoryx2`: plays a bag's input topics
-//! (`/<cam>/keypoints`, `/<cam>/image`, `/<cam>/pointmaps`) live, paced by log time, for tests
-//! and demonstrations. Other topics (ground truth, outputs) are not played.
+//! (`/<cam>/keypoints`, `/<cam>/image`, `/<cam>/pointmaps`) live, in log-time order and paced
+//! by log time ([`crate::bag::LogTimeOrder`]), for tests and demonstrations. Other topics
+//! (ground truth, outputs) are not played.
 //!
 //! Over DDS it publishes each message's recorded CDR bytes unchanged (re-encoded little-endian
 //! when the bag holds big-endian CDR), on the bag's topic names, with the node's default input
@@ -24,7 +25,7 @@ use super::{
     context, install_signal_handlers, qos_profile, raw_publisher, ros_err, spawn_spinner,
     stop_requested, NodeError,
 };
-use crate::bag::{BagMessage, BagReader};
+use crate::bag::{BagMessage, BagReader, LogTimeOrder};
 use crate::msgs::hsfm_msgs::{HumanObservations, PairPointmap};
 use crate::msgs::sensor_msgs::Image;
 use crate::msgs::{self, RosMessage};
@@ -100,6 +101,11 @@ pub struct FeedSummary {
     pub played_s: f64,
     /// Stopped by SIGINT / SIGTERM before the end of the bag.
     pub interrupted: bool,
+    /// Messages the file holds after a message logged later, played in log-time order.
+    pub reordered: u64,
+    /// Messages the file holds more than the reorder window (1 s of bag time) after a message
+    /// logged later: played when read, out of log-time order.
+    pub late: u64,
 }
 
 impl std::fmt::Display for FeedSummary {
@@ -125,6 +131,16 @@ impl std::fmt::Display for FeedSummary {
         }
         if !self.unmatched_topics.is_empty() {
             writeln!(f, "no subscriber: {}", self.unmatched_topics.join(", "))?;
+        }
+        if self.reordered > 0 || self.late > 0 {
+            writeln!(
+                f,
+                "order     {} messages put back in log-time order, {} beyond the {:.0} s window \
+                 played out of order",
+                self.reordered,
+                self.late,
+                crate::bag::REORDER_WINDOW_NS as f64 * 1e-9
+            )?;
         }
         for d in &self.input_damage {
             writeln!(f, "damage    {d}")?;
@@ -283,9 +299,11 @@ pub fn feed(input: &Path, options: &FeedOptions) -> Result<FeedSummary, NodeErro
         .collect();
     summary.waited_s = started.elapsed().as_secs_f64();
 
+    // Sent in log-time order (as `ros2 bag play`), paced by log time.
+    let mut messages = LogTimeOrder::new(reader);
     let play_start = Instant::now();
     let mut first_log: Option<u64> = None;
-    for item in &mut reader {
+    for item in &mut messages {
         if stop_requested() {
             summary.interrupted = true;
             break;
@@ -340,6 +358,8 @@ pub fn feed(input: &Path, options: &FeedOptions) -> Result<FeedSummary, NodeErro
         }
     }
     summary.played_s = play_start.elapsed().as_secs_f64();
+    summary.reordered = messages.reordered();
+    summary.late = messages.late();
     // Let reliable writers deliver what is still unacknowledged.
     std::thread::sleep(Duration::from_millis(500));
     node.stop_spinner();

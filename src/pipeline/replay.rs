@@ -30,7 +30,9 @@ use super::{
     FrameOutput, Ingest, InputMessage, InputProblem, InputTopic, OutputConfig, Solve, SyncConfig,
     SyncedFrame,
 };
-use crate::bag::{BagError, BagReader, BagWriter, ChannelInfo, Qos, MCAP_MAGIC};
+use crate::bag::{
+    BagError, BagReader, BagWriter, ChannelInfo, LogTimeOrder, Qos, MCAP_MAGIC, REORDER_WINDOW_NS,
+};
 use crate::body::BodyModel;
 use crate::msgs::hsfm_msgs::{HumanObservations, PairPointmap};
 use crate::msgs::sensor_msgs::Image;
@@ -135,6 +137,11 @@ pub struct ReplaySummary {
     /// Damage met in the input bag, each naming its byte offset (every message outside the
     /// damaged region was replayed).
     pub input_damage: Vec<String>,
+    /// Messages the file holds after a message logged later, replayed in log-time order.
+    pub reordered: u64,
+    /// Messages the file holds more than the reorder window (1 s of bag time) after a message
+    /// logged later: replayed when read, out of log-time order.
+    pub late: u64,
     pub wall_s: f64,
     pub frames_per_s: f64,
 }
@@ -238,6 +245,15 @@ impl ReplaySummary {
             .map(|(k, v)| (k.clone(), *v))
             .collect();
         s += &format!("missing   {}\n", join(&missing));
+        if self.reordered > 0 || self.late > 0 {
+            s += &format!(
+                "order     {} messages put back in log-time order, {} beyond the {:.0} s window \
+                 replayed out of order\n",
+                self.reordered,
+                self.late,
+                REORDER_WINDOW_NS as f64 * 1e-9
+            );
+        }
         for d in &self.input_damage {
             s += &format!("damage    {d}\n");
         }
@@ -347,6 +363,8 @@ pub fn replay(
     let mut bar = Progress::new(progress, file_len);
     let mut first_log: Option<u64> = None;
     let mut last_log = 0u64;
+    // In log-time order, as the node would have received the messages.
+    let mut messages = LogTimeOrder::new(reader);
     let handle = |frames: Vec<SyncedFrame>,
                   ingest: &Ingest,
                   solve: &mut Solve,
@@ -359,7 +377,7 @@ pub fn replay(
         }
         Ok(())
     };
-    for item in &mut reader {
+    for item in &mut messages {
         let msg = match item {
             Ok(m) => m,
             Err(e @ BagError::NotMcap { .. }) => return Err(e.into()),
@@ -438,6 +456,8 @@ pub fn replay(
     handle(frames, &ingest, &mut solve, &mut recorder, last_log)?;
     bar.finish();
     summary.output_messages = recorder.count;
+    summary.reordered = messages.reordered();
+    summary.late = messages.late();
     recorder.writer.finish()?;
     let stats = ingest.stats();
     let solved = solve.stats();

@@ -19,13 +19,6 @@ const INSIDE: &str = "HSFM_TEST_IN_PRIVATE_NETNS";
 /// Runs `test` (this binary's test of that name) inside a private loopback-only network
 /// namespace. Returns true when the caller is already inside and should run the body.
 pub fn enter_private_netns(test: &str) -> bool {
-    enter_private_netns_with_attempts(test, 1)
-}
-
-/// [`enter_private_netns`] for a test with a known timing flake: a failed run is repeated,
-/// up to `attempts` runs in all, each failure announced as `FLAKY` on stderr; the test fails
-/// only if every run fails.
-pub fn enter_private_netns_with_attempts(test: &str, attempts: usize) -> bool {
     if std::env::var_os(INSIDE).is_some() {
         return true;
     }
@@ -47,36 +40,25 @@ pub fn enter_private_netns_with_attempts(test: &str, attempts: usize) -> bool {
         );
         return false;
     }
-    // One namespaced test at a time per test binary: these tests race real transports (a
-    // frame's pointmaps over iceoryx2 ahead of its keypoints over DDS), so their nodes should
-    // not compete for the 2 cores. This did not cure the rclpy test's frame-0 failure (issue
-    // 5's note of 2026-12-15). A test that panicked poisons nothing we need.
+    // One namespaced test at a time per test binary: each runs a node, a feeder and peers
+    // against wall-clock timeouts, and side by side on 2 cores they starve each other. A test
+    // that panicked poisons nothing we need.
     static ONE_AT_A_TIME: std::sync::Mutex<()> = std::sync::Mutex::new(());
     let _turn = ONE_AT_A_TIME
         .lock()
         .unwrap_or_else(std::sync::PoisonError::into_inner);
     let exe = std::env::current_exe().expect("test binary path");
-    let attempts = attempts.max(1);
-    for attempt in 1..=attempts {
-        let status = Command::new("unshare")
-            .args(["-n", "bash", "-c", NETNS_SCRIPT, "_"])
-            .arg(&exe)
-            .args([test, "--exact", "--nocapture", "--test-threads=1"])
-            .env(INSIDE, "1")
-            .status()
-            .expect("run the test inside unshare -n");
-        if status.success() {
-            return false;
-        }
-        assert!(
-            attempt < attempts,
-            "the test inside the private network namespace failed ({status}), {attempts} \
-             run(s)"
-        );
-        eprintln!(
-            "FLAKY: {test} failed on run {attempt} of {attempts} ({status}); running it again"
-        );
-    }
+    let status = Command::new("unshare")
+        .args(["-n", "bash", "-c", NETNS_SCRIPT, "_"])
+        .arg(&exe)
+        .args([test, "--exact", "--nocapture", "--test-threads=1"])
+        .env(INSIDE, "1")
+        .status()
+        .expect("run the test inside unshare -n");
+    assert!(
+        status.success(),
+        "the test inside the private network namespace failed ({status})"
+    );
     false
 }
 
