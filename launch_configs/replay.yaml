@@ -15,6 +15,7 @@
       policy: exact
       camera_timeout_s: 0.5
       pointmap_timeout_s: 10.0
+      pointmap_hold_s: 0.1
       queue_size: 16
     qos:
       inputs: sensor_data

@@ -21,6 +21,7 @@ hsfm:
       slop_s: 0.005
       camera_timeout_s: 0.1   # three frames at 30 Hz
       pointmap_timeout_s: 10.0
+      pointmap_hold_s: 0.1
       queue_size: 16
       require_images: false
     pointmaps:

@@ -13,6 +13,7 @@ hsfm:
       policy: exact
       camera_timeout_s: 0.1
       pointmap_timeout_s: 20.0
+      pointmap_hold_s: 0.1
       queue_size: 16
     qos:
       inputs: sensor_data

@@ -703,10 +703,11 @@ pub struct NodeParams {
     /// `sync.policy` (`exact` or `approximate`) and `sync.slop_s` (approximate only).
     pub approximate: bool,
     pub slop_s: f64,
-    /// `sync.camera_timeout_s`, `sync.pointmap_timeout_s`, `sync.queue_size`,
-    /// `sync.require_images`.
+    /// `sync.camera_timeout_s`, `sync.pointmap_timeout_s`, `sync.pointmap_hold_s`,
+    /// `sync.queue_size`, `sync.require_images`.
     pub camera_timeout_s: f64,
     pub pointmap_timeout_s: f64,
+    pub pointmap_hold_s: f64,
     pub queue_size: usize,
     pub require_images: bool,
     /// `pointmaps.transport`.
@@ -760,6 +761,7 @@ impl Default for NodeParams {
             slop_s: 0.005,
             camera_timeout_s: sync.camera_timeout_ns as f64 * 1e-9,
             pointmap_timeout_s: sync.pointmap_timeout_ns as f64 * 1e-9,
+            pointmap_hold_s: sync.pointmap_hold_ns as f64 * 1e-9,
             queue_size: sync.queue_size,
             require_images: sync.require_images,
             pointmap_transport: PointmapTransport::Dds,
@@ -892,6 +894,11 @@ const SPECS: &[(&str, Kind, &str)] = &[
         "sync.pointmap_timeout_s",
         Kind::Double(0.0, true),
         "a pointmap group is used this long after its first pair even if incomplete",
+    ),
+    (
+        "sync.pointmap_hold_s",
+        Kind::Double(0.0, false),
+        "a frame whose own pointmaps have begun to arrive waits this long for the rest",
     ),
     ("sync.queue_size", Kind::Int(1), "frames waiting at most"),
     (
@@ -1090,6 +1097,7 @@ impl NodeParams {
                     "sync.slop_s" => self.slop_s = d,
                     "sync.camera_timeout_s" => self.camera_timeout_s = d,
                     "sync.pointmap_timeout_s" => self.pointmap_timeout_s = d,
+                    "sync.pointmap_hold_s" => self.pointmap_hold_s = d,
                     "cloud.min_confidence" => self.cloud_min_confidence = d,
                     "mesh.cell_m" => self.mesh_cell_m = d,
                     "diagnostics.period_s" => self.diagnostics_period_s = d,
@@ -1236,6 +1244,7 @@ impl NodeParams {
                     "sync.slop_s" => ParamValue::Double(self.slop_s),
                     "sync.camera_timeout_s" => ParamValue::Double(self.camera_timeout_s),
                     "sync.pointmap_timeout_s" => ParamValue::Double(self.pointmap_timeout_s),
+                    "sync.pointmap_hold_s" => ParamValue::Double(self.pointmap_hold_s),
                     "sync.queue_size" => i(self.queue_size),
                     "sync.require_images" => ParamValue::Bool(self.require_images),
                     "pointmaps.transport" => s(match self.pointmap_transport {
@@ -1279,6 +1288,7 @@ impl NodeParams {
             },
             camera_timeout_ns: ns(self.camera_timeout_s),
             pointmap_timeout_ns: ns(self.pointmap_timeout_s),
+            pointmap_hold_ns: ns(self.pointmap_hold_s),
             queue_size: self.queue_size,
             require_images: self.require_images,
         }

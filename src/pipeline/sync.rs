@@ -9,6 +9,12 @@
 //! invalid message, [`Synchroniser::refuse_pointmap`]) counts as arrived, so its group still
 //! completes without it.
 //!
+//! Two transports: a frame whose keypoints are all in while its own stamp's pointmap group
+//! is still arriving (some pairs in, pointmaps over iceoryx2 and keypoints over DDS, sent
+//! together) waits up to `pointmap_hold_ns` for the rest, so that it is solved with them as a
+//! replay of the same messages would; after the hold it goes without, and the group attaches
+//! to a later frame.
+//!
 //! It is sans-io and clock-agnostic: every call takes `now_ns` (the receive clock: wall time
 //! live, log time in replay), so replay is deterministic.
 
@@ -37,6 +43,9 @@ pub struct SyncConfig {
     /// A pointmap group is complete with every directed pair of the expected cameras, or
     /// this long after its first pair.
     pub pointmap_timeout_ns: i64,
+    /// A complete frame whose own stamp's pointmap group has begun to arrive waits at most
+    /// this long (receive clock, from when it became complete) for the rest of the group.
+    pub pointmap_hold_ns: i64,
     /// At most this many frames wait; the oldest is emitted early when another arrives.
     pub queue_size: usize,
     /// Whether a frame waits for every camera's image as well as its keypoints.
@@ -44,13 +53,15 @@ pub struct SyncConfig {
 }
 
 impl SyncConfig {
-    /// Exact stamps, 0.5 s camera timeout, 10 s pointmap timeout, 16 frames queued.
+    /// Exact stamps, 0.5 s camera timeout, 10 s pointmap timeout, 0.1 s pointmap hold, 16
+    /// frames queued.
     pub fn new(cameras: Vec<String>) -> Self {
         Self {
             cameras,
             policy: SyncPolicy::Exact,
             camera_timeout_ns: 500_000_000,
             pointmap_timeout_ns: 10_000_000_000,
+            pointmap_hold_ns: 100_000_000,
             queue_size: 16,
             require_images: false,
         }
@@ -111,6 +122,8 @@ pub struct SyncedFrame {
 struct PendingFrame {
     stamp_ns: i64,
     first_arrival_ns: i64,
+    /// When its last expected input arrived (the pointmap hold counts from here).
+    complete_ns: Option<i64>,
     keypoints: BTreeMap<usize, CameraObservation>,
     images: BTreeMap<usize, RgbImage>,
 }
@@ -242,6 +255,7 @@ impl Synchroniser {
         let frame = PendingFrame {
             stamp_ns,
             first_arrival_ns: now_ns,
+            complete_ns: None,
             keypoints: BTreeMap::new(),
             images: BTreeMap::new(),
         };
@@ -274,7 +288,7 @@ impl Synchroniser {
                 slot.insert(obs);
             }
         }
-        self.emit_complete(&mut out);
+        self.emit_complete(now_ns, &mut out);
         out
     }
 
@@ -303,7 +317,7 @@ impl Synchroniser {
                 slot.insert(image);
             }
         }
-        self.emit_complete(&mut out);
+        self.emit_complete(now_ns, &mut out);
         out
     }
 
@@ -332,7 +346,7 @@ impl Synchroniser {
             group.pairs.push(pair);
         }
         self.ready_groups(now_ns);
-        self.emit_complete(&mut out);
+        self.emit_complete(now_ns, &mut out);
         out
     }
 
@@ -356,7 +370,7 @@ impl Synchroniser {
                 .push((camera_i.to_string(), camera_j.to_string()));
         }
         self.ready_groups(now_ns);
-        self.emit_complete(&mut out);
+        self.emit_complete(now_ns, &mut out);
         out
     }
 
@@ -382,6 +396,8 @@ impl Synchroniser {
     pub fn poll(&mut self, now_ns: i64) -> Vec<SyncedFrame> {
         let mut out = Vec::new();
         self.ready_groups(now_ns);
+        // Holds that have run out.
+        self.emit_complete(now_ns, &mut out);
         while self
             .pending
             .first()
@@ -443,10 +459,30 @@ impl Synchroniser {
         f.keypoints.len() == n && (!self.config.require_images || f.images.len() == n)
     }
 
-    /// Emits the newest complete frame and every older one (message_filters drops those; we
-    /// solve them with what they have).
-    fn emit_complete(&mut self, out: &mut Vec<SyncedFrame>) {
-        if let Some(k) = self.pending.iter().rposition(|f| self.is_complete(f)) {
+    /// Whether a complete frame still waits for its own stamp's pointmap group, which has
+    /// begun to arrive (a group in `pointmap_groups` is neither complete nor timed out).
+    fn holds(&self, f: &PendingFrame, now_ns: i64) -> bool {
+        let since = f.complete_ns.unwrap_or(now_ns);
+        now_ns.saturating_sub(since) < self.config.pointmap_hold_ns
+            && self
+                .pointmap_groups
+                .keys()
+                .any(|&s| self.matches(s, f.stamp_ns))
+    }
+
+    /// Emits the newest complete frame that is not held for its pointmaps and every older one
+    /// (message_filters drops those; we solve them with what they have).
+    fn emit_complete(&mut self, now_ns: i64, out: &mut Vec<SyncedFrame>) {
+        let complete: Vec<bool> = self.pending.iter().map(|f| self.is_complete(f)).collect();
+        for (f, &c) in self.pending.iter_mut().zip(&complete) {
+            if c && f.complete_ns.is_none() {
+                f.complete_ns = Some(now_ns);
+            }
+        }
+        if let Some(k) = (0..self.pending.len())
+            .rev()
+            .find(|&k| complete[k] && !self.holds(&self.pending[k], now_ns))
+        {
             for _ in 0..=k {
                 self.emit_oldest(out);
             }
@@ -707,6 +743,67 @@ mod tests {
             .collect();
         assert_eq!(out[0].frame.pointmaps.len(), 4);
         assert_eq!(out[0].pointmaps_stamp_ns, Some(100));
+    }
+
+    #[test]
+    fn a_complete_frame_waits_for_its_own_pointmaps_in_flight_then_goes_without() {
+        // Pointmaps and keypoints of one stamp sent together over two transports: the
+        // keypoints overtake the last pair.
+        let mut s = Synchroniser::new(SyncConfig::new(cams(2)));
+        s.push_pointmap(100, pair(0, 1), 0);
+        assert!(s.push_keypoints(100, obs(0), MS).is_empty());
+        assert!(s.push_keypoints(100, obs(1), 2 * MS).is_empty(), "held");
+        assert!(s.poll(50 * MS).is_empty(), "still held");
+        let out = s.push_pointmap(100, pair(1, 0), 60 * MS);
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].frame.pointmaps.len(), 2);
+        assert_eq!(out[0].pointmaps_stamp_ns, Some(100));
+
+        // The last pair never comes: the frame goes without after the hold (100 ms from when
+        // it became complete), and the group attaches to a later frame once complete.
+        s.push_pointmap(200, pair(0, 1), 200 * MS);
+        s.push_keypoints(200, obs(0), 201 * MS);
+        assert!(s.push_keypoints(200, obs(1), 202 * MS).is_empty());
+        assert!(s.poll(301 * MS).is_empty());
+        let out = s.poll(302 * MS);
+        assert_eq!(out.len(), 1);
+        assert_eq!(out[0].frame.stamp_ns, 200);
+        assert!(out[0].frame.pointmaps.is_empty());
+        assert!(s.push_pointmap(200, pair(1, 0), 400 * MS).is_empty());
+        s.push_keypoints(300, obs(0), 500 * MS);
+        let out = s.push_keypoints(300, obs(1), 500 * MS);
+        assert_eq!(out[0].pointmaps_stamp_ns, Some(200));
+        assert_eq!(out[0].frame.pointmaps.len(), 2);
+    }
+
+    #[test]
+    fn only_a_group_of_the_frames_own_stamp_holds_it_and_a_hold_of_0_holds_nothing() {
+        let mut s = Synchroniser::new(SyncConfig::new(cams(2)));
+        s.push_pointmap(100, pair(0, 1), 0);
+        s.push_keypoints(200, obs(0), MS);
+        let out = s.push_keypoints(200, obs(1), MS);
+        assert_eq!(out.len(), 1, "stamp 100's group does not hold frame 200");
+        assert!(out[0].frame.pointmaps.is_empty());
+
+        let mut config = SyncConfig::new(cams(2));
+        config.pointmap_hold_ns = 0;
+        let mut s = Synchroniser::new(config);
+        s.push_pointmap(100, pair(0, 1), 0);
+        s.push_keypoints(100, obs(0), MS);
+        assert_eq!(s.push_keypoints(100, obs(1), MS).len(), 1);
+    }
+
+    #[test]
+    fn a_newer_complete_frame_releases_a_held_one() {
+        let mut s = Synchroniser::new(SyncConfig::new(cams(2)));
+        s.push_pointmap(100, pair(0, 1), 0);
+        s.push_keypoints(100, obs(0), MS);
+        assert!(s.push_keypoints(100, obs(1), MS).is_empty());
+        s.push_keypoints(200, obs(0), 2 * MS);
+        let out = s.push_keypoints(200, obs(1), 3 * MS);
+        let stamps: Vec<i64> = out.iter().map(|f| f.frame.stamp_ns).collect();
+        assert_eq!(stamps, [100, 200]);
+        assert!(out.iter().all(|f| f.frame.pointmaps.is_empty()));
     }
 
     #[test]
