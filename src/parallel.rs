@@ -23,6 +23,25 @@ where
     parts.into_iter().reduce(merge)
 }
 
+/// [`chunked_reduce`] over a slice the chunks also write: `fold` gets each chunk's first
+/// index and its part of `out` (chunks of `chunk` elements), and the results merge in chunk
+/// order. `None` when `out` is empty.
+pub fn chunked_reduce_mut<E, T, F, M>(out: &mut [E], chunk: usize, fold: F, merge: M) -> Option<T>
+where
+    E: Send,
+    T: Send,
+    F: Fn(usize, &mut [E]) -> T + Sync,
+    M: Fn(T, T) -> T,
+{
+    let chunk = chunk.max(1);
+    let parts: Vec<T> = out
+        .par_chunks_mut(chunk)
+        .enumerate()
+        .map(|(c, part)| fold(c * chunk, part))
+        .collect();
+    parts.into_iter().reduce(merge)
+}
+
 /// Runs `f` on a fresh pool of `threads` threads: the tests' way of checking that a result
 /// has the same bits on any thread count.
 #[cfg(test)]
@@ -85,5 +104,46 @@ mod tests {
         );
         assert_eq!(ranges, Some(vec![0..4, 4..8, 8..10]));
         assert_eq!(chunked_reduce(0, 4, |r| r.len(), |a, b| a + b), None);
+    }
+
+    #[test]
+    fn the_mutable_reduction_writes_every_element_once_and_sums_to_the_same_bits() {
+        let v = terms(100_001);
+        let run = |threads: usize| {
+            on_threads(threads, || {
+                let mut out = vec![0.0; v.len()];
+                let sum = chunked_reduce_mut(
+                    &mut out,
+                    1000,
+                    |start, part| {
+                        let mut s = 0.0;
+                        for (k, o) in part.iter_mut().enumerate() {
+                            *o += v[start + k] * 2.0;
+                            s += v[start + k];
+                        }
+                        s
+                    },
+                    |a, b| a + b,
+                );
+                (out, sum.unwrap_or(f64::NAN))
+            })
+        };
+        let (out, one) = run(1);
+        assert!(out.iter().zip(&v).all(|(o, x)| *o == 2.0 * x));
+        for threads in [2, 3, 5] {
+            let (o, s) = run(threads);
+            assert_eq!(s.to_bits(), one.to_bits(), "{threads} threads");
+            assert!(o == out);
+        }
+        assert_eq!(
+            one.to_bits(),
+            sum_of(&v, 1).to_bits(),
+            "same grouping as chunked_reduce"
+        );
+        let mut empty: [f64; 0] = [];
+        assert_eq!(
+            chunked_reduce_mut(&mut empty, 4, |_, _| 1, |a, b| a + b),
+            None
+        );
     }
 }

@@ -7,9 +7,8 @@
 //!   target, and the depth along the pixel's ray is a 1-D least squares.
 
 use nalgebra::{Matrix3, Vector3, Vector6};
-use rayon::prelude::*;
 
-use crate::parallel::chunked_reduce;
+use crate::parallel::{chunked_reduce, chunked_reduce_mut};
 
 use super::poses::{params_of, solve_pose_block, write_back, MomentAccumulator, PairBlock};
 use super::problem::{to_f64, SceneProblem, SceneState, BASE_PAIR_SCALE};
@@ -216,15 +215,16 @@ fn depth_pass_built(
     };
     // Chunks of pixels share one scratch, so no pixel allocates; within a chunk, DEPTH_LANES
     // pixels at a time are solved in lockstep.
-    let costs: Vec<f64> = out
-        .par_chunks_mut(DEPTH_CHUNK)
-        .enumerate()
-        .map(|(c, chunk)| match portable {
-            true => pass.chunk_lanes(c * DEPTH_CHUNK, chunk),
-            false => pass.chunk(c * DEPTH_CHUNK, chunk),
-        })
-        .collect();
-    (out, costs.iter().sum())
+    let cost = chunked_reduce_mut(
+        &mut out,
+        DEPTH_CHUNK,
+        |start, chunk| match portable {
+            true => pass.chunk_lanes(start, chunk),
+            false => pass.chunk(start, chunk),
+        },
+        |a, b| a + b,
+    );
+    (out, cost.unwrap_or(0.0))
 }
 
 /// What every chunk of one view's depth pass reads.

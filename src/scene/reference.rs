@@ -9,6 +9,7 @@ use rayon::prelude::*;
 
 use super::problem::{to_f64, SceneProblem, SceneState, BASE_PAIR_SCALE};
 use crate::geometry::{Se3, Sim3, So3};
+use crate::parallel::chunked_reduce_mut;
 
 /// Pixels per parallel chunk of the gradient: fixed, so the sums' grouping (and so their bits)
 /// does not depend on the thread count or on scheduling.
@@ -293,14 +294,14 @@ pub(crate) fn objective_and_gradient(problem: &SceneProblem, params: &Params) ->
         let mut d_t = Vector3::zeros();
         for side in 0..2 {
             let (v, pts, w) = pair.side(side);
-            // Fixed chunks folded in parallel, merged in chunk order: the grouping of the
-            // floating-point sums depends only on the pixel count, never on work stealing.
-            let parts: Vec<_> = grad_world[v]
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .map(|(c, gs_chunk)| {
-                    let start = c * CHUNK;
-                    let mut acc = (0.0, 0.0, Matrix3::zeros(), Vector3::zeros());
+            // Fixed chunks, merged in chunk order: the grouping of the floating-point sums
+            // depends only on the pixel count, never on work stealing.
+            let zero = (0.0, 0.0, Matrix3::zeros(), Vector3::zeros());
+            let (l, ds, dr, dt) = chunked_reduce_mut(
+                &mut grad_world[v],
+                CHUNK,
+                |start, gs_chunk| {
+                    let mut acc = zero;
                     for (k, gs) in gs_chunk.iter_mut().enumerate() {
                         let px = start + k;
                         let w = w[px];
@@ -320,13 +321,10 @@ pub(crate) fn objective_and_gradient(problem: &SceneProblem, params: &Params) ->
                         }
                     }
                     acc
-                })
-                .collect();
-            let (l, ds, dr, dt) = parts
-                .into_iter()
-                .fold((0.0, 0.0, Matrix3::zeros(), Vector3::zeros()), |a, b| {
-                    (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3)
-                });
+                },
+                |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3),
+            )
+            .unwrap_or(zero);
             loss += l;
             d_sigma[e] += ds;
             d_r += dr;
@@ -349,12 +347,12 @@ pub(crate) fn objective_and_gradient(problem: &SceneProblem, params: &Params) ->
             let r_mat = *state.world_from_camera[v].rotation.matrix();
             let f = state.focal[v];
             let mut d_log = vec![0.0; n];
-            let parts: Vec<_> = d_log
-                .par_chunks_mut(CHUNK)
-                .enumerate()
-                .map(|(c, dl_chunk)| {
-                    let start = c * CHUNK;
-                    let mut acc = (Matrix3::zeros(), Vector3::zeros(), 0.0);
+            let zero = (Matrix3::zeros(), Vector3::zeros(), 0.0);
+            let (dr, dt, df) = chunked_reduce_mut(
+                &mut d_log,
+                CHUNK,
+                |start, dl_chunk| {
+                    let mut acc = zero;
                     for (k, dl) in dl_chunk.iter_mut().enumerate() {
                         let px = start + k;
                         let gs = grad_world[v][px];
@@ -367,13 +365,10 @@ pub(crate) fn objective_and_gradient(problem: &SceneProblem, params: &Params) ->
                         acc.2 += gs.dot(&(r_mat * Vector3::new(-ray.x / f, -ray.y / f, 0.0))) * d;
                     }
                     acc
-                })
-                .collect();
-            let (dr, dt, df) = parts
-                .into_iter()
-                .fold((Matrix3::zeros(), Vector3::zeros(), 0.0), |a, b| {
-                    (a.0 + b.0, a.1 + b.1, a.2 + b.2)
-                });
+                },
+                |a, b| (a.0 + b.0, a.1 + b.1, a.2 + b.2),
+            )
+            .unwrap_or(zero);
             (d_log, dr, dt, df)
         })
         .collect();
