@@ -279,6 +279,11 @@ struct FeedArgs {
     /// iceoryx2.images).
     #[arg(long, value_name = "BOOL", default_value_t = true, action = clap::ArgAction::Set)]
     iceoryx2_images: bool,
+    /// DDS pacing, MB/s: after a message of n MB the next waits n / this many seconds (0:
+    /// unpaced); a frame's 4.7 MB pointmap pairs sent back to back overflow a loopback
+    /// receiver's socket buffer and are lost to repairs.
+    #[arg(long, value_name = "MB_PER_S", default_value_t = 400.0)]
+    dds_mb_per_s: f64,
 }
 
 /// Solver mode of `hsfm replay` (DESIGN §5.4).
@@ -757,6 +762,7 @@ fn feed(args: &FeedArgs) -> Result<Outcome, Error> {
             images_service: args.images_service.clone(),
             images: args.iceoryx2_images,
         }),
+        dds_bytes_per_s: args.dds_mb_per_s * 1e6,
         ..Default::default()
     };
     let summary = hsfm::node::feed::feed(&args.input, &options)?;

@@ -68,6 +68,12 @@ pub struct FeedOptions {
     pub node_name: String,
     /// `Some`: pointmaps (and images, when configured) over iceoryx2, keypoints over DDS.
     pub iceoryx2: Option<Iceoryx2Feed>,
+    /// DDS pacing, bytes per second: after a message of n bytes the next waits n / this many
+    /// seconds from the send (0 or less: unpaced). RustDDS sends a reliable message's
+    /// fragments as fast as it can; a frame's twelve 4.7 MB pairs sent back to back overflow a
+    /// loopback receiver's socket buffer, and fragments repaired after the node's 3 s
+    /// pointmap lifespan lose the pair.
+    pub dds_bytes_per_s: f64,
 }
 
 impl Default for FeedOptions {
@@ -79,6 +85,7 @@ impl Default for FeedOptions {
             qos_pointmaps: QosChoice::Reliable,
             node_name: "hsfm_feed".into(),
             iceoryx2: None,
+            dds_bytes_per_s: 400e6,
         }
     }
 }
@@ -146,6 +153,51 @@ impl std::fmt::Display for FeedSummary {
             writeln!(f, "damage    {d}")?;
         }
         Ok(())
+    }
+}
+
+/// A byte-rate limit on DDS sends: after a message of n bytes, the next one waits until n /
+/// rate has passed since the send returned. Counted from the return, not the start: RustDDS
+/// takes about as long to hand a 4.7 MB message to its sending thread as the rate allows, so
+/// a limit counted from the start would not spread a burst. Messages that are not due yet
+/// anyway do not wait.
+struct DdsPace {
+    bytes_per_s: f64,
+    /// When the last message sent has had its time.
+    free_at: Option<Instant>,
+}
+
+impl DdsPace {
+    fn new(bytes_per_s: f64) -> Self {
+        Self {
+            bytes_per_s,
+            free_at: None,
+        }
+    }
+
+    fn on(&self) -> bool {
+        self.bytes_per_s > 0.0 && self.bytes_per_s.is_finite()
+    }
+
+    /// Waits until the last message has had its time (or `stop` says the feed is stopping).
+    fn wait(&self, stop: impl Fn() -> bool) {
+        let Some(free_at) = self.free_at.filter(|_| self.on()) else {
+            return;
+        };
+        while let Some(left) = free_at.checked_duration_since(Instant::now()) {
+            if left.is_zero() || stop() {
+                break;
+            }
+            std::thread::sleep(left.min(Duration::from_millis(50)));
+        }
+    }
+
+    /// A message of `bytes` was just sent.
+    fn sent(&mut self, bytes: usize) {
+        if self.on() {
+            self.free_at =
+                Some(Instant::now() + Duration::from_secs_f64(bytes as f64 / self.bytes_per_s));
+        }
     }
 }
 
@@ -301,6 +353,7 @@ pub fn feed(input: &Path, options: &FeedOptions) -> Result<FeedSummary, NodeErro
 
     // Sent in log-time order (as `ros2 bag play`), paced by log time.
     let mut messages = LogTimeOrder::new(reader);
+    let mut pace = DdsPace::new(options.dds_bytes_per_s);
     let play_start = Instant::now();
     let mut first_log: Option<u64> = None;
     for item in &mut messages {
@@ -343,7 +396,13 @@ pub fn feed(input: &Path, options: &FeedOptions) -> Result<FeedSummary, NodeErro
         let sent = match shm_publishers.get(&topic) {
             Some(p) => publish_shm(p, &msg, &kind),
             None => body(&msg, &kind).and_then(|raw| match publishers.get(&topic) {
-                Some(p) => p.publish(raw).map_err(|e| format!("{e:?}")),
+                Some(p) => {
+                    let bytes = raw.0.len();
+                    pace.wait(stop_requested);
+                    let sent = p.publish(raw).map_err(|e| format!("{e:?}"));
+                    pace.sent(bytes);
+                    sent
+                }
                 None => Err("no publisher".into()),
             }),
         };
@@ -368,4 +427,44 @@ pub fn feed(input: &Path, options: &FeedOptions) -> Result<FeedSummary, NodeErro
     drop(node);
     let _ = spinner.join();
     Ok(summary)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn dds_pace_spreads_a_burst_at_its_rate_and_unpaced_does_not_wait() {
+        // Three 1 MB messages at 100 MB/s: each after the first waits 10 ms from the send
+        // before it.
+        let mut pace = DdsPace::new(100e6);
+        let t = Instant::now();
+        for _ in 0..3 {
+            pace.wait(|| false);
+            pace.sent(1_000_000);
+        }
+        assert!(
+            t.elapsed() >= Duration::from_millis(20),
+            "{:?}",
+            t.elapsed()
+        );
+        // A message after a pause longer than the last one's time does not wait.
+        std::thread::sleep(Duration::from_millis(15));
+        let t = Instant::now();
+        pace.wait(|| false);
+        assert!(t.elapsed() < Duration::from_millis(5), "{:?}", t.elapsed());
+        let mut unpaced = DdsPace::new(0.0);
+        let t = Instant::now();
+        for _ in 0..100 {
+            unpaced.wait(|| false);
+            unpaced.sent(100_000_000);
+        }
+        assert!(t.elapsed() < Duration::from_millis(50), "{:?}", t.elapsed());
+        // A stop request ends a wait at once.
+        let mut slow = DdsPace::new(1.0);
+        slow.sent(1_000_000);
+        let t = Instant::now();
+        slow.wait(|| true);
+        assert!(t.elapsed() < Duration::from_millis(50));
+    }
 }
