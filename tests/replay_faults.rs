@@ -94,16 +94,15 @@ fn rewrite(src: &Path, dst: &Path, mut edit: impl FnMut(&BagMessage) -> Edit) {
             Edit::Skip => continue,
             Edit::Replace(d) => d,
         };
-        w.write_cdr(
-            m.topic(),
-            m.schema_name(),
-            &data,
-            m.log_time,
-            m.publish_time,
-        )
-        .expect("write");
+        write_as(&mut w, &m, &data);
     }
     w.finish().expect("finish");
+}
+
+/// Writes `data` as message `m` (its topic, type and times) into `w`.
+fn write_as(w: &mut BagWriter, m: &BagMessage, data: &[u8]) {
+    w.write_cdr(m.topic(), m.schema_name(), data, m.log_time, m.publish_time)
+        .expect("write");
 }
 
 /// What our reader delivers from a (possibly damaged) file: the messages and the errors.
@@ -693,14 +692,7 @@ fn nothing_replayable_exits_1_and_says_why() {
                 Qos::default(),
             )
             .expect("add");
-            w.write_cdr(
-                m.topic(),
-                m.schema_name(),
-                &m.data,
-                m.log_time,
-                m.publish_time,
-            )
-            .expect("write");
+            write_as(&mut w, &m, &m.data);
         }
     }
     w.finish().expect("finish");
@@ -875,14 +867,7 @@ fn pointmaps_written_after_their_frames_keypoints_are_replayed_in_log_time_order
             .expect("add topic");
     }
     for m in &file_order {
-        w.write_cdr(
-            m.topic(),
-            m.schema_name(),
-            &m.data,
-            m.log_time,
-            m.publish_time,
-        )
-        .expect("write");
+        write_as(&mut w, m, &m.data);
     }
     w.finish().expect("finish");
 
