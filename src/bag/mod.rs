@@ -11,17 +11,18 @@
 //! statistics, chunk and metadata indexes).
 //!
 //! The reader walks the file front to back (it never needs the summary) and yields messages in
-//! file order; players wrap it in [`LogTimeOrder`] to get them in log-time order. Damage is reported as an error naming the byte offset and the record, after every
-//! complete message before it: a truncated file ends the stream with [`BagError::Truncated`]; a
-//! chunk whose CRC or compression is broken yields [`BagError::Corrupt`] and reading goes on
-//! with the next record.
+//! file order; players wrap it in [`LogTimeOrder`] to get them in log-time order. Damage is
+//! reported as an error naming the byte offset and the record, after every complete message
+//! before it: a truncated file ends the stream with [`BagError::Truncated`]; a chunk whose CRC
+//! or compression is broken yields [`BagError::Corrupt`] and reading goes on with the next
+//! record.
 
 mod order;
 mod qos;
 mod read;
 mod write;
 
-pub use order::{LogTimeOrder, REORDER_MAX_BYTES, REORDER_WINDOW_NS};
+pub use order::{reorder_summary, LogTimeOrder, REORDER_MAX_BYTES, REORDER_WINDOW_NS};
 pub use qos::{Durability, History, Qos, Reliability};
 pub use read::{BagMessage, BagReader, ChannelInfo};
 pub use write::{BagWriter, BagWriterOptions};

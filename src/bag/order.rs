@@ -19,16 +19,33 @@ pub const REORDER_WINDOW_NS: u64 = 1_000_000_000;
 /// Held bytes beyond which the oldest message is released early, window or not (256 MiB).
 pub const REORDER_MAX_BYTES: usize = 256 << 20;
 
+/// One line for a player's summary: what was reordered and what came too late for the
+/// window; `None` when the bag was already in log-time order.
+pub fn reorder_summary(reordered: u64, late: u64) -> Option<String> {
+    (reordered > 0 || late > 0).then(|| {
+        format!(
+            "{reordered} messages put back in log-time order, {late} beyond the {:.0} s window \
+             taken out of order",
+            REORDER_WINDOW_NS as f64 * 1e-9
+        )
+    })
+}
+
 /// A held message, ordered by (log time, position in the file).
 struct Held {
-    log_time: u64,
     seq: u64,
     message: BagMessage,
 }
 
+impl Held {
+    fn key(&self) -> (u64, u64) {
+        (self.message.log_time, self.seq)
+    }
+}
+
 impl PartialEq for Held {
     fn eq(&self, other: &Self) -> bool {
-        (self.log_time, self.seq) == (other.log_time, other.seq)
+        self.key() == other.key()
     }
 }
 impl Eq for Held {}
@@ -39,7 +56,7 @@ impl PartialOrd for Held {
 }
 impl Ord for Held {
     fn cmp(&self, other: &Self) -> Ordering {
-        (self.log_time, self.seq).cmp(&(other.log_time, other.seq))
+        self.key().cmp(&other.key())
     }
 }
 
@@ -106,18 +123,14 @@ impl<I: Iterator<Item = Result<BagMessage, BagError>>> LogTimeOrder<I> {
         self.late
     }
 
-    /// The wrapped reader (e.g. for its channels).
-    pub fn inner(&self) -> &I {
-        &self.inner
-    }
-
     fn releasable(&self) -> bool {
         match self.held.peek() {
             Some(Reverse(oldest)) => {
+                let t = oldest.message.log_time;
                 self.ended
                     || self.held_bytes > self.max_bytes
-                    || self.newest_read.saturating_sub(oldest.log_time) >= self.window_ns
-                    || self.last_released.is_some_and(|t| oldest.log_time < t)
+                    || self.newest_read.saturating_sub(t) >= self.window_ns
+                    || self.last_released.is_some_and(|last| t < last)
             }
             None => false,
         }
@@ -125,8 +138,9 @@ impl<I: Iterator<Item = Result<BagMessage, BagError>>> LogTimeOrder<I> {
 
     fn release(&mut self) -> Option<BagMessage> {
         let Reverse(h) = self.held.pop()?;
+        let t = h.message.log_time;
         self.held_bytes = self.held_bytes.saturating_sub(h.message.data.len());
-        self.last_released = Some(self.last_released.map_or(h.log_time, |t| t.max(h.log_time)));
+        self.last_released = Some(self.last_released.map_or(t, |last| last.max(t)));
         Some(h.message)
     }
 }
@@ -155,7 +169,6 @@ impl<I: Iterator<Item = Result<BagMessage, BagError>>> Iterator for LogTimeOrder
                     self.newest_read = self.newest_read.max(t);
                     self.held_bytes += m.data.len();
                     self.held.push(Reverse(Held {
-                        log_time: t,
                         seq: self.read,
                         message: m,
                     }));

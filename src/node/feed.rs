@@ -139,15 +139,8 @@ impl std::fmt::Display for FeedSummary {
         if !self.unmatched_topics.is_empty() {
             writeln!(f, "no subscriber: {}", self.unmatched_topics.join(", "))?;
         }
-        if self.reordered > 0 || self.late > 0 {
-            writeln!(
-                f,
-                "order     {} messages put back in log-time order, {} beyond the {:.0} s window \
-                 played out of order",
-                self.reordered,
-                self.late,
-                crate::bag::REORDER_WINDOW_NS as f64 * 1e-9
-            )?;
+        if let Some(order) = crate::bag::reorder_summary(self.reordered, self.late) {
+            writeln!(f, "order     {order}")?;
         }
         for d in &self.input_damage {
             writeln!(f, "damage    {d}")?;

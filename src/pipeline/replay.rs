@@ -31,7 +31,7 @@ use super::{
     SyncedFrame,
 };
 use crate::bag::{
-    BagError, BagReader, BagWriter, ChannelInfo, LogTimeOrder, Qos, MCAP_MAGIC, REORDER_WINDOW_NS,
+    reorder_summary, BagError, BagReader, BagWriter, ChannelInfo, LogTimeOrder, Qos, MCAP_MAGIC,
 };
 use crate::body::BodyModel;
 use crate::msgs::hsfm_msgs::{HumanObservations, PairPointmap};
@@ -245,14 +245,8 @@ impl ReplaySummary {
             .map(|(k, v)| (k.clone(), *v))
             .collect();
         s += &format!("missing   {}\n", join(&missing));
-        if self.reordered > 0 || self.late > 0 {
-            s += &format!(
-                "order     {} messages put back in log-time order, {} beyond the {:.0} s window \
-                 replayed out of order\n",
-                self.reordered,
-                self.late,
-                REORDER_WINDOW_NS as f64 * 1e-9
-            );
+        if let Some(order) = reorder_summary(self.reordered, self.late) {
+            s += &format!("order     {order}\n");
         }
         for d in &self.input_damage {
             s += &format!("damage    {d}\n");
