@@ -223,6 +223,10 @@ struct BenchArgs {
     /// LM iterations of a keypoints-only timestamp (bench sequence; default: the solver's).
     #[arg(long, value_name = "N")]
     keypoints_iterations: Option<usize>,
+    /// Every this-many-th pointmap pixel and row a warm joint solve holds its scene on (bench
+    /// sequence; default: the solver's, 2; 1: every pixel).
+    #[arg(long, value_name = "N")]
+    warm_scene_stride: Option<usize>,
 }
 
 #[derive(Debug, Args)]
@@ -600,6 +604,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             cold_every,
             pointmaps_every,
             keypoints_iterations,
+            warm_scene_stride,
             ..
         }) => {
             let body = load_body(body_model.as_deref())?;
@@ -611,6 +616,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 cold_every,
                 pointmap_every_s: pointmaps_every,
                 keypoints_iterations,
+                warm_scene_stride,
             };
             let report = hsfm::bench::bench_sequence(&options, &body)?;
             print_report(&report, json)?;

@@ -33,6 +33,9 @@ pub struct SequenceBenchOptions {
     pub pointmap_every_s: Option<f64>,
     /// LM iterations of a keypoints-only timestamp (`None`: the solver's default).
     pub keypoints_iterations: Option<usize>,
+    /// The grid a warm joint solve holds its scene on (`None`: the solver's default, every
+    /// 2nd pixel; 1: every pixel).
+    pub warm_scene_stride: Option<usize>,
 }
 
 impl Default for SequenceBenchOptions {
@@ -45,6 +48,7 @@ impl Default for SequenceBenchOptions {
             cold_every: 10,
             pointmap_every_s: None,
             keypoints_iterations: None,
+            warm_scene_stride: None,
         }
     }
 }
@@ -73,6 +77,8 @@ pub struct SequenceBenchReport {
     pub cold_every: usize,
     /// LM iterations of each keypoints-only timestamp.
     pub keypoints_iterations: usize,
+    /// Every this-many-th pointmap pixel and row held by the warm joint solves' scenes.
+    pub warm_scene_stride: usize,
     pub people: usize,
     pub cameras: usize,
     /// The warm sequence over every timestamp.
@@ -206,6 +212,11 @@ pub fn bench_sequence(
             "bench sequence: --keypoints-iterations must be at least 1".into(),
         ));
     }
+    if options.warm_scene_stride == Some(0) {
+        return Err(BenchError::Other(
+            "bench sequence: --warm-scene-stride must be at least 1".into(),
+        ));
+    }
     let mut config = SimConfig::preset(&options.preset)?;
     config.fps = options.fps;
     config.seconds = (options.frames as f64 - 0.5) / options.fps;
@@ -225,6 +236,13 @@ pub fn bench_sequence(
         sequence_options.keypoints_iterations = n;
     }
     let keypoints_iterations = sequence_options.keypoints_iterations;
+    if let (Some(stride), Some(warm)) = (
+        options.warm_scene_stride,
+        sequence_options.warm_full.as_mut(),
+    ) {
+        warm.scene_stride = stride;
+    }
+    let warm_scene_stride = sequence_options.warm_full.map_or(1, |w| w.scene_stride);
     let mut solver = SequenceSolver::new(body, sequence_options);
     // The timestamp of the latest pointmap group, and the sampled timestamps with theirs (the
     // cold solves use the latest group; the simulator makes it again on demand).
@@ -346,6 +364,7 @@ pub fn bench_sequence(
         pointmap_every_s,
         cold_every: options.cold_every,
         keypoints_iterations,
+        warm_scene_stride,
         people: sim.people().len(),
         cameras: sim.cameras().len(),
         warm_all: evaluate(&warm)?,
@@ -375,8 +394,8 @@ impl fmt::Display for SequenceBenchReport {
         writeln!(
             f,
             "hsfm bench sequence: {} seed {}, {} timestamps at {} Hz ({} cameras, {} people), \
-             pointmaps every {} s, {} LM iterations per keypoints-only timestamp; every {}-th \
-             timestamp also solved cold",
+             pointmaps every {} s, {} LM iterations per keypoints-only timestamp, warm joint \
+             scene grid stride {}; every {}-th timestamp also solved cold",
             self.preset,
             self.seed,
             self.frames,
@@ -385,6 +404,7 @@ impl fmt::Display for SequenceBenchReport {
             self.people,
             self.pointmap_every_s,
             self.keypoints_iterations,
+            self.warm_scene_stride,
             self.cold_every
         )?;
         let opt = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));

@@ -443,12 +443,25 @@ pub struct Solve<'m> {
     last_status: Option<DiagnosticStatus>,
 }
 
+/// The largest grid stride up to `scene_stride` that divides `cloud_stride`.
+fn grid_for_cloud(scene_stride: usize, cloud_stride: usize) -> usize {
+    let cloud_stride = cloud_stride.max(1);
+    (1..=scene_stride.max(1))
+        .rev()
+        .find(|s| cloud_stride.is_multiple_of(*s))
+        .unwrap_or(1)
+}
+
 impl<'m> Solve<'m> {
     pub fn new(
         model: &'m BodyModel,
-        sequence: SequenceOptions,
+        mut sequence: SequenceOptions,
         outputs: OutputConfig,
     ) -> Result<Self, OutputError> {
+        // A warm solve holds its scene on a grid that contains every pixel the cloud takes.
+        if let (Some(warm), true) = (sequence.warm_full.as_mut(), outputs.publish_cloud) {
+            warm.scene_stride = grid_for_cloud(warm.scene_stride, outputs.cloud_stride);
+        }
         Ok(Self {
             model,
             solver: SequenceSolver::new(model, sequence),
@@ -778,6 +791,17 @@ fn drops_status(ingest: &IngestStats) -> DiagnosticStatus {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_warm_scene_grid_divides_the_cloud_stride() {
+        assert_eq!(grid_for_cloud(2, 2), 2);
+        assert_eq!(grid_for_cloud(2, 4), 2);
+        assert_eq!(grid_for_cloud(2, 3), 1);
+        assert_eq!(grid_for_cloud(4, 6), 3);
+        assert_eq!(grid_for_cloud(4, 8), 4);
+        assert_eq!(grid_for_cloud(2, 1), 1);
+        assert_eq!(grid_for_cloud(0, 0), 1);
+    }
 
     #[test]
     fn input_topics_parse() {

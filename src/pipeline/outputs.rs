@@ -511,7 +511,10 @@ impl OutputBuilder {
         images: &[Option<RgbImage>],
     ) -> PointCloud2 {
         let problem = &scene.problem;
+        // The scene's grid (a warm solve holds every 2nd pixel) and the pointmaps' resolution,
+        // which the images have.
         let (w, h) = (problem.width, problem.height);
+        let (full_w, full_h) = problem.pointmap_size();
         let min_w = self.config.cloud_min_confidence.max(1.0).ln();
         let stride = self.config.cloud_stride.max(1);
         let mut data = Vec::new();
@@ -529,27 +532,28 @@ impl OutputBuilder {
                 }
             }
             let image = images.get(v).and_then(|i| i.as_ref()).filter(|i| {
-                i.width as usize == w && i.height as usize == h && i.data.len() == 3 * w * h
+                i.width as usize == full_w
+                    && i.height as usize == full_h
+                    && i.data.len() == 3 * full_w * full_h
             });
-            for y in (0..h).step_by(stride) {
-                for x in (0..w).step_by(stride) {
-                    let px = y * w + x;
-                    if best[px] < min_w {
-                        continue;
-                    }
-                    let p = scene.alpha * problem.world_point(&scene.scene, v, px);
-                    if !p.iter().all(|c| c.is_finite()) {
-                        continue;
-                    }
-                    let [r, g, b] = image.map_or([160, 160, 160], |i| {
-                        [i.data[3 * px], i.data[3 * px + 1], i.data[3 * px + 2]]
-                    });
-                    let rgb = f32::from_bits(((r as u32) << 16) | ((g as u32) << 8) | b as u32);
-                    for c in [p.x as f32, p.y as f32, p.z as f32, rgb] {
-                        data.extend_from_slice(&c.to_le_bytes());
-                    }
-                    count += 1;
+            for (px, &held) in best.iter().enumerate() {
+                let (x, y) = problem.grid_position(px);
+                if !x.is_multiple_of(stride) || !y.is_multiple_of(stride) || held < min_w {
+                    continue;
                 }
+                let p = scene.alpha * problem.world_point(&scene.scene, v, px);
+                if !p.iter().all(|c| c.is_finite()) {
+                    continue;
+                }
+                let i = y * full_w + x;
+                let [r, g, b] = image.map_or([160, 160, 160], |im| {
+                    [im.data[3 * i], im.data[3 * i + 1], im.data[3 * i + 2]]
+                });
+                let rgb = f32::from_bits(((r as u32) << 16) | ((g as u32) << 8) | b as u32);
+                for c in [p.x as f32, p.y as f32, p.z as f32, rgb] {
+                    data.extend_from_slice(&c.to_le_bytes());
+                }
+                count += 1;
             }
         }
         let field = |name: &str, offset: u32| PointField {
@@ -589,6 +593,67 @@ pub enum OutputError {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The cloud of a scene held on every 2nd pixel is the full grid's cloud at stride 2:
+    /// the same points in the same order, coloured from the same image pixels; at stride 4 it
+    /// is a subset of it.
+    #[test]
+    fn a_cloud_from_a_scene_on_a_grid_is_the_full_grids_cloud() {
+        use crate::sim::{PointmapSize, SimConfig, Simulation};
+        use crate::solver::cold::solve_cold;
+        use crate::solver::warm_full::{solve_warm_full, WarmFullOptions};
+        let model = BodyModel::open_body().expect("open body");
+        let mut config = SimConfig::preset("rig4").expect("preset");
+        let (w, h) = (64, 36);
+        config.pointmap_size = PointmapSize::Fixed {
+            width: w,
+            height: h,
+        };
+        (config.seconds, config.fps, config.pointmap_every_s) = (0.6, 10.0, 0.5);
+        config.images = false;
+        let sim = Simulation::new(config, &model, 2).expect("sim");
+        let first = solve_cold(&model, &sim.frame(0).expect("frame").frame).expect("cold");
+        let next = sim.frame(5).expect("frame");
+        assert!(!next.frame.pointmaps.is_empty());
+        let warm = |scene_stride| {
+            let known = |id: u32| first.body(id);
+            let options = WarmFullOptions {
+                scene_stride,
+                ..WarmFullOptions::default()
+            };
+            let f = &next.frame;
+            solve_warm_full(&model, &f.cameras, &f.pointmaps, &first, &known, &options)
+                .expect("warm")
+                .full
+        };
+        let (full, half) = (warm(1), warm(2));
+        assert_eq!(half.problem.stride, 2);
+        let images: Vec<Option<RgbImage>> = (0..4u8)
+            .map(|v| {
+                let data = (0..3 * w * h)
+                    .map(|k| (k as u8).wrapping_mul(7) ^ v)
+                    .collect();
+                Some(RgbImage {
+                    width: w,
+                    height: h,
+                    data,
+                })
+            })
+            .collect();
+        let cloud = |scene: &ColdSolution, cloud_stride| {
+            let config = OutputConfig {
+                cloud_stride,
+                ..OutputConfig::default()
+            };
+            let builder = OutputBuilder::new(&model, config).expect("builder");
+            builder.cloud(Header::default(), scene, &images)
+        };
+        let reference = cloud(&full, 2);
+        assert!(reference.width > 100, "{} points", reference.width);
+        assert_eq!(cloud(&half, 2), reference);
+        // Every 4th pixel: the points of the full grid's stride-4 cloud.
+        assert_eq!(cloud(&half, 4), cloud(&full, 4));
+    }
 
     #[test]
     fn decimated_mesh_is_small_and_indexes_kept_vertices() {

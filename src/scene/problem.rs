@@ -71,14 +71,24 @@ pub(crate) fn to_f64(p: &[f32; 3]) -> Vector3<f64> {
     Vector3::new(p[0] as f64, p[1] as f64, p[2] as f64)
 }
 
-fn weights(conf: &[f32], pts: &[f32]) -> (Vec<f32>, f64) {
-    let mut sum = 0.0;
-    let w = conf
+/// The pixel indices of every `stride`-th pixel of every `stride`-th row of a `width` ×
+/// `height` grid.
+fn grid_pixels(width: usize, height: usize, stride: usize) -> Vec<usize> {
+    (0..height)
+        .step_by(stride)
+        .flat_map(|y| (0..width).step_by(stride).map(move |x| y * width + x))
+        .collect()
+}
+
+/// The weights log(conf) of the `kept` pixels (0 where the pixel is not finite or conf < 1),
+/// and the mean confidence over all pixels.
+fn weights(conf: &[f32], pts: &[f32], kept: &[usize]) -> (Vec<f32>, f64) {
+    let sum: f64 = conf.iter().map(|&c| c as f64).sum();
+    let w = kept
         .iter()
-        .zip(pts.chunks_exact(3))
-        .map(|(&c, p)| {
-            sum += c as f64;
-            if c.is_finite() && c >= 1.0 && p.iter().all(|x| x.is_finite()) {
+        .map(|&k| {
+            let c = conf[k];
+            if c.is_finite() && c >= 1.0 && pts[3 * k..3 * k + 3].iter().all(|x| x.is_finite()) {
                 c.ln()
             } else {
                 0.0
@@ -92,6 +102,17 @@ impl SceneProblem {
     /// Builds the problem from pair pointmaps; `camera_ids` fixes the camera order. Pairs that
     /// name unknown cameras or have wrong array lengths are errors naming the pair.
     pub fn new(camera_ids: &[String], pointmaps: &[PairPointmap]) -> Result<Self, SceneError> {
+        Self::on_grid(camera_ids, pointmaps, 1)
+    }
+
+    /// [`SceneProblem::new`] on every `stride`-th pixel of every `stride`-th row (as
+    /// [`SceneProblem::subsampled`] would keep them), copying only those pixels.
+    pub fn on_grid(
+        camera_ids: &[String],
+        pointmaps: &[PairPointmap],
+        stride: usize,
+    ) -> Result<Self, SceneError> {
+        let stride = stride.max(1);
         if camera_ids.len() < 2 {
             return Err(SceneError::TooFewCameras(camera_ids.len()));
         }
@@ -140,14 +161,24 @@ impl SceneProblem {
             }
             ends.push((i, j));
         }
+        let (width, height) = size.unwrap_or((0, 0));
+        let kept = grid_pixels(width, height, stride);
         // The copies and weights of every pair, in parallel (the checks above are cheap).
         let pairs: Vec<PairData> = pointmaps
             .par_iter()
             .zip(ends)
             .map(|(pm, (i, j))| {
-                let (w_i, mean_conf_i) = weights(&pm.conf_i, &pm.pts_i);
-                let (w_j, mean_conf_j) = weights(&pm.conf_j, &pm.pts_j);
-                let pts = |v: &[f32]| v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+                let (w_i, mean_conf_i) = weights(&pm.conf_i, &pm.pts_i, &kept);
+                let (w_j, mean_conf_j) = weights(&pm.conf_j, &pm.pts_j, &kept);
+                let pts = |v: &[f32]| {
+                    if stride == 1 {
+                        v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
+                    } else {
+                        kept.iter()
+                            .map(|&k| [v[3 * k], v[3 * k + 1], v[3 * k + 2]])
+                            .collect()
+                    }
+                };
                 PairData {
                     i,
                     j,
@@ -160,12 +191,11 @@ impl SceneProblem {
                 }
             })
             .collect();
-        let (width, height) = size.unwrap_or((0, 0));
         let problem = Self {
             camera_ids: camera_ids.to_vec(),
-            width,
-            height,
-            stride: 1,
+            width: width.div_ceil(stride),
+            height: height.div_ceil(stride),
+            stride,
             principal_point: (width as f64 / 2.0, height as f64 / 2.0),
             pairs,
         };
@@ -220,6 +250,28 @@ impl SceneProblem {
         self.principal_point
     }
 
+    /// The pointmaps' own resolution (the network's), whatever grid the problem holds: the
+    /// principal point is its centre.
+    pub fn pointmap_size(&self) -> (usize, usize) {
+        let (cx, cy) = self.principal_point;
+        ((2.0 * cx).round() as usize, (2.0 * cy).round() as usize)
+    }
+
+    /// The grid pixel at pointmap pixel (x, y), if the grid holds that pixel.
+    pub fn grid_index(&self, x: usize, y: usize) -> Option<usize> {
+        let s = self.stride;
+        (x.is_multiple_of(s) && y.is_multiple_of(s) && x / s < self.width && y / s < self.height)
+            .then(|| (y / s) * self.width + x / s)
+    }
+
+    /// The pointmap pixel (x, y) of grid pixel `px`.
+    pub fn grid_position(&self, px: usize) -> (usize, usize) {
+        (
+            (px % self.width) * self.stride,
+            (px / self.width) * self.stride,
+        )
+    }
+
     /// Offset of grid pixel `px` from the principal point, pointmap pixels. Pixel (x, y)
     /// covers the square [x, x+1) × [y, y+1) of continuous pointmap coordinates — those of the
     /// `crop` formula, so that image keypoints and pointmaps agree — and samples its centre.
@@ -239,9 +291,7 @@ impl SceneProblem {
     pub fn subsampled(&self, stride: usize) -> (SceneProblem, Vec<usize>) {
         let stride = stride.max(1);
         let (w, h) = (self.width.div_ceil(stride), self.height.div_ceil(stride));
-        let kept: Vec<usize> = (0..h)
-            .flat_map(|y| (0..w).map(move |x| y * stride * self.width + x * stride))
-            .collect();
+        let kept = grid_pixels(self.width, self.height, stride);
         let pick = |v: &[[f32; 3]]| kept.iter().map(|&k| v[k]).collect();
         let pickw = |v: &[f32]| kept.iter().map(|&k| v[k]).collect();
         let pairs = self
@@ -489,6 +539,78 @@ pub(crate) mod tests {
         };
         SceneProblem::normalise_gauge(&mut truth);
         (problem, truth)
+    }
+
+    /// A problem built on a grid is the full problem subsampled (points, weights, confidences,
+    /// the grid's geometry), odd sizes and bad pixels included; grid positions and indices
+    /// are each other's inverse and off-grid pixels have no index.
+    #[test]
+    fn a_problem_built_on_a_grid_is_the_full_problem_subsampled() {
+        let mut rng = StdRng::seed_from_u64(3);
+        let (w, h) = (13usize, 7usize);
+        let ids: Vec<String> = (0..3).map(|k| format!("cam{k}")).collect();
+        let mut pointmaps = Vec::new();
+        for (i, j) in [(0, 1), (1, 2), (2, 0)] {
+            let mut side = || {
+                let mut pts: Vec<f32> = (0..3 * w * h)
+                    .map(|_| rng.random_range(-2.0..2.0))
+                    .collect();
+                let mut conf: Vec<f32> = (0..w * h).map(|_| rng.random_range(0.5..6.0)).collect();
+                pts[3 * 5 + 1] = f32::NAN;
+                conf[8] = f32::INFINITY;
+                (pts, conf)
+            };
+            let ((pts_i, conf_i), (pts_j, conf_j)) = (side(), side());
+            pointmaps.push(PairPointmap {
+                camera_i: ids[i].clone(),
+                camera_j: ids[j].clone(),
+                width: w as u32,
+                height: h as u32,
+                crop: [1.0, 1.0, 0.0, 0.0],
+                pts_i,
+                pts_j,
+                conf_i,
+                conf_j,
+            });
+        }
+        let full = SceneProblem::new(&ids, &pointmaps).unwrap();
+        assert!(full.pairs[0].w_i[5] == 0.0 && full.pairs[0].w_i[4] > 0.0);
+        for stride in [1, 2, 3, 4, 20] {
+            let grid = SceneProblem::on_grid(&ids, &pointmaps, stride).unwrap();
+            let (sub, kept) = full.subsampled(stride);
+            assert_eq!(
+                (grid.width, grid.height, grid.stride),
+                (w.div_ceil(stride), h.div_ceil(stride), stride)
+            );
+            assert_eq!(
+                (grid.width, grid.height, grid.stride),
+                (sub.width, sub.height, sub.stride)
+            );
+            assert_eq!(grid.principal_point, full.principal_point);
+            assert_eq!(grid.pointmap_size(), (w, h));
+            for (a, b) in grid.pairs.iter().zip(&sub.pairs) {
+                assert_eq!((a.i, a.j), (b.i, b.j));
+                assert_eq!(a.w_i, b.w_i);
+                assert_eq!(a.w_j, b.w_j);
+                assert_eq!(a.mean_conf_i.to_bits(), b.mean_conf_i.to_bits());
+                let bits = |v: &[[f32; 3]]| -> Vec<[u32; 3]> {
+                    v.iter().map(|p| p.map(f32::to_bits)).collect()
+                };
+                assert_eq!(bits(&a.pts_i), bits(&b.pts_i));
+                assert_eq!(bits(&a.pts_j), bits(&b.pts_j));
+            }
+            for (px, &k) in kept.iter().enumerate() {
+                let (x, y) = grid.grid_position(px);
+                assert_eq!((x, y), (k % w, k / w));
+                assert_eq!(grid.grid_index(x, y), Some(px));
+                assert_eq!(full.grid_index(x, y), Some(k));
+                assert_eq!(grid.pixel_offset(px), full.pixel_offset(k));
+            }
+            if stride > 1 {
+                assert_eq!(grid.grid_index(1, 0), None);
+                assert_eq!(grid.grid_index(0, stride * grid.height), None);
+            }
+        }
     }
 
     #[test]

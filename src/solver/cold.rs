@@ -33,9 +33,12 @@ pub struct ColdSolution {
     /// The objective both modes end on (stage 3's: 5 · L_Humans over all 133 keypoints +
     /// L_Places) at the solution, whatever the ablation: the modes' common yardstick.
     pub final_objective: f64,
-    /// L_Places (scene units, full resolution) at the solution: `final_objective`'s scene part,
-    /// kept so that nobody makes another pass over the pixels for it.
+    /// L_Places (scene units, over `problem`'s grid) at the solution: `final_objective`'s
+    /// scene part, kept so that nobody makes another pass over the pixels for it.
     pub final_places: f64,
+    /// The pairs on the grid the scene is held on: every pixel after a cold solve, every
+    /// [`WarmFullOptions::scene_stride`](super::warm_full::WarmFullOptions::scene_stride)-th
+    /// pixel and row after a warm one.
     pub problem: SceneProblem,
     /// Each camera's crop (image → pointmap pixels).
     pub crops: Vec<[f64; 4]>,
@@ -234,7 +237,8 @@ pub(crate) fn cold_start(
     };
     let (mut scene, _) = align_fast(&problem, &init_mst(&problem)?, &coarse)?;
     let crops = crops_from_pointmaps(&ids, &frame.pointmaps);
-    let all_people = people_views(&frame.cameras, &crops, problem.width, problem.height);
+    let (width, height) = problem.pointmap_size();
+    let all_people = people_views(&frame.cameras, &crops, width, height);
     let (cx, cy) = problem.principal_point();
     let init = initialise_world_with(
         model,
@@ -477,7 +481,8 @@ pub(crate) fn joint_stages(
         ..set
     };
     let (stage2_params, stage3_params) = (hold(STAGE2), hold(BodyParamSet::ALL));
-    let (coarse, kept) = problem.subsampled(COARSE_STRIDE);
+    // The coarse grid is every COARSE_STRIDE-th pointmap pixel whatever grid the problem holds.
+    let (coarse, kept) = problem.subsampled((COARSE_STRIDE / problem.stride).max(1));
     let mut coarse_scene = SceneState {
         depth: scene
             .depth

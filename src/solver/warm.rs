@@ -62,12 +62,8 @@ pub fn solve_keypoints(
     known: &dyn Fn(u32) -> Option<BodyParams>,
     options: &WarmOptions,
 ) -> Result<WarmSolution, SolverError> {
-    let views = people_views(
-        cameras,
-        &scene.crops,
-        scene.problem.width,
-        scene.problem.height,
-    );
+    let (width, height) = scene.problem.pointmap_size();
+    let views = people_views(cameras, &scene.crops, width, height);
     let metric = cameras_of(&scene.problem, &scene.scene);
     let (cx, cy) = scene.problem.principal_point();
     let mut people: Vec<PersonViews> = Vec::new();
@@ -215,12 +211,8 @@ mod tests {
                 .map(|k| scene.bodies[k].clone())
         };
         // The newcomer's placement, as solve_keypoints makes it.
-        let views = people_views(
-            &frame.cameras,
-            &scene.crops,
-            scene.problem.width,
-            scene.problem.height,
-        );
+        let (width, height) = scene.problem.pointmap_size();
+        let views = people_views(&frame.cameras, &scene.crops, width, height);
         let (cx, cy) = scene.problem.principal_point();
         let placed = place_person(
             &model,

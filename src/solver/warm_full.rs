@@ -36,13 +36,14 @@ pub struct WarmFullOptions {
     pub sweeps: usize,
     /// LM iterations of the camera–α–body block per sweep.
     pub lm_iterations: usize,
-    /// One last sweep at full resolution (the cold solve's polish; costs about as much as the
-    /// coarse sweeps together).
+    /// One last sweep on the scene's grid (`scene_stride`; the cold solve's polish at full
+    /// resolution; there it costs about as much as the coarse sweeps together).
     pub full_resolution_sweep: bool,
-    /// Every this-many-th pixel and row enters the pairs' closed-form placement.
+    /// Every this-many-th pointmap pixel and row enters the pairs' closed-form placement.
     pub placement_stride: usize,
-    /// The full-resolution depth pass: Newton iterations per pixel at most, and the relative
-    /// step that ends them (the depths start from the coarse solve's, so a few suffice).
+    /// The depth pass on the scene's grid after the coarse stages: Newton iterations per pixel
+    /// at most, and the relative step that ends them (the depths start from the coarse
+    /// solve's, so a few suffice).
     pub depth_iterations: usize,
     pub depth_tolerance: f64,
     /// Every body keeps its betas: a known person's from the solve that last fitted them, a
@@ -53,6 +54,12 @@ pub struct WarmFullOptions {
     /// free and 0.061 / 0.028 / 0.092 held, and with pointmaps every 5 s 0.059 / 0.027 / 0.084
     /// free and 0.061 / 0.029 / 0.085 held.
     pub hold_betas: bool,
+    /// The scene is held on every this-many-th pointmap pixel and row (1 = every pixel): the
+    /// solution's depth maps, and so its cloud, are on that grid. The cameras, α and bodies
+    /// do not depend on it (the coarse stages run on every 4th pixel and row either way, and
+    /// each pixel's depth is its own 1-D problem), but the new pointmaps' copy and the final
+    /// depth pass shrink with its square. Default 2: the node's cloud takes every 2nd pixel.
+    pub scene_stride: usize,
 }
 
 impl Default for WarmFullOptions {
@@ -66,6 +73,7 @@ impl Default for WarmFullOptions {
             depth_iterations: 4,
             depth_tolerance: 1e-4,
             hold_betas: false,
+            scene_stride: 2,
         }
     }
 }
@@ -94,11 +102,12 @@ pub fn solve_warm_full(
     options: &WarmFullOptions,
 ) -> Result<WarmFullSolution, SolverError> {
     let ids = &previous.problem.camera_ids;
-    let problem = SceneProblem::new(ids, pointmaps)?;
-    if (problem.width, problem.height) != (previous.problem.width, previous.problem.height) {
+    let problem = SceneProblem::on_grid(ids, pointmaps, options.scene_stride)?;
+    if problem.pointmap_size() != previous.problem.pointmap_size() {
+        let (new, old) = (problem.pointmap_size(), previous.problem.pointmap_size());
         return Err(SolverError::WarmStart(format!(
-            "new pointmaps are {}×{}, the previous scene {}×{}",
-            problem.width, problem.height, previous.problem.width, previous.problem.height
+            "new pointmaps are {}×{}, the previous scene's {}×{}",
+            new.0, new.1, old.0, old.1
         )));
     }
     // The people first, on the previous cameras: known bodies updated, newcomers placed.
@@ -110,7 +119,8 @@ pub fn solve_warm_full(
         ..
     } = solve_keypoints(model, cameras, previous, known, &WarmOptions::default())?;
     let crops = crops_from_pointmaps(ids, pointmaps);
-    let views = people_views(cameras, &crops, problem.width, problem.height);
+    let (width, height) = problem.pointmap_size();
+    let views = people_views(cameras, &crops, width, height);
     let people: Vec<PersonViews> = person_ids
         .iter()
         .filter_map(|id| views.iter().find(|p| p.person_id == *id).cloned())
@@ -197,16 +207,39 @@ pub fn solve_warm_full(
     })
 }
 
+/// Each view's depths on `to`'s grid from `from`'s: a pixel takes the depth of the pixel of
+/// `from`'s grid at or up and left of it (the same pixel where both grids hold it).
+fn depths_on_grid(from: &SceneProblem, depth: &[Vec<f64>], to: &SceneProblem) -> Vec<Vec<f64>> {
+    if (from.stride, from.width, from.height) == (to.stride, to.width, to.height) {
+        return depth.to_vec();
+    }
+    let source = |px: usize| {
+        let (x, y) = to.grid_position(px);
+        let (gx, gy) = (
+            (x / from.stride).min(from.width.saturating_sub(1)),
+            (y / from.stride).min(from.height.saturating_sub(1)),
+        );
+        gy * from.width + gx
+    };
+    let index: Vec<usize> = (0..to.num_pixels()).map(source).collect();
+    depth
+        .iter()
+        .map(|d| index.iter().map(|&k| d[k]).collect())
+        .collect()
+}
+
 /// The new pairs in the previous world: each pair's similarity maps its points (both sides)
 /// onto the previous scene's points at the same pixels; then the gauge (pair scales'
 /// geometric mean) is restored, α absorbing the change so that the metric world stays. The
-/// depths stay the previous ones (the joint stage solves them). Returns the scene and α.
+/// depths stay the previous ones (the joint stage solves them), taken to the new problem's
+/// grid. `stride` is in pointmap pixels. Returns the scene and α.
 fn place_pairs(
     problem: &SceneProblem,
     previous: &ColdSolution,
     stride: usize,
 ) -> Result<(SceneState, f64), SolverError> {
-    let stride = stride.max(1);
+    // Samples every `stride`-th pointmap pixel that both grids hold.
+    let step = (stride.max(1) / problem.stride).max(1);
     let old = &previous.scene;
     // One independent fit per pair: in parallel, each on its own (the same bits on any
     // thread count).
@@ -217,10 +250,14 @@ fn place_pairs(
             let (mut source, mut target, mut weights) = (Vec::new(), Vec::new(), Vec::new());
             for side in 0..2 {
                 let (v, pts, w) = pair.side(side);
-                for y in (0..problem.height).step_by(stride) {
-                    for x in (0..problem.width).step_by(stride) {
+                for y in (0..problem.height).step_by(step) {
+                    for x in (0..problem.width).step_by(step) {
                         let px = y * problem.width + x;
-                        let target_point = previous.problem.world_point(old, v, px);
+                        let (mx, my) = problem.grid_position(px);
+                        let Some(old_px) = previous.problem.grid_index(mx, my) else {
+                            continue;
+                        };
+                        let target_point = previous.problem.world_point(old, v, old_px);
                         if w[px] > 0.0 && target_point.iter().all(|c| c.is_finite()) {
                             let [a, b, c] = pts[px];
                             source.push(nalgebra::Vector3::new(
@@ -245,7 +282,7 @@ fn place_pairs(
     let mut scene = SceneState {
         world_from_camera: old.world_from_camera.clone(),
         focal: old.focal.clone(),
-        depth: old.depth.clone(),
+        depth: depths_on_grid(&previous.problem, &old.depth, problem),
         world_from_pair,
     };
     let before = SceneProblem::pair_scale_geometric_mean(&scene);
@@ -253,8 +290,8 @@ fn place_pairs(
     let after = SceneProblem::pair_scale_geometric_mean(&scene);
     // The world was scaled by after / before; metric = α × scene keeps the metric world.
     let alpha = previous.alpha * before / after;
-    // The depths start from the previous ones (the joint stage solves them on its grid, then
-    // at full resolution).
+    // The depths start from the previous ones (the joint stage solves them on its coarse grid,
+    // then on the scene's).
     Ok((scene, alpha))
 }
 
@@ -334,6 +371,78 @@ mod tests {
             assert_eq!(a.full.camera_from_world(), b.full.camera_from_world());
             assert_eq!(a.full.scene, b.full.scene);
             assert_eq!(a.full.bodies, b.full.bodies);
+        }
+    }
+
+    /// The scene grid decides which depths a warm solve holds, nothing else: over three
+    /// timestamps (each warm solve from the previous one's, on its own grid), grids 2 and 4
+    /// give the full grid's cameras, focals, α and bodies to the bit, and its depths at every
+    /// pixel they hold.
+    #[test]
+    fn the_scene_grid_changes_which_depths_are_held_not_the_solution() {
+        let model = BodyModel::open_body().expect("open body");
+        let mut config = SimConfig::preset("rig4").expect("preset");
+        config.pointmap_size = PointmapSize::Fixed {
+            width: 64,
+            height: 36,
+        };
+        (config.seconds, config.fps, config.pointmap_every_s) = (1.0, 10.0, 0.4);
+        config.images = false;
+        let sim = Simulation::new(config, &model, 5).expect("sim");
+        let stamps: Vec<usize> = (0..sim.num_frames())
+            .filter(|&k| sim.has_pointmaps(k))
+            .collect();
+        assert!(stamps.len() >= 3, "{stamps:?}");
+        let frames: Vec<SimFrame> = stamps
+            .iter()
+            .map(|&k| sim.frame(k).expect("frame"))
+            .collect();
+        let first = solve_cold(&model, &frames[0].frame).expect("cold");
+        let sequence = |scene_stride: usize| {
+            let options = WarmFullOptions {
+                scene_stride,
+                ..WarmFullOptions::default()
+            };
+            let mut previous = first.clone();
+            let mut out = Vec::new();
+            for f in &frames[1..] {
+                let known = |id: u32| previous.body(id);
+                let warm = solve_warm_full(
+                    &model,
+                    &f.frame.cameras,
+                    &f.frame.pointmaps,
+                    &previous,
+                    &known,
+                    &options,
+                )
+                .expect("warm");
+                previous = warm.full.clone();
+                out.push(warm.full);
+            }
+            out
+        };
+        let full = sequence(1);
+        for stride in [2, 4] {
+            for (a, b) in full.iter().zip(sequence(stride)) {
+                assert_eq!((b.problem.stride, b.problem.width), (stride, 64 / stride));
+                assert_eq!(a.alpha.to_bits(), b.alpha.to_bits(), "grid {stride}");
+                assert_eq!(
+                    a.camera_from_world(),
+                    b.camera_from_world(),
+                    "grid {stride}"
+                );
+                assert_eq!(a.scene.focal, b.scene.focal);
+                assert_eq!(a.scene.world_from_pair, b.scene.world_from_pair);
+                assert_eq!(a.bodies, b.bodies, "grid {stride}");
+                for v in 0..a.problem.num_cameras() {
+                    assert_eq!(b.scene.depth[v].len(), b.problem.num_pixels());
+                    for (px, d) in b.scene.depth[v].iter().enumerate() {
+                        let (x, y) = b.problem.grid_position(px);
+                        let k = a.problem.grid_index(x, y).expect("on the full grid");
+                        assert_eq!(d.to_bits(), a.scene.depth[v][k].to_bits(), "({x}, {y})");
+                    }
+                }
+            }
         }
     }
 
