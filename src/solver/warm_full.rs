@@ -346,23 +346,26 @@ mod tests {
         (first, sim.frame(k).expect("frame"))
     }
 
+    /// The warm joint solve of `frame` from `previous` (known people: `previous`'s).
+    fn warm_from(
+        model: &BodyModel,
+        previous: &ColdSolution,
+        frame: &crate::observation::Frame,
+        options: &WarmFullOptions,
+    ) -> WarmFullSolution {
+        let known = |id: u32| previous.body(id);
+        let (cameras, pointmaps) = (&frame.cameras, &frame.pointmaps);
+        solve_warm_full(model, cameras, pointmaps, previous, &known, options).expect("warm")
+    }
+
     /// A warm joint solve has the same bits on any thread count, like a cold one.
     #[test]
     fn a_warm_joint_solve_is_deterministic_on_any_thread_count() {
         let model = BodyModel::open_body().expect("open body");
         let (first, f) = cold_then_next_pointmaps(&model, 3);
-        let known = |id: u32| first.body(id);
         let on = |threads: usize| {
             crate::parallel::on_threads(threads, || {
-                solve_warm_full(
-                    &model,
-                    &f.frame.cameras,
-                    &f.frame.pointmaps,
-                    &first,
-                    &known,
-                    &WarmFullOptions::default(),
-                )
-                .expect("warm")
+                warm_from(&model, &first, &f.frame, &WarmFullOptions::default())
             })
         };
         let a = on(1);
@@ -406,16 +409,7 @@ mod tests {
             let mut previous = first.clone();
             let mut out = Vec::new();
             for f in &frames[1..] {
-                let known = |id: u32| previous.body(id);
-                let warm = solve_warm_full(
-                    &model,
-                    &f.frame.cameras,
-                    &f.frame.pointmaps,
-                    &previous,
-                    &known,
-                    &options,
-                )
-                .expect("warm");
+                let warm = warm_from(&model, &previous, &f.frame, &options);
                 previous = warm.full.clone();
                 out.push(warm.full);
             }
@@ -453,16 +447,7 @@ mod tests {
     fn a_warm_joint_solve_keeps_the_world_and_matches_a_cold_solve() {
         let model = BodyModel::open_body().expect("open body");
         let (first, f) = cold_then_next_pointmaps(&model, 3);
-        let known = |id: u32| first.body(id);
-        let warm = solve_warm_full(
-            &model,
-            &f.frame.cameras,
-            &f.frame.pointmaps,
-            &first,
-            &known,
-            &WarmFullOptions::default(),
-        )
-        .expect("warm");
+        let warm = warm_from(&model, &first, &f.frame, &WarmFullOptions::default());
         assert_eq!(warm.full.person_ids, first.person_ids);
         assert!(warm.new_people.is_empty() && warm.unsolved.is_empty());
         // Stage 2 ran before stage 3, as in a cold solve.
@@ -530,16 +515,7 @@ mod tests {
                 hold_betas,
                 ..WarmFullOptions::default()
             };
-            solve_warm_full(
-                &model,
-                &f.frame.cameras,
-                &f.frame.pointmaps,
-                &first,
-                &known,
-                &options,
-            )
-            .expect("warm")
-            .full
+            warm_from(&model, &first, &f.frame, &options).full
         };
         let betas_moved = |s: &ColdSolution| {
             s.person_ids
