@@ -80,21 +80,31 @@ fn grid_pixels(width: usize, height: usize, stride: usize) -> Vec<usize> {
         .collect()
 }
 
-/// The weights log(conf) of the `kept` pixels (0 where the pixel is not finite or conf < 1),
-/// and the mean confidence over all pixels.
-fn weights(conf: &[f32], pts: &[f32], kept: &[usize]) -> (Vec<f32>, f64) {
+/// The weight log(conf) of one pixel: 0 where the pixel is not finite or conf < 1.
+#[inline]
+fn weight(conf: f32, point: &[f32]) -> f32 {
+    if conf.is_finite() && conf >= 1.0 && point.iter().all(|x| x.is_finite()) {
+        conf.ln()
+    } else {
+        0.0
+    }
+}
+
+/// The weights of the `kept` pixels (every pixel: `None`), and the mean confidence over all
+/// pixels.
+fn weights(conf: &[f32], pts: &[f32], kept: Option<&[usize]>) -> (Vec<f32>, f64) {
     let sum: f64 = conf.iter().map(|&c| c as f64).sum();
-    let w = kept
-        .iter()
-        .map(|&k| {
-            let c = conf[k];
-            if c.is_finite() && c >= 1.0 && pts[3 * k..3 * k + 3].iter().all(|x| x.is_finite()) {
-                c.ln()
-            } else {
-                0.0
-            }
-        })
-        .collect();
+    let w = match kept {
+        None => conf
+            .iter()
+            .zip(pts.chunks_exact(3))
+            .map(|(&c, p)| weight(c, p))
+            .collect(),
+        Some(kept) => kept
+            .iter()
+            .map(|&k| weight(conf[k], &pts[3 * k..3 * k + 3]))
+            .collect(),
+    };
     (w, sum / conf.len().max(1) as f64)
 }
 
@@ -162,22 +172,22 @@ impl SceneProblem {
             ends.push((i, j));
         }
         let (width, height) = size.unwrap_or((0, 0));
-        let kept = grid_pixels(width, height, stride);
+        // Every pixel is a plain copy; a grid, a gather of its pixels.
+        let kept = (stride > 1).then(|| grid_pixels(width, height, stride));
+        let kept = kept.as_deref();
         // The copies and weights of every pair, in parallel (the checks above are cheap).
         let pairs: Vec<PairData> = pointmaps
             .par_iter()
             .zip(ends)
             .map(|(pm, (i, j))| {
-                let (w_i, mean_conf_i) = weights(&pm.conf_i, &pm.pts_i, &kept);
-                let (w_j, mean_conf_j) = weights(&pm.conf_j, &pm.pts_j, &kept);
-                let pts = |v: &[f32]| {
-                    if stride == 1 {
-                        v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect()
-                    } else {
-                        kept.iter()
-                            .map(|&k| [v[3 * k], v[3 * k + 1], v[3 * k + 2]])
-                            .collect()
-                    }
+                let (w_i, mean_conf_i) = weights(&pm.conf_i, &pm.pts_i, kept);
+                let (w_j, mean_conf_j) = weights(&pm.conf_j, &pm.pts_j, kept);
+                let pts = |v: &[f32]| match kept {
+                    None => v.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect(),
+                    Some(kept) => kept
+                        .iter()
+                        .map(|&k| [v[3 * k], v[3 * k + 1], v[3 * k + 2]])
+                        .collect(),
                 };
                 PairData {
                     i,
