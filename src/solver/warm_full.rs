@@ -358,6 +358,35 @@ mod tests {
         solve_warm_full(model, cameras, pointmaps, previous, &known, options).expect("warm")
     }
 
+    /// Depths taken between grids: to a coarser grid, the same pixels' values; to a finer one,
+    /// each pixel the value of the held pixel at or up and left of it, the last row and column
+    /// of an odd size included.
+    #[test]
+    fn depths_move_between_grids_by_pointmap_position() {
+        let shell = |stride: usize| SceneProblem {
+            camera_ids: vec!["a".into(), "b".into()],
+            width: 5usize.div_ceil(stride),
+            height: 3usize.div_ceil(stride),
+            stride,
+            principal_point: (2.5, 1.5),
+            pairs: Vec::new(),
+        };
+        let (full, half) = (shell(1), shell(2));
+        let depth: Vec<Vec<f64>> = vec![(0..15).map(f64::from).collect(), vec![7.0; 15]];
+        let down = depths_on_grid(&full, &depth, &half);
+        assert_eq!(down[0], vec![0.0, 2.0, 4.0, 10.0, 12.0, 14.0]);
+        assert_eq!(down[1], vec![7.0; 6]);
+        let up = depths_on_grid(&half, &down, &full);
+        #[rustfmt::skip]
+        let expected = vec![
+            0.0, 0.0, 2.0, 2.0, 4.0,
+            0.0, 0.0, 2.0, 2.0, 4.0,
+            10.0, 10.0, 12.0, 12.0, 14.0,
+        ];
+        assert_eq!(up[0], expected);
+        assert_eq!(depths_on_grid(&half, &down, &half), down);
+    }
+
     /// A warm joint solve has the same bits on any thread count, like a cold one.
     #[test]
     fn a_warm_joint_solve_is_deterministic_on_any_thread_count() {
