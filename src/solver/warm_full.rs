@@ -55,10 +55,11 @@ pub struct WarmFullOptions {
     /// free and 0.061 / 0.029 / 0.085 held.
     pub hold_betas: bool,
     /// The scene is held on every this-many-th pointmap pixel and row (1 = every pixel): the
-    /// solution's depth maps, and so its cloud, are on that grid. The cameras, α and bodies
-    /// do not depend on it (the coarse stages run on every 4th pixel and row either way, and
-    /// each pixel's depth is its own 1-D problem), but the new pointmaps' copy and the final
-    /// depth pass shrink with its square. Default 2: the node's cloud takes every 2nd pixel.
+    /// solution's depth maps, and so its cloud, are on that grid. With 1, 2 or 4 the cameras,
+    /// α and bodies do not depend on it (the coarse stages run on every 4th pixel and row
+    /// either way, and each pixel's depth is its own 1-D problem; another stride moves the
+    /// coarse grid to its own), but the new pointmaps' copy and the final depth pass shrink
+    /// with its square. Default 2: the node's cloud takes every 2nd pixel.
     pub scene_stride: usize,
 }
 
