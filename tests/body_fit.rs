@@ -31,7 +31,7 @@ fn case(seed: u64, scale: f64) -> Case {
         sim.cameras()[0].pointmap_width as usize,
         sim.cameras()[0].pointmap_height as usize,
     );
-    let people = people_views(&frame.frame.cameras, &crops, pw, ph);
+    let people = people_views(&frame.frame.cameras, &crops, (pw, ph));
     let truth: Vec<_> = people
         .iter()
         .map(|p| frame.truth.person(p.person_id).unwrap().params.clone())

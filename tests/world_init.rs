@@ -36,7 +36,7 @@ fn run(preset: &str, noise: f64, seed: u64, with_scene: bool) -> Rig {
     let scene_init = init_mst(&problem).unwrap();
     let (scene, _) = align_fast(&problem, &scene_init, &FastOptions::default()).unwrap();
     let crops: Vec<[f64; 4]> = sim.cameras().iter().map(|c| c.crop).collect();
-    let people = people_views(&frame.frame.cameras, &crops, problem.width, problem.height);
+    let people = people_views(&frame.frame.cameras, &crops, problem.pointmap_size());
     let (cx, cy) = problem.principal_point();
     let init = initialise_world(
         &body,

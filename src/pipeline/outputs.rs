@@ -595,8 +595,8 @@ mod tests {
     use super::*;
 
     /// The cloud of a scene held on every 2nd pixel is the full grid's cloud at stride 2:
-    /// the same points in the same order, coloured from the same image pixels; at stride 4 it
-    /// is a subset of it.
+    /// the same points in the same order, coloured from the same image pixels; so is it at
+    /// stride 4.
     #[test]
     fn a_cloud_from_a_scene_on_a_grid_is_the_full_grids_cloud() {
         use crate::sim::{PointmapSize, SimConfig, Simulation};

@@ -275,6 +275,7 @@ impl SceneProblem {
     }
 
     /// The pointmap pixel (x, y) of grid pixel `px`.
+    #[inline]
     pub fn grid_position(&self, px: usize) -> (usize, usize) {
         (
             (px % self.width) * self.stride,
@@ -289,10 +290,10 @@ impl SceneProblem {
     /// a pixel off; with the crop formula's coordinates the centre convention is the exact one.)
     #[inline]
     pub fn pixel_offset(&self, px: usize) -> (f64, f64) {
-        let s = self.stride as f64;
+        let (x, y) = self.grid_position(px);
         (
-            (px % self.width) as f64 * s + 0.5 - self.principal_point.0,
-            (px / self.width) as f64 * s + 0.5 - self.principal_point.1,
+            x as f64 + 0.5 - self.principal_point.0,
+            y as f64 + 0.5 - self.principal_point.1,
         )
     }
 

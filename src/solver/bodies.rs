@@ -650,8 +650,7 @@ mod tests {
         let people: Vec<PersonViews> = crate::solver::humans::people_views(
             &frame.cameras,
             &solved.crops,
-            solved.problem.width,
-            solved.problem.height,
+            solved.problem.pointmap_size(),
         )
         .into_iter()
         .filter(|p| solved.person_ids.contains(&p.person_id))

@@ -237,8 +237,7 @@ pub(crate) fn cold_start(
     };
     let (mut scene, _) = align_fast(&problem, &init_mst(&problem)?, &coarse)?;
     let crops = crops_from_pointmaps(&ids, &frame.pointmaps);
-    let (width, height) = problem.pointmap_size();
-    let all_people = people_views(&frame.cameras, &crops, width, height);
+    let all_people = people_views(&frame.cameras, &crops, problem.pointmap_size());
     let (cx, cy) = problem.principal_point();
     let init = initialise_world_with(
         model,
@@ -599,15 +598,11 @@ mod tests {
         let f = rig4_timestamp(&body, 64, 36, 4);
         for ablation in [Ablation::Full, Ablation::NoPlaces] {
             let s = solve_cold_with(&body, &f.frame, ablation).unwrap();
-            let people: Vec<PersonViews> = people_views(
-                &f.frame.cameras,
-                &s.crops,
-                s.problem.width,
-                s.problem.height,
-            )
-            .into_iter()
-            .filter(|p| s.person_ids.contains(&p.person_id))
-            .collect();
+            let people: Vec<PersonViews> =
+                people_views(&f.frame.cameras, &s.crops, s.problem.pointmap_size())
+                    .into_iter()
+                    .filter(|p| s.person_ids.contains(&p.person_id))
+                    .collect();
             assert_eq!(people.len(), s.person_ids.len());
             let measured = final_objective(
                 &body, &people, &s.bodies, &s.problem, &s.scene, s.alpha, None,

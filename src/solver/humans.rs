@@ -82,13 +82,14 @@ pub fn view_keypoints(
     }
 }
 
-/// Gathers every person's views from the cameras' observations; `crops[c]` and the pointmap
-/// size map camera c's image pixels to pointmap pixels.
+/// Gathers every person's views from the cameras' observations; `crops[c]` maps camera c's
+/// image pixels to pointmap pixels, and a keypoint outside the pointmap's `(width, height)`
+/// ([`SceneProblem::pointmap_size`](crate::scene::SceneProblem::pointmap_size), not its grid)
+/// counts as unseen.
 pub fn people_views(
     cameras: &[CameraObservation],
     crops: &[[f64; 4]],
-    width: usize,
-    height: usize,
+    (width, height): (usize, usize),
 ) -> Vec<PersonViews> {
     let mut people: Vec<PersonViews> = Vec::new();
     for (c, cam) in cameras.iter().enumerate() {

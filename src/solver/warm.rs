@@ -62,8 +62,7 @@ pub fn solve_keypoints(
     known: &dyn Fn(u32) -> Option<BodyParams>,
     options: &WarmOptions,
 ) -> Result<WarmSolution, SolverError> {
-    let (width, height) = scene.problem.pointmap_size();
-    let views = people_views(cameras, &scene.crops, width, height);
+    let views = people_views(cameras, &scene.crops, scene.problem.pointmap_size());
     let metric = cameras_of(&scene.problem, &scene.scene);
     let (cx, cy) = scene.problem.principal_point();
     let mut people: Vec<PersonViews> = Vec::new();
@@ -211,8 +210,7 @@ mod tests {
                 .map(|k| scene.bodies[k].clone())
         };
         // The newcomer's placement, as solve_keypoints makes it.
-        let (width, height) = scene.problem.pointmap_size();
-        let views = people_views(&frame.cameras, &scene.crops, width, height);
+        let views = people_views(&frame.cameras, &scene.crops, scene.problem.pointmap_size());
         let (cx, cy) = scene.problem.principal_point();
         let placed = place_person(
             &model,

@@ -120,8 +120,7 @@ pub fn solve_warm_full(
         ..
     } = solve_keypoints(model, cameras, previous, known, &WarmOptions::default())?;
     let crops = crops_from_pointmaps(ids, pointmaps);
-    let (width, height) = problem.pointmap_size();
-    let views = people_views(cameras, &crops, width, height);
+    let views = people_views(cameras, &crops, problem.pointmap_size());
     let people: Vec<PersonViews> = person_ids
         .iter()
         .filter_map(|id| views.iter().find(|p| p.person_id == *id).cloned())
