@@ -4,13 +4,19 @@
 //! of pair-pose error levels.
 //!
 //! `cargo run --release --example calibrate -- [--seeds N] [--pair-rotation-deg 10,5,2.5,1]
-//! [--pair-translation-share X] [--warp X] [--people N] [--keypoint-sigma-factor X]
-//! [--joint-bias-m M] [--reference ITERATIONS] [--small]`
+//! [--pair-translation-share X] [--warp X] [--pair-wide SHARE,FACTOR] [--pair-hard-cameras
+//! SHARE] [--pair-confidence-deg DEG] [--people N] [--keypoint-sigma-factor X]
+//! [--joint-bias-m M] [--reference ITERATIONS] [--small] [--per-seed]`
 //!
 //! Defaults: 10 seeds, the preset's errors (10° per axis; the translation error scaled with the
 //! rotation error, 10 % of the baseline at 10°), people (4) and keypoint noise, 512×288
-//! pointmaps (`--small`: 256×144). `--reference 0` adds the reference mode by the release's
-//! schedule, `--reference N` its Adam for N iterations, with the median objective ratio.
+//! pointmaps (`--small`: 256×144). `--pair-wide`, `--pair-hard-cameras` and
+//! `--pair-confidence-deg` set `PointmapNoise::{pose_wide_share, pose_wide_factor}`,
+//! `pose_hard_camera_share` and `pose_confidence_deg` (`sim::pointmaps`; the hard cameras take
+//! the wide factor). `--reference 0` adds the reference mode by the release's schedule,
+//! `--reference N` its Adam for N iterations, with the median objective ratio. `--per-seed`
+//! prints every solve's metrics, the mean and mean absolute relative error of its focals, its
+//! objective and α.
 use hsfm::body::{BodyModel, BodyParams, COCO17_COUNT};
 use hsfm::geometry::Se3;
 use hsfm::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
@@ -29,9 +35,13 @@ struct Args {
     people: Option<usize>,
     keypoint_sigma_factor: f64,
     joint_bias_m: Option<f64>,
+    wide: Option<(f64, f64)>,
+    confidence_deg: Option<f64>,
+    hard_cameras: Option<f64>,
     /// `Some(None)`: the release's schedule; `Some(Some(n))`: n Adam iterations.
     reference: Option<Option<usize>>,
     small: bool,
+    per_seed: bool,
 }
 
 fn parse() -> Result<Args, Error> {
@@ -43,13 +53,18 @@ fn parse() -> Result<Args, Error> {
         people: None,
         keypoint_sigma_factor: 1.0,
         joint_bias_m: None,
+        wide: None,
+        confidence_deg: None,
+        hard_cameras: None,
         reference: None,
         small: false,
+        per_seed: false,
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
-        if flag == "--small" {
-            args.small = true;
+        if flag == "--small" || flag == "--per-seed" {
+            args.small |= flag == "--small";
+            args.per_seed |= flag == "--per-seed";
             continue;
         }
         let value = it.next().ok_or_else(|| format!("{flag} needs a value"))?;
@@ -63,6 +78,14 @@ fn parse() -> Result<Args, Error> {
             "--people" => args.people = Some(value.parse()?),
             "--keypoint-sigma-factor" => args.keypoint_sigma_factor = value.parse()?,
             "--joint-bias-m" => args.joint_bias_m = Some(value.parse()?),
+            "--pair-wide" => {
+                let (share, factor) = value
+                    .split_once(',')
+                    .ok_or("--pair-wide takes SHARE,FACTOR")?;
+                args.wide = Some((share.parse()?, factor.parse()?));
+            }
+            "--pair-hard-cameras" => args.hard_cameras = Some(value.parse()?),
+            "--pair-confidence-deg" => args.confidence_deg = Some(value.parse()?),
             "--reference" => {
                 let n: usize = value.parse()?;
                 args.reference = Some((n > 0).then_some(n));
@@ -90,6 +113,16 @@ fn config(args: &Args, sigma_deg: f64) -> Result<SimConfig, Error> {
     noise.pose_rotation_sigma_deg = sigma_deg;
     if let Some(warp) = args.warp {
         noise.warp_amplitude = warp;
+    }
+    if let Some((share, factor)) = args.wide {
+        noise.pose_wide_share = share;
+        noise.pose_wide_factor = factor;
+    }
+    if let Some(share) = args.hard_cameras {
+        noise.pose_hard_camera_share = share;
+    }
+    if let Some(deg) = args.confidence_deg {
+        noise.pose_confidence_deg = deg;
     }
     let kp = &mut config.keypoint_noise;
     kp.sigma_px = (
@@ -187,13 +220,46 @@ fn main() -> Result<(), Error> {
                     }
                     _ => {}
                 }
-                rows[k + 1].push(scored(s.camera_from_world(), &s.bodies, &s)?);
+                let frame = scored(s.camera_from_world(), &s.bodies, &s)?;
+                if args.per_seed {
+                    let m = MetricsReport::evaluate_scored([&frame], &MetricsConfig::default())?;
+                    let focal_errors: Vec<f64> = s
+                        .scene
+                        .focal
+                        .iter()
+                        .zip(sim.cameras())
+                        .map(|(f, c)| f / c.pointmap_intrinsics().focal - 1.0)
+                        .collect();
+                    let n = focal_errors.len() as f64;
+                    println!(
+                        "  seed {seed:>2} {name:<5} W-MPJPE {:.4} TE {:.4} AE {:.3}° focal error \
+                         mean {:+.4} mean |.| {:.4} objective {:.6e} α {:.3}",
+                        m.w_mpjpe_m.unwrap_or(f64::NAN),
+                        m.te_m.unwrap_or(f64::NAN),
+                        m.ae_deg.unwrap_or(f64::NAN),
+                        focal_errors.iter().sum::<f64>() / n,
+                        focal_errors.iter().map(|e| e.abs()).sum::<f64>() / n,
+                        s.final_objective,
+                        s.alpha
+                    );
+                }
+                rows[k + 1].push(frame);
             }
         }
         let noise = &config(&args, sigma)?.pointmap_noise;
         println!(
-            "pair rotation σ {sigma}° per axis, translation σ {} of the baseline, warp {}",
-            noise.pose_translation_sigma, noise.warp_amplitude
+            "pair rotation σ {sigma}° per axis, translation σ {:.3} of the baseline, warp {}, wide \
+             pairs {} and hard cameras {} at {}× σ, confidence falls with the pose error: {}",
+            noise.pose_translation_sigma,
+            noise.warp_amplitude,
+            noise.pose_wide_share,
+            noise.pose_hard_camera_share,
+            noise.pose_wide_factor,
+            if noise.pose_confidence_deg > 0.0 {
+                format!("1 / (1 + (δ / {}°)²)", noise.pose_confidence_deg)
+            } else {
+                "no".into()
+            }
         );
         if !objective_ratios.is_empty() {
             objective_ratios.sort_by(f64::total_cmp);
@@ -202,19 +268,20 @@ fn main() -> Result<(), Error> {
                 objective_ratios[objective_ratios.len() / 2]
             );
         }
-        println!("  method  W-MPJPE PA-MPJPE      TE    s-TE     AE°  RRA@10");
+        println!("  method  W-MPJPE PA-MPJPE      TE    s-TE     AE°  RRA@10 s-CCA@10");
         let names = std::iter::once("init").chain(methods.iter().map(|(name, _)| *name));
         for (name, row) in names.zip(&rows) {
             let m = MetricsReport::evaluate_scored(row, &MetricsConfig::default())?;
             let f = |v: Option<f64>| v.map_or("n/a".into(), |x| format!("{x:.3}"));
             println!(
-                "  {name:<6} {:>8} {:>8} {:>7} {:>7} {:>7} {:>7}",
+                "  {name:<6} {:>8} {:>8} {:>7} {:>7} {:>7} {:>7} {:>8}",
                 f(m.w_mpjpe_m),
                 f(m.pa_mpjpe_m),
                 f(m.te_m),
                 f(m.s_te_m),
                 m.ae_deg.map_or("n/a".into(), |x| format!("{x:.2}")),
                 f(m.rra.first().copied().flatten()),
+                f(m.s_cca.first().copied().flatten()),
             );
         }
     }

@@ -164,6 +164,20 @@ pub struct PointmapNoise {
     /// baseline).
     pub pose_rotation_sigma_deg: f64,
     pub pose_translation_sigma: f64,
+    /// Share of directed pairs whose pose error has `pose_wide_factor` times the σ (DUSt3R's
+    /// failures on some pairs); 0 by default.
+    #[serde(default)]
+    pub pose_wide_share: f64,
+    #[serde(default = "one")]
+    pub pose_wide_factor: f64,
+    /// Share of cameras whose every pair, both directions, has the wide pose error (a view
+    /// DUSt3R places badly against every other); 0 by default.
+    #[serde(default)]
+    pub pose_hard_camera_share: f64,
+    /// View j's confidence gain C falls with its pair's rotation error δ as
+    /// 1 / (1 + (δ / `pose_confidence_deg`)²); 0 (the default): the confidences ignore it.
+    #[serde(default)]
+    pub pose_confidence_deg: f64,
     /// Depth-noise factor on people.
     pub person_factor: f64,
     /// A pixel is at a depth edge when a 4-neighbour's depth differs by more than this share.
@@ -177,6 +191,10 @@ pub struct PointmapNoise {
     /// Confidence quality q on people and at depth edges (1 elsewhere), reached at noise ≥ 1.
     pub person_confidence: f64,
     pub edge_confidence: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// Everything a simulation needs besides the body model and the seed.
@@ -254,6 +272,10 @@ impl Default for PointmapNoise {
             warp_amplitude: 0.05,
             pose_rotation_sigma_deg: 10.0,
             pose_translation_sigma: 0.1,
+            pose_wide_share: 0.0,
+            pose_wide_factor: 1.0,
+            pose_hard_camera_share: 0.0,
+            pose_confidence_deg: 0.0,
             person_factor: 3.0,
             edge_relative_jump: 0.05,
             edge_blend: 0.5,

@@ -342,7 +342,7 @@ impl<'m> Simulation<'m> {
         if with_pointmaps {
             let pm_renders: Vec<Render> =
                 renders.iter().filter_map(|(_, p, _)| p.clone()).collect();
-            for (i, j, pm, scale) in pointmaps::all_pairs(
+            for (i, j, pm, scale, pose_error) in pointmaps::all_pairs(
                 &self.cameras,
                 &poses,
                 &pm_renders,
@@ -356,6 +356,8 @@ impl<'m> Simulation<'m> {
                     camera_i: i,
                     camera_j: j,
                     scale,
+                    rotation_error_deg: pose_error.delta.rotation.log().norm().to_degrees(),
+                    confidence_quality: pose_error.quality,
                 });
             }
             for (obs, r) in cameras.iter_mut().zip(&pm_renders) {

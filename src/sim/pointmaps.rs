@@ -10,12 +10,14 @@
 //!   X̃_v(p) = D_v(p) · (1 + w_v(p) + r_v(p)) · K'⁻¹ p̃ + ν σ_lat D_v(p) · n,   n ~ N(0, I₃)
 //!
 //! - w_v(p) = ν A Σ_{m=1..3} a_m sin(2π (f_m u/W + g_m v/H) + φ_m), Σ|a_m| = 1, frequencies
-//!   |f_m|, |g_m| ≤ 1.5 cycles per image: a smooth warp of ±A (`warp_amplitude`, 2 %).
+//!   |f_m|, |g_m| ≤ 1.5 cycles per image: a smooth warp of ±A (`warp_amplitude`, 5 %).
 //! - r_v(p) = ν σ_d k(p) ε, ε ~ N(0, 1), k = `person_factor` on people (else 1); at a depth
 //!   edge (a 4-neighbour's depth differs by more than `edge_relative_jump`) the depth is also
 //!   blended towards the farthest neighbour by t ~ min(ν, 1) · U(0, `edge_blend`) (flying
 //!   pixels); with probability ν · `outlier_share` the pixel is an outlier, r += U(−0.5, 0.5).
-//! - ΔT_e = (exp(ν σ_R n_R), ν σ_t ‖baseline‖ n_t): an error of the relative pose.
+//! - ΔT_e = (exp(ν k_e σ_R n_R), ν k_e σ_t ‖baseline‖ n_t): an error of the relative pose, with
+//!   k_e = `pose_wide_factor` on a share `pose_wide_share` of the pairs and on every pair of a
+//!   hard camera (a share `pose_hard_camera_share` of the cameras), else 1.
 //!
 //! ΔT_e and the warps are systematic, drawn once per pair for the whole sequence (DUSt3R's
 //! errors follow from the images' content, which a static rig keeps); the rest is drawn anew at
@@ -26,9 +28,11 @@
 //! `person_confidence` on people, `edge_confidence` at edges, 1 elsewhere), and
 //! η ~ N(0, 1):
 //!
-//!   conf(p) = 1 + C · q(p) / (1 + e(p) / σ_d) · exp(0.1 ν η),   C = `confidence_max`;
+//!   conf(p) = 1 + C · g · q(p) / (1 + e(p) / σ_d) · exp(0.1 ν η),   C = `confidence_max`;
 //!
-//! half of the outliers keep the confidence of an error-free pixel. At ν = 0 the pointmaps
+//! g = 1 for view i; for view j, whose points carry ΔT_e, g = 1 / (1 + (δ_e / θ_c)²) with δ_e
+//! ΔT_e's angle in degrees and θ_c = `pose_confidence_deg` (g = 1 when θ_c = 0, the default).
+//! Half of the outliers keep the confidence of an error-free pixel. At ν = 0 the pointmaps
 //! are exact up to σ_e and every confidence is 1 + C.
 
 use nalgebra::Vector3;
@@ -41,6 +45,9 @@ use rand::Rng;
 
 /// Stream tag of the per-pair systematic errors (in place of a frame index).
 const SYSTEMATIC: u64 = u64::MAX;
+/// Stream tags under [`SYSTEMATIC`] of the hard cameras and the wide pairs.
+const HARD_CAMERA: u64 = u64::MAX - 1;
+const WIDE_PAIR: u64 = u64::MAX - 2;
 
 use super::random::{
     mix, normal, normal3, normal_table, stream, uniform, NORMAL_TABLE_SIZE, STREAM_POINTMAPS,
@@ -115,6 +122,7 @@ fn noisy_view(
     i_from_v: &Se3,
     scale: f64,
     warp: &Warp,
+    pose_quality: f64,
     cfg: &PointmapNoise,
     noise: f64,
     rng: &mut StdRng,
@@ -204,7 +212,7 @@ fn noisy_view(
             } else {
                 1.0
             };
-            conf[i] = (1.0 + cfg.confidence_max * q / (1.0 + ratio) * jitter) as f32;
+            conf[i] = (1.0 + cfg.confidence_max * pose_quality * q / (1.0 + ratio) * jitter) as f32;
         }
     }
 }
@@ -214,6 +222,77 @@ fn finite_or(x: f32, fallback: f64) -> f64 {
         f64::from(x)
     } else {
         fallback
+    }
+}
+
+/// A directed pair's systematic pose error ΔT_e (view j's points in view i's frame are off by
+/// it) and the confidence quality of view j that goes with it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct PairPoseError {
+    pub delta: Se3,
+    /// The error's σ over the preset's: `pose_wide_factor` on a wide pair or a pair with a
+    /// hard camera, else 1.
+    pub widen: f64,
+    /// 1 / (1 + (δ / `pose_confidence_deg`)²) with δ the rotation error in degrees; 1 when
+    /// `pose_confidence_deg` is 0.
+    pub quality: f64,
+}
+
+/// The stream of the directed pair's systematic errors: its pose error, then its warps.
+pub(crate) fn systematic_stream(seed: u64, i: usize, j: usize) -> StdRng {
+    stream(seed, &[STREAM_POINTMAPS, SYSTEMATIC, i as u64, j as u64])
+}
+
+/// Whether camera `c` is one of the rig's hard cameras (every pair with it has the wide pose
+/// error); drawn once per camera, so both directions of a pair agree.
+pub(crate) fn hard_camera(c: usize, cfg: &PointmapNoise, seed: u64) -> bool {
+    if cfg.pose_hard_camera_share <= 0.0 {
+        return false;
+    }
+    let mut rng = stream(seed, &[STREAM_POINTMAPS, SYSTEMATIC, HARD_CAMERA, c as u64]);
+    uniform(&mut rng, 0.0, 1.0) < cfg.pose_hard_camera_share
+}
+
+/// The pose error of the directed pair (i, j) with the cameras `baseline` metres apart; the
+/// rotation and translation draws come first from the pair's `systematic` stream.
+pub(crate) fn pair_pose_error(
+    i: usize,
+    j: usize,
+    baseline: f64,
+    cfg: &PointmapNoise,
+    noise: f64,
+    seed: u64,
+    systematic: &mut StdRng,
+) -> PairPoseError {
+    let rotation_draw = normal3(systematic);
+    let translation_draw = normal3(systematic);
+    // The wide-pair draw has a stream of its own, so that the warps drawn after the pose keep
+    // their values whatever these knobs say.
+    let wide_pair = cfg.pose_wide_share > 0.0 && {
+        let mut rng = stream(
+            seed,
+            &[STREAM_POINTMAPS, SYSTEMATIC, WIDE_PAIR, i as u64, j as u64],
+        );
+        uniform(&mut rng, 0.0, 1.0) < cfg.pose_wide_share
+    };
+    let widen = if wide_pair || hard_camera(i, cfg, seed) || hard_camera(j, cfg, seed) {
+        cfg.pose_wide_factor
+    } else {
+        1.0
+    };
+    let rotation = noise * widen * cfg.pose_rotation_sigma_deg.to_radians() * rotation_draw;
+    let quality = if cfg.pose_confidence_deg > 0.0 {
+        1.0 / (1.0 + (rotation.norm().to_degrees() / cfg.pose_confidence_deg).powi(2))
+    } else {
+        1.0
+    };
+    PairPoseError {
+        delta: Se3::new(
+            So3::exp(&rotation),
+            noise * widen * cfg.pose_translation_sigma * baseline * translation_draw,
+        ),
+        widen,
+        quality,
     }
 }
 
@@ -229,22 +308,19 @@ pub(crate) fn pair_pointmap(
     noise: f64,
     seed: u64,
     k: usize,
-) -> (PairPointmap, f64) {
+) -> (PairPointmap, f64, PairPoseError) {
     let mut rng = stream(seed, &[STREAM_POINTMAPS, k as u64, i as u64, j as u64]);
     let scale = super::random::log_uniform(&mut rng, cfg.scale_range.0, cfg.scale_range.1);
     // DUSt3R's systematic errors (the pair's pose error, each view's warp) follow from the
     // images' content, which a static rig keeps: they are drawn once per pair, not per frame.
-    let mut systematic = stream(seed, &[STREAM_POINTMAPS, SYSTEMATIC, i as u64, j as u64]);
+    let mut systematic = systematic_stream(seed, i, j);
     let cam = &cameras[i];
     let (w, h) = (renders[i].width, renders[i].height);
     let n = w as usize * h as usize;
     let i_from_j = poses[i].compose(&poses[j].inverse());
     let baseline = i_from_j.translation.norm();
-    let delta = Se3::new(
-        So3::exp(&(noise * cfg.pose_rotation_sigma_deg.to_radians() * normal3(&mut systematic))),
-        noise * cfg.pose_translation_sigma * baseline * normal3(&mut systematic),
-    );
-    let i_from_j = delta.compose(&i_from_j);
+    let pose_error = pair_pose_error(i, j, baseline, cfg, noise, seed, &mut systematic);
+    let i_from_j = pose_error.delta.compose(&i_from_j);
     let mut rng_i = stream(seed, &[STREAM_POINTMAPS, k as u64, i as u64, j as u64, 0]);
     let mut rng_j = stream(seed, &[STREAM_POINTMAPS, k as u64, i as u64, j as u64, 1]);
     let warp_i = Warp::random(
@@ -271,6 +347,7 @@ pub(crate) fn pair_pointmap(
                 &Se3::identity(),
                 scale,
                 &warp_i,
+                1.0,
                 cfg,
                 noise,
                 &mut rng_i,
@@ -285,6 +362,7 @@ pub(crate) fn pair_pointmap(
                 &i_from_j,
                 scale,
                 &warp_j,
+                pose_error.quality,
                 cfg,
                 noise,
                 &mut rng_j,
@@ -307,6 +385,7 @@ pub(crate) fn pair_pointmap(
             conf_j,
         },
         scale,
+        pose_error,
     )
 }
 
@@ -319,7 +398,7 @@ pub(crate) fn all_pairs(
     noise: f64,
     seed: u64,
     k: usize,
-) -> Vec<(usize, usize, PairPointmap, f64)> {
+) -> Vec<(usize, usize, PairPointmap, f64, PairPoseError)> {
     let n = cameras.len();
     let pairs: Vec<(usize, usize)> = (0..n)
         .flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j)))
@@ -327,8 +406,9 @@ pub(crate) fn all_pairs(
     pairs
         .into_par_iter()
         .map(|(i, j)| {
-            let (pm, s) = pair_pointmap(i, j, cameras, poses, renders, cfg, noise, seed, k);
-            (i, j, pm, s)
+            let (pm, s, pose_error) =
+                pair_pointmap(i, j, cameras, poses, renders, cfg, noise, seed, k);
+            (i, j, pm, s, pose_error)
         })
         .collect()
 }

@@ -635,3 +635,117 @@ fn mixed_pointmap_sizes_are_rejected() {
         "{err}"
     );
 }
+
+fn pose_error(cfg: &PointmapNoise, i: usize, j: usize) -> pointmaps::PairPoseError {
+    let seed = 11;
+    let mut systematic = pointmaps::systematic_stream(seed, i, j);
+    pointmaps::pair_pose_error(i, j, 2.5, cfg, 1.0, seed, &mut systematic)
+}
+
+#[test]
+fn pair_pose_errors_widen_on_wide_pairs_and_on_every_pair_of_a_hard_camera() {
+    let base = PointmapNoise {
+        pose_rotation_sigma_deg: 5.0,
+        ..PointmapNoise::default()
+    };
+    let wide = PointmapNoise {
+        pose_wide_share: 1.0,
+        pose_wide_factor: 2.0,
+        ..base.clone()
+    };
+    for (i, j) in [(0, 1), (1, 0), (2, 5)] {
+        let (b, w) = (pose_error(&base, i, j), pose_error(&wide, i, j));
+        assert_eq!((b.widen, w.widen), (1.0, 2.0));
+        let (rb, rw) = (b.delta.rotation.log(), w.delta.rotation.log());
+        assert!((rw - 2.0 * rb).norm() < 1e-9, "{rb:?} {rw:?}");
+        assert!((w.delta.translation - 2.0 * b.delta.translation).norm() < 1e-12);
+    }
+    // A share of the pairs: some wide, some not, each direction drawn on its own.
+    let some = PointmapNoise {
+        pose_wide_share: 0.5,
+        ..wide.clone()
+    };
+    let widened: Vec<bool> = (0..20)
+        .flat_map(|i| (0..20).filter(move |&j| j != i).map(move |j| (i, j)))
+        .map(|(i, j)| pose_error(&some, i, j).widen == 2.0)
+        .collect();
+    let share = widened.iter().filter(|&&w| w).count() as f64 / widened.len() as f64;
+    assert!((0.4..0.6).contains(&share), "{share}");
+
+    let hard = PointmapNoise {
+        pose_wide_share: 0.0,
+        pose_hard_camera_share: 0.3,
+        ..wide.clone()
+    };
+    let cameras = 30;
+    let is_hard: Vec<bool> = (0..cameras)
+        .map(|c| pointmaps::hard_camera(c, &hard, 11))
+        .collect();
+    let hard_count = is_hard.iter().filter(|&&h| h).count();
+    assert!((3..=15).contains(&hard_count), "{hard_count} of {cameras}");
+    for i in 0..cameras {
+        for j in (0..cameras).filter(|&j| j != i) {
+            let expected = if is_hard[i] || is_hard[j] { 2.0 } else { 1.0 };
+            assert_eq!(pose_error(&hard, i, j).widen, expected, "pair ({i},{j})");
+        }
+    }
+    assert!(!(0..cameras).any(|c| pointmaps::hard_camera(c, &base, 11)));
+}
+
+#[test]
+fn a_pairs_confidence_quality_falls_with_its_rotation_error() {
+    let aware = PointmapNoise {
+        pose_confidence_deg: 5.0,
+        ..PointmapNoise::default()
+    };
+    let mut last = (0.0, 1.0);
+    let mut errors: Vec<(f64, f64)> = (0..12)
+        .map(|j| {
+            let e = pose_error(&aware, 0, j + 1);
+            let deg = e.delta.rotation.log().norm().to_degrees();
+            assert!((e.quality - 1.0 / (1.0 + (deg / 5.0).powi(2))).abs() < 1e-12);
+            assert_eq!(pose_error(&PointmapNoise::default(), 0, j + 1).quality, 1.0);
+            (deg, e.quality)
+        })
+        .collect();
+    errors.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for &(deg, quality) in &errors {
+        assert!(deg >= last.0 && quality <= last.1);
+        last = (deg, quality);
+    }
+    assert!(errors[0].1 > 2.0 * errors[11].1, "{errors:?}");
+}
+
+#[test]
+fn pose_aware_confidences_scale_view_js_gain_and_change_nothing_else() {
+    let mut plain = short("rig2", 1.0);
+    plain.pointmap_noise.pose_rotation_sigma_deg = 5.0;
+    let mut aware = plain.clone();
+    aware.pointmap_noise.pose_confidence_deg = 4.0;
+    let f0 = Simulation::new(plain, body(), 5).unwrap().frame(0).unwrap();
+    let f1 = Simulation::new(aware, body(), 5).unwrap().frame(0).unwrap();
+    assert_eq!(f0.frame.pointmaps.len(), 2);
+    for ((p0, p1), (t0, t1)) in f0
+        .frame
+        .pointmaps
+        .iter()
+        .zip(&f1.frame.pointmaps)
+        .zip(f0.truth.pairs.iter().zip(&f1.truth.pairs))
+    {
+        assert_eq!((&p0.pts_i, &p0.pts_j), (&p1.pts_i, &p1.pts_j));
+        assert_eq!(p0.conf_i, p1.conf_i);
+        assert_eq!(t0.rotation_error_deg, t1.rotation_error_deg);
+        assert!(t0.rotation_error_deg > 0.5, "{}", t0.rotation_error_deg);
+        assert_eq!(t0.confidence_quality, 1.0);
+        let g = t1.confidence_quality;
+        assert!((g - 1.0 / (1.0 + (t1.rotation_error_deg / 4.0).powi(2))).abs() < 1e-12);
+        assert!(g < 1.0);
+        for (&c0, &c1) in p0.conf_j.iter().zip(&p1.conf_j) {
+            let expected = 1.0 + g * (f64::from(c0) - 1.0);
+            assert!(
+                (f64::from(c1) - expected).abs() < 1e-5 * expected,
+                "{c1} against {expected}"
+            );
+        }
+    }
+}

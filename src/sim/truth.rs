@@ -65,12 +65,23 @@ pub struct ViewPersonTruth {
     pub sigma_px: f64,
 }
 
-/// The unknown scale of one directed pair: pts = scale · (metric points in i's frame).
+/// The unknown scale of one directed pair (pts = scale · (metric points in i's frame)) and the
+/// error of its relative pose (`sim::pointmaps`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PairTruth {
     pub camera_i: usize,
     pub camera_j: usize,
     pub scale: f64,
+    /// The angle of the pose error ΔT_e that view j's points carry, degrees.
+    #[serde(default)]
+    pub rotation_error_deg: f64,
+    /// The factor g on view j's confidence gain that goes with it (1: none).
+    #[serde(default = "one")]
+    pub confidence_quality: f64,
+}
+
+fn one() -> f64 {
+    1.0
 }
 
 /// Ground truth of one timestamp.
