@@ -103,6 +103,10 @@ struct SimulateArgs {
     /// Do not record images (`/<cam>/image`).
     #[arg(long)]
     no_images: bool,
+    /// Changes one setting of the preset's configuration, PATH=VALUE with VALUE in JSON, e.g.
+    /// `--sim pointmap_noise.pose_confidence_deg=5` (repeatable; applied before the flags above).
+    #[arg(long = "sim", value_name = "PATH=VALUE")]
+    sim: Vec<hsfm::sim::SimSetting>,
     /// Body model in the SMPL-X .npz layout (default: the built-in open body).
     #[arg(long, value_name = "PATH")]
     body_model: Option<PathBuf>,
@@ -183,6 +187,10 @@ struct BenchArgs {
     /// Body model in the SMPL-X .npz layout (default: the built-in open body).
     #[arg(long, value_name = "PATH")]
     body_model: Option<PathBuf>,
+    /// Changes one setting of the simulated rig (bench solve, bench sequence), PATH=VALUE with
+    /// VALUE in JSON, e.g. `--sim pointmap_noise.pose_confidence_deg=5` (repeatable).
+    #[arg(long = "sim", value_name = "PATH=VALUE")]
+    sim: Vec<hsfm::sim::SimSetting>,
     /// Time spent on each timed operation, milliseconds.
     #[arg(long, value_name = "MS", default_value_t = 1000.0)]
     budget_ms: f64,
@@ -471,7 +479,7 @@ impl Progress {
 
 /// `hsfm simulate`.
 fn simulate(args: SimulateArgs) -> Result<Outcome, Error> {
-    let mut config = hsfm::sim::SimConfig::preset(&args.preset)?;
+    let mut config = hsfm::sim::SimConfig::preset(&args.preset)?.with_settings(&args.sim)?;
     if let Some(s) = args.seconds {
         config.seconds = s;
     }
@@ -512,6 +520,18 @@ fn eval(args: EvalArgs) -> Result<Outcome, Error> {
 
 /// Dispatches one parsed command line.
 fn run(cli: Cli) -> Result<Outcome, Error> {
+    if let Command::Bench(BenchArgs { target, sim, .. }) = &cli.command {
+        let simulated = matches!(target, BenchTarget::Solve | BenchTarget::Sequence);
+        if !sim.is_empty() && !simulated {
+            return Err(format!(
+                "bench: --sim applies to `bench solve` and `bench sequence`, not to `bench {}`",
+                target
+                    .to_possible_value()
+                    .map_or("?".into(), |v| v.get_name().to_string())
+            )
+            .into());
+        }
+    }
     match cli.command {
         Command::Demo(args) => demo(&args),
         Command::Simulate(args) => simulate(args),
@@ -577,6 +597,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             body_model,
             noise,
             reference_iterations,
+            sim,
             ..
         }) => {
             let body = match body_model {
@@ -589,6 +610,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 noise,
                 reference_iterations,
                 progress: true,
+                sim_settings: sim,
             };
             let report = hsfm::bench::bench_solve(&options, &body)?;
             print_report(&report, json)?;
@@ -605,6 +627,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             pointmaps_every,
             keypoints_iterations,
             warm_scene_stride,
+            sim,
             ..
         }) => {
             let body = load_body(body_model.as_deref())?;
@@ -617,6 +640,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 pointmap_every_s: pointmaps_every,
                 keypoints_iterations,
                 warm_scene_stride,
+                sim_settings: sim,
             };
             let report = hsfm::bench::bench_sequence(&options, &body)?;
             print_report(&report, json)?;

@@ -185,3 +185,72 @@ fn simulate_failures_exit_1_and_name_the_problem() {
     assert_eq!(e.status.code(), Some(1));
     assert!(text(&e.stderr).contains("absent.mcap"));
 }
+
+#[test]
+fn simulate_sim_settings_change_the_rig_and_bad_ones_are_named() {
+    let input = temp("settings.mcap");
+    let out = hsfm(&[
+        "simulate",
+        "--preset",
+        "rig2",
+        "--seconds",
+        "0.1",
+        "--sim",
+        "cameras.count=[3, 3]",
+        "--sim",
+        "images=false",
+        "--out",
+        s(&input),
+    ]);
+    assert!(out.status.success(), "{}", text(&out.stderr));
+    let mut topics: BTreeMap<String, usize> = BTreeMap::new();
+    for m in BagReader::open(&input).unwrap() {
+        *topics.entry(m.unwrap().topic().to_string()).or_default() += 1;
+    }
+    for cam in ["cam0", "cam1", "cam2"] {
+        assert!(
+            topics.contains_key(&format!("/{cam}/pointmaps")),
+            "{topics:?}"
+        );
+        assert!(!topics.contains_key(&format!("/{cam}/image")), "{topics:?}");
+    }
+    assert!(!topics.contains_key("/cam3/keypoints"), "{topics:?}");
+    std::fs::remove_file(&input).ok();
+
+    let refused = |args: &[&str], expect: &[&str]| {
+        let e = hsfm(args);
+        assert_eq!(e.status.code(), Some(1), "{args:?}: {e:?}");
+        let err = text(&e.stderr);
+        assert!(expect.iter().all(|x| err.contains(x)), "{args:?}: {err}");
+    };
+    let out = temp("never.mcap");
+    refused(
+        &[
+            "simulate",
+            "--preset",
+            "rig2",
+            "--sim",
+            "cameras.cuont=[3, 3]",
+            "--out",
+            s(&out),
+        ],
+        &["`cameras.cuont`", "`cameras` has no `cuont`", "count"],
+    );
+    refused(
+        &[
+            "simulate",
+            "--preset",
+            "rig2",
+            "--sim",
+            "fps=fast",
+            "--out",
+            s(&out),
+        ],
+        &["`fps`", "expected f64"],
+    );
+    refused(
+        &["bench", "node", "--sim", "images=false"],
+        &["--sim", "bench solve", "bench node"],
+    );
+    assert!(!out.exists());
+}

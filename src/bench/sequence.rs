@@ -14,7 +14,7 @@ use crate::body::{BodyModel, BodyParams};
 use crate::geometry::Se3;
 use crate::metrics::ScoredFrame;
 use crate::metrics::{world_alignment_from_cameras, MetricsReport};
-use crate::sim::{SimConfig, SimFrame, Simulation};
+use crate::sim::{SimConfig, SimFrame, SimSetting, Simulation};
 use crate::solver::cold::solve_cold;
 use crate::solver::sequence::{FrameSolution, SequenceOptions, SequenceSolver, SolveKind};
 
@@ -36,6 +36,8 @@ pub struct SequenceBenchOptions {
     /// The grid a warm joint solve holds its scene on (`None`: the solver's default, every
     /// 2nd pixel; 1: every pixel).
     pub warm_scene_stride: Option<usize>,
+    /// Changes to the preset's simulation (`hsfm bench sequence --sim`).
+    pub sim_settings: Vec<SimSetting>,
 }
 
 impl Default for SequenceBenchOptions {
@@ -49,6 +51,7 @@ impl Default for SequenceBenchOptions {
             pointmap_every_s: None,
             keypoints_iterations: None,
             warm_scene_stride: None,
+            sim_settings: Vec::new(),
         }
     }
 }
@@ -69,6 +72,8 @@ pub struct KindTimes {
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SequenceBenchReport {
     pub preset: String,
+    /// The changes made to the preset's simulation (`PATH=VALUE`).
+    pub sim_settings: Vec<String>,
     pub seed: u64,
     pub frames: usize,
     pub fps: f64,
@@ -217,7 +222,7 @@ pub fn bench_sequence(
             "bench sequence: --warm-scene-stride must be at least 1".into(),
         ));
     }
-    let mut config = SimConfig::preset(&options.preset)?;
+    let mut config = SimConfig::preset(&options.preset)?.with_settings(&options.sim_settings)?;
     config.fps = options.fps;
     config.seconds = (options.frames as f64 - 0.5) / options.fps;
     config.images = false;
@@ -358,6 +363,11 @@ pub fn bench_sequence(
     }
     Ok(SequenceBenchReport {
         preset: options.preset.clone(),
+        sim_settings: options
+            .sim_settings
+            .iter()
+            .map(ToString::to_string)
+            .collect(),
         seed: options.seed,
         frames,
         fps: options.fps,
@@ -407,6 +417,9 @@ impl fmt::Display for SequenceBenchReport {
             self.warm_scene_stride,
             self.cold_every
         )?;
+        if !self.sim_settings.is_empty() {
+            writeln!(f, "  simulation changed: {}", self.sim_settings.join(", "))?;
+        }
         let opt = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
         writeln!(
             f,

@@ -18,7 +18,7 @@ use crate::geometry::Se3;
 use crate::metrics::ScoredFrame;
 use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use crate::observation::{CameraObservation, Frame};
-use crate::sim::{SimConfig, Simulation};
+use crate::sim::{SimConfig, SimSetting, Simulation};
 use crate::solver::cold::{solve_cold_with_options, Ablation, ColdOptions, ColdSolution};
 use crate::solver::init::AlphaInit;
 use crate::solver::joint::JointFocals;
@@ -46,6 +46,8 @@ pub struct SolveBenchOptions {
     /// One line on stderr per finished seed, with the time left: a 20-seed run takes tens of
     /// minutes, most of them in the reference solves.
     pub progress: bool,
+    /// Changes to the preset's simulation, applied to every seed (`hsfm bench solve --sim`).
+    pub sim_settings: Vec<SimSetting>,
 }
 
 /// The fixed α values of the α-initialisation ablation (paper Table S.1).
@@ -73,6 +75,8 @@ pub struct MethodRow {
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SolveBenchReport {
     pub preset: String,
+    /// The changes made to the preset's simulation (`PATH=VALUE`).
+    pub sim_settings: Vec<String>,
     pub seeds: usize,
     pub noise: f64,
     pub rows: Vec<MethodRow>,
@@ -304,7 +308,8 @@ pub fn bench_solve(
     let total = options.seeds.clone().count();
     for (done, seed) in options.seeds.clone().enumerate() {
         let seed_started = Instant::now();
-        let mut config = SimConfig::preset(&options.preset)?;
+        let mut config =
+            SimConfig::preset(&options.preset)?.with_settings(&options.sim_settings)?;
         config.noise = options.noise;
         config.fps = 10.0;
         config.seconds = (WARM_FRAMES as f64 + 0.5) / config.fps;
@@ -540,6 +545,11 @@ pub fn bench_solve(
     reference_iterations.sort_unstable();
     Ok(SolveBenchReport {
         preset: options.preset.clone(),
+        sim_settings: options
+            .sim_settings
+            .iter()
+            .map(ToString::to_string)
+            .collect(),
         seeds: times.len(),
         noise: options.noise,
         rows,
@@ -576,6 +586,9 @@ impl fmt::Display for SolveBenchReport {
             "hsfm bench solve: {} seeds of {} at noise {}",
             self.seeds, self.preset, self.noise
         )?;
+        if !self.sim_settings.is_empty() {
+            writeln!(f, "  simulation changed: {}", self.sim_settings.join(", "))?;
+        }
         let opt = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
         writeln!(
             f,

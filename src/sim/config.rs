@@ -550,6 +550,94 @@ impl SimConfig {
     }
 }
 
+/// One `PATH=VALUE` change to a [`SimConfig`]: PATH names a field by its place in the
+/// configuration (`pointmap_noise.pose_confidence_deg`, `people.count`), VALUE is JSON
+/// (`5`, `[2, 2]`, `true`) or, when it is not, a string.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimSetting {
+    pub path: String,
+    pub value: serde_json::Value,
+}
+
+impl std::str::FromStr for SimSetting {
+    type Err = SimError;
+
+    fn from_str(text: &str) -> Result<Self, SimError> {
+        let (path, value) = text.split_once('=').ok_or_else(|| SimError::BadSetting {
+            path: text.to_string(),
+            message: "expected PATH=VALUE, e.g. pointmap_noise.pose_confidence_deg=5".into(),
+        })?;
+        let path = path.trim();
+        if path.is_empty() {
+            return Err(SimError::BadSetting {
+                path: text.to_string(),
+                message: "the path before `=` is empty".into(),
+            });
+        }
+        let value = value.trim();
+        let value = serde_json::from_str(value)
+            .unwrap_or_else(|_| serde_json::Value::String(value.to_string()));
+        Ok(SimSetting {
+            path: path.to_string(),
+            value,
+        })
+    }
+}
+
+impl std::fmt::Display for SimSetting {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}={}", self.path, self.value)
+    }
+}
+
+impl SimConfig {
+    /// The configuration with `settings` applied in order. An unknown path is refused with the
+    /// names that exist at that level; a value of the wrong type with what the field takes.
+    pub fn with_settings(&self, settings: &[SimSetting]) -> Result<SimConfig, SimError> {
+        if settings.is_empty() {
+            return Ok(self.clone());
+        }
+        let bad = |path: &str, message: String| SimError::BadSetting {
+            path: path.to_string(),
+            message,
+        };
+        let mut root = serde_json::to_value(self).map_err(|e| bad("", e.to_string()))?;
+        for setting in settings {
+            let mut node = &mut root;
+            let mut walked = String::new();
+            for part in setting.path.split('.') {
+                let group = if walked.is_empty() {
+                    "the configuration".to_string()
+                } else {
+                    format!("`{walked}`")
+                };
+                let serde_json::Value::Object(fields) = node else {
+                    return Err(bad(
+                        &setting.path,
+                        format!("{group} is a single value, it has no `{part}`"),
+                    ));
+                };
+                let names: Vec<String> = fields.keys().cloned().collect();
+                node = fields.get_mut(part).ok_or_else(|| {
+                    bad(
+                        &setting.path,
+                        format!("{group} has no `{part}`; it has {}", names.join(", ")),
+                    )
+                })?;
+                if !walked.is_empty() {
+                    walked.push('.');
+                }
+                walked.push_str(part);
+            }
+            *node = setting.value.clone();
+            // Each setting is checked on its own, so that the error names the one at fault.
+            serde_json::from_value::<SimConfig>(root.clone())
+                .map_err(|e| bad(&setting.path, format!("{} (value {})", e, setting.value)))?;
+        }
+        serde_json::from_value(root).map_err(|e| bad("", e.to_string()))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -614,5 +702,70 @@ mod tests {
         assert_eq!(c.pointmap_step(), None);
         c.seconds = 0.0;
         assert_eq!(c.num_frames(), 1);
+    }
+
+    fn set(config: &SimConfig, settings: &[&str]) -> Result<SimConfig, SimError> {
+        let parsed: Vec<SimSetting> = settings
+            .iter()
+            .map(|s| s.parse())
+            .collect::<Result<_, _>>()?;
+        config.with_settings(&parsed)
+    }
+
+    #[test]
+    fn settings_change_the_named_fields_and_nothing_else() {
+        let preset = SimConfig::preset("rig4").unwrap();
+        let changed = set(
+            &preset,
+            &[
+                "pointmap_noise.pose_confidence_deg=5",
+                "people.count=[2, 3]",
+                "images=false",
+                "name=mine",
+                "pointmap_noise.pose_confidence_deg=6.5",
+            ],
+        )
+        .unwrap();
+        let mut expected = preset.clone();
+        expected.pointmap_noise.pose_confidence_deg = 6.5;
+        expected.people.count = (2, 3);
+        expected.images = false;
+        expected.name = "mine".into();
+        assert_eq!(changed, expected);
+        assert_eq!(preset.with_settings(&[]).unwrap(), preset);
+    }
+
+    #[test]
+    fn a_bad_setting_is_refused_with_what_exists_or_what_it_takes() {
+        let preset = SimConfig::preset("rig4").unwrap();
+        let message = |settings: &[&str]| set(&preset, settings).unwrap_err().to_string();
+        let unknown = message(&["pointmap_noise.pose_confidence=5"]);
+        assert!(
+            unknown.contains("`pointmap_noise.pose_confidence`")
+                && unknown.contains("`pointmap_noise` has no `pose_confidence`")
+                && unknown.contains("pose_confidence_deg"),
+            "{unknown}"
+        );
+        let top = message(&["noize=2"]);
+        assert!(
+            top.contains("the configuration has no `noize`") && top.contains("pointmap_noise"),
+            "{top}"
+        );
+        let deeper = message(&["noise.level=2"]);
+        assert!(deeper.contains("`noise` is a single value"), "{deeper}");
+        let wrong_type = message(&["pointmap_noise.pose_confidence_deg=high"]);
+        assert!(
+            wrong_type.contains("`pointmap_noise.pose_confidence_deg`")
+                && wrong_type.contains("expected f64")
+                && wrong_type.contains("\"high\""),
+            "{wrong_type}"
+        );
+        // The first bad one of several is named.
+        let second = message(&["images=false", "people.count=4"]);
+        assert!(second.contains("`people.count`"), "{second}");
+        for text in ["pose_confidence_deg", "=5"] {
+            let e = text.parse::<SimSetting>().unwrap_err().to_string();
+            assert!(e.contains("PATH=VALUE") || e.contains("empty"), "{e}");
+        }
     }
 }

@@ -32,7 +32,7 @@ mod tests;
 pub use cameras::{look_at, pointmap_geometry, SimCamera};
 pub use config::{
     BodyInitNoise, CameraConfig, CameraLayout, KeypointNoise, PeopleConfig, PointmapNoise,
-    PointmapSize, SceneConfig, SimConfig, PRESET_NAMES,
+    PointmapSize, SceneConfig, SimConfig, SimSetting, PRESET_NAMES,
 };
 pub use people::{Motion, PersonSpec, PosedPerson};
 pub use raster::{Render, View};
@@ -61,6 +61,8 @@ pub enum SimError {
         field: &'static str,
         message: String,
     },
+    #[error("simulation setting `{path}`: {message}")]
+    BadSetting { path: String, message: String },
     #[error("cannot place a {what}: {message}; use a larger room or fewer of them")]
     Placement { what: &'static str, message: String },
     #[error("frame {index} is out of range: the sequence has {frames} frames")]
