@@ -738,31 +738,33 @@ mod tests {
     #[test]
     fn a_bad_setting_is_refused_with_what_exists_or_what_it_takes() {
         let preset = SimConfig::preset("rig4").unwrap();
-        let message = |settings: &[&str]| set(&preset, settings).unwrap_err().to_string();
-        let unknown = message(&["pointmap_noise.pose_confidence=5"]);
-        assert!(
-            unknown.contains("`pointmap_noise.pose_confidence`")
-                && unknown.contains("`pointmap_noise` has no `pose_confidence`")
-                && unknown.contains("pose_confidence_deg"),
-            "{unknown}"
+        let refused = |settings: &[&str], expect: &[&str]| {
+            let message = set(&preset, settings).unwrap_err().to_string();
+            assert!(expect.iter().all(|x| message.contains(x)), "{message}");
+        };
+        refused(
+            &["pointmap_noise.pose_confidence=5"],
+            &[
+                "`pointmap_noise.pose_confidence`",
+                "`pointmap_noise` has no `pose_confidence`",
+                "pose_confidence_deg",
+            ],
         );
-        let top = message(&["noize=2"]);
-        assert!(
-            top.contains("the configuration has no `noize`") && top.contains("pointmap_noise"),
-            "{top}"
+        refused(
+            &["noize=2"],
+            &["the configuration has no `noize`", "pointmap_noise"],
         );
-        let deeper = message(&["noise.level=2"]);
-        assert!(deeper.contains("`noise` is a single value"), "{deeper}");
-        let wrong_type = message(&["pointmap_noise.pose_confidence_deg=high"]);
-        assert!(
-            wrong_type.contains("`pointmap_noise.pose_confidence_deg`")
-                && wrong_type.contains("expected f64")
-                && wrong_type.contains("\"high\""),
-            "{wrong_type}"
+        refused(&["noise.level=2"], &["`noise` is a single value"]);
+        refused(
+            &["pointmap_noise.pose_confidence_deg=high"],
+            &[
+                "`pointmap_noise.pose_confidence_deg`",
+                "expected f64",
+                "\"high\"",
+            ],
         );
         // The first bad one of several is named.
-        let second = message(&["images=false", "people.count=4"]);
-        assert!(second.contains("`people.count`"), "{second}");
+        refused(&["images=false", "people.count=4"], &["`people.count`"]);
         for text in ["pose_confidence_deg", "=5"] {
             let e = text.parse::<SimSetting>().unwrap_err().to_string();
             assert!(e.contains("PATH=VALUE") || e.contains("empty"), "{e}");
