@@ -62,9 +62,12 @@ fn parse() -> Result<Args, Error> {
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
-        if flag == "--small" || flag == "--per-seed" {
-            args.small |= flag == "--small";
-            args.per_seed |= flag == "--per-seed";
+        if flag == "--small" {
+            args.small = true;
+            continue;
+        }
+        if flag == "--per-seed" {
+            args.per_seed = true;
             continue;
         }
         let value = it.next().ok_or_else(|| format!("{flag} needs a value"))?;

@@ -306,10 +306,10 @@ pub fn bench_solve(
     let mut subset_rows: Vec<(Subset, Vec<ScoredFrame>)> = Vec::new();
     let started = Instant::now();
     let total = options.seeds.clone().count();
+    let preset = SimConfig::preset(&options.preset)?.with_settings(&options.sim_settings)?;
     for (done, seed) in options.seeds.clone().enumerate() {
         let seed_started = Instant::now();
-        let mut config =
-            SimConfig::preset(&options.preset)?.with_settings(&options.sim_settings)?;
+        let mut config = preset.clone();
         config.noise = options.noise;
         config.fps = 10.0;
         config.seconds = (WARM_FRAMES as f64 + 0.5) / config.fps;

@@ -594,14 +594,12 @@ impl SimConfig {
     /// The configuration with `settings` applied in order. An unknown path is refused with the
     /// names that exist at that level; a value of the wrong type with what the field takes.
     pub fn with_settings(&self, settings: &[SimSetting]) -> Result<SimConfig, SimError> {
-        if settings.is_empty() {
-            return Ok(self.clone());
-        }
         let bad = |path: &str, message: String| SimError::BadSetting {
             path: path.to_string(),
             message,
         };
         let mut root = serde_json::to_value(self).map_err(|e| bad("", e.to_string()))?;
+        let mut config = self.clone();
         for setting in settings {
             let mut node = &mut root;
             let mut walked = String::new();
@@ -631,10 +629,10 @@ impl SimConfig {
             }
             *node = setting.value.clone();
             // Each setting is checked on its own, so that the error names the one at fault.
-            serde_json::from_value::<SimConfig>(root.clone())
+            config = serde_json::from_value(root.clone())
                 .map_err(|e| bad(&setting.path, format!("{} (value {})", e, setting.value)))?;
         }
-        serde_json::from_value(root).map_err(|e| bad("", e.to_string()))
+        Ok(config)
     }
 }
 

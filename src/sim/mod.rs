@@ -358,7 +358,7 @@ impl<'m> Simulation<'m> {
                     camera_i: i,
                     camera_j: j,
                     scale,
-                    rotation_error_deg: pose_error.delta.rotation.log().norm().to_degrees(),
+                    rotation_error_deg: pose_error.rotation_deg,
                     confidence_quality: pose_error.quality,
                 });
             }

@@ -233,8 +233,9 @@ pub(crate) struct PairPoseError {
     /// The error's σ over the preset's: `pose_wide_factor` on a wide pair or a pair with a
     /// hard camera, else 1.
     pub widen: f64,
-    /// 1 / (1 + (δ / `pose_confidence_deg`)²) with δ the rotation error in degrees; 1 when
-    /// `pose_confidence_deg` is 0.
+    /// δ, the angle of the rotation error drawn (ΔT_e's rotation vector's norm), degrees.
+    pub rotation_deg: f64,
+    /// 1 / (1 + (δ / `pose_confidence_deg`)²); 1 when `pose_confidence_deg` is 0.
     pub quality: f64,
 }
 
@@ -281,8 +282,9 @@ pub(crate) fn pair_pose_error(
         1.0
     };
     let rotation = noise * widen * cfg.pose_rotation_sigma_deg.to_radians() * rotation_draw;
+    let rotation_deg = rotation.norm().to_degrees();
     let quality = if cfg.pose_confidence_deg > 0.0 {
-        1.0 / (1.0 + (rotation.norm().to_degrees() / cfg.pose_confidence_deg).powi(2))
+        1.0 / (1.0 + (rotation_deg / cfg.pose_confidence_deg).powi(2))
     } else {
         1.0
     };
@@ -292,6 +294,7 @@ pub(crate) fn pair_pose_error(
             noise * widen * cfg.pose_translation_sigma * baseline * translation_draw,
         ),
         widen,
+        rotation_deg,
         quality,
     }
 }

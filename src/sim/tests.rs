@@ -703,6 +703,11 @@ fn a_pairs_confidence_quality_falls_with_its_rotation_error() {
         .map(|j| {
             let e = pose_error(&aware, 0, j + 1);
             let deg = e.delta.rotation.log().norm().to_degrees();
+            assert!(
+                (e.rotation_deg - deg).abs() < 1e-9,
+                "{} {deg}",
+                e.rotation_deg
+            );
             assert!((e.quality - 1.0 / (1.0 + (deg / 5.0).powi(2))).abs() < 1e-12);
             assert_eq!(pose_error(&PointmapNoise::default(), 0, j + 1).quality, 1.0);
             (deg, e.quality)
