@@ -187,10 +187,14 @@ struct BenchArgs {
     /// Body model in the SMPL-X .npz layout (default: the built-in open body).
     #[arg(long, value_name = "PATH")]
     body_model: Option<PathBuf>,
-    /// Changes one setting of the simulated rig (bench solve, bench sequence), PATH=VALUE with
+    /// Changes one setting of the simulated rig (bench solve, sequence, calibrate), PATH=VALUE with
     /// VALUE in JSON, e.g. `--sim pointmap_noise.pose_confidence_deg=5` (repeatable).
     #[arg(long = "sim", value_name = "PATH=VALUE")]
     sim: Vec<hsfm::sim::SimSetting>,
+    /// Pointmap size WxH instead of the preset's (bench calibrate; e.g. 128x72 for a quick
+    /// run).
+    #[arg(long, value_name = "WxH")]
+    pointmap_size: Option<PixelSize>,
     /// Time spent on each timed operation, milliseconds.
     #[arg(long, value_name = "MS", default_value_t = 1000.0)]
     budget_ms: f64,
@@ -316,6 +320,8 @@ enum BenchTarget {
     Sequence,
     Replay,
     Node,
+    /// A calibrated preset's initialisation and people-only rows against the paper's.
+    Calibrate,
 }
 
 /// Transport of `hsfm feed`.
@@ -323,6 +329,29 @@ enum BenchTarget {
 enum Transport {
     Dds,
     Iceoryx2,
+}
+
+/// An image size `WxH` in pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct PixelSize(u32, u32);
+
+impl FromStr for PixelSize {
+    type Err = SeedRangeError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let err = || {
+            SeedRangeError(format!(
+                "'{s}': expected WxH with positive integers, e.g. 128x72"
+            ))
+        };
+        let (w, h) = s.split_once('x').ok_or_else(err)?;
+        let w: u32 = w.trim().parse().map_err(|_| err())?;
+        let h: u32 = h.trim().parse().map_err(|_| err())?;
+        if w == 0 || h == 0 {
+            return Err(err());
+        }
+        Ok(PixelSize(w, h))
+    }
 }
 
 /// A half-open range of seeds `A..B` with A < B.
@@ -521,10 +550,14 @@ fn eval(args: EvalArgs) -> Result<Outcome, Error> {
 /// Dispatches one parsed command line.
 fn run(cli: Cli) -> Result<Outcome, Error> {
     if let Command::Bench(BenchArgs { target, sim, .. }) = &cli.command {
-        let simulated = matches!(target, BenchTarget::Solve | BenchTarget::Sequence);
+        let simulated = matches!(
+            target,
+            BenchTarget::Solve | BenchTarget::Sequence | BenchTarget::Calibrate
+        );
         if !sim.is_empty() && !simulated {
             return Err(format!(
-                "bench: --sim applies to `bench solve` and `bench sequence`, not to `bench {}`",
+                "bench: --sim applies to `bench solve`, `bench sequence` and `bench calibrate`, \
+                 not to `bench {}`",
                 target
                     .to_possible_value()
                     .map_or("?".into(), |v| v.get_name().to_string())
@@ -613,6 +646,28 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 sim_settings: sim,
             };
             let report = hsfm::bench::bench_solve(&options, &body)?;
+            print_report(&report, json)?;
+            Ok(Outcome::Done)
+        }
+        Command::Bench(BenchArgs {
+            target: BenchTarget::Calibrate,
+            preset,
+            seeds,
+            json,
+            body_model,
+            sim,
+            pointmap_size,
+            ..
+        }) => {
+            let body = load_body(body_model.as_deref())?;
+            let options = hsfm::bench::CalibrateBenchOptions {
+                preset: preset.unwrap_or_else(|| "egohumans".into()),
+                seeds: seeds.map_or(0..20, |s| s.0),
+                sim_settings: sim,
+                pointmap_size: pointmap_size.map(|s| (s.0, s.1)),
+                progress: true,
+            };
+            let report = hsfm::bench::bench_calibrate(&options, &body)?;
             print_report(&report, json)?;
             Ok(Outcome::Done)
         }

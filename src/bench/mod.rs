@@ -2,6 +2,7 @@
 //! a ratio, with peak memory. Timing loops live here, never in tests.
 
 mod body;
+mod calibrate;
 pub mod node;
 mod replay;
 mod scene;
@@ -9,6 +10,10 @@ mod sequence;
 mod solve;
 
 pub use body::{bench_body, BodyBenchReport};
+pub use calibrate::{
+    bench_calibrate, CalibrateBenchOptions, CalibrateBenchReport, CalibratedRow, MetricCheck,
+    Signature, Tolerance, CALIBRATED_PRESETS,
+};
 pub use node::{bench_node, NodeBenchOptions, NodeBenchReport};
 pub use replay::{bench_replay, ReplayBenchOptions, ReplayBenchReport};
 pub use scene::{bench_scene, SceneBenchOptions, SceneBenchReport};

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use super::SimError;
 
 /// The preset names [`SimConfig::preset`] accepts.
-pub const PRESET_NAMES: [&str; 5] = ["rig2", "rig4", "rig8", "egoexo", "court"];
+pub const PRESET_NAMES: [&str; 6] = ["rig2", "rig4", "rig8", "egoexo", "court", "egohumans"];
 
 /// The enclosing space: a box-shaped room or hall (floor y = 0, four walls, a ceiling).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -72,8 +72,9 @@ pub struct CameraConfig {
 pub struct PeopleConfig {
     /// Inclusive range of the people count.
     pub count: (usize, usize),
-    /// Relative weights of standing, walking, reaching and jumping.
-    pub motion_weights: [f64; 4],
+    /// Relative weights of standing, walking, reaching, jumping, crouching (kneeling at a
+    /// task on the floor, as in EgoHumans' assembly) and running.
+    pub motion_weights: [f64; 6],
     /// Betas ~ N(0, sigma²), clipped to ±clip.
     pub betas_sigma: f64,
     pub betas_clip: f64,
@@ -131,6 +132,26 @@ pub struct KeypointNoise {
     /// detector's own joint definitions; 0 = the model's joints, the default).
     #[serde(default)]
     pub joint_bias_m: f64,
+    /// Detector error that scales with the person's size in the image (see
+    /// [`super::observe`]): σ_k += ν · `box_sigma_share` · κ_k · (h + `box_small_px`), with h
+    /// the person's box height in image pixels and κ_k COCO's per-keypoint OKS constant; 0 (the
+    /// default) turns it off.
+    #[serde(default)]
+    pub box_sigma_share: f64,
+    /// The box height, image pixels, at which the size-scaled error's share of the box has
+    /// doubled (small people are located worse, relative to their size, than large ones).
+    #[serde(default)]
+    pub box_small_px: f64,
+    /// Hip keypoints on the body's visible outline rather than at the joint centres: each
+    /// moves outwards by this many metres along the body's left–right axis as seen from the
+    /// camera (its part across the viewing ray); shoulders by 0.7 of it. 0 (the default): off.
+    #[serde(default)]
+    pub surface_offset_m: f64,
+    /// Extra probability of a left/right swap, reached when the person faces straight away
+    /// from the camera: ν · `back_swap_rate` · max(0, −cos φ), φ between the body's forward
+    /// direction and the direction to the camera. 0 (the default): off.
+    #[serde(default)]
+    pub back_swap_rate: f64,
     /// A person is detected in a view when at least this many of the 17 body keypoints are
     /// visible.
     pub min_visible_body_keypoints: usize,
@@ -145,8 +166,16 @@ pub struct BodyInitNoise {
     pub joint_sigma_deg: f64,
     /// Per-axis σ of the global orientation noise, degrees.
     pub global_orient_sigma_deg: f64,
-    /// σ of the betas noise.
+    /// σ of the betas noise, drawn per view.
     pub betas_sigma: f64,
+    /// σ of a betas error drawn once per person and shared by all views (a regressor's shape
+    /// error follows the person's appearance, which every view shares); 0 (the default): off.
+    #[serde(default)]
+    pub betas_person_sigma: f64,
+    /// Shrinkage of the regressed shape towards the mean: betas = (1 − λ) β + noise; 0 (the
+    /// default): off.
+    #[serde(default)]
+    pub betas_shrink: f64,
 }
 
 /// DUSt3R-like pairwise pointmap error model, see [`super::pointmaps`].
@@ -178,6 +207,15 @@ pub struct PointmapNoise {
     /// 1 / (1 + (δ / `pose_confidence_deg`)²); 0 (the default): the confidences ignore it.
     #[serde(default)]
     pub pose_confidence_deg: f64,
+    /// The pair-pose error's σ grows with the angle θ between the two cameras' optical axes:
+    /// × (1 + θ / `pose_view_angle_deg`); 0 (the default): the same σ for every pair.
+    #[serde(default)]
+    pub pose_view_angle_deg: f64,
+    /// σ of each camera's log focal error in its pointmaps: view v's points are those of a
+    /// camera whose focal is f · exp(ν σ n_v), n_v ~ N(0, 1) drawn once per camera; 0 (the
+    /// default): the pointmaps' focal is exact.
+    #[serde(default)]
+    pub focal_sigma: f64,
     /// Depth-noise factor on people.
     pub person_factor: f64,
     /// A pixel is at a depth edge when a 4-neighbour's depth differs by more than this share.
@@ -243,6 +281,10 @@ impl Default for KeypointNoise {
             occlusion_margin_m: 0.05,
             bbox_jitter: 0.02,
             joint_bias_m: 0.0,
+            box_sigma_share: 0.0,
+            box_small_px: 0.0,
+            surface_offset_m: 0.0,
+            back_swap_rate: 0.0,
             min_visible_body_keypoints: 3,
             occlusion_downsample: 4,
         }
@@ -255,6 +297,8 @@ impl Default for BodyInitNoise {
             joint_sigma_deg: 9.0,
             global_orient_sigma_deg: 6.0,
             betas_sigma: 0.5,
+            betas_person_sigma: 0.0,
+            betas_shrink: 0.0,
         }
     }
 }
@@ -276,6 +320,8 @@ impl Default for PointmapNoise {
             pose_wide_factor: 1.0,
             pose_hard_camera_share: 0.0,
             pose_confidence_deg: 0.0,
+            pose_view_angle_deg: 0.0,
+            focal_sigma: 0.0,
             person_factor: 3.0,
             edge_relative_jump: 0.05,
             edge_blend: 0.5,
@@ -326,7 +372,7 @@ impl Default for SimConfig {
             },
             people: PeopleConfig {
                 count: (4, 4),
-                motion_weights: [0.25, 0.45, 0.2, 0.1],
+                motion_weights: [0.25, 0.45, 0.2, 0.1, 0.0, 0.0],
                 betas_sigma: 1.0,
                 betas_clip: 2.5,
                 walk_speed_m_s: (0.8, 1.3),
@@ -379,7 +425,7 @@ impl SimConfig {
             "egoexo" => {
                 c.cameras.count = (4, 6);
                 c.people.count = (1, 1);
-                c.people.motion_weights = [0.3, 0.2, 0.4, 0.1];
+                c.people.motion_weights = [0.3, 0.2, 0.4, 0.1, 0.0, 0.0];
                 c.people.walk_radius_m = (0.5, 0.9);
                 c.scene.width_m = (5.5, 7.0);
                 c.scene.depth_m = (5.0, 6.5);
@@ -394,6 +440,7 @@ impl SimConfig {
                 c.cameras.hfov_deg = (65.0, 90.0);
                 c.cameras.image_sizes = vec![(1920, 1080)];
             }
+            "egohumans" => c.calibrate_egohumans(),
             "court" => {
                 c.cameras.count = (8, 8);
                 c.people.count = (6, 6);
@@ -420,6 +467,52 @@ impl SimConfig {
             }
         }
         Ok(c)
+    }
+
+    /// The `egohumans` preset: EgoHumans' exocentric rigs (4 cameras 8–11 m from the action
+    /// at mixed heights, 1920×1080, DUSt3R at 512×288; 2–4 people walking, crouching at a task,
+    /// running and jumping over an 8×7 m area of a large hall), with the error models set as
+    /// documented in `docs/calibration.md`: what each knob's value rests on, and which were
+    /// fitted to the paper's initialisation and people-only rows (`hsfm bench calibrate`).
+    fn calibrate_egohumans(&mut self) {
+        let c = self;
+        c.cameras.count = (4, 4);
+        c.cameras.layout = CameraLayout::Ring {
+            jitter_deg: 20.0,
+            arc_deg: 360.0,
+        };
+        c.cameras.radius_x_m = (8.0, 11.0);
+        c.cameras.radius_z_m = (8.0, 11.0);
+        c.cameras.height_m = (1.2, 4.0);
+        c.cameras.hfov_deg = (60.0, 75.0);
+        c.cameras.image_sizes = vec![(1920, 1080)];
+        c.cameras.aim_jitter_m = 1.0;
+        c.people.count = (2, 4);
+        c.people.motion_weights = [0.1, 0.3, 0.05, 0.1, 0.25, 0.2];
+        c.people.walk_radius_m = (1.0, 2.0);
+        c.scene.width_m = (28.0, 32.0);
+        c.scene.depth_m = (26.0, 30.0);
+        c.scene.height_m = (8.0, 10.0);
+        c.scene.furniture = 8;
+        c.scene.clutter = 8;
+        c.scene.action_half_extent_m = (4.0, 3.5);
+        c.scene.checker_m = 1.0;
+        let kp = &mut c.keypoint_noise;
+        kp.box_sigma_share = 0.5;
+        kp.box_small_px = 150.0;
+        kp.surface_offset_m = 0.06;
+        kp.back_swap_rate = 0.6;
+        let bi = &mut c.body_init_noise;
+        bi.joint_sigma_deg = 7.0;
+        bi.global_orient_sigma_deg = 10.0;
+        bi.betas_person_sigma = 0.5;
+        bi.betas_shrink = 0.3;
+        let pm = &mut c.pointmap_noise;
+        pm.pose_rotation_sigma_deg = 4.0;
+        pm.pose_translation_sigma = 0.06;
+        pm.pose_view_angle_deg = 60.0;
+        pm.pose_confidence_deg = 10.0;
+        pm.focal_sigma = 0.2;
     }
 
     /// Fixes the camera count (both ends of the range).
@@ -648,6 +741,7 @@ mod tests {
             ("rig8", (8, 8), (6, 6)),
             ("egoexo", (4, 6), (1, 1)),
             ("court", (8, 8), (6, 6)),
+            ("egohumans", (4, 4), (2, 4)),
         ];
         for (name, cams, people) in expect {
             let c = SimConfig::preset(name).unwrap();

@@ -439,27 +439,47 @@ impl<'m> Simulation<'m> {
         } else {
             posed
         };
+        let kp = &self.config.keypoint_noise;
+        let camera_centre = pose.inverse().translation;
         for (h, person) in posed.iter().enumerate() {
             let mut rng = stream(self.seed, &[STREAM_KEYPOINTS, k as u64, c as u64, h as u64]);
             let projected = renders.2.get(h).copied().flatten();
-            let (obs, truth) = observe::observe_person(
-                &ctx,
-                person,
-                h,
-                projected,
-                &self.config.keypoint_noise,
-                noise,
-                &mut rng,
-            );
+            // The back-view swap has a stream of its own, so the other draws keep their values
+            // whatever its rate.
+            let back_swap = kp.back_swap_rate > 0.0 && {
+                let mut rng = stream(
+                    self.seed,
+                    &[STREAM_KEYPOINTS, k as u64, c as u64, h as u64, u64::MAX],
+                );
+                let p = noise * kp.back_swap_rate * observe::facing_away(person, &camera_centre);
+                random::chance(&mut rng, p)
+            };
+            let surfaced;
+            let seen = if kp.surface_offset_m > 0.0 {
+                surfaced =
+                    observe::with_surface_offsets(person, &camera_centre, kp.surface_offset_m);
+                &surfaced
+            } else {
+                person
+            };
+            let (obs, truth) =
+                observe::observe_person(&ctx, seen, h, projected, kp, noise, back_swap, &mut rng);
             if let Some(mut obs) = obs {
                 if self.config.body_init {
                     let mut rng =
                         stream(self.seed, &[STREAM_BODY_INIT, k as u64, c as u64, h as u64]);
+                    let shared = observe::person_betas_error(
+                        person.person_id,
+                        person.params.betas.len(),
+                        &self.config.body_init_noise,
+                        self.seed,
+                    );
                     obs.body_init = Some(observe::body_init(
                         person,
                         pose,
                         &self.config.body_init_noise,
                         noise,
+                        &shared,
                         &mut rng,
                     ));
                 }

@@ -34,11 +34,31 @@
 //! N(0, (ν · `bbox_jitter` · size)²); the score is the mean confidence of
 //! the 23 body and feet keypoints (HSfM's w_ch).
 //!
+//! **Size-scaled keypoint error.** With h the person's projected box height (image pixels),
+//! keypoint k's σ is σ_hc + ν · `box_sigma_share` · κ_k · (h + `box_small_px`), κ_k COCO's OKS
+//! constant of the keypoint ([`oks_sigma`]). At share 1 the added spread equals COCO's
+//! annotators' (2 κ_k s with the segment's side s ≈ h/2); `box_small_px` makes the relative
+//! error grow as people get small (top-down detectors lose accuracy on medium-sized COCO
+//! people: ViTPose's AP_M is about 9 points below its AP_L).
+//!
+//! **Surface points.** With `surface_offset_m` set, hips and shoulders are observed where an
+//! annotator marks them, on the visible outline ([`with_surface_offsets`]): a view-dependent
+//! offset across the viewing ray that no body pose can absorb.
+//!
+//! **Back-view swaps.** With `back_swap_rate` set, the left/right swap's probability grows by
+//! ν · rate · max(0, −cos φ) as the person faces away ([`facing_away`]): left–right inversion
+//! is the most common gross error of pose estimators (Ronchi and Perona, ICCV 2017), and a back
+//! view shows no face to tell the sides apart.
+//!
 //! **Body initialisation.** Per (person, view), with n ~ N(0, I₃) drawn independently:
 //! global_orient_cam = log(R_c · exp(φ) · exp(ν σ_g n)), body_pose_j = log(exp(θ_j) ·
 //! exp(ν σ_θ n_j)) for the 21 body joints, betas = β + ν σ_β n_β; hand_pose is empty (HMR2
 //! does not estimate hands). σ_θ = `joint_sigma_deg` per axis (≈ 1.6 σ_θ mean angle, 14° at
-//! the default 9°), σ_g = `global_orient_sigma_deg`, σ_β = `betas_sigma`.
+//! the default 9°), σ_g = `global_orient_sigma_deg`, σ_β = `betas_sigma`. With
+//! `betas_shrink` λ and `betas_person_sigma` σ_p: betas = (1 − ν λ) β + ν σ_β n_β + ν σ_p m_h,
+//! m_h ~ N(0, I) drawn once per person: regressors pull shapes towards the mean (SHAPY, CVPR
+//! 2022, shows HMR-style methods' heights cluster near the average), and their error follows
+//! the person's appearance, which every view shares.
 
 use nalgebra::{Vector2, Vector3};
 use rand::rngs::StdRng;
@@ -93,6 +113,78 @@ pub(crate) fn with_joint_bias(person: &PosedPerson, seed: u64, sigma_m: f64) -> 
         *x += rotation.act(&(sigma_m * super::random::normal3(&mut rng)));
     }
     biased
+}
+
+/// COCO's per-keypoint OKS constants σ_k of the 17 body keypoints (`cocoeval.py`: nose .026,
+/// eyes .025, ears .035, shoulders .079, elbows .072, wrists .062, hips .107, knees .087,
+/// ankles .089), then COCO-WholeBody's six foot keypoints (.068, .066, .066, .092, .094, .094).
+/// Annotators' spread of keypoint k is 2 σ_k · s for a person of segment area s²: hips and
+/// knees are placed far less consistently than eyes, and detectors trained on those labels
+/// inherit it.
+const OKS_SIGMA: [f64; BODY_AND_FEET_COUNT] = [
+    0.026, 0.025, 0.025, 0.035, 0.035, 0.079, 0.079, 0.072, 0.072, 0.062, 0.062, 0.107, 0.107,
+    0.087, 0.087, 0.089, 0.089, 0.068, 0.066, 0.066, 0.092, 0.094, 0.094,
+];
+/// The face and hand keypoints' constant: COCO-WholeBody's face and hand σ lie about
+/// 0.01–0.05, their typical value.
+const OKS_SIGMA_FACE_HAND: f64 = 0.025;
+
+/// κ_k of the size-scaled keypoint error: COCO's OKS constant of keypoint k.
+pub fn oks_sigma(k: usize) -> f64 {
+    OKS_SIGMA.get(k).copied().unwrap_or(OKS_SIGMA_FACE_HAND)
+}
+
+/// COCO indices of the shoulders and hips, left first.
+const SHOULDERS: (usize, usize) = (5, 6);
+const HIPS: (usize, usize) = (11, 12);
+/// A shoulder's outline lies this share of the hip's offset outside its joint.
+const SHOULDER_SURFACE_SHARE: f64 = 0.7;
+
+/// The person's hip and shoulder keypoints as an annotator marks them in a view: on the
+/// body's visible outline, each moved outwards by `offset_m` (shoulders by 0.7 of it) along
+/// the body's left–right axis l as seen from the camera centre C, i.e. by its part across the
+/// viewing ray v = (X − C)/‖X − C‖: l − (l·v) v. In a frontal view the hips appear a
+/// pelvis-width apart, in a side view at the joints: SMPL-X's hip joints are the femoral
+/// heads inside the pelvis, which is why SMPLify-style fitters (SPIN) ignore the 2D hips. The
+/// mesh and the ground truth are not moved.
+pub(crate) fn with_surface_offsets(
+    person: &PosedPerson,
+    camera_centre: &Vector3<f64>,
+    offset_m: f64,
+) -> PosedPerson {
+    let left = So3::exp(&person.params.pose[0]).act(&Vector3::x());
+    let mut seen = person.clone();
+    for ((l, r), share) in [(HIPS, 1.0), (SHOULDERS, SHOULDER_SURFACE_SHARE)] {
+        for (k, sign) in [(l, 1.0), (r, -1.0)] {
+            let Some(x) = seen.keypoints.get_mut(k) else {
+                continue;
+            };
+            let ray = *x - camera_centre;
+            let n = ray.norm();
+            if n <= 0.0 {
+                continue;
+            }
+            let v = ray / n;
+            *x += sign * share * offset_m * (left - left.dot(&v) * v);
+        }
+    }
+    seen
+}
+
+/// How far the person faces away from the camera centre: max(0, −cos φ), φ between the
+/// body's forward direction (+z of its frame, horizontal) and the direction from the pelvis
+/// to the camera.
+pub(crate) fn facing_away(person: &PosedPerson, camera_centre: &Vector3<f64>) -> f64 {
+    let forward = So3::exp(&person.params.pose[0]).act(&Vector3::z());
+    let Some(pelvis) = person.joints.first() else {
+        return 0.0;
+    };
+    let to_camera = camera_centre - pelvis;
+    let n = to_camera.norm() * forward.norm();
+    if n <= 0.0 {
+        return 0.0;
+    }
+    (-forward.dot(&to_camera) / n).max(0.0)
 }
 
 /// The exact projection and visibility of every keypoint of person `h` in a view.
@@ -175,14 +267,22 @@ pub(crate) fn observe_person(
     projected_box: Option<[f64; 4]>,
     cfg: &KeypointNoise,
     noise: f64,
+    back_swap: bool,
     rng: &mut StdRng,
 ) -> (Option<PersonObservation>, ViewPersonTruth) {
     let (pixels, status, _) = keypoint_truth(ctx, person, h, cfg);
+    // The size-scaled error's pixel scale: ν · share · (h + h_small), h the projected height.
+    let box_scale = match projected_box {
+        Some([_, y0, _, y1]) if cfg.box_sigma_share > 0.0 => {
+            noise * cfg.box_sigma_share * ((y1 - y0).max(0.0) + cfg.box_small_px)
+        }
+        _ => 0.0,
+    };
     let (w, hgt) = (f64::from(ctx.camera.width), f64::from(ctx.camera.height));
     let diag = (w * w + hgt * hgt).sqrt();
     let sigma =
         noise * log_uniform(rng, cfg.sigma_px.0, cfg.sigma_px.1) * diag / REFERENCE_DIAGONAL;
-    let swapped = chance(rng, noise * cfg.swap_rate);
+    let swapped = chance(rng, noise * cfg.swap_rate) || back_swap;
     let missed = chance(rng, noise * cfg.detection_miss_rate);
     let mut keypoints = Vec::with_capacity(pixels.len());
     for (k, (px, st)) in pixels.iter().zip(&status).enumerate() {
@@ -212,11 +312,16 @@ pub(crate) fn observe_person(
         if occluded {
             f *= cfg.occluded_factor;
         }
-        let e = sigma * f * wide * Vector2::new(n0, n1);
+        let sigma_k = if box_scale > 0.0 {
+            sigma + box_scale * oks_sigma(k)
+        } else {
+            sigma
+        };
+        let e = sigma_k * f * wide * Vector2::new(n0, n1);
         let x = px + e;
         let mut conf = (base - noise * cfg.confidence_jitter * jitter).clamp(0.0, 1.0);
-        if sigma > 0.0 {
-            conf /= 1.0 + (e.norm() / (10.0 * sigma)).powi(2);
+        if sigma_k > 0.0 {
+            conf /= 1.0 + (e.norm() / (10.0 * sigma_k)).powi(2);
         }
         if miss {
             conf = if miss_conf < 0.5 {
@@ -247,6 +352,7 @@ pub(crate) fn observe_person(
         detected,
         swapped: swapped && detected,
         sigma_px: sigma,
+        size_sigma_px: box_scale,
     };
     if !detected {
         return (None, truth);
@@ -294,6 +400,7 @@ pub(crate) fn body_init(
     camera_from_world: &Se3,
     cfg: &BodyInitNoise,
     noise: f64,
+    person_betas_error: &[f64],
     rng: &mut StdRng,
 ) -> BodyInit {
     let sg = noise * cfg.global_orient_sigma_deg.to_radians();
@@ -308,11 +415,20 @@ pub(crate) fn body_init(
         let r = So3::exp(&person.params.pose[j]).compose(&So3::exp(&(sj * normal3(rng))));
         body_pose.extend(r.log().iter().map(|&x| x as f32));
     }
+    let keep = (1.0 - noise * cfg.betas_shrink).max(0.0);
     let betas = person
         .params
         .betas
         .iter()
-        .map(|&b| (b + noise * cfg.betas_sigma * super::random::normal(rng)) as f32)
+        .enumerate()
+        .map(|(i, &b)| {
+            let b = if cfg.betas_shrink != 0.0 { keep * b } else { b };
+            let mut x = b + noise * cfg.betas_sigma * super::random::normal(rng);
+            if let Some(&shared) = person_betas_error.get(i) {
+                x += noise * shared;
+            }
+            x as f32
+        })
         .collect();
     BodyInit {
         global_orient: [global_orient.x, global_orient.y, global_orient.z],
@@ -320,6 +436,30 @@ pub(crate) fn body_init(
         hand_pose: Vec::new(),
         betas,
     }
+}
+
+/// The person's betas error shared by all views, σ = `betas_person_sigma` (before ν), drawn
+/// from the person's own stream; empty when the knob is off.
+pub(crate) fn person_betas_error(
+    person_id: u32,
+    num_betas: usize,
+    cfg: &BodyInitNoise,
+    seed: u64,
+) -> Vec<f64> {
+    if cfg.betas_person_sigma <= 0.0 {
+        return Vec::new();
+    }
+    let mut rng = super::random::stream(
+        seed,
+        &[
+            super::random::STREAM_BODY_INIT,
+            u64::MAX,
+            u64::from(person_id),
+        ],
+    );
+    (0..num_betas)
+        .map(|_| cfg.betas_person_sigma * super::random::normal(&mut rng))
+        .collect()
 }
 
 /// Rotation angle between two axis-angle vectors, radians (for tests and reports).

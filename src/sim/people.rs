@@ -1,7 +1,7 @@
 //! People: random shapes (betas ~ N(0, σ²) clipped), non-overlapping areas, smooth motion
 //! (standing, walking loops with a sinusoidal gait and the heading along the velocity,
-//! reaching, jumping) and posing on the floor: the lowest foot vertex at y = 0, or at the jump
-//! height in flight.
+//! reaching, jumping, crouching at a task on the floor, running loops) and posing on the floor:
+//! the lowest foot vertex at y = 0, or at the jump or running stride's height in flight.
 //!
 //! Body frame (SMPL-X rest pose): y up, facing +z, the body's left at +x, arms out along ±x
 //! (T-pose). Joint rotations are built from anatomical angles within physiological ranges:
@@ -25,7 +25,20 @@ pub enum Motion {
     Walk,
     Reach,
     Jump,
+    /// Squatting or kneeling at a task on the floor (EgoHumans' assembly), hands forward and
+    /// down, the depth of the squat changing slowly.
+    Crouch,
+    /// A walking loop at `RUN_SPEED_FACTOR` times the walking speed with a longer stride, a
+    /// forward lean and a flight phase.
+    Run,
 }
+
+/// A runner's speed and stride over a walker's (running 2.5–4 m/s against walking 0.8–1.5 m/s,
+/// strides about 2 m against 1.3 m).
+const RUN_SPEED_FACTOR: f64 = 2.8;
+const RUN_STRIDE_FACTOR: f64 = 1.6;
+/// A runner's loop is this many times larger than a walker's.
+const RUN_LOOP_FACTOR: f64 = 1.6;
 
 /// A person's static description; their pose at any time follows from it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -174,7 +187,10 @@ impl PersonSpec {
         let walk_r = (area_radius - 0.4).max(0.2);
         let a = uniform(rng, 0.75, 1.0) * walk_r;
         let b = uniform(rng, 0.75, 1.0) * walk_r;
-        let speed = uniform(rng, config.walk_speed_m_s.0, config.walk_speed_m_s.1);
+        let mut speed = uniform(rng, config.walk_speed_m_s.0, config.walk_speed_m_s.1);
+        if motion == Motion::Run {
+            speed *= RUN_SPEED_FACTOR;
+        }
         let direction = if uniform(rng, 0.0, 1.0) < 0.5 {
             -1.0
         } else {
@@ -238,7 +254,12 @@ impl PersonSpec {
             reach_arms: [both || left, both || !left],
             reach_deg: uniform(rng, 60.0, 120.0),
             jump_height: uniform(rng, 0.15, 0.35),
-            stride_m: uniform(rng, 1.2, 1.5),
+            stride_m: uniform(rng, 1.2, 1.5)
+                * if motion == Motion::Run {
+                    RUN_STRIDE_FACTOR
+                } else {
+                    1.0
+                },
             arm_down_deg: uniform(rng, 70.0, 82.0),
             jitter,
             colours: [shirt, trousers, skin],
@@ -265,7 +286,8 @@ impl PersonSpec {
                 a.elbow = [15.0 * DEG, 20.0 * DEG];
                 (self.home, yaw, a, 0.0)
             }
-            Motion::Walk => {
+            Motion::Walk | Motion::Run => {
+                let run = self.motion == Motion::Run;
                 let theta = self.loop_phase + self.loop_rate * t;
                 let p = self.home
                     + Vector2::new(
@@ -282,6 +304,23 @@ impl PersonSpec {
                 let travelled =
                     self.loop_rate.abs() * t * 0.5 * (self.loop_axes.x + self.loop_axes.y);
                 let phi = std::f64::consts::TAU * travelled / self.stride_m;
+                if run {
+                    // A running gait: larger hip and knee swings, elbows held at about 90°,
+                    // a forward lean, and a flight phase twice per stride.
+                    for (s, shift) in [(0usize, 0.0), (1, std::f64::consts::PI)] {
+                        let ph = phi + shift;
+                        a.hip_flex[s] = 15.0 * DEG + 40.0 * DEG * ph.sin();
+                        a.knee[s] = 20.0 * DEG + 90.0 * DEG * ph.cos().max(0.0).powi(2);
+                        a.ankle[s] = 15.0 * DEG * ph.cos();
+                        a.shoulder_flex[s] = -35.0 * DEG * ph.sin();
+                        a.elbow[s] = 85.0 * DEG;
+                    }
+                    a.spine_flex = 12.0 * DEG;
+                    a.neck_flex = -8.0 * DEG;
+                    a.neck_yaw *= 0.2;
+                    let flight = 0.08 * (2.0 * phi).cos().max(0.0);
+                    return (p, yaw, a, flight);
+                }
                 for (s, shift) in [(0usize, 0.0), (1, std::f64::consts::PI)] {
                     let ph = phi + shift;
                     a.hip_flex[s] = 5.0 * DEG + 22.0 * DEG * ph.sin();
@@ -335,6 +374,24 @@ impl PersonSpec {
                 }
                 a.spine_flex = 25.0 * DEG * crouch;
                 (self.home, self.yaw, a, self.jump_height * flight)
+            }
+            Motion::Crouch => {
+                // Squatting at a task: the depth varies slowly, the hands work in front.
+                let depth = 0.8 + 0.2 * (std::f64::consts::TAU * cycle).sin();
+                let work = (std::f64::consts::TAU * 2.0 * cycle).sin();
+                for s in 0..2 {
+                    a.hip_flex[s] = 95.0 * DEG * depth;
+                    a.knee[s] = 130.0 * DEG * depth;
+                    a.ankle[s] = 25.0 * DEG * depth;
+                    a.hip_abduct[s] = 12.0 * DEG;
+                    a.arm_down[s] = 80.0 * DEG;
+                    a.shoulder_flex[s] = (55.0 + 10.0 * work) * DEG;
+                    a.elbow[s] = (55.0 - 10.0 * work) * DEG;
+                }
+                a.spine_flex = 28.0 * DEG;
+                a.neck_flex = 20.0 * DEG;
+                let yaw = self.yaw + 0.2 * (t / 6.0 + self.cycle_phase).sin();
+                (self.home, yaw, a, 0.0)
             }
         }
     }
@@ -466,7 +523,14 @@ pub(crate) fn place_people(
     rng: &mut StdRng,
 ) -> Result<Vec<PersonSpec>, SimError> {
     let total: f64 = config.motion_weights.iter().sum();
-    let motions = [Motion::Stand, Motion::Walk, Motion::Reach, Motion::Jump];
+    let motions = [
+        Motion::Stand,
+        Motion::Walk,
+        Motion::Reach,
+        Motion::Jump,
+        Motion::Crouch,
+        Motion::Run,
+    ];
     let kinds: Vec<Motion> = (0..count)
         .map(|_| {
             let mut x = uniform(rng, 0.0, total);
@@ -489,6 +553,11 @@ pub(crate) fn place_people(
             let extra = match motion {
                 Motion::Walk => {
                     uniform(rng, config.walk_radius_m.0, config.walk_radius_m.1) * shrink
+                }
+                Motion::Run => {
+                    RUN_LOOP_FACTOR
+                        * uniform(rng, config.walk_radius_m.0, config.walk_radius_m.1)
+                        * shrink
                 }
                 _ => 0.0,
             };

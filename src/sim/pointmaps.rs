@@ -48,6 +48,8 @@ const SYSTEMATIC: u64 = u64::MAX;
 /// Stream tags under [`SYSTEMATIC`] of the hard cameras and the wide pairs.
 const HARD_CAMERA: u64 = u64::MAX - 1;
 const WIDE_PAIR: u64 = u64::MAX - 2;
+/// Stream tag under [`SYSTEMATIC`] of each camera's focal error.
+const FOCAL: u64 = u64::MAX - 3;
 
 use super::random::{
     mix, normal, normal3, normal_table, stream, uniform, NORMAL_TABLE_SIZE, STREAM_POINTMAPS,
@@ -123,6 +125,7 @@ fn noisy_view(
     scale: f64,
     warp: &Warp,
     pose_quality: f64,
+    focal_factor: f64,
     cfg: &PointmapNoise,
     noise: f64,
     rng: &mut StdRng,
@@ -183,7 +186,11 @@ fn noisy_view(
             if outlier {
                 r += outlier_draw;
             }
-            let ray = k.unproject(&SimCamera::pointmap_pixel_centre(u, v));
+            let mut ray = k.unproject(&SimCamera::pointmap_pixel_centre(u, v));
+            if focal_factor != 1.0 {
+                ray.x /= focal_factor;
+                ray.y /= focal_factor;
+            }
             let x = d * (1.0 + warp.at(u, v) + r) * ray + noise * cfg.lateral_sigma * d * lat;
             let p = rotation * x + translation;
             pts[3 * i] = p.x as f32;
@@ -231,7 +238,8 @@ fn finite_or(x: f32, fallback: f64) -> f64 {
 pub(crate) struct PairPoseError {
     pub delta: Se3,
     /// The error's σ over the preset's: `pose_wide_factor` on a wide pair or a pair with a
-    /// hard camera, else 1.
+    /// hard camera, else 1; times the view-angle growth (1 + θ / `pose_view_angle_deg`) when
+    /// that knob is set.
     pub widen: f64,
     /// δ, the angle of the rotation error drawn (ΔT_e's rotation vector's norm), degrees.
     pub rotation_deg: f64,
@@ -254,12 +262,41 @@ pub(crate) fn hard_camera(c: usize, cfg: &PointmapNoise, seed: u64) -> bool {
     uniform(&mut rng, 0.0, 1.0) < cfg.pose_hard_camera_share
 }
 
-/// The pose error of the directed pair (i, j) with the cameras `baseline` metres apart; the
-/// rotation and translation draws come first from the pair's `systematic` stream.
+/// The factor exp(ν σ_f n_c) by which camera `c`'s pointmaps misjudge its focal (view c's rays
+/// are those of a camera with focal f · factor); drawn once per camera, so every pair with the
+/// camera agrees. 1 when `focal_sigma` is 0.
+///
+/// DUSt3R infers the focal from its pointmaps (the release's `estimate_focal`); its focal
+/// errors are largest on wide and low-texture views, where the depth network's field of view
+/// is ambiguous.
+pub(crate) fn focal_factor(c: usize, cfg: &PointmapNoise, noise: f64, seed: u64) -> f64 {
+    if cfg.focal_sigma <= 0.0 {
+        return 1.0;
+    }
+    let mut rng = stream(seed, &[STREAM_POINTMAPS, SYSTEMATIC, FOCAL, c as u64]);
+    (noise * cfg.focal_sigma * normal(&mut rng)).exp()
+}
+
+/// The angle between the optical axes of two cameras (world-to-camera poses), degrees.
+pub(crate) fn view_angle_deg(a: &Se3, b: &Se3) -> f64 {
+    let axis = |p: &Se3| p.rotation.inverse().act(&Vector3::z());
+    axis(a).dot(&axis(b)).clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+/// The pose error of the directed pair (i, j) with the cameras `baseline` metres apart and
+/// their optical axes `view_angle_deg` apart; the rotation and translation draws come first
+/// from the pair's `systematic` stream.
+///
+/// The σ grows with the view angle (× (1 + θ / `pose_view_angle_deg`)) because DUSt3R matches
+/// two views through their shared content: the wider the change of viewpoint, the less the
+/// views share and the worse their relative pose (RRA falls with the viewpoint change on every
+/// multi-view benchmark DUSt3R and MASt3R report).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn pair_pose_error(
     i: usize,
     j: usize,
     baseline: f64,
+    view_angle_deg: f64,
     cfg: &PointmapNoise,
     noise: f64,
     seed: u64,
@@ -276,11 +313,14 @@ pub(crate) fn pair_pose_error(
         );
         uniform(&mut rng, 0.0, 1.0) < cfg.pose_wide_share
     };
-    let widen = if wide_pair || hard_camera(i, cfg, seed) || hard_camera(j, cfg, seed) {
+    let mut widen = if wide_pair || hard_camera(i, cfg, seed) || hard_camera(j, cfg, seed) {
         cfg.pose_wide_factor
     } else {
         1.0
     };
+    if cfg.pose_view_angle_deg > 0.0 {
+        widen *= 1.0 + view_angle_deg / cfg.pose_view_angle_deg;
+    }
     let rotation = noise * widen * cfg.pose_rotation_sigma_deg.to_radians() * rotation_draw;
     let rotation_deg = rotation.norm().to_degrees();
     let quality = if cfg.pose_confidence_deg > 0.0 {
@@ -322,7 +362,8 @@ pub(crate) fn pair_pointmap(
     let n = w as usize * h as usize;
     let i_from_j = poses[i].compose(&poses[j].inverse());
     let baseline = i_from_j.translation.norm();
-    let pose_error = pair_pose_error(i, j, baseline, cfg, noise, seed, &mut systematic);
+    let angle = view_angle_deg(&poses[i], &poses[j]);
+    let pose_error = pair_pose_error(i, j, baseline, angle, cfg, noise, seed, &mut systematic);
     let i_from_j = pose_error.delta.compose(&i_from_j);
     let mut rng_i = stream(seed, &[STREAM_POINTMAPS, k as u64, i as u64, j as u64, 0]);
     let mut rng_j = stream(seed, &[STREAM_POINTMAPS, k as u64, i as u64, j as u64, 1]);
@@ -351,6 +392,7 @@ pub(crate) fn pair_pointmap(
                 scale,
                 &warp_i,
                 1.0,
+                focal_factor(i, cfg, noise, seed),
                 cfg,
                 noise,
                 &mut rng_i,
@@ -366,6 +408,7 @@ pub(crate) fn pair_pointmap(
                 scale,
                 &warp_j,
                 pose_error.quality,
+                focal_factor(j, cfg, noise, seed),
                 cfg,
                 noise,
                 &mut rng_j,

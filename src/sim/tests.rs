@@ -480,7 +480,7 @@ fn pointmap_confidences_are_at_least_one_and_track_the_error() {
 #[test]
 fn people_touch_the_floor_unless_jumping() {
     let mut config = short("rig4", 1.0);
-    config.people.motion_weights = [1.0, 1.0, 1.0, 1.0];
+    config.people.motion_weights = [1.0, 1.0, 1.0, 1.0, 0.0, 0.0];
     config.seconds = 3.0;
     config.pointmap_every_s = 0.0;
     let sim = Simulation::new(config, body(), 8).unwrap();
@@ -639,7 +639,7 @@ fn mixed_pointmap_sizes_are_rejected() {
 fn pose_error(cfg: &PointmapNoise, i: usize, j: usize) -> pointmaps::PairPoseError {
     let seed = 11;
     let mut systematic = pointmaps::systematic_stream(seed, i, j);
-    pointmaps::pair_pose_error(i, j, 2.5, cfg, 1.0, seed, &mut systematic)
+    pointmaps::pair_pose_error(i, j, 2.5, 90.0, cfg, 1.0, seed, &mut systematic)
 }
 
 #[test]
@@ -751,6 +751,349 @@ fn pose_aware_confidences_scale_view_js_gain_and_change_nothing_else() {
                 (f64::from(c1) - expected).abs() < 1e-5 * expected,
                 "{c1} against {expected}"
             );
+        }
+    }
+}
+
+/// A posed person from a frame's ground truth (keypoints and pose only).
+fn posed_from_truth(person: &crate::sim::truth::PersonTruth) -> crate::sim::people::PosedPerson {
+    crate::sim::people::PosedPerson {
+        person_id: person.person_id,
+        params: person.params.clone(),
+        joints: vec![person.keypoints[11].lerp(&person.keypoints[12], 0.5)],
+        vertices: Vec::new(),
+        keypoints: person.keypoints.clone(),
+        keypoint_available: vec![true; person.keypoints.len()],
+        jumping: false,
+        lowest_vertex_y: 0.0,
+    }
+}
+
+/// Hips and shoulders move outwards across the viewing ray: by the full offset seen from the
+/// front (the body's left axis across the ray), by almost nothing seen from the side (the
+/// axis along the ray), and the move never has a part along the ray; no other keypoint moves.
+#[test]
+fn surface_offsets_change_with_the_view_direction() {
+    let sim = Simulation::new(short("rig4", 0.0), body(), 2).unwrap();
+    let f = sim.frame(0).unwrap();
+    let person = posed_from_truth(&f.truth.people[0]);
+    let rotation = crate::geometry::So3::exp(&person.params.pose[0]);
+    let (left, forward) = (rotation.act(&Vector3::x()), rotation.act(&Vector3::z()));
+    let pelvis = person.joints[0];
+    let offset = 0.05;
+    let front = observe::with_surface_offsets(&person, &(pelvis + 8.0 * forward), offset);
+    let side = observe::with_surface_offsets(&person, &(pelvis + 8.0 * left), offset);
+    for (k, share, sign) in [
+        (11, 1.0, 1.0),
+        (12, 1.0, -1.0),
+        (5, 0.7, 1.0),
+        (6, 0.7, -1.0),
+    ] {
+        let moved = front.keypoints[k] - person.keypoints[k];
+        assert!(
+            (moved.norm() - share * offset).abs() < 0.1 * share * offset,
+            "{k}: {moved:?}"
+        );
+        assert!(
+            sign * moved.dot(&left) > 0.9 * share * offset,
+            "{k} moves outwards"
+        );
+        let moved_side = side.keypoints[k] - person.keypoints[k];
+        assert!(
+            moved_side.norm() < 0.1 * share * offset,
+            "{k} from the side: {moved_side:?}"
+        );
+        let ray = (person.keypoints[k] - (pelvis + 8.0 * forward)).normalize();
+        assert!(moved.dot(&ray).abs() < 1e-12, "no part along the ray");
+    }
+    for k in (0..person.keypoints.len()).filter(|k| ![5, 6, 11, 12].contains(k)) {
+        assert_eq!(front.keypoints[k], person.keypoints[k]);
+    }
+}
+
+/// A truncated person loses exactly the keypoints whose true pixel lies outside the image:
+/// they keep confidence 0, and (with misses off) every visible keypoint inside is kept.
+#[test]
+fn a_truncated_person_loses_exactly_the_keypoints_outside_the_image() {
+    let mut truncated = 0;
+    for seed in 0..12 {
+        let mut config = short("egohumans", 1.0);
+        config.keypoint_noise.miss_rate = 0.0;
+        config.keypoint_noise.confidence_jitter = 0.0;
+        config.keypoint_noise.wide_share = 0.0;
+        config.pointmap_size = PointmapSize::Fixed {
+            width: 64,
+            height: 36,
+        };
+        config.images = false;
+        let sim = Simulation::new(config, body(), seed).unwrap();
+        let f = sim.frame(0).unwrap();
+        for (c, obs) in f.frame.cameras.iter().enumerate() {
+            for det in &obs.people {
+                let truth = f.truth.views[c]
+                    .iter()
+                    .find(|t| t.person_id == det.person_id)
+                    .unwrap();
+                let outside = truth
+                    .status
+                    .iter()
+                    .filter(|s| **s == truth::KeypointStatus::OutsideImage)
+                    .count();
+                if outside > 0 {
+                    truncated += 1;
+                }
+                for (kp, status) in det.keypoints.iter().zip(&truth.status) {
+                    match status {
+                        truth::KeypointStatus::OutsideImage => assert_eq!(kp[2], 0.0),
+                        truth::KeypointStatus::Visible => assert!(kp[2] > 0.0, "{kp:?}"),
+                        _ => {}
+                    }
+                }
+            }
+        }
+    }
+    assert!(truncated > 0, "no truncated person in 12 egohumans seeds");
+}
+
+/// Back-view swaps: with the rate at 1 and no other swaps, a person facing away from the
+/// camera is swapped with probability max(0, −cos φ), one facing it never.
+#[test]
+fn left_right_swaps_follow_how_far_a_person_faces_away() {
+    let (mut expected, mut swapped, mut front_swaps) = (0.0, 0usize, 0usize);
+    for seed in 0..6 {
+        let mut config = short("rig4", 1.0);
+        config.keypoint_noise.swap_rate = 0.0;
+        config.keypoint_noise.back_swap_rate = 1.0;
+        config.images = false;
+        config.pointmap_every_s = 0.0;
+        let sim = Simulation::new(config, body(), seed).unwrap();
+        for k in 0..10 {
+            let f = sim.frame(k).unwrap();
+            for (c, views) in f.truth.views.iter().enumerate() {
+                let centre = f.truth.camera_from_world[c].inverse().translation;
+                for view in views.iter().filter(|v| v.detected) {
+                    let person = f.truth.person(view.person_id).unwrap();
+                    let mut posed = posed_from_truth(person);
+                    posed.joints = vec![person.keypoints[11].lerp(&person.keypoints[12], 0.5)];
+                    let away = observe::facing_away(&posed, &centre);
+                    expected += away;
+                    swapped += usize::from(view.swapped);
+                    if away == 0.0 && view.swapped {
+                        front_swaps += 1;
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(front_swaps, 0, "a person facing the camera was swapped");
+    let ratio = swapped as f64 / expected;
+    assert!(
+        (0.8..1.2).contains(&ratio),
+        "{swapped} swaps against {expected:.1} expected"
+    );
+}
+
+/// The size-scaled keypoint error: with the per-view σ near 0, body keypoint errors divided by
+/// their σ_k = size_sigma_px · κ_k are standard normal in each axis, and size_sigma_px is
+/// share · (h + h_small) with h the person's box height, so a larger person has a larger one.
+#[test]
+fn keypoint_errors_scale_with_the_persons_size_and_cocos_constants() {
+    let mut config = short("egohumans", 1.0);
+    let kp = &mut config.keypoint_noise;
+    kp.sigma_px = (1e-9, 1e-9);
+    kp.wide_share = 0.0;
+    kp.occluded_factor = 1.0;
+    kp.miss_rate = 0.0;
+    kp.swap_rate = 0.0;
+    kp.back_swap_rate = 0.0;
+    kp.surface_offset_m = 0.0;
+    kp.box_sigma_share = 0.2;
+    kp.box_small_px = 100.0;
+    config.images = false;
+    let (mut squares, mut n) = (0.0, 0usize);
+    let mut scales = Vec::new();
+    for seed in 0..4 {
+        let sim = Simulation::new(config.clone(), body(), seed).unwrap();
+        let f = sim.frame(0).unwrap();
+        for (c, obs) in f.frame.cameras.iter().enumerate() {
+            for det in &obs.people {
+                let truth = f.truth.views[c]
+                    .iter()
+                    .find(|t| t.person_id == det.person_id)
+                    .unwrap();
+                assert!(
+                    truth.size_sigma_px >= 0.2 * 100.0,
+                    "{}",
+                    truth.size_sigma_px
+                );
+                scales.push(truth.size_sigma_px);
+                for k in 0..crate::body::COCO17_COUNT {
+                    if det.keypoints[k][2] <= 0.0
+                        || truth.status[k] != truth::KeypointStatus::Visible
+                    {
+                        continue;
+                    }
+                    let sigma = truth.size_sigma_px * observe::oks_sigma(k);
+                    let e = Vector2::new(
+                        f64::from(det.keypoints[k][0]) - truth.pixels[k].x,
+                        f64::from(det.keypoints[k][1]) - truth.pixels[k].y,
+                    ) / sigma;
+                    squares += e.norm_squared();
+                    n += 2;
+                }
+            }
+        }
+    }
+    let variance = squares / n as f64;
+    assert!(
+        n > 400 && (0.85..1.15).contains(&variance),
+        "{variance} over {n}"
+    );
+    scales.sort_by(f64::total_cmp);
+    assert!(scales[scales.len() - 1] > 1.5 * scales[0], "{scales:?}");
+    assert!(
+        observe::oks_sigma(11) > 4.0 * observe::oks_sigma(1),
+        "hips against eyes"
+    );
+}
+
+/// DUSt3R's focal error: with every other pointmap error off, view v's points are those of a
+/// camera with focal f · φ_v in every pair that holds the view, φ_v drawn once per camera.
+#[test]
+fn a_cameras_pointmaps_misjudge_its_focal_by_one_factor_in_every_pair() {
+    let mut config = short("rig4", 1.0);
+    let pm = &mut config.pointmap_noise;
+    pm.depth_sigma = 0.0;
+    pm.lateral_sigma = 0.0;
+    pm.warp_amplitude = 0.0;
+    pm.outlier_share = 0.0;
+    pm.edge_blend = 0.0;
+    pm.pose_rotation_sigma_deg = 0.0;
+    pm.pose_translation_sigma = 0.0;
+    pm.focal_sigma = 0.2;
+    config.pointmap_size = PointmapSize::Fixed {
+        width: 64,
+        height: 36,
+    };
+    config.images = false;
+    let sim = Simulation::new(config.clone(), body(), 4).unwrap();
+    let f = sim.frame(0).unwrap();
+    let factors: Vec<f64> = (0..4)
+        .map(|c| pointmaps::focal_factor(c, &config.pointmap_noise, 1.0, 4))
+        .collect();
+    assert!(
+        factors.iter().any(|&x| (x - 1.0).abs() > 0.05),
+        "{factors:?}"
+    );
+    for (pm, pair) in f.frame.pointmaps.iter().zip(&f.truth.pairs) {
+        let (i, j) = (pair.camera_i, pair.camera_j);
+        let k = sim.cameras()[i].pointmap_intrinsics();
+        let i_from_j =
+            f.truth.camera_from_world[i].compose(&f.truth.camera_from_world[j].inverse());
+        let kj = sim.cameras()[j].pointmap_intrinsics();
+        let (w, h) = (pm.width as usize, pm.height as usize);
+        let mut checked = 0;
+        for v in (0..h).step_by(5) {
+            for u in (0..w).step_by(7) {
+                let p = 3 * (v * w + u);
+                let centre = SimCamera::pointmap_pixel_centre(u, v);
+                // View i in its own frame: x/z is the pixel's ray over φ_i.
+                let x = Vector3::new(pm.pts_i[p], pm.pts_i[p + 1], pm.pts_i[p + 2]).cast::<f64>();
+                if x.z > 0.0 {
+                    let ray = k.unproject(&centre);
+                    assert!((x.x / x.z * factors[i] - ray.x).abs() < 1e-4);
+                    assert!((x.y / x.z * factors[i] - ray.y).abs() < 1e-4);
+                    checked += 1;
+                }
+                // View j, taken back to j's frame: its ray over φ_j.
+                let y = Vector3::new(pm.pts_j[p], pm.pts_j[p + 1], pm.pts_j[p + 2]).cast::<f64>();
+                if y.norm() > 0.0 {
+                    let y = i_from_j.inverse().act(&(y / pair.scale));
+                    let ray = kj.unproject(&centre);
+                    assert!((y.x / y.z * factors[j] - ray.x).abs() < 1e-3);
+                    assert!((y.y / y.z * factors[j] - ray.y).abs() < 1e-3);
+                }
+            }
+        }
+        assert!(checked > 10);
+    }
+}
+
+/// The pair-pose error grows with the view angle as 1 + θ / θ_v, on the same draws.
+#[test]
+fn pair_pose_errors_grow_with_the_view_angle() {
+    let cfg = PointmapNoise {
+        pose_rotation_sigma_deg: 5.0,
+        pose_view_angle_deg: 45.0,
+        ..PointmapNoise::default()
+    };
+    let seed = 11;
+    let at = |angle: f64| {
+        let mut systematic = pointmaps::systematic_stream(seed, 0, 1);
+        pointmaps::pair_pose_error(0, 1, 2.5, angle, &cfg, 1.0, seed, &mut systematic)
+    };
+    let (near, far) = (at(0.0), at(90.0));
+    assert_eq!((near.widen, far.widen), (1.0, 3.0));
+    let (a, b) = (near.delta.rotation.log(), far.delta.rotation.log());
+    assert!((b - 3.0 * a).norm() < 1e-9);
+}
+
+/// The shape initialisation: a shared per-person error (the same in every view) and shrinkage
+/// towards the mean shape, (1 − λ) β + shared error, with the per-view noise off.
+#[test]
+fn body_init_shapes_shrink_to_the_mean_and_share_a_per_person_error() {
+    let mut config = short("rig4", 1.0);
+    config.body_init_noise.betas_sigma = 0.0;
+    config.body_init_noise.betas_shrink = 0.4;
+    config.body_init_noise.betas_person_sigma = 0.5;
+    config.images = false;
+    let sim = Simulation::new(config.clone(), body(), 6).unwrap();
+    let f = sim.frame(0).unwrap();
+    let mut views = 0;
+    for obs in &f.frame.cameras {
+        for det in &obs.people {
+            let truth = f.truth.person(det.person_id).unwrap();
+            let shared = observe::person_betas_error(
+                det.person_id,
+                truth.params.betas.len(),
+                &config.body_init_noise,
+                6,
+            );
+            let init = det.body_init.as_ref().unwrap();
+            for ((b, s), got) in truth.params.betas.iter().zip(&shared).zip(&init.betas) {
+                assert!(((0.6 * b + s) - f64::from(*got)).abs() < 1e-5);
+            }
+            views += 1;
+        }
+    }
+    assert!(views >= 8);
+}
+
+/// The calibrated preset's rig: 4 cameras 8–11 m from the action centre at mixed heights,
+/// 1920×1080, DUSt3R's 512×288, 2–4 people, every one 3–16 m from every camera.
+#[test]
+fn the_egohumans_rig_is_an_exocentric_rig_of_far_cameras() {
+    for seed in 0..5 {
+        let mut config = short("egohumans", 1.0);
+        config.images = false;
+        let sim = Simulation::new(config, body(), seed).unwrap();
+        let f = sim.frame(0).unwrap();
+        assert_eq!(sim.cameras().len(), 4);
+        assert!((2..=4).contains(&f.truth.people.len()));
+        assert_eq!(
+            (sim.cameras()[0].width, sim.cameras()[0].height),
+            (1920, 1080)
+        );
+        assert_eq!(f.frame.pointmaps[0].width, 512);
+        for pose in &f.truth.camera_from_world {
+            let centre = pose.inverse().translation;
+            for person in &f.truth.people {
+                let d = (person.keypoints[0] - centre).norm();
+                assert!(
+                    (3.0..16.0).contains(&d),
+                    "seed {seed}: a person {d:.1} m away"
+                );
+            }
         }
     }
 }

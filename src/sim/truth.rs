@@ -63,6 +63,9 @@ pub struct ViewPersonTruth {
     pub swapped: bool,
     /// The pixel σ drawn for this (person, view), including the noise scale.
     pub sigma_px: f64,
+    /// The size-scaled error's pixel scale ν · `box_sigma_share` · (h + `box_small_px`):
+    /// keypoint k's σ is `sigma_px` + this · κ_k (0 when that error is off).
+    pub size_sigma_px: f64,
 }
 
 /// The unknown scale of one directed pair (pts = scale · (metric points in i's frame)) and the
