@@ -336,11 +336,11 @@ enum Transport {
 struct PixelSize(u32, u32);
 
 impl FromStr for PixelSize {
-    type Err = SeedRangeError;
+    type Err = ArgValueError;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let err = || {
-            SeedRangeError(format!(
+            ArgValueError(format!(
                 "'{s}': expected WxH with positive integers, e.g. 128x72"
             ))
         };
@@ -358,24 +358,24 @@ impl FromStr for PixelSize {
 #[derive(Debug, Clone, PartialEq, Eq)]
 struct SeedRange(Range<u64>);
 
-/// Why a `--seeds` value did not parse.
+/// Why a flag's value (`--seeds`, `--pointmap-size`) did not parse.
 #[derive(Debug, Clone, PartialEq, Eq)]
-struct SeedRangeError(String);
+struct ArgValueError(String);
 
-impl fmt::Display for SeedRangeError {
+impl fmt::Display for ArgValueError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(&self.0)
     }
 }
 
-impl std::error::Error for SeedRangeError {}
+impl std::error::Error for ArgValueError {}
 
 impl FromStr for SeedRange {
-    type Err = SeedRangeError;
+    type Err = ArgValueError;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let err = |why: &str| {
-            SeedRangeError(format!(
+            ArgValueError(format!(
                 "{why}: expected A..B with integers 0 <= A < B (half-open, e.g. 0..10)"
             ))
         };

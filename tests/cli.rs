@@ -161,6 +161,7 @@ fn usage_errors_exit_2() {
         &["bench", "solve", "--seeds", "4..2"],
         &["bench", "solve", "--seeds", "x"],
         &["feed", "in.mcap", "--transport", "zenoh"],
+        &["bench", "calibrate", "--pointmap-size", "64"],
     ];
     for args in cases {
         let out = hsfm(args);
@@ -172,6 +173,48 @@ fn usage_errors_exit_2() {
     }
     let err = text(&hsfm(&["bench", "solve", "--seeds", "4..2"]).stderr);
     assert!(err.contains("expected A..B"), "{err}");
+}
+
+/// `bench calibrate` on both calibrated presets, 2 seeds at low resolution: every metric of
+/// every row is finite beside the paper's value with its ratio and verdict (the tolerances
+/// are the benchmark's business, not this test's); EgoHumans also reports M2's signature.
+#[test]
+fn bench_calibrate_prints_the_rows_beside_the_papers() {
+    for (preset, rows) in [("egohumans", 2), ("egoexo", 1)] {
+        let report = hsfm_json(&[
+            "bench",
+            "calibrate",
+            "--preset",
+            preset,
+            "--seeds",
+            "0..2",
+            "--pointmap-size",
+            "128x72",
+            "--json",
+        ]);
+        assert_eq!(report["preset"], preset);
+        let got = report["rows"].as_array().expect("rows");
+        assert_eq!(got.len(), rows, "{preset}");
+        for row in got {
+            let checks = row["checks"].as_array().expect("checks");
+            assert_eq!(checks.len(), 12);
+            for check in checks {
+                let ours = check["ours"].as_f64();
+                assert!(ours.is_some_and(f64::is_finite), "{preset}: {check}");
+                if let Some(paper) = check["paper"].as_f64() {
+                    let ratio = check["ratio"].as_f64().expect("ratio");
+                    assert!((ratio - ours.unwrap() / paper).abs() < 1e-9, "{check}");
+                    assert!(check["pass"].is_boolean(), "{check}");
+                }
+            }
+            assert!(row["passed"].as_u64() <= row["checked"].as_u64());
+        }
+        assert_eq!(report["signature"].is_object(), preset == "egohumans");
+    }
+    assert_refused_naming(
+        &["bench", "calibrate", "--preset", "rig4", "--seeds", "0..1"],
+        "egohumans",
+    );
 }
 
 #[test]
