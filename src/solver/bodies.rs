@@ -8,7 +8,9 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use rayon::prelude::*;
 
 use super::cholesky::{fill_reducing_order, PersonCholesky};
-use super::humans::{person_loss, person_residuals, stage_keypoints, MetricCamera, PersonViews};
+use super::humans::{
+    person_loss, person_residuals, stage_keypoints, HumanKernel, MetricCamera, PersonViews,
+};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams, LEFT_HAND_START, NUM_BODY_JOINTS, NUM_JOINTS};
 
@@ -69,6 +71,10 @@ pub struct BodyFitOptions {
     pub max_iterations: usize,
     /// Stop when an accepted step lowers the cost by less than this fraction.
     pub relative_tolerance: f64,
+    /// The kernel on the keypoint terms ([`HumanKernel`]): every objective here is the
+    /// robust one, and the normal equations carry each residual's IRLS weight at the point
+    /// they are built (so reweighted at every LM iteration).
+    pub kernel: HumanKernel,
 }
 
 impl Default for BodyFitOptions {
@@ -80,6 +86,7 @@ impl Default for BodyFitOptions {
             weight: 5.0,
             max_iterations: 50,
             relative_tolerance: 1e-10,
+            kernel: HumanKernel::Squared,
         }
     }
 }
@@ -112,6 +119,7 @@ pub fn human_objective(
                 cameras,
                 alpha,
                 indices.len(),
+                options.kernel,
             ))
         })
         .collect::<Result<Vec<f64>, SolverError>>()?
@@ -178,7 +186,7 @@ pub(crate) fn person_system(
     }
     let indices = stage_keypoints(options.all_keypoints);
     let (kp, jac) = model.keypoints_with_jacobians(params, &indices)?;
-    let residuals = person_residuals(person, &kp, cameras, alpha, indices.len());
+    let residuals = person_residuals(person, &kp, cameras, alpha, indices.len(), options.kernel);
     let sw = options.weight.sqrt();
     let mut h = DMatrix::<f64>::zeros(dim, dim);
     let mut g = DVector::<f64>::zeros(dim);
@@ -504,6 +512,7 @@ fn person_objective(
         cameras,
         alpha,
         indices.len(),
+        options.kernel,
     );
     let prior: f64 = params.betas.iter().map(|b| b * b).sum();
     Ok(options.weight * data + prior_scale * prior)
@@ -795,7 +804,14 @@ mod tests {
         .unwrap();
         let indices = stage_keypoints(true);
         let (kp, jac) = model.keypoints_with_jacobians(params, &indices).unwrap();
-        let residuals = person_residuals(person, &kp, &cameras, solved.alpha, indices.len());
+        let residuals = person_residuals(
+            person,
+            &kp,
+            &cameras,
+            solved.alpha,
+            indices.len(),
+            options.kernel,
+        );
         let mut rows_per_keypoint = std::collections::HashMap::new();
         for r in &residuals {
             *rows_per_keypoint.entry(r.row).or_insert(0) += 1;

@@ -7,7 +7,7 @@
 use nalgebra::Vector2;
 
 use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
-use super::humans::{people_views, PersonViews};
+use super::humans::{people_views, HumanKernel, PersonViews};
 use super::init::{initialise_world_with, AlphaInit, WorldInit};
 use super::joint::{
     cameras_of, solve_joint_stage, solve_joint_stage_measured, JointFocals, JointOptions,
@@ -31,7 +31,8 @@ pub struct ColdSolution {
     /// the joint stages' sweeps.
     pub iterations: usize,
     /// The objective both modes end on (stage 3's: 5 · L_Humans over all 133 keypoints +
-    /// L_Places) at the solution, whatever the ablation: the modes' common yardstick.
+    /// L_Places, L_Humans with `human_kernel`) at the solution, whatever the ablation: the
+    /// modes' common yardstick.
     pub final_objective: f64,
     /// L_Places (scene units, over `problem`'s grid) at the solution: `final_objective`'s
     /// scene part, kept so that nobody makes another pass over the pixels for it.
@@ -56,6 +57,10 @@ pub struct ColdSolution {
     pub stage1: BodyFitReport,
     pub stage2: JointReport,
     pub stage3: JointReport,
+    /// The kernel on L_Humans this solution minimised ([`ColdOptions::human_kernel`]); the
+    /// warm solves that start from it ([`super::warm`], [`super::warm_full`]) keep it, so a
+    /// sequence solves every timestamp with its cold options' kernel.
+    pub human_kernel: HumanKernel,
 }
 
 impl ColdSolution {
@@ -90,13 +95,20 @@ pub fn crops_from_pointmaps(camera_ids: &[String], pointmaps: &[PairPointmap]) -
         .collect()
 }
 
-/// Stage options of the release: factor on L_Humans, parameters, keypoints.
-pub(crate) fn stage(params: BodyParamSet, weight: f64, all_keypoints: bool) -> BodyFitOptions {
+/// Stage options of the release: factor on L_Humans, parameters, keypoints, and the kernel
+/// on the keypoint terms.
+pub(crate) fn stage(
+    params: BodyParamSet,
+    weight: f64,
+    all_keypoints: bool,
+    kernel: HumanKernel,
+) -> BodyFitOptions {
     BodyFitOptions {
         params,
         fit_alpha: true,
         all_keypoints,
         weight,
+        kernel,
         ..BodyFitOptions::default()
     }
 }
@@ -144,6 +156,10 @@ pub struct ColdOptions {
     /// Fast mode only: whether the joint stages move the focal lengths ([`JointFocals`]). The
     /// reference mode is the release's schedule, whose Adam always moves them.
     pub focals: JointFocals,
+    /// The kernel on L_Humans' keypoint terms, both modes (default `Squared`, the release's
+    /// objective to the bit): a robust one for detections with gross outliers
+    /// ([`HumanKernel`]).
+    pub human_kernel: HumanKernel,
 }
 
 /// Solves one timestamp from scratch with the fast solver.
@@ -191,14 +207,25 @@ pub fn solve_cold_with_options(
     frame: &Frame,
     options: &ColdOptions,
 ) -> Result<ColdSolution, SolverError> {
+    options
+        .human_kernel
+        .check()
+        .map_err(SolverError::InvalidOptions)?;
     let start = cold_start(model, frame, options.alpha_init)?;
     match options.mode {
-        SolverMode::Fast => solve_fast(model, start, options.ablation, options.focals),
+        SolverMode::Fast => solve_fast(
+            model,
+            start,
+            options.ablation,
+            options.focals,
+            options.human_kernel,
+        ),
         SolverMode::Reference => super::reference::solve_reference(
             model,
             start,
             options.ablation,
             options.reference_iterations,
+            options.human_kernel,
         ),
     }
 }
@@ -286,10 +313,11 @@ pub(crate) fn cold_start(
     })
 }
 
-/// The objective both modes end on (stage 3's): 5 · L_Humans over all 133 keypoints +
-/// L_Places at full resolution, and its L_Places part (scene units). `places` is L_Places
+/// The objective both modes end on (stage 3's): 5 · L_Humans over all 133 keypoints (with
+/// `kernel`) + L_Places at full resolution, and its L_Places part (scene units). `places` is L_Places
 /// when it was already measured at this state (e.g. by the last depth pass); without it a full
 /// pass over the pixels measures it.
+#[allow(clippy::too_many_arguments, reason = "the solution's state")]
 pub(crate) fn final_objective(
     model: &BodyModel,
     people: &[PersonViews],
@@ -298,6 +326,7 @@ pub(crate) fn final_objective(
     scene: &SceneState,
     alpha: f64,
     places: Option<f64>,
+    kernel: HumanKernel,
 ) -> Result<(f64, f64), SolverError> {
     let places = places.unwrap_or_else(|| problem.objective(scene));
     let humans = super::bodies::human_objective(
@@ -306,7 +335,7 @@ pub(crate) fn final_objective(
         bodies,
         &cameras_of(problem, scene),
         alpha,
-        &stage(BodyParamSet::ALL, 5.0, true),
+        &stage(BodyParamSet::ALL, 5.0, true, kernel),
     )?;
     Ok((places + humans, places))
 }
@@ -317,6 +346,7 @@ fn solve_fast(
     start: ColdStart,
     ablation: Ablation,
     focals: JointFocals,
+    kernel: HumanKernel,
 ) -> Result<ColdSolution, SolverError> {
     let ColdStart {
         problem,
@@ -336,7 +366,7 @@ fn solve_fast(
         &mut bodies,
         &cameras_of(&problem, &scene),
         &mut alpha,
-        &stage(BodyParamSet::STAGE1, 5.0, false),
+        &stage(BodyParamSet::STAGE1, 5.0, false, kernel),
     )?;
     let mut places_at_end = None;
     let (stage2, stage3) = match ablation {
@@ -349,7 +379,7 @@ fn solve_fast(
                 &mut bodies,
                 &cameras,
                 &mut alpha,
-                &stage(STAGE2, 10.0, false),
+                &stage(STAGE2, 10.0, false, kernel),
             )?;
             let s3 = fit_bodies(
                 model,
@@ -357,7 +387,7 @@ fn solve_fast(
                 &mut bodies,
                 &cameras,
                 &mut alpha,
-                &stage(BodyParamSet::ALL, 5.0, true),
+                &stage(BodyParamSet::ALL, 5.0, true, kernel),
             )?;
             let report = |r: &BodyFitReport| JointReport {
                 sweeps: r.iterations,
@@ -376,6 +406,7 @@ fn solve_fast(
                 ablation.places(),
                 focals,
                 &JointSchedule::COLD,
+                kernel,
             )?;
             places_at_end = Some(places);
             (s2, s3)
@@ -389,6 +420,7 @@ fn solve_fast(
         &scene,
         alpha,
         places_at_end,
+        kernel,
     )?;
     Ok(ColdSolution {
         mode: SolverMode::Fast,
@@ -407,6 +439,7 @@ fn solve_fast(
         stage1,
         stage2,
         stage3,
+        human_kernel: kernel,
     })
 }
 
@@ -454,7 +487,7 @@ impl JointSchedule {
 
 /// Stages 2 and 3 of the joint problem (with L_Places unless `places` is off, the ablation M2):
 /// on every 4th pixel and row (the scene terms still pool ~10⁴ pixels per pair side), then the
-/// full-resolution depths and one last full-resolution sweep.
+/// full-resolution depths and one last full-resolution sweep. `kernel` is L_Humans'.
 #[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
 pub(crate) fn joint_stages(
     model: &BodyModel,
@@ -466,6 +499,7 @@ pub(crate) fn joint_stages(
     places: PlacesTerm,
     focals: JointFocals,
     schedule: &JointSchedule,
+    kernel: HumanKernel,
 ) -> Result<(JointReport, JointReport, f64), SolverError> {
     let joint = |bodies: BodyFitOptions| JointOptions {
         bodies,
@@ -498,7 +532,7 @@ pub(crate) fn joint_stages(
             &coarse,
             &mut coarse_scene,
             alpha,
-            &joint(stage(stage2_params, 10.0, false)),
+            &joint(stage(stage2_params, 10.0, false, kernel)),
         )?
     } else {
         JointReport {
@@ -513,7 +547,7 @@ pub(crate) fn joint_stages(
         &coarse,
         &mut coarse_scene,
         alpha,
-        &joint(stage(stage3_params, 5.0, true)),
+        &joint(stage(stage3_params, 5.0, true, kernel)),
     )?;
     // Carry the cameras, focals and pairs up; each view's depths keep their coarse change of scale.
     let depth_scale: Vec<f64> = (0..problem.num_cameras())
@@ -556,7 +590,7 @@ pub(crate) fn joint_stages(
             alpha,
             &JointOptions {
                 max_sweeps: 1,
-                ..joint(stage(stage3_params, 5.0, true))
+                ..joint(stage(stage3_params, 5.0, true, kernel))
             },
         )?;
         // Without L_Places the sweep moved the cameras under the old depths: measure again.
@@ -605,7 +639,14 @@ mod tests {
                     .collect();
             assert_eq!(people.len(), s.person_ids.len());
             let measured = final_objective(
-                &body, &people, &s.bodies, &s.problem, &s.scene, s.alpha, None,
+                &body,
+                &people,
+                &s.bodies,
+                &s.problem,
+                &s.scene,
+                s.alpha,
+                None,
+                s.human_kernel,
             )
             .unwrap()
             .0;

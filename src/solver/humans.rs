@@ -2,6 +2,41 @@
 //! of the body's COCO-WholeBody keypoints through the cameras at metric scale, with the
 //! release's weights, confidence handling and normalisation, and its shape prior — as
 //! weighted residuals with analytic Jacobians for the solvers.
+//!
+//! # Robust kernels
+//!
+//! The release's keypoint term is squared, so one confident but wrong detection (a swapped
+//! left/right limb, a keypoint on another person) pulls the body, and through it the cameras,
+//! by a share of its error that does not shrink with its size. [`HumanKernel`] replaces each
+//! keypoint's squared normalised error s = ‖π(J) − x‖² / b_ch² by ρ(s):
+//!
+//! L_Humans = Σ_h mean_{c,j} [ w_ch · k_j · conf_chj · ρ(‖π_c(J_hj) − x_chj‖² / b_ch²) ] + prior
+//!
+//! with σ the kernel's `scale` in the same normalised units, a fraction of the person's box
+//! height (σ = 0.05: 5 % of it, about 9 cm on a standing adult):
+//!
+//! | kernel | ρ(s) | ρ'(s) (IRLS weight) |
+//! |---|---|---|
+//! | `Squared` | s | 1 |
+//! | `Huber { scale: σ }` | s if s ≤ σ², else 2σ√s − σ² | 1 if s ≤ σ², else σ/√s |
+//! | `GemanMcClure { scale: σ }` | σ² s / (σ² + s) | σ⁴ / (σ² + s)² |
+//!
+//! Why these: all three equal s to first order at s = 0 (ρ(0) = 0, ρ'(0) = 1), so an inlier
+//! costs what it costs in the release and the stage weights (5, 10) keep their meaning against
+//! L_Places. Huber's cost grows only linearly in the error beyond σ (an outlier still pulls,
+//! with a bounded force); Geman–McClure's is bounded by σ² (a gross outlier's pull falls as
+//! 1/error³, it is all but ignored), which is what detections that are plainly wrong need;
+//! it is not convex, so it relies on the world initialisation's start being near. Written in
+//! s = r², ρ is concave for both (ρ'' ≤ 0), so the weighted squares ρ'(s₀) · s majorise ρ(s)
+//! up to a constant at the current residual s₀: that is the IRLS the fast solver runs.
+//!
+//! The fast solver (Gauss–Newton / Levenberg–Marquardt) uses the residual
+//! r = √(w · ρ'(s₀)) (π(J) − x) with s₀ the residual's current value, recomputed every time the
+//! normal equations are built, so Jᵀr is exactly half the gradient of the robust objective
+//! and JᵀJ its IRLS curvature (ρ'' is left out: it is ≤ 0, and adding it would make H
+//! indefinite near outliers). The steps are accepted or rejected on the robust objective
+//! itself ([`person_loss`]). The reference mode's Adam differentiates the same ρ through the
+//! same residuals.
 
 use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
 
@@ -16,6 +51,163 @@ use crate::observation::{CameraObservation, PersonObservation};
 pub const MIN_CONFIDENCE: f64 = 0.5;
 /// Weight of the shape prior mean(β²).
 pub const SHAPE_PRIOR_WEIGHT: f64 = 1.0;
+
+/// The kernel ρ on L_Humans' keypoint terms (see the [module doc](self)): the default
+/// `Squared` is the release's objective. `scale` is σ in normalised units (pixel error over
+/// the person's box height b_ch): 0.05 is 5 % of the box height.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum HumanKernel {
+    /// ρ(s) = s: the release's squared loss.
+    #[default]
+    Squared,
+    /// ρ(s) = σ² s / (σ² + s): quadratic near 0, bounded by σ².
+    GemanMcClure { scale: f64 },
+    /// ρ(s) = s for s ≤ σ², 2σ√s − σ² beyond: linear in the error beyond σ.
+    Huber { scale: f64 },
+}
+
+impl HumanKernel {
+    /// The kernel's name on command lines: `squared`, `geman-mcclure`, `huber`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            HumanKernel::Squared => "squared",
+            HumanKernel::GemanMcClure { .. } => "geman-mcclure",
+            HumanKernel::Huber { .. } => "huber",
+        }
+    }
+
+    /// σ, `None` for `Squared`.
+    pub fn scale(&self) -> Option<f64> {
+        match *self {
+            HumanKernel::Squared => None,
+            HumanKernel::GemanMcClure { scale } | HumanKernel::Huber { scale } => Some(scale),
+        }
+    }
+
+    /// Whether this is the release's squared loss.
+    pub fn is_squared(&self) -> bool {
+        matches!(self, HumanKernel::Squared)
+    }
+
+    /// Refuses a scale that is not finite and positive (ρ would be NaN or a step function).
+    pub fn check(&self) -> Result<(), String> {
+        match self.scale() {
+            Some(scale) if !(scale.is_finite() && scale > 0.0) => Err(format!(
+                "the {} kernel's scale must be finite and positive, not {scale}",
+                self.name()
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// ρ(s) of a squared normalised residual s ≥ 0.
+    pub fn rho(&self, s: f64) -> f64 {
+        match *self {
+            HumanKernel::Squared => s,
+            HumanKernel::GemanMcClure { scale } => {
+                let c = scale * scale;
+                c * s / (c + s)
+            }
+            HumanKernel::Huber { scale } => {
+                if s <= scale * scale {
+                    s
+                } else {
+                    2.0 * scale * s.sqrt() - scale * scale
+                }
+            }
+        }
+    }
+
+    /// ρ'(s), the IRLS weight of a residual at s: 1 for `Squared` (exactly, so that a
+    /// weighted residual keeps its bits).
+    pub fn weight(&self, s: f64) -> f64 {
+        match *self {
+            HumanKernel::Squared => 1.0,
+            HumanKernel::GemanMcClure { scale } => {
+                let c = scale * scale;
+                let d = c + s;
+                c * c / (d * d)
+            }
+            HumanKernel::Huber { scale } => {
+                if s <= scale * scale {
+                    1.0
+                } else {
+                    scale / s.sqrt()
+                }
+            }
+        }
+    }
+
+    /// ρ''(s): ≤ 0 for every kernel (ρ is concave in s), the reason the IRLS weights
+    /// majorise ρ; kept to test [`Self::weight`] and to document that.
+    pub fn weight_derivative(&self, s: f64) -> f64 {
+        match *self {
+            HumanKernel::Squared => 0.0,
+            HumanKernel::GemanMcClure { scale } => {
+                let c = scale * scale;
+                let d = c + s;
+                -2.0 * c * c / (d * d * d)
+            }
+            HumanKernel::Huber { scale } => {
+                if s <= scale * scale {
+                    0.0
+                } else {
+                    -0.5 * scale / (s * s.sqrt())
+                }
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for HumanKernel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.scale() {
+            None => f.write_str(self.name()),
+            Some(scale) => write!(f, "{}:{scale}", self.name()),
+        }
+    }
+}
+
+impl std::str::FromStr for HumanKernel {
+    type Err = String;
+
+    /// `squared`, `geman-mcclure:SCALE` or `huber:SCALE`, SCALE in box heights (0.05 = 5 %).
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let text = text.trim();
+        let (name, scale) = match text.split_once(':') {
+            Some((name, scale)) => (name.trim(), Some(scale.trim())),
+            None => (text, None),
+        };
+        let usage = "expected squared, geman-mcclure:SCALE or huber:SCALE (SCALE a fraction of \
+                     the person's box height, e.g. geman-mcclure:0.05)";
+        let parse_scale = |scale: Option<&str>| -> Result<f64, String> {
+            let Some(scale) = scale else {
+                return Err(format!(
+                    "`{text}`: the {name} kernel needs a scale; {usage}"
+                ));
+            };
+            scale
+                .parse::<f64>()
+                .map_err(|_| format!("`{text}`: the scale `{scale}` is not a number; {usage}"))
+        };
+        let kernel = match name.to_ascii_lowercase().replace('_', "-").as_str() {
+            "squared" => match scale {
+                None => HumanKernel::Squared,
+                Some(_) => return Err(format!("`{text}`: the squared kernel takes no scale")),
+            },
+            "geman-mcclure" | "gm" => HumanKernel::GemanMcClure {
+                scale: parse_scale(scale)?,
+            },
+            "huber" => HumanKernel::Huber {
+                scale: parse_scale(scale)?,
+            },
+            _ => return Err(format!("unknown human kernel `{text}`: {usage}")),
+        };
+        kernel.check().map_err(|e| format!("`{text}`: {e}"))?;
+        Ok(kernel)
+    }
+}
 
 /// One person's keypoints in one view, mapped to the view's pointmap pixel frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -188,26 +380,40 @@ pub fn residual_weight(
         / (num_cameras * num_keypoints) as f64
 }
 
-/// L_Humans of one person (without the shape prior), given the body's keypoints.
+/// L_Humans of one person (without the shape prior), given the body's keypoints, with the
+/// kernel ρ on each keypoint's squared normalised error.
 pub fn person_loss(
     person: &PersonViews,
     keypoints: &Keypoints,
     cameras: &[MetricCamera],
     alpha: f64,
     num_keypoints: usize,
+    kernel: HumanKernel,
 ) -> f64 {
     let mut loss = 0.0;
     for view in &person.views {
+        let b2 = view.bbox_height * view.bbox_height;
         for (row, &k) in keypoints.indices.iter().enumerate() {
             let w = residual_weight(view, k, cameras.len(), num_keypoints);
             if w == 0.0 || !keypoints.available[row] {
                 continue;
             }
-            match project(&cameras[view.camera], alpha, &keypoints.positions[row]) {
-                Some(p) => loss += w * (p.pixel - view.keypoints[k].0).norm_squared(),
-                // A keypoint behind the camera costs as if at the image border; it keeps the
-                // loss finite and pushes the body forward through the other terms.
-                None => loss += w * (view.bbox_height * view.bbox_height),
+            let projected = project(&cameras[view.camera], alpha, &keypoints.positions[row]);
+            // A keypoint behind the camera costs as if its error were the box height (s = 1);
+            // it keeps the loss finite and pushes the body forward through the other terms.
+            if kernel.is_squared() {
+                // The release's sum, operation for operation (w already holds 1/b²).
+                match projected {
+                    Some(p) => loss += w * (p.pixel - view.keypoints[k].0).norm_squared(),
+                    None => loss += w * b2,
+                }
+            } else {
+                // w ‖e‖² = (w b²) s, so the robust term is (w b²) ρ(s).
+                let s = match projected {
+                    Some(p) => (p.pixel - view.keypoints[k].0).norm_squared() / b2,
+                    None => 1.0,
+                };
+                loss += w * b2 * kernel.rho(s);
             }
         }
     }
@@ -238,13 +444,16 @@ pub struct KeypointResidual {
     pub row: usize,
 }
 
-/// The weighted residuals of one person (available, confident, in front of the camera).
+/// The weighted residuals of one person (available, confident, in front of the camera). With
+/// a robust kernel each residual carries its IRLS weight at the current error,
+/// r = √(w ρ'(s)) (π(J) − x): Σ ‖r‖²'s gradient at this point is the robust objective's.
 pub fn person_residuals(
     person: &PersonViews,
     keypoints: &Keypoints,
     cameras: &[MetricCamera],
     alpha: f64,
     num_keypoints: usize,
+    kernel: HumanKernel,
 ) -> Vec<KeypointResidual> {
     let mut out = Vec::new();
     for view in &person.views {
@@ -256,10 +465,18 @@ pub fn person_residuals(
             let Some(p) = project(&cameras[view.camera], alpha, &keypoints.positions[row]) else {
                 continue;
             };
+            let error = p.pixel - view.keypoints[k].0;
+            // Squared: no weight at all, so that the release's residuals keep their bits.
+            let w = if kernel.is_squared() {
+                w
+            } else {
+                let b2 = view.bbox_height * view.bbox_height;
+                w * kernel.weight(error.norm_squared() / b2)
+            };
             let s = w.sqrt();
             out.push(KeypointResidual {
                 camera: view.camera,
-                residual: s * (p.pixel - view.keypoints[k].0),
+                residual: s * error,
                 d_rotation: s * p.d_rotation,
                 d_centre: s * p.d_centre,
                 d_log_g: s * p.d_log_g,

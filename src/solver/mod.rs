@@ -65,6 +65,8 @@ pub enum SolverError {
     NoScene,
     #[error("warm start not possible ({0}); the timestamp needs a cold solve")]
     WarmStart(String),
+    #[error("invalid solver options: {0}")]
+    InvalidOptions(String),
     #[error("scale recovery failed: {0}")]
     Scale(String),
     #[error("body model: {0}")]

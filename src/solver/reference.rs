@@ -54,7 +54,7 @@ use super::bodies::{
     apply, human_objective, person_system, prior_scale, BodyFitOptions, BodyFitReport,
 };
 use super::cold::{final_objective, stage, Ablation, ColdSolution, ColdStart, STAGE2};
-use super::humans::{MetricCamera, PersonViews};
+use super::humans::{HumanKernel, MetricCamera, PersonViews};
 use super::init::{ALPHA_BUMP, MAX_ALPHA_BUMPS};
 use super::joint::{JointReport, PlacesTerm};
 use super::{SolverError, SolverMode};
@@ -111,25 +111,26 @@ pub(crate) struct Stage {
 }
 
 /// The three stages, with an ablation: M1 (detached) never moves the scene and has no
-/// L_Places; M2 (no L_Places) moves the cameras by the people alone.
-pub(crate) fn stages(ablation: Ablation) -> [Stage; 3] {
+/// L_Places; M2 (no L_Places) moves the cameras by the people alone. `kernel` is L_Humans'
+/// in every stage.
+pub(crate) fn stages(ablation: Ablation, kernel: HumanKernel) -> [Stage; 3] {
     let scene = ablation != Ablation::Detached;
     let places = ablation.places();
     [
         Stage {
-            bodies: stage(BodyParamSet::STAGE1, 5.0, false),
+            bodies: stage(BodyParamSet::STAGE1, 5.0, false, kernel),
             scene: false,
             places: PlacesTerm::Off,
             lr_base: LR_STAGE1,
         },
         Stage {
-            bodies: stage(STAGE2, 10.0, false),
+            bodies: stage(STAGE2, 10.0, false, kernel),
             scene,
             places,
             lr_base: LR_LATER,
         },
         Stage {
-            bodies: stage(BodyParamSet::ALL, 5.0, true),
+            bodies: stage(BodyParamSet::ALL, 5.0, true, kernel),
             scene,
             places,
             lr_base: LR_LATER,
@@ -343,12 +344,13 @@ pub(crate) fn objective_and_gradient(
 }
 
 /// The reference mode from the shared prefix; `iterations` replaces the release's count (quick
-/// runs, convergence checks).
+/// runs, convergence checks). Adam differentiates L_Humans with `kernel`'s ρ.
 pub(crate) fn solve_reference(
     model: &BodyModel,
     start: ColdStart,
     ablation: Ablation,
     iterations: Option<usize>,
+    kernel: HumanKernel,
 ) -> Result<ColdSolution, SolverError> {
     let ColdStart {
         problem,
@@ -385,7 +387,7 @@ pub(crate) fn solve_reference(
     let mut histories: Vec<Vec<f64>> = Vec::with_capacity(3);
     let mut run = 0;
     let mut diverged = false;
-    for (k, stage) in stages(ablation).iter().enumerate() {
+    for (k, stage) in stages(ablation, kernel).iter().enumerate() {
         if k == 1 && !diverged {
             // The release re-initialises the scene at metric scale here (scene × α); in our
             // gauge that is camera translations parametrised in metres, α held in the unit.
@@ -441,8 +443,9 @@ pub(crate) fn solve_reference(
     let scene = params.scene.to_state();
     let alpha = alpha0 * params.rho;
     let bodies = params.bodies;
-    let (final_objective, final_places) =
-        final_objective(model, &people, &bodies, &problem, &scene, alpha, None)?;
+    let (final_objective, final_places) = final_objective(
+        model, &people, &bodies, &problem, &scene, alpha, None, kernel,
+    )?;
     Ok(ColdSolution {
         mode: SolverMode::Reference,
         iterations: run,
@@ -460,6 +463,7 @@ pub(crate) fn solve_reference(
         stage1,
         stage2,
         stage3,
+        human_kernel: kernel,
     })
 }
 
@@ -526,14 +530,30 @@ mod tests {
         let alpha0 = start.init.alpha;
         let flat0 = params.to_flat();
         let scene_len = params.scene.flat_len();
-        let mut configs: Vec<(&str, Stage)> = stages(Ablation::Full)
+        let mut configs: Vec<(&str, Stage)> = stages(Ablation::Full, HumanKernel::Squared)
             .into_iter()
             .zip(["stage 1", "stage 2", "stage 3"])
             .map(|(s, n)| (n, s))
             .collect();
-        configs.push(("stage 3, M2", stages(Ablation::NoPlaces)[2]));
+        configs.push((
+            "stage 3, M2",
+            stages(Ablation::NoPlaces, HumanKernel::Squared)[2],
+        ));
         // L_Places in metres: α = α₀ρ multiplies it, so ρ's gradient gains α₀ · L_Places.
-        configs.push(("stage 3, metric", stages(Ablation::MetricPlaces)[2]));
+        configs.push((
+            "stage 3, metric",
+            stages(Ablation::MetricPlaces, HumanKernel::Squared)[2],
+        ));
+        // The robust kernels: Adam's gradient is the robust objective's. Scales small enough
+        // that most keypoints of these bent bodies are in the kernels' robust range.
+        configs.push((
+            "stage 3, Geman-McClure",
+            stages(Ablation::Full, HumanKernel::GemanMcClure { scale: 0.02 })[2],
+        ));
+        configs.push((
+            "stage 2, Huber",
+            stages(Ablation::Full, HumanKernel::Huber { scale: 0.01 })[1],
+        ));
         for (name, stage) in configs {
             let (value, grad) = objective_and_gradient(
                 &model,
@@ -612,6 +632,7 @@ mod tests {
             &start.scene,
             start.init.alpha,
             None,
+            HumanKernel::Squared,
         )
         .unwrap()
         .0

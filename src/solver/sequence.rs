@@ -23,7 +23,9 @@ pub struct SequenceOptions {
     pub retire_after: usize,
     /// LM iterations of a keypoints-only timestamp.
     pub keypoints_iterations: usize,
-    /// How timestamps with pointmaps are solved (mode, ablation, α initialisation).
+    /// How timestamps with pointmaps are solved (mode, ablation, α initialisation, the kernel
+    /// on L_Humans). Its `human_kernel` is every solve's: the warm joint and keypoints-only
+    /// solves keep the kernel of the solution they start from.
     pub cold: ColdOptions,
     /// Fast mode: new pointmaps on a known rig are solved warm with this budget (`None`: every
     /// timestamp with pointmaps is solved cold, its world tied to the previous one).

@@ -54,7 +54,7 @@ pub struct WarmSolution {
 
 /// Solves a keypoints-only timestamp on `scene`'s cameras. `cameras` are the observations in
 /// `scene`'s camera order (an empty observation for a silent camera); `known` gives a person's
-/// previous body.
+/// previous body. L_Humans has the kernel `scene` was solved with (its `human_kernel`).
 pub fn solve_keypoints(
     model: &BodyModel,
     cameras: &[CameraObservation],
@@ -62,6 +62,10 @@ pub fn solve_keypoints(
     known: &dyn Fn(u32) -> Option<BodyParams>,
     options: &WarmOptions,
 ) -> Result<WarmSolution, SolverError> {
+    scene
+        .human_kernel
+        .check()
+        .map_err(SolverError::InvalidOptions)?;
     let views = people_views(cameras, &scene.crops, scene.problem.pointmap_size());
     let metric = cameras_of(&scene.problem, &scene.scene);
     let (cx, cy) = scene.problem.principal_point();
@@ -127,6 +131,7 @@ pub fn solve_keypoints(
         weight: 5.0,
         max_iterations: options.max_iterations,
         relative_tolerance: options.relative_tolerance,
+        kernel: scene.human_kernel,
     };
     let report = fit_bodies_with_sets(
         model,

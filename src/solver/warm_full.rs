@@ -93,7 +93,8 @@ pub struct WarmFullSolution {
 /// `previous`'s camera order (an empty observation for a silent camera); `known` gives a
 /// person's latest body. The pointmaps must cover `previous`'s cameras at its resolution
 /// (otherwise an error: the caller solves cold; [`SceneProblem::new`] refuses a camera in no
-/// pair).
+/// pair). L_Humans keeps `previous`'s kernel (its `human_kernel`), which the new solution
+/// carries on.
 pub fn solve_warm_full(
     model: &BodyModel,
     cameras: &[CameraObservation],
@@ -154,6 +155,7 @@ pub fn solve_warm_full(
         // A rig's focals do not change: they stay at the cold solve's.
         JointFocals::Held,
         &schedule,
+        previous.human_kernel,
     )?;
     let (objective, places) = final_objective(
         model,
@@ -163,6 +165,7 @@ pub fn solve_warm_full(
         &scene,
         alpha,
         Some(places),
+        previous.human_kernel,
     )?;
     // The "initialisation" of a warm solve is where it started: the previous cameras and the
     // people as the keypoints-only step left them.
@@ -199,6 +202,7 @@ pub fn solve_warm_full(
         },
         stage2,
         stage3,
+        human_kernel: previous.human_kernel,
     };
     Ok(WarmFullSolution {
         full,
