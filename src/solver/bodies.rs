@@ -968,60 +968,71 @@ mod tests {
             .enumerate()
             .for_each(|(k, b)| *b = 0.1 * k as f64);
         start.transl.x += 0.02;
-        let options = BodyFitOptions {
-            params: BodyParamSet::ALL,
-            all_keypoints: true,
-            ..BodyFitOptions::default()
-        };
-        let count = start.betas.len();
-        let prior_scale = options.weight * crate::solver::humans::SHAPE_PRIOR_WEIGHT / count as f64;
-        let sys = person_system(
-            &model,
-            &people[0],
-            &start,
-            &cameras,
-            alpha,
-            &options,
-            prior_scale,
-            true,
-        )
-        .unwrap();
-        let h = 1e-6;
-        let cost = |p: &BodyParams, a: f64| {
-            human_objective(
+        // The squared loss and both robust kernels, at a scale (2.5 pixels of the 250-pixel
+        // box) that puts most keypoints' errors (up to 6 pixels) in their robust range: g is
+        // half the robust objective's gradient.
+        for kernel in [
+            HumanKernel::Squared,
+            HumanKernel::GemanMcClure { scale: 0.01 },
+            HumanKernel::Huber { scale: 0.01 },
+        ] {
+            let options = BodyFitOptions {
+                params: BodyParamSet::ALL,
+                all_keypoints: true,
+                kernel,
+                ..BodyFitOptions::default()
+            };
+            let count = start.betas.len();
+            let prior_scale =
+                options.weight * crate::solver::humans::SHAPE_PRIOR_WEIGHT / count as f64;
+            let sys = person_system(
                 &model,
-                &people,
-                std::slice::from_ref(p),
+                &people[0],
+                &start,
                 &cameras,
-                a,
+                alpha,
                 &options,
+                prior_scale,
+                true,
             )
-            .unwrap()
-        };
-        let mut worst: f64 = 0.0;
-        // Entries far below the gradient's size are compared at the gradient's scale.
-        let floor = 1e-3 * sys.g.amax();
-        for k in 0..sys.g.len() {
-            let mut e = DVector::zeros(sys.g.len());
-            e[k] = h;
-            let fd = (cost(&apply(&start, &options.params, &e), alpha)
-                - cost(&apply(&start, &options.params, &(-&e)), alpha))
-                / (2.0 * h)
-                / 2.0;
-            let err = (fd - sys.g[k]).abs() / sys.g[k].abs().max(fd.abs()).max(floor);
-            worst = worst.max(err);
+            .unwrap();
+            let h = 1e-6;
+            let cost = |p: &BodyParams, a: f64| {
+                human_objective(
+                    &model,
+                    &people,
+                    std::slice::from_ref(p),
+                    &cameras,
+                    a,
+                    &options,
+                )
+                .unwrap()
+            };
+            let mut worst: f64 = 0.0;
+            // Entries far below the gradient's size are compared at the gradient's scale.
+            let floor = 1e-3 * sys.g.amax();
+            for k in 0..sys.g.len() {
+                let mut e = DVector::zeros(sys.g.len());
+                e[k] = h;
+                let fd = (cost(&apply(&start, &options.params, &e), alpha)
+                    - cost(&apply(&start, &options.params, &(-&e)), alpha))
+                    / (2.0 * h)
+                    / 2.0;
+                let err = (fd - sys.g[k]).abs() / sys.g[k].abs().max(fd.abs()).max(floor);
+                worst = worst.max(err);
+                assert!(
+                    err < 1e-5,
+                    "{kernel}, parameter {k}: analytic {} vs fd {fd}",
+                    sys.g[k]
+                );
+            }
+            let fd = (cost(&start, alpha + h) - cost(&start, alpha - h)) / (2.0 * h) / 2.0;
             assert!(
-                err < 1e-5,
-                "parameter {k}: analytic {} vs fd {fd}",
-                sys.g[k]
+                (fd - sys.g_alpha).abs() / fd.abs().max(1e-6) < 1e-5,
+                "{kernel}, α: {} vs {fd}",
+                sys.g_alpha
             );
+            assert!(worst > 0.0);
         }
-        let fd = (cost(&start, alpha + h) - cost(&start, alpha - h)) / (2.0 * h) / 2.0;
-        assert!(
-            (fd - sys.g_alpha).abs() / fd.abs().max(1e-6) < 1e-5,
-            "α: {} vs {fd}",
-            sys.g_alpha
-        );
-        assert!(worst > 0.0);
     }
 }

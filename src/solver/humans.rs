@@ -605,6 +605,176 @@ mod tests {
         assert_eq!(checked, 50);
     }
 
+    const ROBUST: [HumanKernel; 4] = [
+        HumanKernel::GemanMcClure { scale: 0.05 },
+        HumanKernel::GemanMcClure { scale: 0.3 },
+        HumanKernel::Huber { scale: 0.05 },
+        HumanKernel::Huber { scale: 0.3 },
+    ];
+
+    /// ρ' (the IRLS weight) and ρ'' against central differences of ρ and ρ', across both
+    /// sides of the scale; ρ(0) = 0, ρ'(0) = 1 (an inlier costs what it costs squared),
+    /// ρ'' ≤ 0 (the weights majorise), Geman–McClure bounded by σ², Huber continuous at σ².
+    #[test]
+    fn kernels_match_central_differences() {
+        for kernel in ROBUST {
+            let scale = kernel.scale().unwrap();
+            let c = scale * scale;
+            assert_eq!(kernel.rho(0.0), 0.0, "{kernel}");
+            assert_eq!(kernel.weight(0.0), 1.0, "{kernel}");
+            let mut checked = 0;
+            for i in 1..200 {
+                // s from 10⁻⁴ σ² to 10⁴ σ², log-spaced, off Huber's kink at σ².
+                let s = c * 10f64.powf(-4.0 + 8.0 * i as f64 / 200.0);
+                if (s / c - 1.0).abs() < 1e-3 {
+                    continue;
+                }
+                let h = 1e-6 * s;
+                let fd_rho = (kernel.rho(s + h) - kernel.rho(s - h)) / (2.0 * h);
+                let w = kernel.weight(s);
+                assert!(
+                    (fd_rho - w).abs() <= 1e-7 * w.abs().max(1e-6),
+                    "{kernel} s {s}: ρ' {w} vs fd {fd_rho}"
+                );
+                let fd_w = (kernel.weight(s + h) - kernel.weight(s - h)) / (2.0 * h);
+                let dw = kernel.weight_derivative(s);
+                assert!(
+                    (fd_w - dw).abs() <= 1e-6 * dw.abs().max(1e-6 / c),
+                    "{kernel} s {s}: ρ'' {dw} vs fd {fd_w}"
+                );
+                assert!(dw <= 0.0 && w > 0.0 && w <= 1.0, "{kernel} s {s}");
+                assert!(kernel.rho(s) <= s, "{kernel}: never above the squared loss");
+                if let HumanKernel::GemanMcClure { .. } = kernel {
+                    assert!(kernel.rho(s) < c);
+                }
+                checked += 1;
+            }
+            assert!(checked > 190);
+            // Continuity at σ² (Huber's two pieces meet with equal value and slope).
+            let (below, above) = (c * (1.0 - 1e-12), c * (1.0 + 1e-12));
+            assert!((kernel.rho(below) - kernel.rho(above)).abs() < 1e-10 * c);
+            assert!((kernel.weight(below) - kernel.weight(above)).abs() < 1e-9);
+        }
+        let squared = HumanKernel::Squared;
+        for s in [0.0, 1e-3, 0.5, 7.0] {
+            assert_eq!(squared.rho(s).to_bits(), s.to_bits());
+            assert_eq!(squared.weight(s), 1.0);
+            assert_eq!(squared.weight_derivative(s), 0.0);
+        }
+    }
+
+    #[test]
+    fn kernel_names_round_trip_and_bad_ones_are_refused() {
+        for kernel in [HumanKernel::Squared].into_iter().chain(ROBUST) {
+            assert_eq!(kernel.to_string().parse::<HumanKernel>(), Ok(kernel));
+            let json = serde_json::to_string(&kernel).unwrap();
+            assert_eq!(serde_json::from_str::<HumanKernel>(&json).unwrap(), kernel);
+        }
+        assert_eq!(
+            " Geman-McClure : 0.05 ".parse::<HumanKernel>(),
+            Ok(HumanKernel::GemanMcClure { scale: 0.05 })
+        );
+        assert_eq!(
+            "huber:0.1".parse::<HumanKernel>(),
+            Ok(HumanKernel::Huber { scale: 0.1 })
+        );
+        assert_eq!(HumanKernel::default(), HumanKernel::Squared);
+        for (bad, says) in [
+            ("cauchy:0.05", "unknown human kernel"),
+            ("huber", "needs a scale"),
+            ("geman-mcclure:", "not a number"),
+            ("geman-mcclure:abc", "not a number"),
+            ("huber:0", "finite and positive"),
+            ("huber:-0.1", "finite and positive"),
+            ("geman-mcclure:nan", "finite and positive"),
+            ("geman-mcclure:inf", "finite and positive"),
+            ("squared:0.1", "takes no scale"),
+        ] {
+            let e = bad.parse::<HumanKernel>().unwrap_err();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+        assert!(HumanKernel::Huber { scale: 0.0 }.check().is_err());
+        assert!(HumanKernel::Squared.check().is_ok());
+    }
+
+    /// A robust kernel's loss is Σ (w b²) ρ(s) over the same residuals as the squared loss's,
+    /// and its IRLS residuals are the squared ones times √ρ'(s): the squared residuals'
+    /// bits, and each robust one's ratio, on one person seen by two cameras.
+    #[test]
+    fn robust_losses_and_residuals_follow_the_kernel() {
+        let mut rng = StdRng::seed_from_u64(51);
+        // Two cameras side by side, both facing the points.
+        let first = camera(&mut rng);
+        let second = MetricCamera {
+            centre: first.centre + first.rotation.act(&Vector3::new(0.1, 0.0, 0.0)),
+            ..first
+        };
+        let cams = [first, second];
+        let alpha = 3.0;
+        let positions: Vec<Vector3<f64>> = (0..BODY_AND_FEET_COUNT)
+            .map(|k| {
+                let along = cams[0].rotation.act(&Vector3::new(
+                    0.02 * k as f64 - 0.2,
+                    0.01 * k as f64,
+                    1.0,
+                ));
+                alpha * cams[0].centre + 4.0 * along
+            })
+            .collect();
+        let keypoints = Keypoints {
+            indices: (0..BODY_AND_FEET_COUNT).collect(),
+            available: vec![true; BODY_AND_FEET_COUNT],
+            positions: positions.clone(),
+        };
+        let views: Vec<ViewKeypoints> = cams
+            .iter()
+            .enumerate()
+            .map(|(c, cam)| ViewKeypoints {
+                camera: c,
+                keypoints: positions
+                    .iter()
+                    .enumerate()
+                    .map(|(k, x)| {
+                        let p = project(cam, alpha, x).map_or(Vector2::zeros(), |p| p.pixel);
+                        // Errors from 0 to 40 % of the 100-pixel box.
+                        let e = 40.0 * k as f64 / BODY_AND_FEET_COUNT as f64;
+                        (p + Vector2::new(e, -0.5 * e), 0.9)
+                    })
+                    .collect(),
+                bbox_height: 100.0,
+                score: 0.9,
+                init: None,
+            })
+            .collect();
+        let person = PersonViews {
+            person_id: 1,
+            views,
+        };
+        let n = BODY_AND_FEET_COUNT;
+        let squared = person_residuals(&person, &keypoints, &cams, alpha, n, HumanKernel::Squared);
+        let squared_loss = person_loss(&person, &keypoints, &cams, alpha, n, HumanKernel::Squared);
+        let sum: f64 = squared.iter().map(|r| r.residual.norm_squared()).sum();
+        assert!((sum - squared_loss).abs() <= 1e-12 * squared_loss);
+        for kernel in ROBUST {
+            let robust = person_residuals(&person, &keypoints, &cams, alpha, n, kernel);
+            assert_eq!(robust.len(), squared.len());
+            let mut loss = 0.0;
+            for (r, q) in robust.iter().zip(&squared) {
+                let view = &person.views[q.camera];
+                let w = residual_weight(view, q.row, cams.len(), n);
+                // ‖q‖² = w ‖e‖², s = ‖e‖² / b².
+                let s = q.residual.norm_squared() / w / (100.0 * 100.0);
+                loss += w * 100.0 * 100.0 * kernel.rho(s);
+                let ratio = kernel.weight(s).sqrt();
+                assert!((r.residual - ratio * q.residual).norm() <= 1e-12 * q.residual.norm());
+                assert!((r.d_point - ratio * q.d_point).norm() <= 1e-12 * q.d_point.norm());
+            }
+            let measured = person_loss(&person, &keypoints, &cams, alpha, n, kernel);
+            assert!((measured - loss).abs() <= 1e-12 * loss, "{kernel}");
+            assert!(measured < squared_loss, "{kernel}");
+        }
+    }
+
     #[test]
     fn weights_follow_the_release() {
         let person = PersonObservation {
