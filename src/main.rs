@@ -191,6 +191,11 @@ struct BenchArgs {
     /// VALUE in JSON, e.g. `--sim pointmap_noise.pose_confidence_deg=5` (repeatable).
     #[arg(long = "sim", value_name = "PATH=VALUE")]
     sim: Vec<hsfm::sim::SimSetting>,
+    /// The kernel on L_Humans' keypoint terms in every solve (bench solve): `squared` (the
+    /// release's, the default), `geman-mcclure:SCALE` or `huber:SCALE`, SCALE a fraction of the
+    /// person's box height (e.g. `geman-mcclure:0.1`).
+    #[arg(long, value_name = "KERNEL")]
+    human_kernel: Option<hsfm::solver::humans::HumanKernel>,
     /// Time spent on each timed operation, milliseconds.
     #[arg(long, value_name = "MS", default_value_t = 1000.0)]
     budget_ms: f64,
@@ -520,14 +525,30 @@ fn eval(args: EvalArgs) -> Result<Outcome, Error> {
 
 /// Dispatches one parsed command line.
 fn run(cli: Cli) -> Result<Outcome, Error> {
-    if let Command::Bench(BenchArgs { target, sim, .. }) = &cli.command {
+    if let Command::Bench(BenchArgs {
+        target,
+        sim,
+        human_kernel,
+        ..
+    }) = &cli.command
+    {
         let simulated = matches!(target, BenchTarget::Solve | BenchTarget::Sequence);
+        let name = || {
+            target
+                .to_possible_value()
+                .map_or("?".into(), |v| v.get_name().to_string())
+        };
         if !sim.is_empty() && !simulated {
             return Err(format!(
                 "bench: --sim applies to `bench solve` and `bench sequence`, not to `bench {}`",
-                target
-                    .to_possible_value()
-                    .map_or("?".into(), |v| v.get_name().to_string())
+                name()
+            )
+            .into());
+        }
+        if human_kernel.is_some() && !matches!(target, BenchTarget::Solve) {
+            return Err(format!(
+                "bench: --human-kernel applies to `bench solve`, not to `bench {}`",
+                name()
             )
             .into());
         }
@@ -598,6 +619,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             noise,
             reference_iterations,
             sim,
+            human_kernel,
             ..
         }) => {
             let body = match body_model {
@@ -605,6 +627,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 None => hsfm::body::BodyModel::open_body()?,
             };
             let options = hsfm::bench::SolveBenchOptions {
+                human_kernel: human_kernel.unwrap_or_default(),
                 preset: preset.unwrap_or_else(|| "rig4".into()),
                 seeds: seeds.map_or(0..20, |s| s.0),
                 noise,

@@ -174,6 +174,33 @@ fn usage_errors_exit_2() {
     assert!(err.contains("expected A..B"), "{err}");
 }
 
+/// A bad `--human-kernel` is a usage error that says what a kernel looks like; on a bench
+/// target that solves nothing it is refused by name.
+#[test]
+fn bench_solve_refuses_a_bad_human_kernel() {
+    for (kernel, says) in [
+        (
+            "cauchy:0.1",
+            "expected squared, geman-mcclure:SCALE or huber:SCALE",
+        ),
+        ("huber", "needs a scale"),
+        ("geman-mcclure:-1", "finite and positive"),
+        ("geman-mcclure:x", "not a number"),
+    ] {
+        let out = hsfm(&["bench", "solve", "--human-kernel", kernel]);
+        assert_eq!(out.status.code(), Some(EXIT_USAGE), "{kernel}: {out:?}");
+        assert!(
+            text(&out.stderr).contains(says),
+            "{kernel}: {}",
+            text(&out.stderr)
+        );
+    }
+    assert_refused_naming(
+        &["bench", "scene", "--human-kernel", "huber:0.1"],
+        "--human-kernel",
+    );
+}
+
 #[test]
 fn bench_body_prints_one_json_object_with_units_in_keys() {
     let report = hsfm_json(&["bench", "body", "--json", "--budget-ms", "5"]);

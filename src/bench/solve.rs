@@ -20,6 +20,7 @@ use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use crate::observation::{CameraObservation, Frame};
 use crate::sim::{SimConfig, SimSetting, Simulation};
 use crate::solver::cold::{solve_cold_with_options, Ablation, ColdOptions, ColdSolution};
+use crate::solver::humans::HumanKernel;
 use crate::solver::init::AlphaInit;
 use crate::solver::joint::JointFocals;
 use crate::solver::sequence::aligned_cameras;
@@ -48,6 +49,9 @@ pub struct SolveBenchOptions {
     pub progress: bool,
     /// Changes to the preset's simulation, applied to every seed (`hsfm bench solve --sim`).
     pub sim_settings: Vec<SimSetting>,
+    /// The kernel on L_Humans of every solve, both modes, every variant (the warm solves keep
+    /// their cold solve's; `hsfm bench solve --human-kernel`).
+    pub human_kernel: HumanKernel,
 }
 
 /// The fixed α values of the α-initialisation ablation (paper Table S.1).
@@ -77,6 +81,8 @@ pub struct SolveBenchReport {
     pub preset: String,
     /// The changes made to the preset's simulation (`PATH=VALUE`).
     pub sim_settings: Vec<String>,
+    /// The kernel on L_Humans, as `--human-kernel` takes it.
+    pub human_kernel: String,
     pub seeds: usize,
     pub noise: f64,
     pub rows: Vec<MethodRow>,
@@ -254,11 +260,16 @@ pub fn bench_solve(
     let (mut time_ratios, mut objective_ratios) = (Vec::new(), Vec::new());
     // Per variant (M1, M2, α = 1, α = 100, focals free, L_Places in metres by both modes):
     // cameras and joints per timestamp.
+    // Every solve's options start here: the kernel is the run's.
+    let base = ColdOptions {
+        human_kernel: options.human_kernel,
+        ..ColdOptions::default()
+    };
     let fast = |ablation: Ablation, alpha_init: AlphaInit| ColdOptions {
         ablation,
         alpha_init,
         reference_iterations: options.reference_iterations,
-        ..ColdOptions::default()
+        ..base
     };
     let variants: [(&str, ColdOptions); 7] = [
         ("M1 (detached)", fast(Ablation::Detached, AlphaInit::Ours)),
@@ -318,7 +329,7 @@ pub fn bench_solve(
         let sim = Simulation::new(config, body, seed)?;
         let frame = sim.frame(0)?;
         let t = Instant::now();
-        let solution = match solve_cold_with_options(body, &frame.frame, &ColdOptions::default()) {
+        let solution = match solve_cold_with_options(body, &frame.frame, &base) {
             Ok(s) => s,
             Err(e) => {
                 failures.push(format!("seed {seed}, HSfM (fast): {e}"));
@@ -333,7 +344,7 @@ pub fn bench_solve(
             &ColdOptions {
                 mode: SolverMode::Reference,
                 reference_iterations: options.reference_iterations,
-                ..ColdOptions::default()
+                ..base
             },
         ) {
             Ok(s) => s,
@@ -452,7 +463,7 @@ pub fn bench_solve(
             let sub = subset_frame(&frame.frame, subset.cameras, subset.humans);
             let subset_options = ColdOptions {
                 ablation: subset.ablation,
-                ..ColdOptions::default()
+                ..base
             };
             let solved = match solve_cold_with_options(body, &sub, &subset_options) {
                 Ok(s) => s,
@@ -550,6 +561,7 @@ pub fn bench_solve(
             .iter()
             .map(ToString::to_string)
             .collect(),
+        human_kernel: options.human_kernel.to_string(),
         seeds: times.len(),
         noise: options.noise,
         rows,
@@ -588,6 +600,9 @@ impl fmt::Display for SolveBenchReport {
         )?;
         if !self.sim_settings.is_empty() {
             writeln!(f, "  simulation changed: {}", self.sim_settings.join(", "))?;
+        }
+        if self.human_kernel != HumanKernel::Squared.to_string() {
+            writeln!(f, "  L_Humans kernel: {}", self.human_kernel)?;
         }
         let opt = |v: Option<f64>| v.map_or("n/a".to_string(), |x| format!("{x:.3}"));
         writeln!(
