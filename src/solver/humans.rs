@@ -41,7 +41,7 @@
 //! Choosing σ (`examples/robust_kernel`, rig4 cold fast solves, seeds 0–9, 512×288): with 15 %
 //! of the confident body keypoints moved by 30 % of the box height, W-MPJPE is 0.375 m
 //! squared, 0.155 m with Huber 0.05 and 0.085 m with Geman–McClure 0.1; on the preset's own
-//! errors all three are within 0.3 % (0.079 m; TE 0.144 / 0.147 / 0.150 m). A smaller
+//! errors all three are within 0.4 % (0.079 m; TE 0.144 / 0.147 / 0.150 m). A smaller
 //! Geman–McClure scale loses the world initialisation's basin: at 0.03 most keypoints start
 //! beyond the scale, their pull all but vanishes, and W-MPJPE is 0.46 m even without
 //! outliers (256×144). Geman–McClure 0.1 is the choice for detections with gross outliers.
