@@ -8,7 +8,9 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use rayon::prelude::*;
 
 use super::cholesky::{fill_reducing_order, PersonCholesky};
-use super::humans::{person_loss, person_residuals, stage_keypoints, MetricCamera, PersonViews};
+use super::humans::{
+    person_loss, person_residuals, stage_keypoints, HumanKernel, MetricCamera, PersonViews,
+};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams, LEFT_HAND_START, NUM_BODY_JOINTS, NUM_JOINTS};
 
@@ -69,6 +71,10 @@ pub struct BodyFitOptions {
     pub max_iterations: usize,
     /// Stop when an accepted step lowers the cost by less than this fraction.
     pub relative_tolerance: f64,
+    /// The kernel on the keypoint terms ([`HumanKernel`]): every objective here is the
+    /// robust one, and the normal equations carry each residual's IRLS weight at the point
+    /// they are built (so reweighted at every LM iteration).
+    pub kernel: HumanKernel,
 }
 
 impl Default for BodyFitOptions {
@@ -80,6 +86,7 @@ impl Default for BodyFitOptions {
             weight: 5.0,
             max_iterations: 50,
             relative_tolerance: 1e-10,
+            kernel: HumanKernel::Squared,
         }
     }
 }
@@ -112,6 +119,7 @@ pub fn human_objective(
                 cameras,
                 alpha,
                 indices.len(),
+                options.kernel,
             ))
         })
         .collect::<Result<Vec<f64>, SolverError>>()?
@@ -178,7 +186,7 @@ pub(crate) fn person_system(
     }
     let indices = stage_keypoints(options.all_keypoints);
     let (kp, jac) = model.keypoints_with_jacobians(params, &indices)?;
-    let residuals = person_residuals(person, &kp, cameras, alpha, indices.len());
+    let residuals = person_residuals(person, &kp, cameras, alpha, indices.len(), options.kernel);
     let sw = options.weight.sqrt();
     let mut h = DMatrix::<f64>::zeros(dim, dim);
     let mut g = DVector::<f64>::zeros(dim);
@@ -504,6 +512,7 @@ fn person_objective(
         cameras,
         alpha,
         indices.len(),
+        options.kernel,
     );
     let prior: f64 = params.betas.iter().map(|b| b * b).sum();
     Ok(options.weight * data + prior_scale * prior)
@@ -795,7 +804,14 @@ mod tests {
         .unwrap();
         let indices = stage_keypoints(true);
         let (kp, jac) = model.keypoints_with_jacobians(params, &indices).unwrap();
-        let residuals = person_residuals(person, &kp, &cameras, solved.alpha, indices.len());
+        let residuals = person_residuals(
+            person,
+            &kp,
+            &cameras,
+            solved.alpha,
+            indices.len(),
+            options.kernel,
+        );
         let mut rows_per_keypoint = std::collections::HashMap::new();
         for r in &residuals {
             *rows_per_keypoint.entry(r.row).or_insert(0) += 1;
@@ -952,60 +968,71 @@ mod tests {
             .enumerate()
             .for_each(|(k, b)| *b = 0.1 * k as f64);
         start.transl.x += 0.02;
-        let options = BodyFitOptions {
-            params: BodyParamSet::ALL,
-            all_keypoints: true,
-            ..BodyFitOptions::default()
-        };
-        let count = start.betas.len();
-        let prior_scale = options.weight * crate::solver::humans::SHAPE_PRIOR_WEIGHT / count as f64;
-        let sys = person_system(
-            &model,
-            &people[0],
-            &start,
-            &cameras,
-            alpha,
-            &options,
-            prior_scale,
-            true,
-        )
-        .unwrap();
-        let h = 1e-6;
-        let cost = |p: &BodyParams, a: f64| {
-            human_objective(
+        // The squared loss and both robust kernels, at a scale (2.5 pixels of the 250-pixel
+        // box) that puts most keypoints' errors (up to 6 pixels) in their robust range: g is
+        // half the robust objective's gradient.
+        for kernel in [
+            HumanKernel::Squared,
+            HumanKernel::GemanMcClure { scale: 0.01 },
+            HumanKernel::Huber { scale: 0.01 },
+        ] {
+            let options = BodyFitOptions {
+                params: BodyParamSet::ALL,
+                all_keypoints: true,
+                kernel,
+                ..BodyFitOptions::default()
+            };
+            let count = start.betas.len();
+            let prior_scale =
+                options.weight * crate::solver::humans::SHAPE_PRIOR_WEIGHT / count as f64;
+            let sys = person_system(
                 &model,
-                &people,
-                std::slice::from_ref(p),
+                &people[0],
+                &start,
                 &cameras,
-                a,
+                alpha,
                 &options,
+                prior_scale,
+                true,
             )
-            .unwrap()
-        };
-        let mut worst: f64 = 0.0;
-        // Entries far below the gradient's size are compared at the gradient's scale.
-        let floor = 1e-3 * sys.g.amax();
-        for k in 0..sys.g.len() {
-            let mut e = DVector::zeros(sys.g.len());
-            e[k] = h;
-            let fd = (cost(&apply(&start, &options.params, &e), alpha)
-                - cost(&apply(&start, &options.params, &(-&e)), alpha))
-                / (2.0 * h)
-                / 2.0;
-            let err = (fd - sys.g[k]).abs() / sys.g[k].abs().max(fd.abs()).max(floor);
-            worst = worst.max(err);
+            .unwrap();
+            let h = 1e-6;
+            let cost = |p: &BodyParams, a: f64| {
+                human_objective(
+                    &model,
+                    &people,
+                    std::slice::from_ref(p),
+                    &cameras,
+                    a,
+                    &options,
+                )
+                .unwrap()
+            };
+            let mut worst: f64 = 0.0;
+            // Entries far below the gradient's size are compared at the gradient's scale.
+            let floor = 1e-3 * sys.g.amax();
+            for k in 0..sys.g.len() {
+                let mut e = DVector::zeros(sys.g.len());
+                e[k] = h;
+                let fd = (cost(&apply(&start, &options.params, &e), alpha)
+                    - cost(&apply(&start, &options.params, &(-&e)), alpha))
+                    / (2.0 * h)
+                    / 2.0;
+                let err = (fd - sys.g[k]).abs() / sys.g[k].abs().max(fd.abs()).max(floor);
+                worst = worst.max(err);
+                assert!(
+                    err < 1e-5,
+                    "{kernel}, parameter {k}: analytic {} vs fd {fd}",
+                    sys.g[k]
+                );
+            }
+            let fd = (cost(&start, alpha + h) - cost(&start, alpha - h)) / (2.0 * h) / 2.0;
             assert!(
-                err < 1e-5,
-                "parameter {k}: analytic {} vs fd {fd}",
-                sys.g[k]
+                (fd - sys.g_alpha).abs() / fd.abs().max(1e-6) < 1e-5,
+                "{kernel}, α: {} vs {fd}",
+                sys.g_alpha
             );
+            assert!(worst > 0.0);
         }
-        let fd = (cost(&start, alpha + h) - cost(&start, alpha - h)) / (2.0 * h) / 2.0;
-        assert!(
-            (fd - sys.g_alpha).abs() / fd.abs().max(1e-6) < 1e-5,
-            "α: {} vs {fd}",
-            sys.g_alpha
-        );
-        assert!(worst > 0.0);
     }
 }

@@ -2,6 +2,49 @@
 //! of the body's COCO-WholeBody keypoints through the cameras at metric scale, with the
 //! release's weights, confidence handling and normalisation, and its shape prior — as
 //! weighted residuals with analytic Jacobians for the solvers.
+//!
+//! # Robust kernels
+//!
+//! The release's keypoint term is squared, so one confident but wrong detection (a swapped
+//! left/right limb, a keypoint on another person) pulls the body, and through it the cameras,
+//! by a share of its error that does not shrink with its size. [`HumanKernel`] replaces each
+//! keypoint's squared normalised error s = ‖π(J) − x‖² / b_ch² by ρ(s):
+//!
+//! L_Humans = Σ_h mean_{c,j} [ w_ch · k_j · conf_chj · ρ(‖π_c(J_hj) − x_chj‖² / b_ch²) ] + prior
+//!
+//! with σ the kernel's `scale` in the same normalised units, a fraction of the person's box
+//! height (σ = 0.05: 5 % of it, about 9 cm on a standing adult):
+//!
+//! | kernel | ρ(s) | ρ'(s) (IRLS weight) |
+//! |---|---|---|
+//! | `Squared` | s | 1 |
+//! | `Huber { scale: σ }` | s if s ≤ σ², else 2σ√s − σ² | 1 if s ≤ σ², else σ/√s |
+//! | `GemanMcClure { scale: σ }` | σ² s / (σ² + s) | σ⁴ / (σ² + s)² |
+//!
+//! Why these: all three equal s to first order at s = 0 (ρ(0) = 0, ρ'(0) = 1), so an inlier
+//! costs what it costs in the release and the stage weights (5, 10) keep their meaning against
+//! L_Places. Huber's cost grows only linearly in the error beyond σ (an outlier still pulls,
+//! with a bounded force); Geman–McClure's is bounded by σ² (a gross outlier's pull falls as
+//! 1/error³, it is all but ignored), which is what detections that are plainly wrong need;
+//! it is not convex, so it relies on the world initialisation's start being near. Written in
+//! s = r², ρ is concave for both (ρ'' ≤ 0), so the weighted squares ρ'(s₀) · s majorise ρ(s)
+//! up to a constant at the current residual s₀: that is the IRLS the fast solver runs.
+//!
+//! The fast solver (Gauss–Newton / Levenberg–Marquardt) uses the residual
+//! r = √(w · ρ'(s₀)) (π(J) − x) with s₀ the residual's current value, recomputed every time the
+//! normal equations are built, so Jᵀr is exactly half the gradient of the robust objective
+//! and JᵀJ its IRLS curvature (ρ'' is left out: it is ≤ 0, and adding it would make H
+//! indefinite near outliers). The steps are accepted or rejected on the robust objective
+//! itself ([`person_loss`]). The reference mode's Adam differentiates the same ρ through the
+//! same residuals.
+//!
+//! Choosing σ (`examples/robust_kernel`, rig4 cold fast solves, seeds 0–9, 512×288): with 15 %
+//! of the confident body keypoints moved by 30 % of the box height, W-MPJPE is 0.375 m
+//! squared, 0.155 m with Huber 0.05 and 0.085 m with Geman–McClure 0.1; on the preset's own
+//! errors all three are within 0.4 % (0.079 m; TE 0.144 / 0.147 / 0.150 m). A smaller
+//! Geman–McClure scale loses the world initialisation's basin: at 0.03 most keypoints start
+//! beyond the scale, their pull all but vanishes, and W-MPJPE is 0.46 m even without
+//! outliers (256×144). Geman–McClure 0.1 is the choice for detections with gross outliers.
 
 use nalgebra::{Matrix2x3, Matrix3, Vector2, Vector3};
 
@@ -16,6 +59,163 @@ use crate::observation::{CameraObservation, PersonObservation};
 pub const MIN_CONFIDENCE: f64 = 0.5;
 /// Weight of the shape prior mean(β²).
 pub const SHAPE_PRIOR_WEIGHT: f64 = 1.0;
+
+/// The kernel ρ on L_Humans' keypoint terms (see the [module doc](self)): the default
+/// `Squared` is the release's objective. `scale` is σ in normalised units (pixel error over
+/// the person's box height b_ch): 0.05 is 5 % of the box height.
+#[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum HumanKernel {
+    /// ρ(s) = s: the release's squared loss.
+    #[default]
+    Squared,
+    /// ρ(s) = σ² s / (σ² + s): quadratic near 0, bounded by σ².
+    GemanMcClure { scale: f64 },
+    /// ρ(s) = s for s ≤ σ², 2σ√s − σ² beyond: linear in the error beyond σ.
+    Huber { scale: f64 },
+}
+
+impl HumanKernel {
+    /// The kernel's name on command lines: `squared`, `geman-mcclure`, `huber`.
+    pub fn name(&self) -> &'static str {
+        match self {
+            HumanKernel::Squared => "squared",
+            HumanKernel::GemanMcClure { .. } => "geman-mcclure",
+            HumanKernel::Huber { .. } => "huber",
+        }
+    }
+
+    /// σ, `None` for `Squared`.
+    pub fn scale(&self) -> Option<f64> {
+        match *self {
+            HumanKernel::Squared => None,
+            HumanKernel::GemanMcClure { scale } | HumanKernel::Huber { scale } => Some(scale),
+        }
+    }
+
+    /// Whether this is the release's squared loss.
+    pub fn is_squared(&self) -> bool {
+        matches!(self, HumanKernel::Squared)
+    }
+
+    /// Refuses a scale that is not finite and positive (ρ would be NaN or a step function).
+    pub fn check(&self) -> Result<(), String> {
+        match self.scale() {
+            Some(scale) if !(scale.is_finite() && scale > 0.0) => Err(format!(
+                "the {} kernel's scale must be finite and positive, not {scale}",
+                self.name()
+            )),
+            _ => Ok(()),
+        }
+    }
+
+    /// ρ(s) of a squared normalised residual s ≥ 0.
+    pub fn rho(&self, s: f64) -> f64 {
+        match *self {
+            HumanKernel::Squared => s,
+            HumanKernel::GemanMcClure { scale } => {
+                let c = scale * scale;
+                c * s / (c + s)
+            }
+            HumanKernel::Huber { scale } => {
+                if s <= scale * scale {
+                    s
+                } else {
+                    2.0 * scale * s.sqrt() - scale * scale
+                }
+            }
+        }
+    }
+
+    /// ρ'(s), the IRLS weight of a residual at s: 1 for `Squared` (exactly, so that a
+    /// weighted residual keeps its bits).
+    pub fn weight(&self, s: f64) -> f64 {
+        match *self {
+            HumanKernel::Squared => 1.0,
+            HumanKernel::GemanMcClure { scale } => {
+                let c = scale * scale;
+                let d = c + s;
+                c * c / (d * d)
+            }
+            HumanKernel::Huber { scale } => {
+                if s <= scale * scale {
+                    1.0
+                } else {
+                    scale / s.sqrt()
+                }
+            }
+        }
+    }
+
+    /// ρ''(s): ≤ 0 for every kernel (ρ is concave in s), the reason the IRLS weights
+    /// majorise ρ; kept to test [`Self::weight`] and to document that.
+    pub fn weight_derivative(&self, s: f64) -> f64 {
+        match *self {
+            HumanKernel::Squared => 0.0,
+            HumanKernel::GemanMcClure { scale } => {
+                let c = scale * scale;
+                let d = c + s;
+                -2.0 * c * c / (d * d * d)
+            }
+            HumanKernel::Huber { scale } => {
+                if s <= scale * scale {
+                    0.0
+                } else {
+                    -0.5 * scale / (s * s.sqrt())
+                }
+            }
+        }
+    }
+}
+
+impl std::fmt::Display for HumanKernel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self.scale() {
+            None => f.write_str(self.name()),
+            Some(scale) => write!(f, "{}:{scale}", self.name()),
+        }
+    }
+}
+
+impl std::str::FromStr for HumanKernel {
+    type Err = String;
+
+    /// `squared`, `geman-mcclure:SCALE` or `huber:SCALE`, SCALE in box heights (0.05 = 5 %).
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let text = text.trim();
+        let (name, scale) = match text.split_once(':') {
+            Some((name, scale)) => (name.trim(), Some(scale.trim())),
+            None => (text, None),
+        };
+        let usage = "expected squared, geman-mcclure:SCALE or huber:SCALE (SCALE a fraction of \
+                     the person's box height, e.g. geman-mcclure:0.05)";
+        let parse_scale = |scale: Option<&str>| -> Result<f64, String> {
+            let Some(scale) = scale else {
+                return Err(format!(
+                    "`{text}`: the {name} kernel needs a scale; {usage}"
+                ));
+            };
+            scale
+                .parse::<f64>()
+                .map_err(|_| format!("`{text}`: the scale `{scale}` is not a number; {usage}"))
+        };
+        let kernel = match name.to_ascii_lowercase().replace('_', "-").as_str() {
+            "squared" => match scale {
+                None => HumanKernel::Squared,
+                Some(_) => return Err(format!("`{text}`: the squared kernel takes no scale")),
+            },
+            "geman-mcclure" | "gm" => HumanKernel::GemanMcClure {
+                scale: parse_scale(scale)?,
+            },
+            "huber" => HumanKernel::Huber {
+                scale: parse_scale(scale)?,
+            },
+            _ => return Err(format!("unknown human kernel `{text}`: {usage}")),
+        };
+        kernel.check().map_err(|e| format!("`{text}`: {e}"))?;
+        Ok(kernel)
+    }
+}
 
 /// One person's keypoints in one view, mapped to the view's pointmap pixel frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -188,26 +388,40 @@ pub fn residual_weight(
         / (num_cameras * num_keypoints) as f64
 }
 
-/// L_Humans of one person (without the shape prior), given the body's keypoints.
+/// L_Humans of one person (without the shape prior), given the body's keypoints, with the
+/// kernel ρ on each keypoint's squared normalised error.
 pub fn person_loss(
     person: &PersonViews,
     keypoints: &Keypoints,
     cameras: &[MetricCamera],
     alpha: f64,
     num_keypoints: usize,
+    kernel: HumanKernel,
 ) -> f64 {
     let mut loss = 0.0;
     for view in &person.views {
+        let b2 = view.bbox_height * view.bbox_height;
         for (row, &k) in keypoints.indices.iter().enumerate() {
             let w = residual_weight(view, k, cameras.len(), num_keypoints);
             if w == 0.0 || !keypoints.available[row] {
                 continue;
             }
-            match project(&cameras[view.camera], alpha, &keypoints.positions[row]) {
-                Some(p) => loss += w * (p.pixel - view.keypoints[k].0).norm_squared(),
-                // A keypoint behind the camera costs as if at the image border; it keeps the
-                // loss finite and pushes the body forward through the other terms.
-                None => loss += w * (view.bbox_height * view.bbox_height),
+            let projected = project(&cameras[view.camera], alpha, &keypoints.positions[row]);
+            // A keypoint behind the camera costs as if its error were the box height (s = 1);
+            // it keeps the loss finite and pushes the body forward through the other terms.
+            if kernel.is_squared() {
+                // The release's sum, operation for operation (w already holds 1/b²).
+                match projected {
+                    Some(p) => loss += w * (p.pixel - view.keypoints[k].0).norm_squared(),
+                    None => loss += w * b2,
+                }
+            } else {
+                // w ‖e‖² = (w b²) s, so the robust term is (w b²) ρ(s).
+                let s = match projected {
+                    Some(p) => (p.pixel - view.keypoints[k].0).norm_squared() / b2,
+                    None => 1.0,
+                };
+                loss += w * b2 * kernel.rho(s);
             }
         }
     }
@@ -238,13 +452,16 @@ pub struct KeypointResidual {
     pub row: usize,
 }
 
-/// The weighted residuals of one person (available, confident, in front of the camera).
+/// The weighted residuals of one person (available, confident, in front of the camera). With
+/// a robust kernel each residual carries its IRLS weight at the current error,
+/// r = √(w ρ'(s)) (π(J) − x): Σ ‖r‖²'s gradient at this point is the robust objective's.
 pub fn person_residuals(
     person: &PersonViews,
     keypoints: &Keypoints,
     cameras: &[MetricCamera],
     alpha: f64,
     num_keypoints: usize,
+    kernel: HumanKernel,
 ) -> Vec<KeypointResidual> {
     let mut out = Vec::new();
     for view in &person.views {
@@ -256,10 +473,18 @@ pub fn person_residuals(
             let Some(p) = project(&cameras[view.camera], alpha, &keypoints.positions[row]) else {
                 continue;
             };
+            let error = p.pixel - view.keypoints[k].0;
+            // Squared: no weight at all, so that the release's residuals keep their bits.
+            let w = if kernel.is_squared() {
+                w
+            } else {
+                let b2 = view.bbox_height * view.bbox_height;
+                w * kernel.weight(error.norm_squared() / b2)
+            };
             let s = w.sqrt();
             out.push(KeypointResidual {
                 camera: view.camera,
-                residual: s * (p.pixel - view.keypoints[k].0),
+                residual: s * error,
                 d_rotation: s * p.d_rotation,
                 d_centre: s * p.d_centre,
                 d_log_g: s * p.d_log_g,
@@ -386,6 +611,176 @@ mod tests {
             checked += 1;
         }
         assert_eq!(checked, 50);
+    }
+
+    const ROBUST: [HumanKernel; 4] = [
+        HumanKernel::GemanMcClure { scale: 0.05 },
+        HumanKernel::GemanMcClure { scale: 0.3 },
+        HumanKernel::Huber { scale: 0.05 },
+        HumanKernel::Huber { scale: 0.3 },
+    ];
+
+    /// ρ' (the IRLS weight) and ρ'' against central differences of ρ and ρ', across both
+    /// sides of the scale; ρ(0) = 0, ρ'(0) = 1 (an inlier costs what it costs squared),
+    /// ρ'' ≤ 0 (the weights majorise), Geman–McClure bounded by σ², Huber continuous at σ².
+    #[test]
+    fn kernels_match_central_differences() {
+        for kernel in ROBUST {
+            let scale = kernel.scale().unwrap();
+            let c = scale * scale;
+            assert_eq!(kernel.rho(0.0), 0.0, "{kernel}");
+            assert_eq!(kernel.weight(0.0), 1.0, "{kernel}");
+            let mut checked = 0;
+            for i in 1..200 {
+                // s from 10⁻⁴ σ² to 10⁴ σ², log-spaced, off Huber's kink at σ².
+                let s = c * 10f64.powf(-4.0 + 8.0 * i as f64 / 200.0);
+                if (s / c - 1.0).abs() < 1e-3 {
+                    continue;
+                }
+                let h = 1e-6 * s;
+                let fd_rho = (kernel.rho(s + h) - kernel.rho(s - h)) / (2.0 * h);
+                let w = kernel.weight(s);
+                assert!(
+                    (fd_rho - w).abs() <= 1e-7 * w.abs().max(1e-6),
+                    "{kernel} s {s}: ρ' {w} vs fd {fd_rho}"
+                );
+                let fd_w = (kernel.weight(s + h) - kernel.weight(s - h)) / (2.0 * h);
+                let dw = kernel.weight_derivative(s);
+                assert!(
+                    (fd_w - dw).abs() <= 1e-6 * dw.abs().max(1e-6 / c),
+                    "{kernel} s {s}: ρ'' {dw} vs fd {fd_w}"
+                );
+                assert!(dw <= 0.0 && w > 0.0 && w <= 1.0, "{kernel} s {s}");
+                assert!(kernel.rho(s) <= s, "{kernel}: never above the squared loss");
+                if let HumanKernel::GemanMcClure { .. } = kernel {
+                    assert!(kernel.rho(s) < c);
+                }
+                checked += 1;
+            }
+            assert!(checked > 190);
+            // Continuity at σ² (Huber's two pieces meet with equal value and slope).
+            let (below, above) = (c * (1.0 - 1e-12), c * (1.0 + 1e-12));
+            assert!((kernel.rho(below) - kernel.rho(above)).abs() < 1e-10 * c);
+            assert!((kernel.weight(below) - kernel.weight(above)).abs() < 1e-9);
+        }
+        let squared = HumanKernel::Squared;
+        for s in [0.0, 1e-3, 0.5, 7.0] {
+            assert_eq!(squared.rho(s).to_bits(), s.to_bits());
+            assert_eq!(squared.weight(s), 1.0);
+            assert_eq!(squared.weight_derivative(s), 0.0);
+        }
+    }
+
+    #[test]
+    fn kernel_names_round_trip_and_bad_ones_are_refused() {
+        for kernel in [HumanKernel::Squared].into_iter().chain(ROBUST) {
+            assert_eq!(kernel.to_string().parse::<HumanKernel>(), Ok(kernel));
+            let json = serde_json::to_string(&kernel).unwrap();
+            assert_eq!(serde_json::from_str::<HumanKernel>(&json).unwrap(), kernel);
+        }
+        assert_eq!(
+            " Geman-McClure : 0.05 ".parse::<HumanKernel>(),
+            Ok(HumanKernel::GemanMcClure { scale: 0.05 })
+        );
+        assert_eq!(
+            "huber:0.1".parse::<HumanKernel>(),
+            Ok(HumanKernel::Huber { scale: 0.1 })
+        );
+        assert_eq!(HumanKernel::default(), HumanKernel::Squared);
+        for (bad, says) in [
+            ("cauchy:0.05", "unknown human kernel"),
+            ("huber", "needs a scale"),
+            ("geman-mcclure:", "not a number"),
+            ("geman-mcclure:abc", "not a number"),
+            ("huber:0", "finite and positive"),
+            ("huber:-0.1", "finite and positive"),
+            ("geman-mcclure:nan", "finite and positive"),
+            ("geman-mcclure:inf", "finite and positive"),
+            ("squared:0.1", "takes no scale"),
+        ] {
+            let e = bad.parse::<HumanKernel>().unwrap_err();
+            assert!(e.contains(says), "{bad}: {e}");
+        }
+        assert!(HumanKernel::Huber { scale: 0.0 }.check().is_err());
+        assert!(HumanKernel::Squared.check().is_ok());
+    }
+
+    /// A robust kernel's loss is Σ (w b²) ρ(s) over the same residuals as the squared loss's,
+    /// and its IRLS residuals are the squared ones times √ρ'(s): the squared residuals'
+    /// bits, and each robust one's ratio, on one person seen by two cameras.
+    #[test]
+    fn robust_losses_and_residuals_follow_the_kernel() {
+        let mut rng = StdRng::seed_from_u64(51);
+        // Two cameras side by side, both facing the points.
+        let first = camera(&mut rng);
+        let second = MetricCamera {
+            centre: first.centre + first.rotation.act(&Vector3::new(0.1, 0.0, 0.0)),
+            ..first
+        };
+        let cams = [first, second];
+        let alpha = 3.0;
+        let positions: Vec<Vector3<f64>> = (0..BODY_AND_FEET_COUNT)
+            .map(|k| {
+                let along = cams[0].rotation.act(&Vector3::new(
+                    0.02 * k as f64 - 0.2,
+                    0.01 * k as f64,
+                    1.0,
+                ));
+                alpha * cams[0].centre + 4.0 * along
+            })
+            .collect();
+        let keypoints = Keypoints {
+            indices: (0..BODY_AND_FEET_COUNT).collect(),
+            available: vec![true; BODY_AND_FEET_COUNT],
+            positions: positions.clone(),
+        };
+        let views: Vec<ViewKeypoints> = cams
+            .iter()
+            .enumerate()
+            .map(|(c, cam)| ViewKeypoints {
+                camera: c,
+                keypoints: positions
+                    .iter()
+                    .enumerate()
+                    .map(|(k, x)| {
+                        let p = project(cam, alpha, x).map_or(Vector2::zeros(), |p| p.pixel);
+                        // Errors from 0 to 40 % of the 100-pixel box.
+                        let e = 40.0 * k as f64 / BODY_AND_FEET_COUNT as f64;
+                        (p + Vector2::new(e, -0.5 * e), 0.9)
+                    })
+                    .collect(),
+                bbox_height: 100.0,
+                score: 0.9,
+                init: None,
+            })
+            .collect();
+        let person = PersonViews {
+            person_id: 1,
+            views,
+        };
+        let n = BODY_AND_FEET_COUNT;
+        let squared = person_residuals(&person, &keypoints, &cams, alpha, n, HumanKernel::Squared);
+        let squared_loss = person_loss(&person, &keypoints, &cams, alpha, n, HumanKernel::Squared);
+        let sum: f64 = squared.iter().map(|r| r.residual.norm_squared()).sum();
+        assert!((sum - squared_loss).abs() <= 1e-12 * squared_loss);
+        for kernel in ROBUST {
+            let robust = person_residuals(&person, &keypoints, &cams, alpha, n, kernel);
+            assert_eq!(robust.len(), squared.len());
+            let mut loss = 0.0;
+            for (r, q) in robust.iter().zip(&squared) {
+                let view = &person.views[q.camera];
+                let w = residual_weight(view, q.row, cams.len(), n);
+                // ‖q‖² = w ‖e‖², s = ‖e‖² / b².
+                let s = q.residual.norm_squared() / w / (100.0 * 100.0);
+                loss += w * 100.0 * 100.0 * kernel.rho(s);
+                let ratio = kernel.weight(s).sqrt();
+                assert!((r.residual - ratio * q.residual).norm() <= 1e-12 * q.residual.norm());
+                assert!((r.d_point - ratio * q.d_point).norm() <= 1e-12 * q.d_point.norm());
+            }
+            let measured = person_loss(&person, &keypoints, &cams, alpha, n, kernel);
+            assert!((measured - loss).abs() <= 1e-12 * loss, "{kernel}");
+            assert!(measured < squared_loss, "{kernel}");
+        }
     }
 
     #[test]
