@@ -498,7 +498,7 @@ impl SimConfig {
         c.scene.action_half_extent_m = (4.0, 3.5);
         c.scene.checker_m = 1.0;
         let kp = &mut c.keypoint_noise;
-        kp.box_sigma_share = 0.5;
+        kp.box_sigma_share = 0.22;
         kp.box_small_px = 150.0;
         kp.surface_offset_m = 0.06;
         kp.back_swap_rate = 0.6;
@@ -506,13 +506,13 @@ impl SimConfig {
         bi.joint_sigma_deg = 7.0;
         bi.global_orient_sigma_deg = 10.0;
         bi.betas_person_sigma = 0.5;
-        bi.betas_shrink = 0.3;
+        bi.betas_shrink = 0.45;
         let pm = &mut c.pointmap_noise;
         pm.pose_rotation_sigma_deg = 4.0;
         pm.pose_translation_sigma = 0.06;
         pm.pose_view_angle_deg = 60.0;
-        pm.pose_confidence_deg = 10.0;
-        pm.focal_sigma = 0.2;
+        pm.pose_confidence_deg = 22.0;
+        pm.focal_sigma = 0.22;
     }
 
     /// Fixes the camera count (both ends of the range).
