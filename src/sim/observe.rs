@@ -39,7 +39,8 @@
 //! constant of the keypoint ([`oks_sigma`]). At share 1 the added spread equals COCO's
 //! annotators' (2 κ_k s with the segment's side s ≈ h/2); `box_small_px` makes the relative
 //! error grow as people get small (top-down detectors lose accuracy on medium-sized COCO
-//! people: ViTPose's AP_M is about 9 points below its AP_L).
+//! people: HRNet-W32's COCO val AP is 70.8 on medium people against 81.0 on large ones, Sun
+//! et al., CVPR 2019).
 //!
 //! **Surface points.** With `surface_offset_m` set, hips and shoulders are observed where an
 //! annotator marks them, on the visible outline ([`with_surface_offsets`]): a view-dependent
