@@ -36,6 +36,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                     max_iterations: iters,
                     relative_tolerance: tol,
                     place_newcomers: false,
+                    ..WarmOptions::default()
                 },
             )?;
             ms.push(t.elapsed().as_secs_f64() * 1e3);

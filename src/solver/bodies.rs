@@ -8,7 +8,10 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use rayon::prelude::*;
 
 use super::cholesky::{fill_reducing_order, PersonCholesky};
-use super::humans::{person_loss, person_residuals, stage_keypoints, MetricCamera, PersonViews};
+use super::humans::{
+    person_loss, person_residuals, shape_centre, shape_prior_sum, stage_keypoints, MetricCamera,
+    PersonViews, ShapePrior,
+};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams, LEFT_HAND_START, NUM_BODY_JOINTS, NUM_JOINTS};
 
@@ -69,6 +72,8 @@ pub struct BodyFitOptions {
     pub max_iterations: usize,
     /// Stop when an accepted step lowers the cost by less than this fraction.
     pub relative_tolerance: f64,
+    /// Where the shape prior is centred.
+    pub shape_prior: ShapePrior,
 }
 
 impl Default for BodyFitOptions {
@@ -80,6 +85,7 @@ impl Default for BodyFitOptions {
             weight: 5.0,
             max_iterations: 50,
             relative_tolerance: 1e-10,
+            shape_prior: ShapePrior::default(),
         }
     }
 }
@@ -119,10 +125,12 @@ pub fn human_objective(
         .sum::<f64>();
     let count: usize = params.iter().map(|p| p.betas.len()).sum();
     let prior = if count > 0 {
-        params
+        people
             .iter()
-            .flat_map(|p| p.betas.iter())
-            .map(|b| b * b)
+            .zip(params)
+            .map(|(person, p)| {
+                shape_prior_sum(p, &shape_centre(person, options.shape_prior, p.betas.len()))
+            })
             .sum::<f64>()
             / count as f64
     } else {
@@ -291,10 +299,11 @@ pub(crate) fn person_system(
             h[(row, col)] = h[(col, row)];
         }
     }
-    // Shape prior: weight · mean(β²) = Σ (√(weight/N) β)².
+    // Shape prior: weight · mean((β − μ)²) = Σ (√(weight/N) (β − μ))².
+    let centre = shape_centre(person, options.shape_prior, nb);
     for b in 0..nb {
         h[(nt + b, nt + b)] += prior_scale;
-        g[nt + b] += prior_scale * params.betas[b];
+        g[nt + b] += prior_scale * (params.betas[b] - centre[b]);
     }
     let order = fill_reducing_order(&h);
     Ok(PersonSystem {
@@ -505,7 +514,10 @@ fn person_objective(
         alpha,
         indices.len(),
     );
-    let prior: f64 = params.betas.iter().map(|b| b * b).sum();
+    let prior = shape_prior_sum(
+        params,
+        &shape_centre(person, options.shape_prior, params.betas.len()),
+    );
     Ok(options.weight * data + prior_scale * prior)
 }
 

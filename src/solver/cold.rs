@@ -7,7 +7,7 @@
 use nalgebra::Vector2;
 
 use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
-use super::humans::{people_views, PersonViews};
+use super::humans::{people_views, PersonViews, ShapePrior};
 use super::init::{initialise_world_with, AlphaInit, WorldInit};
 use super::joint::{
     cameras_of, solve_joint_stage, solve_joint_stage_measured, JointFocals, JointOptions,
@@ -90,13 +90,20 @@ pub fn crops_from_pointmaps(camera_ids: &[String], pointmaps: &[PairPointmap]) -
         .collect()
 }
 
-/// Stage options of the release: factor on L_Humans, parameters, keypoints.
-pub(crate) fn stage(params: BodyParamSet, weight: f64, all_keypoints: bool) -> BodyFitOptions {
+/// Stage options of the release: factor on L_Humans, parameters, keypoints; and the shape
+/// prior's centre.
+pub(crate) fn stage(
+    params: BodyParamSet,
+    weight: f64,
+    all_keypoints: bool,
+    shape_prior: ShapePrior,
+) -> BodyFitOptions {
     BodyFitOptions {
         params,
         fit_alpha: true,
         all_keypoints,
         weight,
+        shape_prior,
         ..BodyFitOptions::default()
     }
 }
@@ -144,6 +151,8 @@ pub struct ColdOptions {
     /// Fast mode only: whether the joint stages move the focal lengths ([`JointFocals`]). The
     /// reference mode is the release's schedule, whose Adam always moves them.
     pub focals: JointFocals,
+    /// Where the shape prior is centred, in both modes ([`ShapePrior`]).
+    pub shape_prior: ShapePrior,
 }
 
 /// Solves one timestamp from scratch with the fast solver.
@@ -193,12 +202,19 @@ pub fn solve_cold_with_options(
 ) -> Result<ColdSolution, SolverError> {
     let start = cold_start(model, frame, options.alpha_init)?;
     match options.mode {
-        SolverMode::Fast => solve_fast(model, start, options.ablation, options.focals),
+        SolverMode::Fast => solve_fast(
+            model,
+            start,
+            options.ablation,
+            options.focals,
+            options.shape_prior,
+        ),
         SolverMode::Reference => super::reference::solve_reference(
             model,
             start,
             options.ablation,
             options.reference_iterations,
+            options.shape_prior,
         ),
     }
 }
@@ -289,7 +305,8 @@ pub(crate) fn cold_start(
 /// The objective both modes end on (stage 3's): 5 · L_Humans over all 133 keypoints +
 /// L_Places at full resolution, and its L_Places part (scene units). `places` is L_Places
 /// when it was already measured at this state (e.g. by the last depth pass); without it a full
-/// pass over the pixels measures it.
+/// pass over the pixels measures it. L_Humans' shape prior is centred as `shape_prior` says.
+#[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
 pub(crate) fn final_objective(
     model: &BodyModel,
     people: &[PersonViews],
@@ -298,6 +315,7 @@ pub(crate) fn final_objective(
     scene: &SceneState,
     alpha: f64,
     places: Option<f64>,
+    shape_prior: ShapePrior,
 ) -> Result<(f64, f64), SolverError> {
     let places = places.unwrap_or_else(|| problem.objective(scene));
     let humans = super::bodies::human_objective(
@@ -306,7 +324,7 @@ pub(crate) fn final_objective(
         bodies,
         &cameras_of(problem, scene),
         alpha,
-        &stage(BodyParamSet::ALL, 5.0, true),
+        &stage(BodyParamSet::ALL, 5.0, true, shape_prior),
     )?;
     Ok((places + humans, places))
 }
@@ -317,6 +335,7 @@ fn solve_fast(
     start: ColdStart,
     ablation: Ablation,
     focals: JointFocals,
+    shape_prior: ShapePrior,
 ) -> Result<ColdSolution, SolverError> {
     let ColdStart {
         problem,
@@ -336,7 +355,7 @@ fn solve_fast(
         &mut bodies,
         &cameras_of(&problem, &scene),
         &mut alpha,
-        &stage(BodyParamSet::STAGE1, 5.0, false),
+        &stage(BodyParamSet::STAGE1, 5.0, false, shape_prior),
     )?;
     let mut places_at_end = None;
     let (stage2, stage3) = match ablation {
@@ -349,7 +368,7 @@ fn solve_fast(
                 &mut bodies,
                 &cameras,
                 &mut alpha,
-                &stage(STAGE2, 10.0, false),
+                &stage(STAGE2, 10.0, false, shape_prior),
             )?;
             let s3 = fit_bodies(
                 model,
@@ -357,7 +376,7 @@ fn solve_fast(
                 &mut bodies,
                 &cameras,
                 &mut alpha,
-                &stage(BodyParamSet::ALL, 5.0, true),
+                &stage(BodyParamSet::ALL, 5.0, true, shape_prior),
             )?;
             let report = |r: &BodyFitReport| JointReport {
                 sweeps: r.iterations,
@@ -375,7 +394,10 @@ fn solve_fast(
                 &mut alpha,
                 ablation.places(),
                 focals,
-                &JointSchedule::COLD,
+                &JointSchedule {
+                    shape_prior,
+                    ..JointSchedule::COLD
+                },
             )?;
             places_at_end = Some(places);
             (s2, s3)
@@ -389,6 +411,7 @@ fn solve_fast(
         &scene,
         alpha,
         places_at_end,
+        shape_prior,
     )?;
     Ok(ColdSolution {
         mode: SolverMode::Fast,
@@ -433,6 +456,8 @@ pub(crate) struct JointSchedule {
     pub depth_tolerance: f64,
     /// Stages 2 and 3 hold every body's betas (a warm solve's people keep their shapes).
     pub hold_betas: bool,
+    /// Where the shape prior is centred.
+    pub shape_prior: ShapePrior,
 }
 
 impl JointSchedule {
@@ -449,6 +474,7 @@ impl JointSchedule {
         depth_iterations: 4,
         depth_tolerance: 1e-4,
         hold_betas: false,
+        shape_prior: ShapePrior::Zero,
     };
 }
 
@@ -498,7 +524,7 @@ pub(crate) fn joint_stages(
             &coarse,
             &mut coarse_scene,
             alpha,
-            &joint(stage(stage2_params, 10.0, false)),
+            &joint(stage(stage2_params, 10.0, false, schedule.shape_prior)),
         )?
     } else {
         JointReport {
@@ -513,7 +539,7 @@ pub(crate) fn joint_stages(
         &coarse,
         &mut coarse_scene,
         alpha,
-        &joint(stage(stage3_params, 5.0, true)),
+        &joint(stage(stage3_params, 5.0, true, schedule.shape_prior)),
     )?;
     // Carry the cameras, focals and pairs up; each view's depths keep their coarse change of scale.
     let depth_scale: Vec<f64> = (0..problem.num_cameras())
@@ -556,7 +582,7 @@ pub(crate) fn joint_stages(
             alpha,
             &JointOptions {
                 max_sweeps: 1,
-                ..joint(stage(stage3_params, 5.0, true))
+                ..joint(stage(stage3_params, 5.0, true, schedule.shape_prior))
             },
         )?;
         // Without L_Places the sweep moved the cameras under the old depths: measure again.
@@ -605,7 +631,14 @@ mod tests {
                     .collect();
             assert_eq!(people.len(), s.person_ids.len());
             let measured = final_objective(
-                &body, &people, &s.bodies, &s.problem, &s.scene, s.alpha, None,
+                &body,
+                &people,
+                &s.bodies,
+                &s.problem,
+                &s.scene,
+                s.alpha,
+                None,
+                ShapePrior::default(),
             )
             .unwrap()
             .0;

@@ -214,12 +214,76 @@ pub fn person_loss(
     loss
 }
 
-/// The shape prior of one person: mean(β²).
-pub fn shape_prior(params: &BodyParams) -> f64 {
+/// Where the shape prior mean((β − μ)²) is centred.
+///
+/// Multi-view keypoints fix a body's proportions but not its size: scaling α and every body
+/// together moves no projection, so a body's metric height, and with it the world's scale, is
+/// set by the prior's centre. Centred on zero (the release) every person is pulled to the mean
+/// shape and the world shrinks with a tall person (grows with a short one).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShapePrior {
+    /// μ = 0: the release's mean(β²).
+    #[default]
+    Zero,
+    /// μ = the per-component median of the person's detections' body-initialisation betas
+    /// over the views (HMR2-style, one estimate per view; the median resists one bad view);
+    /// zero for a person without any.
+    BodyInit,
+}
+
+/// The shape prior's centre μ for `person` with `num_betas` betas.
+pub fn shape_centre(person: &PersonViews, prior: ShapePrior, num_betas: usize) -> Vec<f64> {
+    let mut centre = vec![0.0; num_betas];
+    if prior == ShapePrior::Zero {
+        return centre;
+    }
+    let inits: Vec<&[f32]> = person
+        .views
+        .iter()
+        .filter_map(|v| v.init.as_ref().map(|i| i.betas.as_slice()))
+        .filter(|b| b.iter().all(|x| x.is_finite()))
+        .collect();
+    for (b, c) in centre.iter_mut().enumerate() {
+        // A detection with fewer betas than the body leaves the missing ones at 0.
+        let mut values: Vec<f64> = inits
+            .iter()
+            .map(|i| i.get(b).map_or(0.0, |&x| f64::from(x)))
+            .collect();
+        if values.is_empty() {
+            continue;
+        }
+        values.sort_by(f64::total_cmp);
+        let n = values.len();
+        *c = if n % 2 == 1 {
+            values[n / 2]
+        } else {
+            0.5 * (values[n / 2 - 1] + values[n / 2])
+        };
+    }
+    centre
+}
+
+/// Σ_b (β_b − μ_b)²: one person's share of the shape prior's sum (the prior is
+/// [`SHAPE_PRIOR_WEIGHT`] times this summed over people, divided by everyone's beta count).
+pub fn shape_prior_sum(params: &BodyParams, centre: &[f64]) -> f64 {
+    params
+        .betas
+        .iter()
+        .enumerate()
+        .map(|(b, x)| {
+            let d = x - centre.get(b).copied().unwrap_or(0.0);
+            d * d
+        })
+        .sum()
+}
+
+/// The shape prior of one person alone: [`SHAPE_PRIOR_WEIGHT`] · mean((β − μ)²).
+pub fn shape_prior(params: &BodyParams, centre: &[f64]) -> f64 {
     if params.betas.is_empty() {
         return 0.0;
     }
-    SHAPE_PRIOR_WEIGHT * params.betas.iter().map(|b| b * b).sum::<f64>() / params.betas.len() as f64
+    SHAPE_PRIOR_WEIGHT * shape_prior_sum(params, centre) / params.betas.len() as f64
 }
 
 /// One weighted keypoint residual r = √w (π(J) − x) with its Jacobian blocks.

@@ -54,7 +54,7 @@ use super::bodies::{
     apply, human_objective, person_system, prior_scale, BodyFitOptions, BodyFitReport,
 };
 use super::cold::{final_objective, stage, Ablation, ColdSolution, ColdStart, STAGE2};
-use super::humans::{MetricCamera, PersonViews};
+use super::humans::{MetricCamera, PersonViews, ShapePrior};
 use super::init::{ALPHA_BUMP, MAX_ALPHA_BUMPS};
 use super::joint::{JointReport, PlacesTerm};
 use super::{SolverError, SolverMode};
@@ -112,24 +112,24 @@ pub(crate) struct Stage {
 
 /// The three stages, with an ablation: M1 (detached) never moves the scene and has no
 /// L_Places; M2 (no L_Places) moves the cameras by the people alone.
-pub(crate) fn stages(ablation: Ablation) -> [Stage; 3] {
+pub(crate) fn stages(ablation: Ablation, shape_prior: ShapePrior) -> [Stage; 3] {
     let scene = ablation != Ablation::Detached;
     let places = ablation.places();
     [
         Stage {
-            bodies: stage(BodyParamSet::STAGE1, 5.0, false),
+            bodies: stage(BodyParamSet::STAGE1, 5.0, false, shape_prior),
             scene: false,
             places: PlacesTerm::Off,
             lr_base: LR_STAGE1,
         },
         Stage {
-            bodies: stage(STAGE2, 10.0, false),
+            bodies: stage(STAGE2, 10.0, false, shape_prior),
             scene,
             places,
             lr_base: LR_LATER,
         },
         Stage {
-            bodies: stage(BodyParamSet::ALL, 5.0, true),
+            bodies: stage(BodyParamSet::ALL, 5.0, true, shape_prior),
             scene,
             places,
             lr_base: LR_LATER,
@@ -349,6 +349,7 @@ pub(crate) fn solve_reference(
     start: ColdStart,
     ablation: Ablation,
     iterations: Option<usize>,
+    shape_prior: ShapePrior,
 ) -> Result<ColdSolution, SolverError> {
     let ColdStart {
         problem,
@@ -385,7 +386,7 @@ pub(crate) fn solve_reference(
     let mut histories: Vec<Vec<f64>> = Vec::with_capacity(3);
     let mut run = 0;
     let mut diverged = false;
-    for (k, stage) in stages(ablation).iter().enumerate() {
+    for (k, stage) in stages(ablation, shape_prior).iter().enumerate() {
         if k == 1 && !diverged {
             // The release re-initialises the scene at metric scale here (scene × α); in our
             // gauge that is camera translations parametrised in metres, α held in the unit.
@@ -441,8 +442,16 @@ pub(crate) fn solve_reference(
     let scene = params.scene.to_state();
     let alpha = alpha0 * params.rho;
     let bodies = params.bodies;
-    let (final_objective, final_places) =
-        final_objective(model, &people, &bodies, &problem, &scene, alpha, None)?;
+    let (final_objective, final_places) = final_objective(
+        model,
+        &people,
+        &bodies,
+        &problem,
+        &scene,
+        alpha,
+        None,
+        shape_prior,
+    )?;
     Ok(ColdSolution {
         mode: SolverMode::Reference,
         iterations: run,
@@ -526,14 +535,20 @@ mod tests {
         let alpha0 = start.init.alpha;
         let flat0 = params.to_flat();
         let scene_len = params.scene.flat_len();
-        let mut configs: Vec<(&str, Stage)> = stages(Ablation::Full)
+        let mut configs: Vec<(&str, Stage)> = stages(Ablation::Full, ShapePrior::BodyInit)
             .into_iter()
             .zip(["stage 1", "stage 2", "stage 3"])
             .map(|(s, n)| (n, s))
             .collect();
-        configs.push(("stage 3, M2", stages(Ablation::NoPlaces)[2]));
+        configs.push((
+            "stage 3, M2",
+            stages(Ablation::NoPlaces, ShapePrior::BodyInit)[2],
+        ));
         // L_Places in metres: α = α₀ρ multiplies it, so ρ's gradient gains α₀ · L_Places.
-        configs.push(("stage 3, metric", stages(Ablation::MetricPlaces)[2]));
+        configs.push((
+            "stage 3, metric",
+            stages(Ablation::MetricPlaces, ShapePrior::BodyInit)[2],
+        ));
         for (name, stage) in configs {
             let (value, grad) = objective_and_gradient(
                 &model,
@@ -612,6 +627,7 @@ mod tests {
             &start.scene,
             start.init.alpha,
             None,
+            ShapePrior::default(),
         )
         .unwrap()
         .0

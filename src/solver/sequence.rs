@@ -23,7 +23,8 @@ pub struct SequenceOptions {
     pub retire_after: usize,
     /// LM iterations of a keypoints-only timestamp.
     pub keypoints_iterations: usize,
-    /// How timestamps with pointmaps are solved (mode, ablation, α initialisation).
+    /// How timestamps with pointmaps are solved (mode, ablation, α initialisation, shape
+    /// prior); its shape prior is also the warm solves' (keypoints-only and joint).
     pub cold: ColdOptions,
     /// Fast mode: new pointmaps on a known rig are solved warm with this budget (`None`: every
     /// timestamp with pointmaps is solved cold, its world tied to the previous one).
@@ -195,7 +196,11 @@ impl<'m> SequenceSolver<'m> {
                 &input.pointmaps,
                 &previous.full,
                 &known,
-                &options,
+                // One shape prior for the whole sequence: the cold options'.
+                &WarmFullOptions {
+                    shape_prior: self.options.cold.shape_prior,
+                    ..options
+                },
             ) {
                 Ok(warm) => {
                     let image_sizes = previous.image_sizes.clone();
@@ -349,6 +354,7 @@ impl<'m> SequenceSolver<'m> {
         let retire_after = self.options.retire_after;
         let warm_options = WarmOptions {
             max_iterations: self.options.keypoints_iterations,
+            shape_prior: self.options.cold.shape_prior,
             ..WarmOptions::default()
         };
         let Some(state) = self.state.as_mut() else {

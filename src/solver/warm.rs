@@ -7,7 +7,7 @@ use nalgebra::Vector2;
 
 use super::bodies::{fit_bodies_with_sets, BodyFitOptions, BodyFitReport, BodyParamSet};
 use super::cold::ColdSolution;
-use super::humans::{people_views, PersonViews};
+use super::humans::{people_views, PersonViews, ShapePrior};
 use super::init::place_person;
 use super::joint::cameras_of;
 use super::SolverError;
@@ -23,6 +23,8 @@ pub struct WarmOptions {
     pub relative_tolerance: f64,
     /// Place people the scene does not know yet (else they are reported unsolved).
     pub place_newcomers: bool,
+    /// Where the shape prior is centred.
+    pub shape_prior: ShapePrior,
 }
 
 impl Default for WarmOptions {
@@ -34,6 +36,7 @@ impl Default for WarmOptions {
             max_iterations: 4,
             relative_tolerance: 1e-6,
             place_newcomers: true,
+            shape_prior: ShapePrior::default(),
         }
     }
 }
@@ -127,6 +130,7 @@ pub fn solve_keypoints(
         weight: 5.0,
         max_iterations: options.max_iterations,
         relative_tolerance: options.relative_tolerance,
+        shape_prior: options.shape_prior,
     };
     let report = fit_bodies_with_sets(
         model,

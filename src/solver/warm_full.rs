@@ -11,7 +11,7 @@ use super::bodies::BodyFitReport;
 use super::cold::{
     crops_from_pointmaps, final_objective, joint_stages, ColdSolution, JointSchedule,
 };
-use super::humans::{people_views, PersonViews};
+use super::humans::{people_views, PersonViews, ShapePrior};
 use super::init::{InitSource, WorldInit};
 use super::joint::{JointFocals, PlacesTerm};
 use super::warm::{solve_keypoints, WarmOptions, WarmSolution};
@@ -54,6 +54,8 @@ pub struct WarmFullOptions {
     /// free and 0.061 / 0.028 / 0.092 held, and with pointmaps every 5 s 0.059 / 0.027 / 0.084
     /// free and 0.061 / 0.029 / 0.085 held.
     pub hold_betas: bool,
+    /// Where the shape prior is centred.
+    pub shape_prior: ShapePrior,
     /// The scene is held on every this-many-th pointmap pixel and row (1 = every pixel): the
     /// solution's depth maps, and so its cloud, are on that grid. With 1, 2 or 4 the cameras,
     /// α and bodies do not depend on it (the coarse stages run on every 4th pixel and row
@@ -74,6 +76,7 @@ impl Default for WarmFullOptions {
             depth_iterations: 4,
             depth_tolerance: 1e-4,
             hold_betas: false,
+            shape_prior: ShapePrior::default(),
             scene_stride: 2,
         }
     }
@@ -142,6 +145,7 @@ pub fn solve_warm_full(
         depth_iterations: options.depth_iterations,
         depth_tolerance: options.depth_tolerance,
         hold_betas: options.hold_betas,
+        shape_prior: options.shape_prior,
     };
     let (stage2, stage3, places) = joint_stages(
         model,
@@ -163,6 +167,7 @@ pub fn solve_warm_full(
         &scene,
         alpha,
         Some(places),
+        options.shape_prior,
     )?;
     // The "initialisation" of a warm solve is where it started: the previous cameras and the
     // people as the keypoints-only step left them.
