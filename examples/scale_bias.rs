@@ -229,10 +229,56 @@ struct Row {
     spread_final: f64,
     /// Mean over the cameras of the solved focal / the true focal.
     focal: f64,
+    /// The scale after stage 1 alone (bodies and α on the initial cameras).
+    scale_stage1: f64,
     te_init: f64,
     te_final: f64,
     /// (percentile, init / true, final / true, body-init mean / true)
     heights: Vec<(f64, f64, f64, f64)>,
+}
+
+/// α after stage 1 alone (translations and betas with α, on the initial cameras; the fast
+/// mode's first step).
+fn stage1_alpha(
+    model: &BodyModel,
+    frame: &hsfm::observation::Frame,
+    s: &hsfm::solver::cold::ColdSolution,
+    prior: ShapePrior,
+) -> Result<f64, Error> {
+    use hsfm::solver::bodies::{fit_bodies, BodyFitOptions};
+    use hsfm::solver::humans::MetricCamera;
+    let people: Vec<_> =
+        hsfm::solver::humans::people_views(&frame.cameras, &s.crops, s.problem.pointmap_size())
+            .into_iter()
+            .filter(|p| s.person_ids.contains(&p.person_id))
+            .collect();
+    let (cx, cy) = s.problem.principal_point();
+    let cameras: Vec<MetricCamera> = s
+        .init
+        .world_from_camera
+        .iter()
+        .zip(&s.scene.focal)
+        .map(|(c, &focal)| MetricCamera {
+            rotation: c.rotation,
+            centre: c.translation,
+            focal,
+            principal_point: nalgebra::Vector2::new(cx, cy),
+        })
+        .collect();
+    let mut bodies = s.init_bodies.clone();
+    let mut alpha = s.init_alpha;
+    fit_bodies(
+        model,
+        &people,
+        &mut bodies,
+        &cameras,
+        &mut alpha,
+        &BodyFitOptions {
+            shape_prior: prior,
+            ..BodyFitOptions::default()
+        },
+    )?;
+    Ok(alpha)
 }
 
 /// The data term's curvature along each beta of each person at the solution (central second
@@ -377,6 +423,13 @@ fn main() -> Result<(), Error> {
                 .map(|c| Se3::new(c.rotation, s.init_alpha * c.translation).inverse())
                 .collect();
             let fin = s.camera_from_world();
+            let alpha1 = stage1_alpha(&model, &f.frame, &s, options.shape_prior)?;
+            let stage1: Vec<Se3> = s
+                .init
+                .world_from_camera
+                .iter()
+                .map(|c| Se3::new(c.rotation, alpha1 * c.translation).inverse())
+                .collect();
             let h = |b: &BodyParams| height(&model, &b.betas);
             let mut person_rows = Vec::new();
             for (k, id) in s.person_ids.iter().enumerate() {
@@ -410,6 +463,7 @@ fn main() -> Result<(), Error> {
                 seed,
                 scale_init: scale(&init, truth)?,
                 scale_final: scale(&fin, truth)?,
+                scale_stage1: scale(&stage1, truth)?,
                 spread_final: spread(&fin, truth),
                 focal: s
                     .scene
@@ -448,8 +502,8 @@ fn main() -> Result<(), Error> {
         let worst = v.iter().cloned().fold(0.0, f64::max);
         (mean, worst)
     };
-    println!("\n| people | scenes | mean |1−s| final | worst | mean s final | mean |1−spread| final | mean |1−s| init | TE init | TE final | TE worse than init | mean focal ratio |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("\n| people | scenes | mean |1−s| final | worst | mean s final | mean |1−spread| final | mean |1−s| init | mean s stage 1 | TE init | TE final | TE worse than init | mean focal ratio |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut groups: Vec<Option<usize>> = args.people.iter().map(|&n| Some(n)).collect();
     groups.push(None);
     for g in groups {
@@ -472,7 +526,7 @@ fn main() -> Result<(), Error> {
         let focal = sel.iter().map(|r| r.focal).sum::<f64>() / sel.len().max(1) as f64;
         let worse = sel.iter().filter(|r| r.te_final > r.te_init).count();
         println!(
-            "| {} | {} | {:.2} % | {:.2} % | {:.4} | {:.2} % | {:.2} % | {ti:.3} m | {tf:.3} m | {worse} | {focal:.4} |",
+            "| {} | {} | {:.2} % | {:.2} % | {:.4} | {:.2} % | {:.2} % | {:.4} | {ti:.3} m | {tf:.3} m | {worse} | {focal:.4} |",
             g.map_or("all".to_string(), |n| n.to_string()),
             sel.len(),
             100.0 * mf,
@@ -480,6 +534,7 @@ fn main() -> Result<(), Error> {
             ms,
             100.0 * msp,
             100.0 * mi,
+            sel.iter().map(|r| r.scale_stage1).sum::<f64>() / sel.len().max(1) as f64,
         );
     }
     println!("\n| height pct | persons | height final/true mean | worst |1−r| | init/true mean | HMR mean/true | scale err (1 person) mean |");

@@ -252,7 +252,8 @@ pub fn bench_solve(
     let (mut times, mut reference_times, mut reference_iterations) =
         (Vec::new(), Vec::new(), Vec::new());
     let (mut time_ratios, mut objective_ratios) = (Vec::new(), Vec::new());
-    // Per variant (M1, M2, α = 1, α = 100, focals free, L_Places in metres by both modes):
+    // Per variant (M1, M2, α = 1 and α = 100 by the reference mode, focals free, L_Places in
+    // metres by both modes):
     // cameras and joints per timestamp.
     let fast = |ablation: Ablation, alpha_init: AlphaInit| ColdOptions {
         ablation,
@@ -266,13 +267,23 @@ pub fn bench_solve(
             "M2 (no L_Places)",
             fast(Ablation::NoPlaces, AlphaInit::Ours),
         ),
+        // The paper's α ablation is of the release's Adam schedule, so these rows are the
+        // reference mode's: the fast mode's stage 1 solves (translations, betas, α) to
+        // convergence, so from any α in its basin (α = 100 included) it reaches the same
+        // solution as from ours (`solver::cold`'s module doc); the fast rows said nothing.
         (
-            "α = 1 (fast)",
-            fast(Ablation::Full, AlphaInit::Fixed(ALPHA_ABLATION[0])),
+            "α = 1 (ref.)",
+            ColdOptions {
+                mode: SolverMode::Reference,
+                ..fast(Ablation::Full, AlphaInit::Fixed(ALPHA_ABLATION[0]))
+            },
         ),
         (
-            "α = 100 (fast)",
-            fast(Ablation::Full, AlphaInit::Fixed(ALPHA_ABLATION[1])),
+            "α = 100 (ref.)",
+            ColdOptions {
+                mode: SolverMode::Reference,
+                ..fast(Ablation::Full, AlphaInit::Fixed(ALPHA_ABLATION[1]))
+            },
         ),
         // The joint stages moving the focals too (DESIGN §5.4's variables; `JointFocals`).
         (

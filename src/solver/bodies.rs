@@ -658,7 +658,16 @@ mod tests {
             .frame(0)
             .unwrap()
             .frame;
-        let solved = crate::solver::cold::solve_cold(&model, &frame).unwrap();
+        // The release's prior: the state these tests' premises were measured at.
+        let solved = crate::solver::cold::solve_cold_with_options(
+            &model,
+            &frame,
+            &crate::solver::cold::ColdOptions {
+                shape_prior: ShapePrior::Zero,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let people: Vec<PersonViews> = crate::solver::humans::people_views(
             &frame.cameras,
             &solved.crops,
@@ -682,6 +691,10 @@ mod tests {
             params: BodyParamSet::ALL,
             all_keypoints: true,
             fit_alpha: false,
+            // The release's prior, as measured when the floor was set (the floor is about the
+            // pose blocks; from a body-init-centred solve the floored step's cost is within
+            // 0.1 % of the plain one's but not below it for one person).
+            shape_prior: ShapePrior::Zero,
             ..BodyFitOptions::default()
         };
         let count: usize = solved.bodies.iter().map(|p| p.betas.len()).sum();
@@ -948,7 +961,16 @@ mod tests {
                     bbox: [0.0, 0.0, 100.0, 250.0],
                     score: 0.9,
                     keypoints,
-                    body_init: None,
+                    // Each view's own shape estimate, so that the prior's centre (their
+                    // median) is off zero and off the start.
+                    body_init: Some(crate::observation::BodyInit {
+                        global_orient: [0.0; 3],
+                        body_pose: vec![0.0; 63],
+                        hand_pose: Vec::new(),
+                        betas: (0..10)
+                            .map(|b| (0.3 - 0.05 * b as f64 + 0.1 * c as f64) as f32)
+                            .collect(),
+                    }),
                 };
                 view_keypoints(c, &obs, [1.0, 1.0, 0.0, 0.0], 512, 288)
             })
@@ -964,18 +986,37 @@ mod tests {
             .enumerate()
             .for_each(|(k, b)| *b = 0.1 * k as f64);
         start.transl.x += 0.02;
+        for shape_prior in [ShapePrior::Zero, ShapePrior::BodyInit] {
+            check_gradient(&model, &people, &start, &cameras, alpha, shape_prior);
+        }
+    }
+
+    /// person_system's gradient (body and α) against central differences of human_objective.
+    fn check_gradient(
+        model: &BodyModel,
+        people: &[PersonViews],
+        start: &BodyParams,
+        cameras: &[MetricCamera],
+        alpha: f64,
+        shape_prior: ShapePrior,
+    ) {
+        let centre = shape_centre(&people[0], shape_prior, start.betas.len());
+        if shape_prior == ShapePrior::BodyInit {
+            assert!(centre.iter().any(|c| c.abs() > 0.1), "centre {centre:?}");
+        }
         let options = BodyFitOptions {
             params: BodyParamSet::ALL,
             all_keypoints: true,
+            shape_prior,
             ..BodyFitOptions::default()
         };
         let count = start.betas.len();
         let prior_scale = options.weight * crate::solver::humans::SHAPE_PRIOR_WEIGHT / count as f64;
         let sys = person_system(
-            &model,
+            model,
             &people[0],
-            &start,
-            &cameras,
+            start,
+            cameras,
             alpha,
             &options,
             prior_scale,
@@ -984,15 +1025,7 @@ mod tests {
         .unwrap();
         let h = 1e-6;
         let cost = |p: &BodyParams, a: f64| {
-            human_objective(
-                &model,
-                &people,
-                std::slice::from_ref(p),
-                &cameras,
-                a,
-                &options,
-            )
-            .unwrap()
+            human_objective(model, people, std::slice::from_ref(p), cameras, a, &options).unwrap()
         };
         let mut worst: f64 = 0.0;
         // Entries far below the gradient's size are compared at the gradient's scale.
@@ -1000,8 +1033,8 @@ mod tests {
         for k in 0..sys.g.len() {
             let mut e = DVector::zeros(sys.g.len());
             e[k] = h;
-            let fd = (cost(&apply(&start, &options.params, &e), alpha)
-                - cost(&apply(&start, &options.params, &(-&e)), alpha))
+            let fd = (cost(&apply(start, &options.params, &e), alpha)
+                - cost(&apply(start, &options.params, &(-&e)), alpha))
                 / (2.0 * h)
                 / 2.0;
             let err = (fd - sys.g[k]).abs() / sys.g[k].abs().max(fd.abs()).max(floor);
@@ -1012,7 +1045,7 @@ mod tests {
                 sys.g[k]
             );
         }
-        let fd = (cost(&start, alpha + h) - cost(&start, alpha - h)) / (2.0 * h) / 2.0;
+        let fd = (cost(start, alpha + h) - cost(start, alpha - h)) / (2.0 * h) / 2.0;
         assert!(
             (fd - sys.g_alpha).abs() / fd.abs().max(1e-6) < 1e-5,
             "α: {} vs {fd}",

@@ -3,6 +3,18 @@
 //! focals, global orientations; body and feet keypoints), stage 3 (+ body and hand poses; all
 //! 133 keypoints) — by the fast solver here, or by the release's Adam schedule
 //! ([`super::reference`]) from the same prefix ([`cold_start`]).
+//!
+//! The fast mode does not depend on α's initialisation within stage 1's basin: stage 1
+//! ([`fit_bodies`] with `fit_alpha`) is a Levenberg–Marquardt solve of every person's
+//! translation and betas and α (a Schur complement onto α) with the cameras held, run to a
+//! relative decrease of 1e-10 — a minimisation to convergence, not a schedule — so α = 100 and
+//! our closed-form α (≈ 20–50 on rig4) end stage 1 at the same (α, bodies), and stages 2–3
+//! start from the same state (`hsfm bench solve`'s fast α = 100 row matched the full method to
+//! ~1e-9). α = 1 is outside that basin: people behind a camera drop their residuals there
+//! (see [`super::humans::person_residuals`]), and the fit settles elsewhere. The reference
+//! mode's Adam runs a fixed schedule whose length (15 α iterations, clamped) and steps depend
+//! on the start, so its α ablation (the paper's Table S.1) differs from the start; the bench's
+//! α rows use it.
 
 use nalgebra::Vector2;
 
@@ -151,7 +163,9 @@ pub struct ColdOptions {
     /// Fast mode only: whether the joint stages move the focal lengths ([`JointFocals`]). The
     /// reference mode is the release's schedule, whose Adam always moves them.
     pub focals: JointFocals,
-    /// Where the shape prior is centred, in both modes ([`ShapePrior`]).
+    /// Where the shape prior is centred, in both modes, so that they minimise one objective
+    /// ([`ShapePrior`]; default the detections' body-init betas; `ShapePrior::Zero` with the
+    /// reference mode is the release's exact objective).
     pub shape_prior: ShapePrior,
 }
 
@@ -474,7 +488,7 @@ impl JointSchedule {
         depth_iterations: 4,
         depth_tolerance: 1e-4,
         hold_betas: false,
-        shape_prior: ShapePrior::Zero,
+        shape_prior: ShapePrior::BodyInit,
     };
 }
 
@@ -740,6 +754,190 @@ mod tests {
         for b in [on(2), on(3)] {
             assert_same_bits(&a, &b);
         }
+    }
+
+    /// A rig4 timestamp with two people, one at the 5th and one at the 95th height
+    /// percentile of the simulator's shapes (betas ~ N(0, 1): h(0) ∓ 1.645 |∂h/∂β|), their
+    /// other betas as drawn; the people in `(short, tall)` order.
+    fn short_and_tall(body: &BodyModel, seed: u64) -> (SimFrame, [u32; 2]) {
+        let mut config = SimConfig::preset("rig4").unwrap();
+        config.seconds = 0.0;
+        config.images = false;
+        config.pointmap_size = PointmapSize::Fixed {
+            width: 64,
+            height: 36,
+        };
+        config.people.count = (2, 2);
+        let drawn = Simulation::new(config.clone(), body, seed).unwrap();
+        let n = drawn.people()[0].betas.len();
+        let height = |b: &[f64]| body.standing_height(b).unwrap();
+        let unit = |k: usize| {
+            (0..n)
+                .map(|j| if j == k { 1.0 } else { 0.0 })
+                .collect::<Vec<_>>()
+        };
+        let slope = (height(&unit(0)) - height(&vec![0.0; n])).abs();
+        let spread = 1.645 * slope * config.people.betas_sigma;
+        let targets = [
+            height(&vec![0.0; n]) - spread,
+            height(&vec![0.0; n]) + spread,
+        ];
+        let people: Vec<_> = drawn
+            .people()
+            .iter()
+            .zip(targets)
+            .map(|(p, target)| {
+                // Beta 0 carries the height: secant steps on it to the target.
+                let mut betas = p.betas.clone();
+                let at = |b0: f64, betas: &mut Vec<f64>| {
+                    betas[0] = b0;
+                    height(betas)
+                };
+                let (mut x0, mut x1) = (0.0, 1.0);
+                let (mut h0, mut h1) = (at(x0, &mut betas), at(x1, &mut betas));
+                for _ in 0..20 {
+                    if (h1 - target).abs() < 1e-6 {
+                        break;
+                    }
+                    let x2 = x1 + (target - h1) * (x1 - x0) / (h1 - h0);
+                    (x0, h0) = (x1, h1);
+                    x1 = x2;
+                    h1 = at(x1, &mut betas);
+                }
+                assert!((h1 - target).abs() < 1e-4, "height {h1} for {target}");
+                crate::sim::PersonSpec { betas, ..p.clone() }
+            })
+            .collect();
+        let ids = [people[0].person_id, people[1].person_id];
+        let sim = Simulation::from_parts(
+            config,
+            body,
+            seed,
+            drawn.scene().clone(),
+            drawn.cameras().to_vec(),
+            people,
+        )
+        .unwrap();
+        (sim.frame(0).unwrap(), ids)
+    }
+
+    /// The metric scale follows the people's real heights when the shape prior is centred on
+    /// the detections' body-init betas: a 5th- and a 95th-percentile person end within 2 % of
+    /// their heights on average over four seeds, and the world within 4 % of metric. Centred
+    /// on zero (the release) both end at the mean shape's height, the short one 11.6 % too
+    /// tall, the tall one 9 % too short, the world 6.2 % off. Measured (64×36, seeds 0–3):
+    /// heights 1.001 / 1.005 of the truth, scale error 2.6 %; zero: 1.116 / 0.910, 6.2 %.
+    #[test]
+    fn the_metric_scale_follows_short_and_tall_people() {
+        let body = BodyModel::open_body().unwrap();
+        let frames: Vec<_> = (0..4).map(|seed| short_and_tall(&body, seed)).collect();
+        let measure = |shape_prior: ShapePrior| {
+            let (mut ratios, mut scale_errors) = ([0.0; 2], 0.0);
+            for (f, ids) in &frames {
+                let s = solve_cold_with_options(
+                    &body,
+                    &f.frame,
+                    &ColdOptions {
+                        shape_prior,
+                        ..ColdOptions::default()
+                    },
+                )
+                .unwrap();
+                for (k, id) in ids.iter().enumerate() {
+                    let solved = body.standing_height(&s.body(*id).unwrap().betas).unwrap();
+                    let truth = f.truth.person(*id).unwrap();
+                    let real = body.standing_height(&truth.params.betas).unwrap();
+                    ratios[k] += solved / real / frames.len() as f64;
+                }
+                let centres = |cams: &[Se3]| -> Vec<_> {
+                    cams.iter().map(|c| c.inverse().translation).collect()
+                };
+                let fit = crate::geometry::umeyama_sim3(
+                    &centres(&f.truth.camera_from_world),
+                    &centres(&s.camera_from_world()),
+                    None,
+                )
+                .unwrap();
+                scale_errors += (fit.scale - 1.0).abs() / frames.len() as f64;
+            }
+            eprintln!(
+                "{shape_prior:?}: heights (short, tall) {ratios:?}, scale error {scale_errors:.4}"
+            );
+            (ratios, scale_errors)
+        };
+        let (ratios, scale_error) = measure(ShapePrior::BodyInit);
+        for r in ratios {
+            assert!((r - 1.0).abs() < 0.02, "height ratios {ratios:?}");
+        }
+        assert!(scale_error < 0.04, "scale error {scale_error}");
+        let (zero, zero_error) = measure(ShapePrior::Zero);
+        assert!(
+            zero[0] > 1.08 && zero[1] < 0.93,
+            "zero-centred heights {zero:?}"
+        );
+        assert!(
+            zero_error > 1.5 * scale_error,
+            "{zero_error} vs {scale_error}"
+        );
+    }
+
+    /// The fast mode forgets α's start when it lies in stage 1's basin: stage 1 is a
+    /// Levenberg–Marquardt solve of (translations, betas, α) with the cameras held, run to a
+    /// relative decrease of 1e-10, and from α = 100 (every person in front of their best
+    /// camera) it reaches the same minimum as from our closed-form α; stages 2–3 then start
+    /// from the same state. The reference mode's Adam, a fixed schedule whose length grows
+    /// with α (15 α iterations), does not. (α = 1 puts people behind cameras, whose residuals
+    /// drop out of the fit: another basin, see `alpha_initialisation_ablation`.)
+    #[test]
+    fn the_fast_mode_forgets_a_far_alpha_start_and_the_reference_does_not() {
+        let body = BodyModel::open_body().unwrap();
+        let f = rig4_timestamp(&body, 64, 36, 0);
+        let solve = |mode: SolverMode, alpha_init: AlphaInit| {
+            solve_cold_with_options(
+                &body,
+                &f.frame,
+                &ColdOptions {
+                    mode,
+                    alpha_init,
+                    ..ColdOptions::default()
+                },
+            )
+            .unwrap()
+        };
+        let (ours, far) = (
+            solve(SolverMode::Fast, AlphaInit::Ours),
+            solve(SolverMode::Fast, AlphaInit::Fixed(100.0)),
+        );
+        assert_eq!(far.init_alpha, 100.0);
+        assert!(
+            (ours.init_alpha - 100.0).abs() > 50.0,
+            "{}",
+            ours.init_alpha
+        );
+        assert!(
+            (far.alpha / ours.alpha - 1.0).abs() < 1e-6,
+            "α {} vs {}",
+            far.alpha,
+            ours.alpha
+        );
+        for (a, b) in far.camera_from_world().iter().zip(ours.camera_from_world()) {
+            let d = (a.inverse().translation - b.inverse().translation).norm();
+            assert!(d < 1e-6 * ours.alpha, "camera centres {d} m apart");
+        }
+        for (a, b) in far.bodies.iter().zip(&ours.bodies) {
+            assert!((a.transl - b.transl).norm() < 1e-6 * ours.alpha);
+        }
+        assert!((far.final_objective / ours.final_objective - 1.0).abs() < 1e-6);
+        let (ours, far) = (
+            solve(SolverMode::Reference, AlphaInit::Ours),
+            solve(SolverMode::Reference, AlphaInit::Fixed(100.0)),
+        );
+        assert!(
+            (far.alpha / ours.alpha - 1.0).abs() > 1e-3,
+            "reference α {} vs {}",
+            far.alpha,
+            ours.alpha
+        );
     }
 
     /// The paper's Table S.1 trend on rig4 timestamps: α initialised by our closed form gives a

@@ -216,19 +216,26 @@ pub fn person_loss(
 
 /// Where the shape prior mean((β − μ)²) is centred.
 ///
-/// Multi-view keypoints fix a body's proportions but not its size: scaling α and every body
-/// together moves no projection, so a body's metric height, and with it the world's scale, is
-/// set by the prior's centre. Centred on zero (the release) every person is pulled to the mean
-/// shape and the world shrinks with a tall person (grows with a short one).
+/// Multi-view keypoints fix a body's proportions at best, never its size: scaling α and every
+/// body together moves no projection, so a body's metric height, and with it the world's
+/// scale, is wherever the prior's centre puts it. And the keypoint term, divided by b_ch² and
+/// by cameras × keypoints, is weak on the betas: at a solved rig4 timestamp its curvature per
+/// beta is 0–4 % of the prior's (`examples/scale_bias --curvature`), so the betas end at the
+/// centre whatever the prior's weight (weights 0.01 and 100 move the metric scale by 0.2 %).
+/// Centred on zero (the release) every person ends at the mean shape's height and the world
+/// is scaled by mean / true height: 0.91 for a 95th-percentile person, 1.116 for a 5th
+/// (`examples/scale_bias`, rig4 256×144, keypoint σ 2–6 px, seeds 100–111, 1–4 people:
+/// mean |scale error| 6.1 %, worst 16.9 %, 5 of 48 scenes with a final TE worse than the
+/// initialisation's; body-init centre: 2.9 %, 9.0 %, none).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ShapePrior {
-    /// μ = 0: the release's mean(β²).
-    #[default]
+    /// μ = 0: the release's mean(β²), its exact objective.
     Zero,
     /// μ = the per-component median of the person's detections' body-initialisation betas
     /// over the views (HMR2-style, one estimate per view; the median resists one bad view);
-    /// zero for a person without any.
+    /// zero for a person without any (the release's prior for them).
+    #[default]
     BodyInit,
 }
 
@@ -450,6 +457,55 @@ mod tests {
             checked += 1;
         }
         assert_eq!(checked, 50);
+    }
+
+    /// The body-init centre is each beta's median over the views that carry an
+    /// initialisation (the mean of the middle two for an even count); zero without any, and
+    /// always zero for the release's prior.
+    #[test]
+    fn the_shape_prior_s_centre_is_the_views_median() {
+        let view = |betas: Option<Vec<f32>>| ViewKeypoints {
+            camera: 0,
+            keypoints: Vec::new(),
+            bbox_height: 100.0,
+            score: 0.9,
+            init: betas.map(|betas| crate::observation::BodyInit {
+                global_orient: [0.0; 3],
+                body_pose: vec![0.0; 63],
+                hand_pose: Vec::new(),
+                betas,
+            }),
+        };
+        let person = PersonViews {
+            person_id: 0,
+            views: vec![
+                view(Some(vec![1.0, -2.0])),
+                view(None),
+                view(Some(vec![3.0, 0.0])),
+                view(Some(vec![9.0, 1.0])),
+                view(Some(vec![2.0, f32::NAN])),
+            ],
+        };
+        // Beta 0 over the three finite views (1, 3, 9): 3; beta 1 (−2, 0, 1): 0; a third beta
+        // the detections lack: 0 from each.
+        assert_eq!(
+            shape_centre(&person, ShapePrior::BodyInit, 3),
+            vec![3.0, 0.0, 0.0]
+        );
+        assert_eq!(shape_centre(&person, ShapePrior::Zero, 3), vec![0.0; 3]);
+        let even = PersonViews {
+            person_id: 0,
+            views: vec![view(Some(vec![1.0])), view(Some(vec![4.0]))],
+        };
+        assert_eq!(shape_centre(&even, ShapePrior::BodyInit, 1), vec![2.5]);
+        let none = PersonViews {
+            person_id: 0,
+            views: vec![view(None)],
+        };
+        assert_eq!(shape_centre(&none, ShapePrior::BodyInit, 2), vec![0.0; 2]);
+        let mut params = BodyParams::rest(3);
+        params.betas = vec![4.0, 1.0, 0.0];
+        assert!((shape_prior(&params, &[3.0, 0.0, 0.0]) - 2.0 / 3.0).abs() < 1e-12);
     }
 
     #[test]

@@ -640,14 +640,25 @@ mod tests {
         let (model, frame) = small_frame(0.0, 1);
         let before = initial_objective(&model, &frame.frame);
         let t = std::time::Instant::now();
-        let fast = crate::solver::cold::solve_cold(&model, &frame.frame).unwrap();
+        // The release's objective (zero-centred shape prior): on this noise-free frame the
+        // body-init centre is the truth, stage 1 ends at the optimum (objective 5.5e-5) and
+        // the schedule's fixed learning rate can only lift stage 2 off it (to 1.9e-3), which
+        // says nothing about convergence.
+        let options = crate::solver::cold::ColdOptions {
+            shape_prior: ShapePrior::Zero,
+            ..Default::default()
+        };
+        let fast =
+            crate::solver::cold::solve_cold_with_options(&model, &frame.frame, &options).unwrap();
         let fast_s = t.elapsed().as_secs_f64();
         let t = std::time::Instant::now();
-        let reference = crate::solver::cold::solve_cold_mode(
+        let reference = crate::solver::cold::solve_cold_with_options(
             &model,
             &frame.frame,
-            SolverMode::Reference,
-            Ablation::Full,
+            &crate::solver::cold::ColdOptions {
+                mode: SolverMode::Reference,
+                ..options
+            },
         )
         .unwrap();
         let reference_s = t.elapsed().as_secs_f64();
