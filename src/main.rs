@@ -187,10 +187,19 @@ struct BenchArgs {
     /// Body model in the SMPL-X .npz layout (default: the built-in open body).
     #[arg(long, value_name = "PATH")]
     body_model: Option<PathBuf>,
-    /// Changes one setting of the simulated rig (bench solve, bench sequence), PATH=VALUE with
+    /// Changes one setting of the simulated rig (bench solve, sequence, calibrate), PATH=VALUE with
     /// VALUE in JSON, e.g. `--sim pointmap_noise.pose_confidence_deg=5` (repeatable).
     #[arg(long = "sim", value_name = "PATH=VALUE")]
     sim: Vec<hsfm::sim::SimSetting>,
+    /// Pointmap size WxH instead of the preset's (bench calibrate; e.g. 128x72 for a quick
+    /// run).
+    #[arg(long, value_name = "WxH")]
+    pointmap_size: Option<PixelSize>,
+    /// The kernel on L_Humans' keypoint terms in every solve (bench solve): `squared` (the
+    /// release's, the default), `geman-mcclure:SCALE` or `huber:SCALE`, SCALE a fraction of the
+    /// person's box height (e.g. `geman-mcclure:0.1`).
+    #[arg(long, value_name = "KERNEL")]
+    human_kernel: Option<hsfm::solver::humans::HumanKernel>,
     /// Time spent on each timed operation, milliseconds.
     #[arg(long, value_name = "MS", default_value_t = 1000.0)]
     budget_ms: f64,
@@ -316,6 +325,8 @@ enum BenchTarget {
     Sequence,
     Replay,
     Node,
+    /// A calibrated preset's initialisation and people-only rows against the paper's.
+    Calibrate,
 }
 
 /// Transport of `hsfm feed`.
@@ -325,28 +336,51 @@ enum Transport {
     Iceoryx2,
 }
 
+/// An image size `WxH` in pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct PixelSize(u32, u32);
+
+impl FromStr for PixelSize {
+    type Err = ArgValueError;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let err = || {
+            ArgValueError(format!(
+                "'{s}': expected WxH with positive integers, e.g. 128x72"
+            ))
+        };
+        let (w, h) = s.split_once('x').ok_or_else(err)?;
+        let w: u32 = w.trim().parse().map_err(|_| err())?;
+        let h: u32 = h.trim().parse().map_err(|_| err())?;
+        if w == 0 || h == 0 {
+            return Err(err());
+        }
+        Ok(PixelSize(w, h))
+    }
+}
+
 /// A half-open range of seeds `A..B` with A < B.
 #[derive(Debug, Clone, PartialEq, Eq)]
 struct SeedRange(Range<u64>);
 
-/// Why a `--seeds` value did not parse.
+/// Why a flag's value (`--seeds`, `--pointmap-size`) did not parse.
 #[derive(Debug, Clone, PartialEq, Eq)]
-struct SeedRangeError(String);
+struct ArgValueError(String);
 
-impl fmt::Display for SeedRangeError {
+impl fmt::Display for ArgValueError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(&self.0)
     }
 }
 
-impl std::error::Error for SeedRangeError {}
+impl std::error::Error for ArgValueError {}
 
 impl FromStr for SeedRange {
-    type Err = SeedRangeError;
+    type Err = ArgValueError;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         let err = |why: &str| {
-            SeedRangeError(format!(
+            ArgValueError(format!(
                 "{why}: expected A..B with integers 0 <= A < B (half-open, e.g. 0..10)"
             ))
         };
@@ -520,14 +554,34 @@ fn eval(args: EvalArgs) -> Result<Outcome, Error> {
 
 /// Dispatches one parsed command line.
 fn run(cli: Cli) -> Result<Outcome, Error> {
-    if let Command::Bench(BenchArgs { target, sim, .. }) = &cli.command {
-        let simulated = matches!(target, BenchTarget::Solve | BenchTarget::Sequence);
+    if let Command::Bench(BenchArgs {
+        target,
+        sim,
+        human_kernel,
+        ..
+    }) = &cli.command
+    {
+        let simulated = matches!(
+            target,
+            BenchTarget::Solve | BenchTarget::Sequence | BenchTarget::Calibrate
+        );
+        let name = || {
+            target
+                .to_possible_value()
+                .map_or("?".into(), |v| v.get_name().to_string())
+        };
         if !sim.is_empty() && !simulated {
             return Err(format!(
-                "bench: --sim applies to `bench solve` and `bench sequence`, not to `bench {}`",
-                target
-                    .to_possible_value()
-                    .map_or("?".into(), |v| v.get_name().to_string())
+                "bench: --sim applies to `bench solve`, `bench sequence` and `bench calibrate`, \
+                 not to `bench {}`",
+                name()
+            )
+            .into());
+        }
+        if human_kernel.is_some() && !matches!(target, BenchTarget::Solve) {
+            return Err(format!(
+                "bench: --human-kernel applies to `bench solve`, not to `bench {}`",
+                name()
             )
             .into());
         }
@@ -598,6 +652,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             noise,
             reference_iterations,
             sim,
+            human_kernel,
             ..
         }) => {
             let body = match body_model {
@@ -605,6 +660,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 None => hsfm::body::BodyModel::open_body()?,
             };
             let options = hsfm::bench::SolveBenchOptions {
+                human_kernel: human_kernel.unwrap_or_default(),
                 preset: preset.unwrap_or_else(|| "rig4".into()),
                 seeds: seeds.map_or(0..20, |s| s.0),
                 noise,
@@ -613,6 +669,28 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 sim_settings: sim,
             };
             let report = hsfm::bench::bench_solve(&options, &body)?;
+            print_report(&report, json)?;
+            Ok(Outcome::Done)
+        }
+        Command::Bench(BenchArgs {
+            target: BenchTarget::Calibrate,
+            preset,
+            seeds,
+            json,
+            body_model,
+            sim,
+            pointmap_size,
+            ..
+        }) => {
+            let body = load_body(body_model.as_deref())?;
+            let options = hsfm::bench::CalibrateBenchOptions {
+                preset: preset.unwrap_or_else(|| "egohumans".into()),
+                seeds: seeds.map_or(0..20, |s| s.0),
+                sim_settings: sim,
+                pointmap_size: pointmap_size.map(|s| (s.0, s.1)),
+                progress: true,
+            };
+            let report = hsfm::bench::bench_calibrate(&options, &body)?;
             print_report(&report, json)?;
             Ok(Outcome::Done)
         }

@@ -9,8 +9,8 @@ use rayon::prelude::*;
 
 use super::cholesky::{fill_reducing_order, PersonCholesky};
 use super::humans::{
-    person_loss, person_residuals, shape_centre, shape_prior_sum, stage_keypoints, MetricCamera,
-    PersonViews, ShapePrior,
+    person_loss, person_residuals, shape_centre, shape_prior_sum, stage_keypoints, HumanKernel,
+    MetricCamera, PersonViews, ShapePrior,
 };
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams, LEFT_HAND_START, NUM_BODY_JOINTS, NUM_JOINTS};
@@ -74,6 +74,10 @@ pub struct BodyFitOptions {
     pub relative_tolerance: f64,
     /// Where the shape prior is centred.
     pub shape_prior: ShapePrior,
+    /// The kernel on the keypoint terms ([`HumanKernel`]): every objective here is the
+    /// robust one, and the normal equations carry each residual's IRLS weight at the point
+    /// they are built (so reweighted at every LM iteration).
+    pub kernel: HumanKernel,
 }
 
 impl Default for BodyFitOptions {
@@ -86,6 +90,7 @@ impl Default for BodyFitOptions {
             max_iterations: 50,
             relative_tolerance: 1e-10,
             shape_prior: ShapePrior::default(),
+            kernel: HumanKernel::Squared,
         }
     }
 }
@@ -98,7 +103,8 @@ pub struct BodyFitReport {
     pub final_cost: f64,
 }
 
-/// weight · (Σ_h L_h + mean over everyone's betas of β²): the stage's human objective.
+/// weight · (Σ_h L_h + mean over everyone's betas of (β − μ)²): the stage's human objective,
+/// L_h under `options.kernel`, μ the shape prior's centre (`options.shape_prior`).
 pub fn human_objective(
     model: &BodyModel,
     people: &[PersonViews],
@@ -118,6 +124,7 @@ pub fn human_objective(
                 cameras,
                 alpha,
                 indices.len(),
+                options.kernel,
             ))
         })
         .collect::<Result<Vec<f64>, SolverError>>()?
@@ -186,7 +193,7 @@ pub(crate) fn person_system(
     }
     let indices = stage_keypoints(options.all_keypoints);
     let (kp, jac) = model.keypoints_with_jacobians(params, &indices)?;
-    let residuals = person_residuals(person, &kp, cameras, alpha, indices.len());
+    let residuals = person_residuals(person, &kp, cameras, alpha, indices.len(), options.kernel);
     let sw = options.weight.sqrt();
     let mut h = DMatrix::<f64>::zeros(dim, dim);
     let mut g = DVector::<f64>::zeros(dim);
@@ -495,8 +502,9 @@ pub fn fit_bodies(
     })
 }
 
-/// One person's share of [`human_objective`]: weight · (L_h + SHAPE_PRIOR · Σ_{β of h} β² / N),
-/// with N the betas of everyone (`prior_scale` = weight · SHAPE_PRIOR / N).
+/// One person's share of [`human_objective`]:
+/// weight · (L_h + SHAPE_PRIOR · Σ_{β of h} (β − μ)² / N), with N the betas of everyone
+/// (`prior_scale` = weight · SHAPE_PRIOR / N) and μ the person's prior centre.
 fn person_objective(
     model: &BodyModel,
     person: &PersonViews,
@@ -513,6 +521,7 @@ fn person_objective(
         cameras,
         alpha,
         indices.len(),
+        options.kernel,
     );
     let prior = shape_prior_sum(
         params,
@@ -820,7 +829,14 @@ mod tests {
         .unwrap();
         let indices = stage_keypoints(true);
         let (kp, jac) = model.keypoints_with_jacobians(params, &indices).unwrap();
-        let residuals = person_residuals(person, &kp, &cameras, solved.alpha, indices.len());
+        let residuals = person_residuals(
+            person,
+            &kp,
+            &cameras,
+            solved.alpha,
+            indices.len(),
+            options.kernel,
+        );
         let mut rows_per_keypoint = std::collections::HashMap::new();
         for r in &residuals {
             *rows_per_keypoint.entry(r.row).or_insert(0) += 1;
@@ -986,8 +1002,25 @@ mod tests {
             .enumerate()
             .for_each(|(k, b)| *b = 0.1 * k as f64);
         start.transl.x += 0.02;
+        // Either centre, and the squared loss and both robust kernels at a scale (2.5 pixels
+        // of the 250-pixel box) that puts most keypoints' errors (up to 6 pixels) in their
+        // robust range: g is half the robust objective's gradient.
         for shape_prior in [ShapePrior::Zero, ShapePrior::BodyInit] {
-            check_gradient(&model, &people, &start, &cameras, alpha, shape_prior);
+            for kernel in [
+                HumanKernel::Squared,
+                HumanKernel::GemanMcClure { scale: 0.01 },
+                HumanKernel::Huber { scale: 0.01 },
+            ] {
+                check_gradient(
+                    &model,
+                    &people,
+                    &start,
+                    &cameras,
+                    alpha,
+                    shape_prior,
+                    kernel,
+                );
+            }
         }
     }
 
@@ -999,6 +1032,7 @@ mod tests {
         cameras: &[MetricCamera],
         alpha: f64,
         shape_prior: ShapePrior,
+        kernel: HumanKernel,
     ) {
         let centre = shape_centre(&people[0], shape_prior, start.betas.len());
         if shape_prior == ShapePrior::BodyInit {
@@ -1008,6 +1042,7 @@ mod tests {
             params: BodyParamSet::ALL,
             all_keypoints: true,
             shape_prior,
+            kernel,
             ..BodyFitOptions::default()
         };
         let count = start.betas.len();
@@ -1041,14 +1076,14 @@ mod tests {
             worst = worst.max(err);
             assert!(
                 err < 1e-5,
-                "parameter {k}: analytic {} vs fd {fd}",
+                "{shape_prior:?}, {kernel}, parameter {k}: analytic {} vs fd {fd}",
                 sys.g[k]
             );
         }
         let fd = (cost(start, alpha + h) - cost(start, alpha - h)) / (2.0 * h) / 2.0;
         assert!(
             (fd - sys.g_alpha).abs() / fd.abs().max(1e-6) < 1e-5,
-            "α: {} vs {fd}",
+            "{shape_prior:?}, {kernel}, α: {} vs {fd}",
             sys.g_alpha
         );
         assert!(worst > 0.0);

@@ -15,11 +15,17 @@
 //! mode's Adam runs a fixed schedule whose length (15 α iterations, clamped) and steps depend
 //! on the start, so its α ablation (the paper's Table S.1) differs from the start; the bench's
 //! α rows use it.
+//!
+//! L_Humans has two options beyond the release's, in both modes and through the warm solves
+//! of a sequence: the shape prior's centre ([`ColdOptions::shape_prior`], default the
+//! detections' body-init betas; see [`ShapePrior`]) and the kernel on its keypoint terms
+//! ([`ColdOptions::human_kernel`], default `Squared`; see [`HumanKernel`]). `ShapePrior::Zero`
+//! with `HumanKernel::Squared` is the release's objective.
 
 use nalgebra::Vector2;
 
 use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
-use super::humans::{people_views, PersonViews, ShapePrior};
+use super::humans::{people_views, HumanKernel, PersonViews, ShapePrior};
 use super::init::{initialise_world_with, AlphaInit, WorldInit};
 use super::joint::{
     cameras_of, solve_joint_stage, solve_joint_stage_measured, JointFocals, JointOptions,
@@ -43,7 +49,8 @@ pub struct ColdSolution {
     /// the joint stages' sweeps.
     pub iterations: usize,
     /// The objective both modes end on (stage 3's: 5 · L_Humans over all 133 keypoints +
-    /// L_Places) at the solution, whatever the ablation: the modes' common yardstick.
+    /// L_Places, L_Humans with `human_kernel`) at the solution, whatever the ablation: the
+    /// modes' common yardstick.
     pub final_objective: f64,
     /// L_Places (scene units, over `problem`'s grid) at the solution: `final_objective`'s
     /// scene part, kept so that nobody makes another pass over the pixels for it.
@@ -68,6 +75,10 @@ pub struct ColdSolution {
     pub stage1: BodyFitReport,
     pub stage2: JointReport,
     pub stage3: JointReport,
+    /// The kernel on L_Humans this solution minimised ([`ColdOptions::human_kernel`]); the
+    /// warm solves that start from it ([`super::warm`], [`super::warm_full`]) keep it, so a
+    /// sequence solves every timestamp with its cold options' kernel.
+    pub human_kernel: HumanKernel,
 }
 
 impl ColdSolution {
@@ -102,13 +113,14 @@ pub fn crops_from_pointmaps(camera_ids: &[String], pointmaps: &[PairPointmap]) -
         .collect()
 }
 
-/// Stage options of the release: factor on L_Humans, parameters, keypoints; and the shape
-/// prior's centre.
+/// Stage options of the release: factor on L_Humans, parameters, keypoints; the shape prior's
+/// centre and the kernel on the keypoint terms.
 pub(crate) fn stage(
     params: BodyParamSet,
     weight: f64,
     all_keypoints: bool,
     shape_prior: ShapePrior,
+    kernel: HumanKernel,
 ) -> BodyFitOptions {
     BodyFitOptions {
         params,
@@ -116,6 +128,7 @@ pub(crate) fn stage(
         all_keypoints,
         weight,
         shape_prior,
+        kernel,
         ..BodyFitOptions::default()
     }
 }
@@ -167,6 +180,10 @@ pub struct ColdOptions {
     /// ([`ShapePrior`]; default the detections' body-init betas; `ShapePrior::Zero` with the
     /// reference mode is the release's exact objective).
     pub shape_prior: ShapePrior,
+    /// The kernel on L_Humans' keypoint terms, both modes (default `Squared`, the release's
+    /// keypoint term to the bit; with `ShapePrior::Zero` too, the release's whole objective):
+    /// a robust one for detections with gross outliers ([`HumanKernel`]).
+    pub human_kernel: HumanKernel,
 }
 
 /// Solves one timestamp from scratch with the fast solver.
@@ -214,6 +231,10 @@ pub fn solve_cold_with_options(
     frame: &Frame,
     options: &ColdOptions,
 ) -> Result<ColdSolution, SolverError> {
+    options
+        .human_kernel
+        .check()
+        .map_err(SolverError::InvalidOptions)?;
     let start = cold_start(model, frame, options.alpha_init)?;
     match options.mode {
         SolverMode::Fast => solve_fast(
@@ -222,6 +243,7 @@ pub fn solve_cold_with_options(
             options.ablation,
             options.focals,
             options.shape_prior,
+            options.human_kernel,
         ),
         SolverMode::Reference => super::reference::solve_reference(
             model,
@@ -229,6 +251,7 @@ pub fn solve_cold_with_options(
             options.ablation,
             options.reference_iterations,
             options.shape_prior,
+            options.human_kernel,
         ),
     }
 }
@@ -316,11 +339,11 @@ pub(crate) fn cold_start(
     })
 }
 
-/// The objective both modes end on (stage 3's): 5 · L_Humans over all 133 keypoints +
-/// L_Places at full resolution, and its L_Places part (scene units). `places` is L_Places
-/// when it was already measured at this state (e.g. by the last depth pass); without it a full
-/// pass over the pixels measures it. L_Humans' shape prior is centred as `shape_prior` says.
-#[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
+/// The objective both modes end on (stage 3's): 5 · L_Humans over all 133 keypoints (with
+/// `kernel`, and the shape prior centred as `shape_prior` says) + L_Places at full resolution,
+/// and its L_Places part (scene units). `places` is L_Places when it was already measured at
+/// this state (e.g. by the last depth pass); without it a full pass over the pixels measures it.
+#[allow(clippy::too_many_arguments, reason = "the solution's state")]
 pub(crate) fn final_objective(
     model: &BodyModel,
     people: &[PersonViews],
@@ -330,6 +353,7 @@ pub(crate) fn final_objective(
     alpha: f64,
     places: Option<f64>,
     shape_prior: ShapePrior,
+    kernel: HumanKernel,
 ) -> Result<(f64, f64), SolverError> {
     let places = places.unwrap_or_else(|| problem.objective(scene));
     let humans = super::bodies::human_objective(
@@ -338,7 +362,7 @@ pub(crate) fn final_objective(
         bodies,
         &cameras_of(problem, scene),
         alpha,
-        &stage(BodyParamSet::ALL, 5.0, true, shape_prior),
+        &stage(BodyParamSet::ALL, 5.0, true, shape_prior, kernel),
     )?;
     Ok((places + humans, places))
 }
@@ -350,6 +374,7 @@ fn solve_fast(
     ablation: Ablation,
     focals: JointFocals,
     shape_prior: ShapePrior,
+    kernel: HumanKernel,
 ) -> Result<ColdSolution, SolverError> {
     let ColdStart {
         problem,
@@ -369,7 +394,7 @@ fn solve_fast(
         &mut bodies,
         &cameras_of(&problem, &scene),
         &mut alpha,
-        &stage(BodyParamSet::STAGE1, 5.0, false, shape_prior),
+        &stage(BodyParamSet::STAGE1, 5.0, false, shape_prior, kernel),
     )?;
     let mut places_at_end = None;
     let (stage2, stage3) = match ablation {
@@ -382,7 +407,7 @@ fn solve_fast(
                 &mut bodies,
                 &cameras,
                 &mut alpha,
-                &stage(STAGE2, 10.0, false, shape_prior),
+                &stage(STAGE2, 10.0, false, shape_prior, kernel),
             )?;
             let s3 = fit_bodies(
                 model,
@@ -390,7 +415,7 @@ fn solve_fast(
                 &mut bodies,
                 &cameras,
                 &mut alpha,
-                &stage(BodyParamSet::ALL, 5.0, true, shape_prior),
+                &stage(BodyParamSet::ALL, 5.0, true, shape_prior, kernel),
             )?;
             let report = |r: &BodyFitReport| JointReport {
                 sweeps: r.iterations,
@@ -412,6 +437,7 @@ fn solve_fast(
                     shape_prior,
                     ..JointSchedule::COLD
                 },
+                kernel,
             )?;
             places_at_end = Some(places);
             (s2, s3)
@@ -426,6 +452,7 @@ fn solve_fast(
         alpha,
         places_at_end,
         shape_prior,
+        kernel,
     )?;
     Ok(ColdSolution {
         mode: SolverMode::Fast,
@@ -444,6 +471,7 @@ fn solve_fast(
         stage1,
         stage2,
         stage3,
+        human_kernel: kernel,
     })
 }
 
@@ -494,7 +522,7 @@ impl JointSchedule {
 
 /// Stages 2 and 3 of the joint problem (with L_Places unless `places` is off, the ablation M2):
 /// on every 4th pixel and row (the scene terms still pool ~10⁴ pixels per pair side), then the
-/// full-resolution depths and one last full-resolution sweep.
+/// full-resolution depths and one last full-resolution sweep. `kernel` is L_Humans'.
 #[allow(clippy::too_many_arguments, reason = "the state of the joint problem")]
 pub(crate) fn joint_stages(
     model: &BodyModel,
@@ -506,6 +534,7 @@ pub(crate) fn joint_stages(
     places: PlacesTerm,
     focals: JointFocals,
     schedule: &JointSchedule,
+    kernel: HumanKernel,
 ) -> Result<(JointReport, JointReport, f64), SolverError> {
     let joint = |bodies: BodyFitOptions| JointOptions {
         bodies,
@@ -538,7 +567,13 @@ pub(crate) fn joint_stages(
             &coarse,
             &mut coarse_scene,
             alpha,
-            &joint(stage(stage2_params, 10.0, false, schedule.shape_prior)),
+            &joint(stage(
+                stage2_params,
+                10.0,
+                false,
+                schedule.shape_prior,
+                kernel,
+            )),
         )?
     } else {
         JointReport {
@@ -553,7 +588,13 @@ pub(crate) fn joint_stages(
         &coarse,
         &mut coarse_scene,
         alpha,
-        &joint(stage(stage3_params, 5.0, true, schedule.shape_prior)),
+        &joint(stage(
+            stage3_params,
+            5.0,
+            true,
+            schedule.shape_prior,
+            kernel,
+        )),
     )?;
     // Carry the cameras, focals and pairs up; each view's depths keep their coarse change of scale.
     let depth_scale: Vec<f64> = (0..problem.num_cameras())
@@ -596,7 +637,13 @@ pub(crate) fn joint_stages(
             alpha,
             &JointOptions {
                 max_sweeps: 1,
-                ..joint(stage(stage3_params, 5.0, true, schedule.shape_prior))
+                ..joint(stage(
+                    stage3_params,
+                    5.0,
+                    true,
+                    schedule.shape_prior,
+                    kernel,
+                ))
             },
         )?;
         // Without L_Places the sweep moved the cameras under the old depths: measure again.
@@ -653,6 +700,7 @@ mod tests {
                 s.alpha,
                 None,
                 ShapePrior::default(),
+                s.human_kernel,
             )
             .unwrap()
             .0;

@@ -54,7 +54,7 @@ use super::bodies::{
     apply, human_objective, person_system, prior_scale, BodyFitOptions, BodyFitReport,
 };
 use super::cold::{final_objective, stage, Ablation, ColdSolution, ColdStart, STAGE2};
-use super::humans::{MetricCamera, PersonViews, ShapePrior};
+use super::humans::{HumanKernel, MetricCamera, PersonViews, ShapePrior};
 use super::init::{ALPHA_BUMP, MAX_ALPHA_BUMPS};
 use super::joint::{JointReport, PlacesTerm};
 use super::{SolverError, SolverMode};
@@ -111,25 +111,30 @@ pub(crate) struct Stage {
 }
 
 /// The three stages, with an ablation: M1 (detached) never moves the scene and has no
-/// L_Places; M2 (no L_Places) moves the cameras by the people alone.
-pub(crate) fn stages(ablation: Ablation, shape_prior: ShapePrior) -> [Stage; 3] {
+/// L_Places; M2 (no L_Places) moves the cameras by the people alone. `shape_prior` centres
+/// the shape prior and `kernel` is L_Humans' kernel, in every stage.
+pub(crate) fn stages(
+    ablation: Ablation,
+    shape_prior: ShapePrior,
+    kernel: HumanKernel,
+) -> [Stage; 3] {
     let scene = ablation != Ablation::Detached;
     let places = ablation.places();
     [
         Stage {
-            bodies: stage(BodyParamSet::STAGE1, 5.0, false, shape_prior),
+            bodies: stage(BodyParamSet::STAGE1, 5.0, false, shape_prior, kernel),
             scene: false,
             places: PlacesTerm::Off,
             lr_base: LR_STAGE1,
         },
         Stage {
-            bodies: stage(STAGE2, 10.0, false, shape_prior),
+            bodies: stage(STAGE2, 10.0, false, shape_prior, kernel),
             scene,
             places,
             lr_base: LR_LATER,
         },
         Stage {
-            bodies: stage(BodyParamSet::ALL, 5.0, true, shape_prior),
+            bodies: stage(BodyParamSet::ALL, 5.0, true, shape_prior, kernel),
             scene,
             places,
             lr_base: LR_LATER,
@@ -343,13 +348,15 @@ pub(crate) fn objective_and_gradient(
 }
 
 /// The reference mode from the shared prefix; `iterations` replaces the release's count (quick
-/// runs, convergence checks).
+/// runs, convergence checks). Adam differentiates L_Humans with `kernel`'s ρ and the shape prior
+/// centred as `shape_prior` says.
 pub(crate) fn solve_reference(
     model: &BodyModel,
     start: ColdStart,
     ablation: Ablation,
     iterations: Option<usize>,
     shape_prior: ShapePrior,
+    kernel: HumanKernel,
 ) -> Result<ColdSolution, SolverError> {
     let ColdStart {
         problem,
@@ -386,7 +393,7 @@ pub(crate) fn solve_reference(
     let mut histories: Vec<Vec<f64>> = Vec::with_capacity(3);
     let mut run = 0;
     let mut diverged = false;
-    for (k, stage) in stages(ablation, shape_prior).iter().enumerate() {
+    for (k, stage) in stages(ablation, shape_prior, kernel).iter().enumerate() {
         if k == 1 && !diverged {
             // The release re-initialises the scene at metric scale here (scene × α); in our
             // gauge that is camera translations parametrised in metres, α held in the unit.
@@ -451,6 +458,7 @@ pub(crate) fn solve_reference(
         alpha,
         None,
         shape_prior,
+        kernel,
     )?;
     Ok(ColdSolution {
         mode: SolverMode::Reference,
@@ -469,6 +477,7 @@ pub(crate) fn solve_reference(
         stage1,
         stage2,
         stage3,
+        human_kernel: kernel,
     })
 }
 
@@ -535,19 +544,47 @@ mod tests {
         let alpha0 = start.init.alpha;
         let flat0 = params.to_flat();
         let scene_len = params.scene.flat_len();
-        let mut configs: Vec<(&str, Stage)> = stages(Ablation::Full, ShapePrior::BodyInit)
-            .into_iter()
-            .zip(["stage 1", "stage 2", "stage 3"])
-            .map(|(s, n)| (n, s))
-            .collect();
+        let mut configs: Vec<(&str, Stage)> =
+            stages(Ablation::Full, ShapePrior::BodyInit, HumanKernel::Squared)
+                .into_iter()
+                .zip(["stage 1", "stage 2", "stage 3"])
+                .map(|(s, n)| (n, s))
+                .collect();
         configs.push((
             "stage 3, M2",
-            stages(Ablation::NoPlaces, ShapePrior::BodyInit)[2],
+            stages(
+                Ablation::NoPlaces,
+                ShapePrior::BodyInit,
+                HumanKernel::Squared,
+            )[2],
         ));
         // L_Places in metres: α = α₀ρ multiplies it, so ρ's gradient gains α₀ · L_Places.
         configs.push((
             "stage 3, metric",
-            stages(Ablation::MetricPlaces, ShapePrior::BodyInit)[2],
+            stages(
+                Ablation::MetricPlaces,
+                ShapePrior::BodyInit,
+                HumanKernel::Squared,
+            )[2],
+        ));
+        // The robust kernels: Adam's gradient is the robust objective's. (Much smaller scales
+        // shrink L_Humans' gradient below what differences of this objective, L_Places
+        // included, resolve.)
+        configs.push((
+            "stage 3, Geman-McClure",
+            stages(
+                Ablation::Full,
+                ShapePrior::BodyInit,
+                HumanKernel::GemanMcClure { scale: 0.1 },
+            )[2],
+        ));
+        configs.push((
+            "stage 2, Huber",
+            stages(
+                Ablation::Full,
+                ShapePrior::BodyInit,
+                HumanKernel::Huber { scale: 0.05 },
+            )[1],
         ));
         for (name, stage) in configs {
             let (value, grad) = objective_and_gradient(
@@ -578,8 +615,15 @@ mod tests {
             let depth_len: usize = params.scene.log_depth.iter().map(Vec::len).sum();
             let views = params.scene.view_q.len();
             let mut indices: Vec<usize> = (depth_len..depth_len + 8 * views).collect();
-            indices.extend((0..depth_len).step_by(97));
-            indices.extend((depth_len + 8 * views..scene_len).step_by(5));
+            // The kernel reaches the scene through the cameras alone; with it L_Humans'
+            // gradient is smaller, the floor below with it, and the depths' and pairs'
+            // differences of L_Places (kinked where a residual is near zero) are no longer
+            // under it: those entries are the squared configurations' to check.
+            let robust = !stage.bodies.kernel.is_squared();
+            if !robust {
+                indices.extend((0..depth_len).step_by(97));
+                indices.extend((depth_len + 8 * views..scene_len).step_by(5));
+            }
             indices.extend(scene_len..flat0.len());
             let floor = 1e-5
                 * indices
@@ -591,7 +635,11 @@ mod tests {
             for &i in indices.iter().filter(|&&i| mask[i]) {
                 // Small steps: a pixel whose residual is near zero makes ‖r‖ kink within a
                 // larger one (measured: h = 1e-5 is off by 2 %, 1e-7 by 1e-5).
-                let h = 1e-7 * flat0[i].abs().max(1.0);
+                // A body entry reaches L_Humans alone, which is smooth; a robust kernel's
+                // gradient there is small enough that rounding at 1e-7 (~1e-8 of an objective
+                // of ~5) is over the tolerance: 1e-5 (measured: within 4e-7 of the analytic).
+                let h =
+                    if robust && i >= scene_len { 1e-5 } else { 1e-7 } * flat0[i].abs().max(1.0);
                 let eval = |d: f64| {
                     let mut f = flat0.clone();
                     f[i] += d;
@@ -611,7 +659,11 @@ mod tests {
             }
             // Stage 1: ρ, translations and betas; later stages: the scene and the poses too.
             assert!(checked[1] > 10, "{name}: {checked:?}");
-            assert!(!stage.scene || checked[0] > 50, "{name}: {checked:?}");
+            let scene_entries = if robust { 8 * views - views } else { 50 };
+            assert!(
+                !stage.scene || checked[0] >= scene_entries,
+                "{name}: {checked:?}"
+            );
             eprintln!("{name}: checked {checked:?} (scene, people)");
         }
     }
@@ -628,6 +680,7 @@ mod tests {
             start.init.alpha,
             None,
             ShapePrior::default(),
+            HumanKernel::Squared,
         )
         .unwrap()
         .0
