@@ -9,7 +9,8 @@ use rayon::prelude::*;
 
 use super::cholesky::{fill_reducing_order, PersonCholesky};
 use super::humans::{
-    person_loss, person_residuals, stage_keypoints, HumanKernel, MetricCamera, PersonViews,
+    person_loss, person_residuals, shape_centre, shape_prior_sum, stage_keypoints, HumanKernel,
+    MetricCamera, PersonViews, ShapePrior,
 };
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams, LEFT_HAND_START, NUM_BODY_JOINTS, NUM_JOINTS};
@@ -71,6 +72,8 @@ pub struct BodyFitOptions {
     pub max_iterations: usize,
     /// Stop when an accepted step lowers the cost by less than this fraction.
     pub relative_tolerance: f64,
+    /// Where the shape prior is centred.
+    pub shape_prior: ShapePrior,
     /// The kernel on the keypoint terms ([`HumanKernel`]): every objective here is the
     /// robust one, and the normal equations carry each residual's IRLS weight at the point
     /// they are built (so reweighted at every LM iteration).
@@ -86,6 +89,7 @@ impl Default for BodyFitOptions {
             weight: 5.0,
             max_iterations: 50,
             relative_tolerance: 1e-10,
+            shape_prior: ShapePrior::default(),
             kernel: HumanKernel::Squared,
         }
     }
@@ -99,7 +103,8 @@ pub struct BodyFitReport {
     pub final_cost: f64,
 }
 
-/// weight · (Σ_h L_h + mean over everyone's betas of β²): the stage's human objective.
+/// weight · (Σ_h L_h + mean over everyone's betas of (β − μ)²): the stage's human objective,
+/// L_h under `options.kernel`, μ the shape prior's centre (`options.shape_prior`).
 pub fn human_objective(
     model: &BodyModel,
     people: &[PersonViews],
@@ -127,10 +132,12 @@ pub fn human_objective(
         .sum::<f64>();
     let count: usize = params.iter().map(|p| p.betas.len()).sum();
     let prior = if count > 0 {
-        params
+        people
             .iter()
-            .flat_map(|p| p.betas.iter())
-            .map(|b| b * b)
+            .zip(params)
+            .map(|(person, p)| {
+                shape_prior_sum(p, &shape_centre(person, options.shape_prior, p.betas.len()))
+            })
             .sum::<f64>()
             / count as f64
     } else {
@@ -299,10 +306,11 @@ pub(crate) fn person_system(
             h[(row, col)] = h[(col, row)];
         }
     }
-    // Shape prior: weight · mean(β²) = Σ (√(weight/N) β)².
+    // Shape prior: weight · mean((β − μ)²) = Σ (√(weight/N) (β − μ))².
+    let centre = shape_centre(person, options.shape_prior, nb);
     for b in 0..nb {
         h[(nt + b, nt + b)] += prior_scale;
-        g[nt + b] += prior_scale * params.betas[b];
+        g[nt + b] += prior_scale * (params.betas[b] - centre[b]);
     }
     let order = fill_reducing_order(&h);
     Ok(PersonSystem {
@@ -494,8 +502,9 @@ pub fn fit_bodies(
     })
 }
 
-/// One person's share of [`human_objective`]: weight · (L_h + SHAPE_PRIOR · Σ_{β of h} β² / N),
-/// with N the betas of everyone (`prior_scale` = weight · SHAPE_PRIOR / N).
+/// One person's share of [`human_objective`]:
+/// weight · (L_h + SHAPE_PRIOR · Σ_{β of h} (β − μ)² / N), with N the betas of everyone
+/// (`prior_scale` = weight · SHAPE_PRIOR / N) and μ the person's prior centre.
 fn person_objective(
     model: &BodyModel,
     person: &PersonViews,
@@ -514,7 +523,10 @@ fn person_objective(
         indices.len(),
         options.kernel,
     );
-    let prior: f64 = params.betas.iter().map(|b| b * b).sum();
+    let prior = shape_prior_sum(
+        params,
+        &shape_centre(person, options.shape_prior, params.betas.len()),
+    );
     Ok(options.weight * data + prior_scale * prior)
 }
 
@@ -655,7 +667,16 @@ mod tests {
             .frame(0)
             .unwrap()
             .frame;
-        let solved = crate::solver::cold::solve_cold(&model, &frame).unwrap();
+        // The release's prior: the state these tests' premises were measured at.
+        let solved = crate::solver::cold::solve_cold_with_options(
+            &model,
+            &frame,
+            &crate::solver::cold::ColdOptions {
+                shape_prior: ShapePrior::Zero,
+                ..Default::default()
+            },
+        )
+        .unwrap();
         let people: Vec<PersonViews> = crate::solver::humans::people_views(
             &frame.cameras,
             &solved.crops,
@@ -679,6 +700,10 @@ mod tests {
             params: BodyParamSet::ALL,
             all_keypoints: true,
             fit_alpha: false,
+            // The release's prior, as measured when the floor was set (the floor is about the
+            // pose blocks; from a body-init-centred solve the floored step's cost is within
+            // 0.1 % of the plain one's but not below it for one person).
+            shape_prior: ShapePrior::Zero,
             ..BodyFitOptions::default()
         };
         let count: usize = solved.bodies.iter().map(|p| p.betas.len()).sum();
@@ -952,7 +977,16 @@ mod tests {
                     bbox: [0.0, 0.0, 100.0, 250.0],
                     score: 0.9,
                     keypoints,
-                    body_init: None,
+                    // Each view's own shape estimate, so that the prior's centre (their
+                    // median) is off zero and off the start.
+                    body_init: Some(crate::observation::BodyInit {
+                        global_orient: [0.0; 3],
+                        body_pose: vec![0.0; 63],
+                        hand_pose: Vec::new(),
+                        betas: (0..10)
+                            .map(|b| (0.3 - 0.05 * b as f64 + 0.1 * c as f64) as f32)
+                            .collect(),
+                    }),
                 };
                 view_keypoints(c, &obs, [1.0, 1.0, 0.0, 0.0], 512, 288)
             })
@@ -968,71 +1002,90 @@ mod tests {
             .enumerate()
             .for_each(|(k, b)| *b = 0.1 * k as f64);
         start.transl.x += 0.02;
-        // The squared loss and both robust kernels, at a scale (2.5 pixels of the 250-pixel
-        // box) that puts most keypoints' errors (up to 6 pixels) in their robust range: g is
-        // half the robust objective's gradient.
-        for kernel in [
-            HumanKernel::Squared,
-            HumanKernel::GemanMcClure { scale: 0.01 },
-            HumanKernel::Huber { scale: 0.01 },
-        ] {
-            let options = BodyFitOptions {
-                params: BodyParamSet::ALL,
-                all_keypoints: true,
-                kernel,
-                ..BodyFitOptions::default()
-            };
-            let count = start.betas.len();
-            let prior_scale =
-                options.weight * crate::solver::humans::SHAPE_PRIOR_WEIGHT / count as f64;
-            let sys = person_system(
-                &model,
-                &people[0],
-                &start,
-                &cameras,
-                alpha,
-                &options,
-                prior_scale,
-                true,
-            )
-            .unwrap();
-            let h = 1e-6;
-            let cost = |p: &BodyParams, a: f64| {
-                human_objective(
+        // Either centre, and the squared loss and both robust kernels at a scale (2.5 pixels
+        // of the 250-pixel box) that puts most keypoints' errors (up to 6 pixels) in their
+        // robust range: g is half the robust objective's gradient.
+        for shape_prior in [ShapePrior::Zero, ShapePrior::BodyInit] {
+            for kernel in [
+                HumanKernel::Squared,
+                HumanKernel::GemanMcClure { scale: 0.01 },
+                HumanKernel::Huber { scale: 0.01 },
+            ] {
+                check_gradient(
                     &model,
                     &people,
-                    std::slice::from_ref(p),
+                    &start,
                     &cameras,
-                    a,
-                    &options,
-                )
-                .unwrap()
-            };
-            let mut worst: f64 = 0.0;
-            // Entries far below the gradient's size are compared at the gradient's scale.
-            let floor = 1e-3 * sys.g.amax();
-            for k in 0..sys.g.len() {
-                let mut e = DVector::zeros(sys.g.len());
-                e[k] = h;
-                let fd = (cost(&apply(&start, &options.params, &e), alpha)
-                    - cost(&apply(&start, &options.params, &(-&e)), alpha))
-                    / (2.0 * h)
-                    / 2.0;
-                let err = (fd - sys.g[k]).abs() / sys.g[k].abs().max(fd.abs()).max(floor);
-                worst = worst.max(err);
-                assert!(
-                    err < 1e-5,
-                    "{kernel}, parameter {k}: analytic {} vs fd {fd}",
-                    sys.g[k]
+                    alpha,
+                    shape_prior,
+                    kernel,
                 );
             }
-            let fd = (cost(&start, alpha + h) - cost(&start, alpha - h)) / (2.0 * h) / 2.0;
-            assert!(
-                (fd - sys.g_alpha).abs() / fd.abs().max(1e-6) < 1e-5,
-                "{kernel}, α: {} vs {fd}",
-                sys.g_alpha
-            );
-            assert!(worst > 0.0);
         }
+    }
+
+    /// person_system's gradient (body and α) against central differences of human_objective.
+    fn check_gradient(
+        model: &BodyModel,
+        people: &[PersonViews],
+        start: &BodyParams,
+        cameras: &[MetricCamera],
+        alpha: f64,
+        shape_prior: ShapePrior,
+        kernel: HumanKernel,
+    ) {
+        let centre = shape_centre(&people[0], shape_prior, start.betas.len());
+        if shape_prior == ShapePrior::BodyInit {
+            assert!(centre.iter().any(|c| c.abs() > 0.1), "centre {centre:?}");
+        }
+        let options = BodyFitOptions {
+            params: BodyParamSet::ALL,
+            all_keypoints: true,
+            shape_prior,
+            kernel,
+            ..BodyFitOptions::default()
+        };
+        let count = start.betas.len();
+        let prior_scale = options.weight * crate::solver::humans::SHAPE_PRIOR_WEIGHT / count as f64;
+        let sys = person_system(
+            model,
+            &people[0],
+            start,
+            cameras,
+            alpha,
+            &options,
+            prior_scale,
+            true,
+        )
+        .unwrap();
+        let h = 1e-6;
+        let cost = |p: &BodyParams, a: f64| {
+            human_objective(model, people, std::slice::from_ref(p), cameras, a, &options).unwrap()
+        };
+        let mut worst: f64 = 0.0;
+        // Entries far below the gradient's size are compared at the gradient's scale.
+        let floor = 1e-3 * sys.g.amax();
+        for k in 0..sys.g.len() {
+            let mut e = DVector::zeros(sys.g.len());
+            e[k] = h;
+            let fd = (cost(&apply(start, &options.params, &e), alpha)
+                - cost(&apply(start, &options.params, &(-&e)), alpha))
+                / (2.0 * h)
+                / 2.0;
+            let err = (fd - sys.g[k]).abs() / sys.g[k].abs().max(fd.abs()).max(floor);
+            worst = worst.max(err);
+            assert!(
+                err < 1e-5,
+                "{shape_prior:?}, {kernel}, parameter {k}: analytic {} vs fd {fd}",
+                sys.g[k]
+            );
+        }
+        let fd = (cost(start, alpha + h) - cost(start, alpha - h)) / (2.0 * h) / 2.0;
+        assert!(
+            (fd - sys.g_alpha).abs() / fd.abs().max(1e-6) < 1e-5,
+            "{shape_prior:?}, {kernel}, α: {} vs {fd}",
+            sys.g_alpha
+        );
+        assert!(worst > 0.0);
     }
 }

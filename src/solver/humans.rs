@@ -1,7 +1,17 @@
 //! L_Humans (DESIGN §5.2): 2D keypoints of every person in every view against the projections
 //! of the body's COCO-WholeBody keypoints through the cameras at metric scale, with the
 //! release's weights, confidence handling and normalisation, and its shape prior — as
-//! weighted residuals with analytic Jacobians for the solvers.
+//! weighted residuals with analytic Jacobians for the solvers. Two options go beyond the
+//! release: where the shape prior is centred ([`ShapePrior`]) and a robust kernel on the
+//! keypoint terms ([`HumanKernel`]); `ShapePrior::Zero` with `HumanKernel::Squared` is the
+//! release's L_Humans.
+//!
+//! # The shape prior's centre
+//!
+//! The prior is [`SHAPE_PRIOR_WEIGHT`] · mean((β − μ)²). The release's μ = 0 puts every
+//! person at the mean shape's height, and since the keypoints cannot tell a body's size from
+//! α's, the world's metric scale with them; the default μ is the detections' body-init betas
+//! (their median over the views), see [`ShapePrior`] for the measurements.
 //!
 //! # Robust kernels
 //!
@@ -57,7 +67,7 @@ use crate::observation::{CameraObservation, PersonObservation};
 
 /// Keypoints with confidence below this get weight 0 (the release's threshold).
 pub const MIN_CONFIDENCE: f64 = 0.5;
-/// Weight of the shape prior mean(β²).
+/// Weight of the shape prior mean((β − μ)²) (μ its centre, [`ShapePrior`]).
 pub const SHAPE_PRIOR_WEIGHT: f64 = 1.0;
 
 /// The kernel ρ on L_Humans' keypoint terms (see the [module doc](self)): the default
@@ -428,12 +438,83 @@ pub fn person_loss(
     loss
 }
 
-/// The shape prior of one person: mean(β²).
-pub fn shape_prior(params: &BodyParams) -> f64 {
+/// Where the shape prior mean((β − μ)²) is centred.
+///
+/// Multi-view keypoints fix a body's proportions at best, never its size: scaling α and every
+/// body together moves no projection, so a body's metric height, and with it the world's
+/// scale, is wherever the prior's centre puts it. And the keypoint term, divided by b_ch² and
+/// by cameras × keypoints, is weak on the betas: at a solved rig4 timestamp its curvature per
+/// beta is 0–4 % of the prior's (`examples/scale_bias --curvature`), so the betas end at the
+/// centre whatever the prior's weight (weights 0.01 and 100 move the metric scale by 0.2 %).
+/// Centred on zero (the release) every person ends at the mean shape's height and the world
+/// is scaled by mean / true height: 0.91 for a 95th-percentile person, 1.116 for a 5th
+/// (`examples/scale_bias`, rig4 256×144, keypoint σ 2–6 px, seeds 100–111, 1–4 people:
+/// mean |scale error| 6.1 %, worst 16.9 %, 5 of 48 scenes with a final TE worse than the
+/// initialisation's; body-init centre: 2.9 %, 9.0 %, none).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShapePrior {
+    /// μ = 0: the release's mean(β²), its exact objective.
+    Zero,
+    /// μ = the per-component median of the person's detections' body-initialisation betas
+    /// over the views (HMR2-style, one estimate per view; the median resists one bad view);
+    /// zero for a person without any (the release's prior for them).
+    #[default]
+    BodyInit,
+}
+
+/// The shape prior's centre μ for `person` with `num_betas` betas.
+pub fn shape_centre(person: &PersonViews, prior: ShapePrior, num_betas: usize) -> Vec<f64> {
+    let mut centre = vec![0.0; num_betas];
+    if prior == ShapePrior::Zero {
+        return centre;
+    }
+    let inits: Vec<&[f32]> = person
+        .views
+        .iter()
+        .filter_map(|v| v.init.as_ref().map(|i| i.betas.as_slice()))
+        .filter(|b| b.iter().all(|x| x.is_finite()))
+        .collect();
+    for (b, c) in centre.iter_mut().enumerate() {
+        // A detection with fewer betas than the body leaves the missing ones at 0.
+        let mut values: Vec<f64> = inits
+            .iter()
+            .map(|i| i.get(b).map_or(0.0, |&x| f64::from(x)))
+            .collect();
+        if values.is_empty() {
+            continue;
+        }
+        values.sort_by(f64::total_cmp);
+        let n = values.len();
+        *c = if n % 2 == 1 {
+            values[n / 2]
+        } else {
+            0.5 * (values[n / 2 - 1] + values[n / 2])
+        };
+    }
+    centre
+}
+
+/// Σ_b (β_b − μ_b)²: one person's share of the shape prior's sum (the prior is
+/// [`SHAPE_PRIOR_WEIGHT`] times this summed over people, divided by everyone's beta count).
+pub fn shape_prior_sum(params: &BodyParams, centre: &[f64]) -> f64 {
+    params
+        .betas
+        .iter()
+        .enumerate()
+        .map(|(b, x)| {
+            let d = x - centre.get(b).copied().unwrap_or(0.0);
+            d * d
+        })
+        .sum()
+}
+
+/// The shape prior of one person alone: [`SHAPE_PRIOR_WEIGHT`] · mean((β − μ)²).
+pub fn shape_prior(params: &BodyParams, centre: &[f64]) -> f64 {
     if params.betas.is_empty() {
         return 0.0;
     }
-    SHAPE_PRIOR_WEIGHT * params.betas.iter().map(|b| b * b).sum::<f64>() / params.betas.len() as f64
+    SHAPE_PRIOR_WEIGHT * shape_prior_sum(params, centre) / params.betas.len() as f64
 }
 
 /// One weighted keypoint residual r = √w (π(J) − x) with its Jacobian blocks.
@@ -611,6 +692,55 @@ mod tests {
             checked += 1;
         }
         assert_eq!(checked, 50);
+    }
+
+    /// The body-init centre is each beta's median over the views that carry an
+    /// initialisation (the mean of the middle two for an even count); zero without any, and
+    /// always zero for the release's prior.
+    #[test]
+    fn the_shape_prior_s_centre_is_the_views_median() {
+        let view = |betas: Option<Vec<f32>>| ViewKeypoints {
+            camera: 0,
+            keypoints: Vec::new(),
+            bbox_height: 100.0,
+            score: 0.9,
+            init: betas.map(|betas| crate::observation::BodyInit {
+                global_orient: [0.0; 3],
+                body_pose: vec![0.0; 63],
+                hand_pose: Vec::new(),
+                betas,
+            }),
+        };
+        let person = PersonViews {
+            person_id: 0,
+            views: vec![
+                view(Some(vec![1.0, -2.0])),
+                view(None),
+                view(Some(vec![3.0, 0.0])),
+                view(Some(vec![9.0, 1.0])),
+                view(Some(vec![2.0, f32::NAN])),
+            ],
+        };
+        // Beta 0 over the three finite views (1, 3, 9): 3; beta 1 (−2, 0, 1): 0; a third beta
+        // the detections lack: 0 from each.
+        assert_eq!(
+            shape_centre(&person, ShapePrior::BodyInit, 3),
+            vec![3.0, 0.0, 0.0]
+        );
+        assert_eq!(shape_centre(&person, ShapePrior::Zero, 3), vec![0.0; 3]);
+        let even = PersonViews {
+            person_id: 0,
+            views: vec![view(Some(vec![1.0])), view(Some(vec![4.0]))],
+        };
+        assert_eq!(shape_centre(&even, ShapePrior::BodyInit, 1), vec![2.5]);
+        let none = PersonViews {
+            person_id: 0,
+            views: vec![view(None)],
+        };
+        assert_eq!(shape_centre(&none, ShapePrior::BodyInit, 2), vec![0.0; 2]);
+        let mut params = BodyParams::rest(3);
+        params.betas = vec![4.0, 1.0, 0.0];
+        assert!((shape_prior(&params, &[3.0, 0.0, 0.0]) - 2.0 / 3.0).abs() < 1e-12);
     }
 
     const ROBUST: [HumanKernel; 4] = [

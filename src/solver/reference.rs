@@ -54,7 +54,7 @@ use super::bodies::{
     apply, human_objective, person_system, prior_scale, BodyFitOptions, BodyFitReport,
 };
 use super::cold::{final_objective, stage, Ablation, ColdSolution, ColdStart, STAGE2};
-use super::humans::{HumanKernel, MetricCamera, PersonViews};
+use super::humans::{HumanKernel, MetricCamera, PersonViews, ShapePrior};
 use super::init::{ALPHA_BUMP, MAX_ALPHA_BUMPS};
 use super::joint::{JointReport, PlacesTerm};
 use super::{SolverError, SolverMode};
@@ -111,26 +111,30 @@ pub(crate) struct Stage {
 }
 
 /// The three stages, with an ablation: M1 (detached) never moves the scene and has no
-/// L_Places; M2 (no L_Places) moves the cameras by the people alone. `kernel` is L_Humans'
-/// in every stage.
-pub(crate) fn stages(ablation: Ablation, kernel: HumanKernel) -> [Stage; 3] {
+/// L_Places; M2 (no L_Places) moves the cameras by the people alone. `shape_prior` centres
+/// the shape prior and `kernel` is L_Humans' kernel, in every stage.
+pub(crate) fn stages(
+    ablation: Ablation,
+    shape_prior: ShapePrior,
+    kernel: HumanKernel,
+) -> [Stage; 3] {
     let scene = ablation != Ablation::Detached;
     let places = ablation.places();
     [
         Stage {
-            bodies: stage(BodyParamSet::STAGE1, 5.0, false, kernel),
+            bodies: stage(BodyParamSet::STAGE1, 5.0, false, shape_prior, kernel),
             scene: false,
             places: PlacesTerm::Off,
             lr_base: LR_STAGE1,
         },
         Stage {
-            bodies: stage(STAGE2, 10.0, false, kernel),
+            bodies: stage(STAGE2, 10.0, false, shape_prior, kernel),
             scene,
             places,
             lr_base: LR_LATER,
         },
         Stage {
-            bodies: stage(BodyParamSet::ALL, 5.0, true, kernel),
+            bodies: stage(BodyParamSet::ALL, 5.0, true, shape_prior, kernel),
             scene,
             places,
             lr_base: LR_LATER,
@@ -344,12 +348,14 @@ pub(crate) fn objective_and_gradient(
 }
 
 /// The reference mode from the shared prefix; `iterations` replaces the release's count (quick
-/// runs, convergence checks). Adam differentiates L_Humans with `kernel`'s ρ.
+/// runs, convergence checks). Adam differentiates L_Humans with `kernel`'s ρ and the shape prior
+/// centred as `shape_prior` says.
 pub(crate) fn solve_reference(
     model: &BodyModel,
     start: ColdStart,
     ablation: Ablation,
     iterations: Option<usize>,
+    shape_prior: ShapePrior,
     kernel: HumanKernel,
 ) -> Result<ColdSolution, SolverError> {
     let ColdStart {
@@ -387,7 +393,7 @@ pub(crate) fn solve_reference(
     let mut histories: Vec<Vec<f64>> = Vec::with_capacity(3);
     let mut run = 0;
     let mut diverged = false;
-    for (k, stage) in stages(ablation, kernel).iter().enumerate() {
+    for (k, stage) in stages(ablation, shape_prior, kernel).iter().enumerate() {
         if k == 1 && !diverged {
             // The release re-initialises the scene at metric scale here (scene × α); in our
             // gauge that is camera translations parametrised in metres, α held in the unit.
@@ -444,7 +450,15 @@ pub(crate) fn solve_reference(
     let alpha = alpha0 * params.rho;
     let bodies = params.bodies;
     let (final_objective, final_places) = final_objective(
-        model, &people, &bodies, &problem, &scene, alpha, None, kernel,
+        model,
+        &people,
+        &bodies,
+        &problem,
+        &scene,
+        alpha,
+        None,
+        shape_prior,
+        kernel,
     )?;
     Ok(ColdSolution {
         mode: SolverMode::Reference,
@@ -530,30 +544,47 @@ mod tests {
         let alpha0 = start.init.alpha;
         let flat0 = params.to_flat();
         let scene_len = params.scene.flat_len();
-        let mut configs: Vec<(&str, Stage)> = stages(Ablation::Full, HumanKernel::Squared)
-            .into_iter()
-            .zip(["stage 1", "stage 2", "stage 3"])
-            .map(|(s, n)| (n, s))
-            .collect();
+        let mut configs: Vec<(&str, Stage)> =
+            stages(Ablation::Full, ShapePrior::BodyInit, HumanKernel::Squared)
+                .into_iter()
+                .zip(["stage 1", "stage 2", "stage 3"])
+                .map(|(s, n)| (n, s))
+                .collect();
         configs.push((
             "stage 3, M2",
-            stages(Ablation::NoPlaces, HumanKernel::Squared)[2],
+            stages(
+                Ablation::NoPlaces,
+                ShapePrior::BodyInit,
+                HumanKernel::Squared,
+            )[2],
         ));
         // L_Places in metres: α = α₀ρ multiplies it, so ρ's gradient gains α₀ · L_Places.
         configs.push((
             "stage 3, metric",
-            stages(Ablation::MetricPlaces, HumanKernel::Squared)[2],
+            stages(
+                Ablation::MetricPlaces,
+                ShapePrior::BodyInit,
+                HumanKernel::Squared,
+            )[2],
         ));
         // The robust kernels: Adam's gradient is the robust objective's. (Much smaller scales
         // shrink L_Humans' gradient below what differences of this objective, L_Places
         // included, resolve.)
         configs.push((
             "stage 3, Geman-McClure",
-            stages(Ablation::Full, HumanKernel::GemanMcClure { scale: 0.1 })[2],
+            stages(
+                Ablation::Full,
+                ShapePrior::BodyInit,
+                HumanKernel::GemanMcClure { scale: 0.1 },
+            )[2],
         ));
         configs.push((
             "stage 2, Huber",
-            stages(Ablation::Full, HumanKernel::Huber { scale: 0.05 })[1],
+            stages(
+                Ablation::Full,
+                ShapePrior::BodyInit,
+                HumanKernel::Huber { scale: 0.05 },
+            )[1],
         ));
         for (name, stage) in configs {
             let (value, grad) = objective_and_gradient(
@@ -648,6 +679,7 @@ mod tests {
             &start.scene,
             start.init.alpha,
             None,
+            ShapePrior::default(),
             HumanKernel::Squared,
         )
         .unwrap()
@@ -661,14 +693,25 @@ mod tests {
         let (model, frame) = small_frame(0.0, 1);
         let before = initial_objective(&model, &frame.frame);
         let t = std::time::Instant::now();
-        let fast = crate::solver::cold::solve_cold(&model, &frame.frame).unwrap();
+        // The release's objective (zero-centred shape prior): on this noise-free frame the
+        // body-init centre is the truth, stage 1 ends at the optimum (objective 5.5e-5) and
+        // the schedule's fixed learning rate can only lift stage 2 off it (to 1.9e-3), which
+        // says nothing about convergence.
+        let options = crate::solver::cold::ColdOptions {
+            shape_prior: ShapePrior::Zero,
+            ..Default::default()
+        };
+        let fast =
+            crate::solver::cold::solve_cold_with_options(&model, &frame.frame, &options).unwrap();
         let fast_s = t.elapsed().as_secs_f64();
         let t = std::time::Instant::now();
-        let reference = crate::solver::cold::solve_cold_mode(
+        let reference = crate::solver::cold::solve_cold_with_options(
             &model,
             &frame.frame,
-            SolverMode::Reference,
-            Ablation::Full,
+            &crate::solver::cold::ColdOptions {
+                mode: SolverMode::Reference,
+                ..options
+            },
         )
         .unwrap();
         let reference_s = t.elapsed().as_secs_f64();
