@@ -755,6 +755,30 @@ fn pose_aware_confidences_scale_view_js_gain_and_change_nothing_else() {
     }
 }
 
+/// Every detection of a frame with its camera and the truth of its view.
+fn detections_with_truth(
+    f: &SimFrame,
+) -> Vec<(
+    usize,
+    &crate::observation::PersonObservation,
+    &truth::ViewPersonTruth,
+)> {
+    f.frame
+        .cameras
+        .iter()
+        .enumerate()
+        .flat_map(|(c, obs)| {
+            obs.people.iter().map(move |det| {
+                let truth = f.truth.views[c]
+                    .iter()
+                    .find(|t| t.person_id == det.person_id)
+                    .expect("every detection has its view's truth");
+                (c, det, truth)
+            })
+        })
+        .collect()
+}
+
 /// A posed person from a frame's ground truth (keypoints and pose only).
 fn posed_from_truth(person: &crate::sim::truth::PersonTruth) -> crate::sim::people::PosedPerson {
     crate::sim::people::PosedPerson {
@@ -828,26 +852,20 @@ fn a_truncated_person_loses_exactly_the_keypoints_outside_the_image() {
         config.images = false;
         let sim = Simulation::new(config, body(), seed).unwrap();
         let f = sim.frame(0).unwrap();
-        for (c, obs) in f.frame.cameras.iter().enumerate() {
-            for det in &obs.people {
-                let truth = f.truth.views[c]
-                    .iter()
-                    .find(|t| t.person_id == det.person_id)
-                    .unwrap();
-                let outside = truth
-                    .status
-                    .iter()
-                    .filter(|s| **s == truth::KeypointStatus::OutsideImage)
-                    .count();
-                if outside > 0 {
-                    truncated += 1;
-                }
-                for (kp, status) in det.keypoints.iter().zip(&truth.status) {
-                    match status {
-                        truth::KeypointStatus::OutsideImage => assert_eq!(kp[2], 0.0),
-                        truth::KeypointStatus::Visible => assert!(kp[2] > 0.0, "{kp:?}"),
-                        _ => {}
-                    }
+        for (_, det, truth) in detections_with_truth(&f) {
+            let outside = truth
+                .status
+                .iter()
+                .filter(|s| **s == truth::KeypointStatus::OutsideImage)
+                .count();
+            if outside > 0 {
+                truncated += 1;
+            }
+            for (kp, status) in det.keypoints.iter().zip(&truth.status) {
+                match status {
+                    truth::KeypointStatus::OutsideImage => assert_eq!(kp[2], 0.0),
+                    truth::KeypointStatus::Visible => assert!(kp[2] > 0.0, "{kp:?}"),
+                    _ => {}
                 }
             }
         }
@@ -915,32 +933,24 @@ fn keypoint_errors_scale_with_the_persons_size_and_cocos_constants() {
     for seed in 0..4 {
         let sim = Simulation::new(config.clone(), body(), seed).unwrap();
         let f = sim.frame(0).unwrap();
-        for (c, obs) in f.frame.cameras.iter().enumerate() {
-            for det in &obs.people {
-                let truth = f.truth.views[c]
-                    .iter()
-                    .find(|t| t.person_id == det.person_id)
-                    .unwrap();
-                assert!(
-                    truth.size_sigma_px >= 0.2 * 100.0,
-                    "{}",
-                    truth.size_sigma_px
-                );
-                scales.push(truth.size_sigma_px);
-                for k in 0..crate::body::COCO17_COUNT {
-                    if det.keypoints[k][2] <= 0.0
-                        || truth.status[k] != truth::KeypointStatus::Visible
-                    {
-                        continue;
-                    }
-                    let sigma = truth.size_sigma_px * observe::oks_sigma(k);
-                    let e = Vector2::new(
-                        f64::from(det.keypoints[k][0]) - truth.pixels[k].x,
-                        f64::from(det.keypoints[k][1]) - truth.pixels[k].y,
-                    ) / sigma;
-                    squares += e.norm_squared();
-                    n += 2;
+        for (_, det, truth) in detections_with_truth(&f) {
+            assert!(
+                truth.size_sigma_px >= 0.2 * 100.0,
+                "{}",
+                truth.size_sigma_px
+            );
+            scales.push(truth.size_sigma_px);
+            for k in 0..crate::body::COCO17_COUNT {
+                if det.keypoints[k][2] <= 0.0 || truth.status[k] != truth::KeypointStatus::Visible {
+                    continue;
                 }
+                let sigma = truth.size_sigma_px * observe::oks_sigma(k);
+                let e = Vector2::new(
+                    f64::from(det.keypoints[k][0]) - truth.pixels[k].x,
+                    f64::from(det.keypoints[k][1]) - truth.pixels[k].y,
+                ) / sigma;
+                squares += e.norm_squared();
+                n += 2;
             }
         }
     }
