@@ -224,24 +224,12 @@ fn paper_rows(preset: &str) -> Result<Vec<(&'static str, &'static str, PaperRow)
     }
 }
 
-/// Our value of metric `key` (one of [`METRIC_KEYS`]).
+/// Our value of metric `key` (one of [`METRIC_KEYS`]), by the report's own key names.
 pub fn metric_value(m: &MetricsReport, key: &str) -> Option<f64> {
-    let at = |v: &[Option<f64>], i: usize| v.get(i).copied().flatten();
-    match key {
-        "w_mpjpe_m" => m.w_mpjpe_m,
-        "ga_mpjpe_m" => m.ga_mpjpe_m,
-        "pa_mpjpe_m" => m.pa_mpjpe_m,
-        "te_m" => m.te_m,
-        "s_te_m" => m.s_te_m,
-        "ae_deg" => m.ae_deg,
-        "rra_at_10deg" => at(&m.rra, 0),
-        "rra_at_15deg" => at(&m.rra, 1),
-        "cca_at_10pct" => at(&m.cca, 0),
-        "cca_at_15pct" => at(&m.cca, 1),
-        "s_cca_at_10pct" => at(&m.s_cca, 0),
-        "s_cca_at_15pct" => at(&m.s_cca, 1),
-        _ => None,
-    }
+    m.rows()
+        .into_iter()
+        .find(|(_, k, _, _)| k == key)
+        .and_then(|(_, _, value, _)| value)
 }
 
 fn checks(m: &MetricsReport, paper: &PaperRow) -> Vec<MetricCheck> {
