@@ -882,8 +882,8 @@ fn feed(args: &FeedArgs) -> Result<Outcome, Error> {
 fn replay(args: &ReplayArgs) -> Result<hsfm::pipeline::replay::ReplaySummary, Error> {
     if let Some(p) = &args.params {
         return Err(format!(
-            "--params {}: ROS 2 parameter files are read from issue 7 (the node) on; \
-             give the cameras with --cameras",
+            "--params {}: replay does not read ROS 2 parameter files (only `hsfm node` \
+             does); give the cameras with --cameras",
             p.display()
         )
         .into());
