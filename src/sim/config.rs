@@ -152,6 +152,11 @@ pub struct KeypointNoise {
     /// direction and the direction to the camera. 0 (the default): off.
     #[serde(default)]
     pub back_swap_rate: f64,
+    /// Probability per (frame, view) that two of the view's detected people are reported
+    /// under each other's `person_id` (a re-identification error: the tracker's labels of two
+    /// people exchanged in one camera). It is not scaled by `noise`: it is a count of gross
+    /// errors, not a magnitude. 0 (the default): off.
+    pub identity_swap_rate: f64,
     /// A person is detected in a view when at least this many of the 17 body keypoints are
     /// visible.
     pub min_visible_body_keypoints: usize,
@@ -285,6 +290,7 @@ impl Default for KeypointNoise {
             box_small_px: 0.0,
             surface_offset_m: 0.0,
             back_swap_rate: 0.0,
+            identity_swap_rate: 0.0,
             min_visible_body_keypoints: 3,
             occlusion_downsample: 4,
         }
@@ -621,6 +627,23 @@ impl SimConfig {
                 );
             }
         }
+        for (field, rate) in [
+            ("keypoint_noise.wide_share", self.keypoint_noise.wide_share),
+            ("keypoint_noise.miss_rate", self.keypoint_noise.miss_rate),
+            ("keypoint_noise.swap_rate", self.keypoint_noise.swap_rate),
+            (
+                "keypoint_noise.detection_miss_rate",
+                self.keypoint_noise.detection_miss_rate,
+            ),
+            (
+                "keypoint_noise.identity_swap_rate",
+                self.keypoint_noise.identity_swap_rate,
+            ),
+        ] {
+            if !(0.0..=1.0).contains(&rate) {
+                return bad(field, format!("{rate} must be a probability in [0, 1]"));
+            }
+        }
         if self.keypoint_noise.occlusion_downsample == 0 {
             return bad("keypoint_noise.occlusion_downsample", "must be >= 1".into());
         }
@@ -775,6 +798,15 @@ mod tests {
             c.validate(),
             Err(SimError::BadConfig {
                 field: "cameras.count",
+                ..
+            })
+        ));
+        let mut c = SimConfig::default();
+        c.keypoint_noise.identity_swap_rate = 1.5;
+        assert!(matches!(
+            c.validate(),
+            Err(SimError::BadConfig {
+                field: "keypoint_noise.identity_swap_rate",
                 ..
             })
         ));

@@ -40,6 +40,7 @@ pub use scene::{Material, Scene, SceneBox};
 pub use truth::{FrameTruth, KeypointStatus, PairTruth, PersonTruth, SimFrame, ViewPersonTruth};
 
 use nalgebra::{Vector2, Vector3};
+use rand::Rng;
 use rayon::prelude::*;
 
 use crate::body::{BodyError, BodyModel, DEFAULT_NUM_BETAS};
@@ -47,8 +48,8 @@ use crate::geometry::Se3;
 use crate::observation::{CameraObservation, Frame, RgbImage};
 use observe::ViewContext;
 use random::{
-    stream, uniform, STREAM_BODY_INIT, STREAM_CAMERAS, STREAM_KEYPOINTS, STREAM_PEOPLE,
-    STREAM_SCENE,
+    stream, uniform, STREAM_BODY_INIT, STREAM_CAMERAS, STREAM_IDENTITY, STREAM_KEYPOINTS,
+    STREAM_PEOPLE, STREAM_SCENE,
 };
 
 /// Errors of the simulator.
@@ -486,6 +487,23 @@ impl<'m> Simulation<'m> {
                 people.push(obs);
             }
             truths.push(truth);
+        }
+        if kp.identity_swap_rate > 0.0 && people.len() >= 2 {
+            let mut rng = stream(self.seed, &[STREAM_IDENTITY, k as u64, c as u64]);
+            if random::chance(&mut rng, kp.identity_swap_rate) {
+                let a = rng.random_range(0..people.len());
+                let b = (a + rng.random_range(1..people.len())) % people.len();
+                let (id_a, id_b) = (people[a].person_id, people[b].person_id);
+                people[a].person_id = id_b;
+                people[b].person_id = id_a;
+                for truth in &mut truths {
+                    if truth.person_id == id_a {
+                        truth.reported_id = id_b;
+                    } else if truth.person_id == id_b {
+                        truth.reported_id = id_a;
+                    }
+                }
+            }
         }
         (
             CameraObservation {

@@ -51,6 +51,14 @@
 //! is the most common gross error of pose estimators (Ronchi and Perona, ICCV 2017), and a back
 //! view shows no face to tell the sides apart.
 //!
+//! **Identity swaps.** With `identity_swap_rate` set, each view of a frame exchanges, with that
+//! probability, the `person_id` of two of its detected people (drawn in `Simulation`'s view
+//! loop, from a stream of its own): a re-identification error. Identity switches are the error
+//! class multi-object tracking counts apart (MOTChallenge's IDSW); ByteTrack (ECCV 2022) reaches
+//! IDF1 77.3 on MOT17, so about a fifth of its identity assignments disagree with the truth.
+//! The truth keeps the label each detection carried ([`super::truth::ViewPersonTruth`]'s
+//! `reported_id`).
+//!
 //! **Body initialisation.** Per (person, view), with n ~ N(0, I₃) drawn independently:
 //! global_orient_cam = log(R_c · exp(φ) · exp(ν σ_g n)), body_pose_j = log(exp(θ_j) ·
 //! exp(ν σ_θ n_j)) for the 21 body joints, betas = β + ν σ_β n_β; hand_pose is empty (HMR2
@@ -348,6 +356,7 @@ pub(crate) fn observe_person(
     let detected = !missed && visible_body >= cfg.min_visible_body_keypoints && bbox.is_some();
     let truth = ViewPersonTruth {
         person_id: person.person_id,
+        reported_id: person.person_id,
         pixels,
         status,
         detected,

@@ -17,6 +17,7 @@ pub(crate) const STREAM_KEYPOINTS: u64 = 10;
 pub(crate) const STREAM_BODY_INIT: u64 = 11;
 pub(crate) const STREAM_POINTMAPS: u64 = 12;
 pub(crate) const STREAM_JOINT_BIAS: u64 = 13;
+pub(crate) const STREAM_IDENTITY: u64 = 14;
 
 /// SplitMix64's finaliser: a bijective mix of 64 bits.
 pub(crate) fn mix(mut z: u64) -> u64 {

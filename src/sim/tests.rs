@@ -771,7 +771,7 @@ fn detections_with_truth(
             obs.people.iter().map(move |det| {
                 let truth = f.truth.views[c]
                     .iter()
-                    .find(|t| t.person_id == det.person_id)
+                    .find(|t| t.detected && t.reported_id == det.person_id)
                     .expect("every detection has its view's truth");
                 (c, det, truth)
             })
@@ -908,6 +908,62 @@ fn left_right_swaps_follow_how_far_a_person_faces_away() {
     assert!(
         (0.8..1.2).contains(&ratio),
         "{swapped} swaps against {expected:.1} expected"
+    );
+}
+
+/// Identity swaps exchange the labels of exactly two detected people in a view and nothing
+/// else: the keypoints stay those drawn without swaps, the truth names who was reported as
+/// whom, and about `identity_swap_rate` of the views with two or more people are affected.
+#[test]
+fn identity_swaps_exchange_two_labels_in_a_view_and_leave_the_keypoints() {
+    let (mut views, mut swapped_views) = (0usize, 0usize);
+    for seed in 0..3 {
+        let mut config = short("rig4", 1.0);
+        config.images = false;
+        config.pointmap_every_s = 0.0;
+        let clean = Simulation::new(config.clone(), body(), seed).unwrap();
+        config.keypoint_noise.identity_swap_rate = 0.5;
+        let swapping = Simulation::new(config, body(), seed).unwrap();
+        for k in 0..8 {
+            let (a, b) = (clean.frame(k).unwrap(), swapping.frame(k).unwrap());
+            for (c, (obs_a, obs_b)) in a.frame.cameras.iter().zip(&b.frame.cameras).enumerate() {
+                assert_eq!(obs_a.people.len(), obs_b.people.len());
+                let relabelled: Vec<_> = obs_a
+                    .people
+                    .iter()
+                    .zip(&obs_b.people)
+                    .filter(|(x, y)| x.person_id != y.person_id)
+                    .collect();
+                for (x, y) in obs_a.people.iter().zip(&obs_b.people) {
+                    assert_eq!(x.keypoints, y.keypoints, "a swap changed keypoints");
+                    let truth = b.truth.views[c]
+                        .iter()
+                        .find(|t| t.person_id == x.person_id)
+                        .unwrap();
+                    assert_eq!(truth.reported_id, y.person_id, "truth names the label");
+                }
+                if obs_a.people.len() >= 2 {
+                    views += 1;
+                    match relabelled.len() {
+                        0 => {}
+                        2 => {
+                            swapped_views += 1;
+                            assert_eq!(relabelled[0].0.person_id, relabelled[1].1.person_id);
+                            assert_eq!(relabelled[1].0.person_id, relabelled[0].1.person_id);
+                        }
+                        n => panic!("{n} labels changed in one view"),
+                    }
+                } else {
+                    assert!(relabelled.is_empty(), "a lone person was relabelled");
+                }
+            }
+        }
+    }
+    let share = swapped_views as f64 / views as f64;
+    assert!(views > 50, "{views} views with two or more people");
+    assert!(
+        (0.35..0.65).contains(&share),
+        "{swapped_views} of {views} views swapped"
     );
 }
 

@@ -53,6 +53,9 @@ impl PersonTruth {
 #[derive(Debug, Clone, PartialEq)]
 pub struct ViewPersonTruth {
     pub person_id: u32,
+    /// The `person_id` the view's detection carries: `person_id` itself unless an identity
+    /// swap (`keypoint_noise.identity_swap_rate`) gave it another person's.
+    pub reported_id: u32,
     /// Exact projections of the 133 keypoints, image pixels (NaN when behind the camera or
     /// unavailable).
     pub pixels: Vec<Vector2<f64>>,
