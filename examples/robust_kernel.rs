@@ -1,11 +1,11 @@
 //! What a robust kernel on L_Humans buys against keypoint outliers, and what it costs without
-//! them: rig4 timestamps solved cold (fast mode) with each kernel, under several keypoint
+//! them: a preset's timestamps solved cold (fast mode) with each kernel, under several keypoint
 //! error models.
 //!
-//! `cargo run --release --example robust_kernel -- [--seeds A..B] [--size WxH]
+//! `cargo run --release --example robust_kernel -- [--preset P] [--seeds A..B] [--size WxH]
 //! [--kernels K,K,...] [--scenarios S,S,...] [--per-seed]`
 //!
-//! Defaults: seeds 0..10, 256×144 pointmaps, kernels `squared,huber:0.05,geman-mcclure:0.05,
+//! Defaults: preset rig4, seeds 0..10, 256×144 pointmaps, kernels `squared,huber:0.05,geman-mcclure:0.05,
 //! geman-mcclure:0.1` (a kernel as `hsfm bench solve --human-kernel` takes it), every
 //! scenario:
 //! - `plain`: the preset's keypoint errors;
@@ -13,6 +13,8 @@
 //!   at 20× the σ (`keypoint_noise.wide_share`, `wide_factor`);
 //! - `swap`: a left/right swap in 20 % of the (person, view) detections
 //!   (`keypoint_noise.swap_rate`);
+//! - `idswap5`: in 5 % of the views two people's labels exchanged
+//!   (`keypoint_noise.identity_swap_rate`);
 //! - `inject`: the preset's errors, then 15 % of each detection's confident body and foot
 //!   keypoints moved by 30 % of its box height in a random direction, confidence 0.95.
 //!
@@ -31,9 +33,10 @@ use rand::{Rng, SeedableRng};
 
 type Error = Box<dyn std::error::Error>;
 
-const SCENARIOS: [&str; 5] = ["plain", "wide5", "wide15", "swap", "inject"];
+const SCENARIOS: [&str; 6] = ["plain", "wide5", "wide15", "swap", "idswap5", "inject"];
 
 struct Args {
+    preset: String,
     seeds: std::ops::Range<u64>,
     size: (u32, u32),
     kernels: Vec<HumanKernel>,
@@ -43,6 +46,7 @@ struct Args {
 
 fn parse() -> Result<Args, Error> {
     let mut args = Args {
+        preset: "rig4".into(),
         seeds: 0..10,
         size: (256, 144),
         kernels: [
@@ -65,6 +69,7 @@ fn parse() -> Result<Args, Error> {
         }
         let value = it.next().ok_or(format!("{flag} needs a value"))?;
         match flag.as_str() {
+            "--preset" => args.preset = value,
             "--seeds" => {
                 let (a, b) = value.split_once("..").ok_or("--seeds A..B")?;
                 args.seeds = a.parse()?..b.parse()?;
@@ -96,7 +101,7 @@ fn parse() -> Result<Args, Error> {
 }
 
 fn config(args: &Args, scenario: &str) -> Result<SimConfig, Error> {
-    let mut config = SimConfig::preset("rig4")?;
+    let mut config = SimConfig::preset(&args.preset)?;
     config.seconds = 0.0;
     config.images = false;
     config.pointmap_size = PointmapSize::Fixed {
@@ -109,6 +114,7 @@ fn config(args: &Args, scenario: &str) -> Result<SimConfig, Error> {
             config.keypoint_noise.wide_factor = 20.0;
         }
         "swap" => config.keypoint_noise.swap_rate = 0.2,
+        "idswap5" => config.keypoint_noise.identity_swap_rate = 0.05,
         _ => {}
     }
     Ok(config)
@@ -145,8 +151,8 @@ fn main() -> Result<(), Error> {
             .collect::<Result<_, _>>()?)
     };
     println!(
-        "rig4, seeds {:?}, {}×{}, cold fast solves; W-MPJPE, PA-MPJPE, TE in m, AE in degrees",
-        args.seeds, args.size.0, args.size.1
+        "{}, seeds {:?}, {}×{}, cold fast solves; W-MPJPE, PA-MPJPE, TE in m, AE in degrees",
+        args.preset, args.seeds, args.size.0, args.size.1
     );
     for scenario in &args.scenarios {
         println!("{scenario}:");
@@ -156,6 +162,7 @@ fn main() -> Result<(), Error> {
         );
         let mut rows: Vec<Vec<ScoredFrame>> = vec![Vec::new(); args.kernels.len()];
         let mut times = vec![0.0; args.kernels.len()];
+        let mut failures = vec![0usize; args.kernels.len()];
         for seed in args.seeds.clone() {
             let sim = Simulation::new(config(&args, scenario)?, &body, seed)?;
             let mut f = sim.frame(0)?;
@@ -172,6 +179,7 @@ fn main() -> Result<(), Error> {
                     Ok(s) => s,
                     Err(e) => {
                         eprintln!("{scenario}, seed {seed}, {kernel}: {e}");
+                        failures[k] += 1;
                         continue;
                     }
                 };
@@ -206,13 +214,18 @@ fn main() -> Result<(), Error> {
             let m = MetricsReport::evaluate_scored(&rows[k], &MetricsConfig::default())?;
             let f = |v: Option<f64>| v.map_or("n/a".into(), |x| format!("{x:.4}"));
             println!(
-                "  {:<20} {:>8} {:>8} {:>7} {:>7} {:>8.3}",
+                "  {:<20} {:>8} {:>8} {:>7} {:>7} {:>8.3}{}",
                 kernel.to_string(),
                 f(m.w_mpjpe_m),
                 f(m.pa_mpjpe_m),
                 f(m.te_m),
                 f(m.ae_deg),
-                times[k] / rows[k].len() as f64
+                times[k] / rows[k].len() as f64,
+                if failures[k] > 0 {
+                    format!("  ({} seeds failed)", failures[k])
+                } else {
+                    String::new()
+                }
             );
         }
     }

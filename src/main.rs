@@ -200,6 +200,10 @@ struct BenchArgs {
     /// person's box height (e.g. `geman-mcclure:0.1`).
     #[arg(long, value_name = "KERNEL")]
     human_kernel: Option<hsfm::solver::humans::HumanKernel>,
+    /// Whose initialisation recipe the calibration rows start from (bench calibrate): `release`
+    /// (the default there: the recipe that produced the paper's rows) or `ours`.
+    #[arg(long, value_name = "RECIPE")]
+    init: Option<InitRecipeArg>,
     /// Time spent on each timed operation, milliseconds.
     #[arg(long, value_name = "MS", default_value_t = 1000.0)]
     budget_ms: f64,
@@ -552,12 +556,31 @@ fn eval(args: EvalArgs) -> Result<Outcome, Error> {
     Ok(Outcome::Done)
 }
 
+/// `--init`'s values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+enum InitRecipeArg {
+    /// The release's `init_human_params`.
+    Release,
+    /// Ours (what every solve starts from).
+    Ours,
+}
+
+impl From<InitRecipeArg> for hsfm::solver::init::InitRecipe {
+    fn from(arg: InitRecipeArg) -> Self {
+        match arg {
+            InitRecipeArg::Release => hsfm::solver::init::InitRecipe::Release,
+            InitRecipeArg::Ours => hsfm::solver::init::InitRecipe::Ours,
+        }
+    }
+}
+
 /// Dispatches one parsed command line.
 fn run(cli: Cli) -> Result<Outcome, Error> {
     if let Command::Bench(BenchArgs {
         target,
         sim,
         human_kernel,
+        init,
         ..
     }) = &cli.command
     {
@@ -574,6 +597,13 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             return Err(format!(
                 "bench: --sim applies to `bench solve`, `bench sequence` and `bench calibrate`, \
                  not to `bench {}`",
+                name()
+            )
+            .into());
+        }
+        if init.is_some() && !matches!(target, BenchTarget::Calibrate) {
+            return Err(format!(
+                "bench: --init applies to `bench calibrate`, not to `bench {}`",
                 name()
             )
             .into());
@@ -680,6 +710,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             body_model,
             sim,
             pointmap_size,
+            init,
             ..
         }) => {
             let body = load_body(body_model.as_deref())?;
@@ -688,6 +719,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 seeds: seeds.map_or(0..20, |s| s.0),
                 sim_settings: sim,
                 pointmap_size: pointmap_size.map(|s| (s.0, s.1)),
+                init_recipe: init.map_or(hsfm::solver::init::InitRecipe::Release, Into::into),
                 progress: true,
             };
             let report = hsfm::bench::bench_calibrate(&options, &body)?;

@@ -6,7 +6,9 @@ use hsfm::geometry::{umeyama_sim3, Se3};
 use hsfm::scene::{align_fast, init_mst, FastOptions, SceneProblem};
 use hsfm::sim::{PointmapSize, SimConfig, Simulation};
 use hsfm::solver::humans::people_views;
-use hsfm::solver::init::{initialise_world, InitSource};
+use hsfm::solver::init::{
+    initialise_world, initialise_world_with, AlphaInit, InitRecipe, InitSource, WorldInit,
+};
 use nalgebra::Vector2;
 
 struct Rig {
@@ -101,4 +103,199 @@ fn default_noise_world_init_is_usable() {
     let e = scale_error(&rig);
     eprintln!("rig4 noise 1: scale error {e:.4}");
     assert!(e < 0.1, "scale error {e}");
+}
+
+/// A noise-free rig4 timestamp's inputs to the world initialisation.
+struct Inputs {
+    body: BodyModel,
+    people: Vec<hsfm::solver::humans::PersonViews>,
+    focals: Vec<f64>,
+    principal_point: Vector2<f64>,
+    scene_cameras: Vec<Se3>,
+    ids: Vec<String>,
+}
+
+fn inputs(seed: u64) -> Inputs {
+    let body = BodyModel::open_body().unwrap();
+    let mut config = SimConfig::preset("rig4").unwrap();
+    config.noise = 0.0;
+    config.seconds = 0.0;
+    config.images = false;
+    config.pointmap_size = PointmapSize::Fixed {
+        width: 256,
+        height: 144,
+    };
+    let sim = Simulation::new(config, &body, seed).unwrap();
+    let frame = sim.frame(0).unwrap();
+    let ids: Vec<String> = frame
+        .frame
+        .cameras
+        .iter()
+        .map(|c| c.camera_id.clone())
+        .collect();
+    let problem = SceneProblem::new(&ids, &frame.frame.pointmaps).unwrap();
+    let (scene, _) = align_fast(
+        &problem,
+        &init_mst(&problem).unwrap(),
+        &FastOptions::default(),
+    )
+    .unwrap();
+    let crops: Vec<[f64; 4]> = sim.cameras().iter().map(|c| c.crop).collect();
+    let people = people_views(&frame.frame.cameras, &crops, problem.pointmap_size());
+    let (cx, cy) = problem.principal_point();
+    Inputs {
+        body,
+        people,
+        focals: scene.focal.clone(),
+        principal_point: Vector2::new(cx, cy),
+        scene_cameras: scene.world_from_camera.clone(),
+        ids,
+    }
+}
+
+fn init_with(
+    inputs: &Inputs,
+    people: &[hsfm::solver::humans::PersonViews],
+    recipe: InitRecipe,
+) -> WorldInit {
+    initialise_world_with(
+        &inputs.body,
+        people,
+        &inputs.focals,
+        inputs.principal_point,
+        Some(&inputs.scene_cameras),
+        0,
+        &inputs.ids,
+        AlphaInit::Ours,
+        recipe,
+    )
+    .unwrap()
+}
+
+fn pelvis(body: &BodyModel, init: &WorldInit, id: u32) -> nalgebra::Vector3<f64> {
+    let (_, params) = init.people.iter().find(|(p, _)| *p == id).unwrap();
+    body.forward(params, false).unwrap().joints[0]
+}
+
+/// The release places everyone the reference camera sees on that camera's nose ray (the world
+/// is the reference camera's frame), with z = f₀ · mean(L3D) / mean(L2D · [conf > 0]): an
+/// unconfident bone shrinks the 2D mean alone, so the person moves away by exactly the ratio
+/// of the 2D sums. Ours keeps the pelvis off the nose ray and is not moved by that ratio.
+#[test]
+fn the_release_recipe_puts_the_pelvis_on_the_reference_nose_ray_and_counts_missing_bones_as_zero() {
+    let inputs = inputs(2);
+    let release = init_with(&inputs, &inputs.people, InitRecipe::Release);
+    let ours = init_with(&inputs, &inputs.people, InitRecipe::Ours);
+    let placed = |init: &WorldInit| {
+        let mut ids: Vec<u32> = init.people.iter().map(|(id, _)| *id).collect();
+        ids.sort_unstable();
+        ids
+    };
+    assert_eq!(
+        placed(&release),
+        placed(&ours),
+        "both recipes place everyone"
+    );
+    let f0 = inputs.focals[0];
+    let c = inputs.principal_point;
+    let mut checked = 0;
+    for person in &inputs.people {
+        let Some(view) = person
+            .views
+            .iter()
+            .find(|v| v.camera == 0 && v.init.is_some())
+        else {
+            continue;
+        };
+        let nose = view.keypoints[0].0;
+        let project =
+            |p: nalgebra::Vector3<f64>| Vector2::new(f0 * p.x / p.z + c.x, f0 * p.y / p.z + c.y);
+        let r = pelvis(&inputs.body, &release, person.person_id);
+        assert!(
+            (project(r) - nose).norm() < 1e-6,
+            "release pelvis projects to {:?}, nose {nose:?}",
+            project(r)
+        );
+        let o = pelvis(&inputs.body, &ours, person.person_id);
+        assert!(
+            (project(o) - nose).norm() > 1.0,
+            "ours is on the nose ray too"
+        );
+
+        // Drop one limb end: the bone it ends loses its 2D length.
+        let bone_2d = |v: &hsfm::solver::humans::ViewKeypoints| -> f64 {
+            hsfm::solver::init::COCO_BONES
+                .iter()
+                .filter(|(a, b)| v.keypoints[*a].1 > 0.0 && v.keypoints[*b].1 > 0.0)
+                .map(|(a, b)| (v.keypoints[*a].0 - v.keypoints[*b].0).norm())
+                .sum()
+        };
+        let mut masked_people = inputs.people.clone();
+        let masked_view = masked_people
+            .iter_mut()
+            .find(|p| p.person_id == person.person_id)
+            .unwrap()
+            .views
+            .iter_mut()
+            .find(|v| v.camera == 0)
+            .unwrap();
+        // A limb end (wrist or ankle) whose bone the view sees at both ends.
+        let Some(&(_, end)) = [(8, 10), (7, 9), (14, 16), (13, 15)]
+            .iter()
+            .find(|&&(a, b)| masked_view.keypoints[a].1 > 0.0 && masked_view.keypoints[b].1 > 0.0)
+        else {
+            continue;
+        };
+        masked_view.keypoints[end].1 = 0.0;
+        let expected = bone_2d(view) / bone_2d(masked_view);
+        assert!(
+            expected > 1.01,
+            "keypoint {end} ends a seen bone: ratio {expected}"
+        );
+        let masked = init_with(&inputs, &masked_people, InitRecipe::Release);
+        let ratio = pelvis(&inputs.body, &masked, person.person_id).z / r.z;
+        assert!(
+            (ratio - expected).abs() < 1e-9,
+            "depth ratio {ratio}, expected {expected}"
+        );
+        checked += 1;
+    }
+    assert!(
+        checked >= 2,
+        "{checked} people seen by the reference camera"
+    );
+}
+
+/// The release's focal, plain 3D lengths and missing bones all push people away from the
+/// reference camera: with exact keypoints its depths are never shorter than the truth's,
+/// while ours stay within 5 % of it.
+#[test]
+fn at_noise_zero_the_release_recipe_overestimates_depths_and_ours_does_not() {
+    for seed in 0..3 {
+        let inputs = inputs(seed);
+        let release = init_with(&inputs, &inputs.people, InitRecipe::Release);
+        let ours = init_with(&inputs, &inputs.people, InitRecipe::Ours);
+        for person in &inputs.people {
+            if !person
+                .views
+                .iter()
+                .any(|v| v.camera == 0 && v.init.is_some())
+            {
+                continue;
+            }
+            let (r, o) = (
+                pelvis(&inputs.body, &release, person.person_id),
+                pelvis(&inputs.body, &ours, person.person_id),
+            );
+            // Ours is the near-exact depth at noise 0 (`noise_free_world_init_…`): the release's
+            // is at least as far from the camera.
+            assert!(
+                r.z > o.z * 0.999,
+                "seed {seed} person {}: release z {} against ours {}",
+                person.person_id,
+                r.z,
+                o.z
+            );
+        }
+    }
 }

@@ -4,7 +4,14 @@
 //! The calibrated presets are fitted to these two rows only, never to the full method's: the
 //! full method's row is the prediction `hsfm bench solve` tests. M0 is the world
 //! initialisation (the scene alignment's cameras at the initial α, the bodies placed by
-//! similar triangles); M2 is the fast solver without L_Places (the paper's Table 3 ablation).
+//! similar triangles); M2 is the fast solver without L_Places (the paper's Table 3 ablation)
+//! started from it.
+//!
+//! Both rows start from the release's initialisation recipe by default
+//! ([`InitRecipe::Release`]), because that recipe produced the paper's rows: a simulator
+//! calibrated with ours, which removes four of the release's errors (one focal for every view,
+//! unconfident bones counted as length 0, the pelvis on the nose's ray, everyone placed from
+//! the reference camera), would be made harder than the real data to make up for them.
 //!
 //! Tolerances (the same for every preset): RRA, CCA and s-CCA within ±25 % of the paper's
 //! value; AE within ±3°; W-MPJPE, GA-MPJPE, PA-MPJPE, TE and s-TE within a factor 1.5. M2's
@@ -23,6 +30,7 @@ use crate::geometry::Se3;
 use crate::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use crate::sim::{SimConfig, SimSetting, Simulation};
 use crate::solver::cold::{solve_cold_with_options, Ablation, ColdOptions};
+use crate::solver::init::InitRecipe;
 
 /// The presets calibrated to the paper's rows.
 pub const CALIBRATED_PRESETS: [&str; 2] = ["egohumans", "egoexo"];
@@ -190,6 +198,9 @@ pub struct CalibrateBenchOptions {
     pub sim_settings: Vec<SimSetting>,
     /// A fixed pointmap size instead of the preset's (a quick run, e.g. 128×72 in the tests).
     pub pointmap_size: Option<(u32, u32)>,
+    /// Whose initialisation recipe both rows start from (the release's reproduces the
+    /// paper's).
+    pub init_recipe: InitRecipe,
     /// One line on stderr per finished seed.
     pub progress: bool,
 }
@@ -200,6 +211,8 @@ pub struct CalibrateBenchReport {
     pub preset: String,
     pub sim_settings: Vec<String>,
     pub seeds: usize,
+    /// The initialisation recipe both rows started from.
+    pub init_recipe: InitRecipe,
     pub rows: Vec<CalibratedRow>,
     /// On presets with an M2 row in the paper.
     pub signature: Option<Signature>,
@@ -275,6 +288,7 @@ pub fn bench_calibrate(
     let started = Instant::now();
     let m2 = ColdOptions {
         ablation: Ablation::NoPlaces,
+        init_recipe: options.init_recipe,
         ..ColdOptions::default()
     };
     for (done, seed) in options.seeds.clone().enumerate() {
@@ -363,6 +377,7 @@ pub fn bench_calibrate(
         preset: options.preset.clone(),
         sim_settings: options.sim_settings.iter().map(|s| s.to_string()).collect(),
         seeds: total,
+        init_recipe: options.init_recipe,
         rows,
         signature,
         failures,
@@ -374,8 +389,14 @@ impl fmt::Display for CalibrateBenchReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
-            "hsfm bench calibrate: {} seeds of {} ({:.1} s per seed)",
-            self.seeds, self.preset, self.seed_s_median
+            "hsfm bench calibrate: {} seeds of {} ({:.1} s per seed), {} initialisation",
+            self.seeds,
+            self.preset,
+            self.seed_s_median,
+            match self.init_recipe {
+                InitRecipe::Release => "the release's",
+                InitRecipe::Ours => "our",
+            }
         )?;
         if !self.sim_settings.is_empty() {
             writeln!(f, "  simulation changed: {}", self.sim_settings.join(", "))?;

@@ -445,6 +445,7 @@ impl SimConfig {
                 c.cameras.height_m = (1.0, 2.2);
                 c.cameras.hfov_deg = (65.0, 90.0);
                 c.cameras.image_sizes = vec![(1920, 1080)];
+                c.calibrate_egoexo();
             }
             "egohumans" => c.calibrate_egohumans(),
             "court" => {
@@ -504,13 +505,13 @@ impl SimConfig {
         c.scene.action_half_extent_m = (4.0, 3.5);
         c.scene.checker_m = 1.0;
         let kp = &mut c.keypoint_noise;
-        kp.box_sigma_share = 0.22;
+        kp.box_sigma_share = 0.4;
         kp.box_small_px = 150.0;
         kp.surface_offset_m = 0.06;
         kp.back_swap_rate = 0.6;
         let bi = &mut c.body_init_noise;
         bi.joint_sigma_deg = 7.0;
-        bi.global_orient_sigma_deg = 10.0;
+        bi.global_orient_sigma_deg = 13.5;
         bi.betas_person_sigma = 0.5;
         bi.betas_shrink = 0.45;
         let pm = &mut c.pointmap_noise;
@@ -519,6 +520,30 @@ impl SimConfig {
         pm.pose_view_angle_deg = 60.0;
         pm.pose_confidence_deg = 22.0;
         pm.focal_sigma = 0.22;
+    }
+
+    /// The error models of the `egoexo` preset (EgoExo4D: one person, 4–6 exocentric cameras
+    /// in a cluttered room), fitted like `egohumans`'s to the paper's initialisation row (EgoExo4D,
+    /// Table 2) with the release's recipe (`docs/calibration.md`): the same sources, with the
+    /// pair-pose errors' wide share and the missed keypoints of a room's occlusions fitted.
+    fn calibrate_egoexo(&mut self) {
+        let kp = &mut self.keypoint_noise;
+        kp.box_sigma_share = 0.3;
+        kp.box_small_px = 150.0;
+        kp.surface_offset_m = 0.06;
+        kp.back_swap_rate = 0.6;
+        kp.miss_rate = 0.06;
+        let bi = &mut self.body_init_noise;
+        bi.betas_person_sigma = 0.5;
+        bi.betas_shrink = 0.45;
+        let pm = &mut self.pointmap_noise;
+        pm.pose_rotation_sigma_deg = 3.0;
+        pm.pose_translation_sigma = 0.06;
+        pm.pose_view_angle_deg = 60.0;
+        pm.pose_confidence_deg = 22.0;
+        pm.pose_wide_share = 0.27;
+        pm.pose_wide_factor = 4.0;
+        pm.focal_sigma = 0.16;
     }
 
     /// Fixes the camera count (both ends of the range).

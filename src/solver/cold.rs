@@ -26,7 +26,7 @@ use nalgebra::Vector2;
 
 use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
 use super::humans::{people_views, HumanKernel, PersonViews, ShapePrior};
-use super::init::{initialise_world_with, AlphaInit, WorldInit};
+use super::init::{initialise_world_with, AlphaInit, InitRecipe, WorldInit};
 use super::joint::{
     cameras_of, solve_joint_stage, solve_joint_stage_measured, JointFocals, JointOptions,
     JointReport, PlacesTerm,
@@ -168,6 +168,9 @@ pub struct ColdOptions {
     pub ablation: Ablation,
     /// α's world initialisation (the paper's Table S.1 ablation).
     pub alpha_init: AlphaInit,
+    /// Whose recipe places the people at initialisation ([`InitRecipe`]; ours by default,
+    /// the release's to reproduce the paper's initialisation rows).
+    pub init_recipe: InitRecipe,
     /// Reference mode only: run exactly this many Adam iterations (`None`: the release's
     /// schedule). The stages keep their shares of the run. Fewer are for quick runs and tests,
     /// more for checking where the schedule stops against where Adam converges; neither is the
@@ -235,7 +238,7 @@ pub fn solve_cold_with_options(
         .human_kernel
         .check()
         .map_err(SolverError::InvalidOptions)?;
-    let start = cold_start(model, frame, options.alpha_init)?;
+    let start = cold_start(model, frame, options.alpha_init, options.init_recipe)?;
     match options.mode {
         SolverMode::Fast => solve_fast(
             model,
@@ -278,6 +281,7 @@ pub(crate) fn cold_start(
     model: &BodyModel,
     frame: &Frame,
     alpha_init: AlphaInit,
+    recipe: InitRecipe,
 ) -> Result<ColdStart, SolverError> {
     let ids: Vec<String> = frame.cameras.iter().map(|c| c.camera_id.clone()).collect();
     let problem = SceneProblem::new(&ids, &frame.pointmaps)?;
@@ -301,6 +305,7 @@ pub(crate) fn cold_start(
         0,
         &ids,
         alpha_init,
+        recipe,
     )?;
     // The world frame becomes the reference camera's (a rigid change: L_Places is unchanged).
     let to_ref = scene.world_from_camera[0].inverse();
@@ -725,7 +730,7 @@ mod tests {
     fn the_joint_stages_hold_the_focals_unless_told_otherwise() {
         let body = BodyModel::open_body().unwrap();
         let f = rig4_timestamp(&body, 64, 36, 1);
-        let aligned = cold_start(&body, &f.frame, AlphaInit::Ours)
+        let aligned = cold_start(&body, &f.frame, AlphaInit::Ours, InitRecipe::Ours)
             .unwrap()
             .scene
             .focal;

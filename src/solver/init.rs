@@ -52,6 +52,31 @@ pub enum AlphaInit {
     Fixed(f64),
 }
 
+/// Whose recipe places the people at initialisation.
+///
+/// The paper's initialisation rows (EgoHumans Table 3, EgoExo4D Table 2) were produced by the
+/// release's recipe, so a simulator calibrated to them must be measured with it; ours removes
+/// four of its errors and is what every solve starts from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitRecipe {
+    /// DESIGN §5.3 as we read it: each view's own focal; the mean over the confident bones of
+    /// their image-plane extents; the pelvis on the hips' ray; each person placed from their
+    /// most confident view.
+    #[default]
+    Ours,
+    /// The release's `init_human_params` to the letter: the reference camera's focal for every
+    /// view; z = f · mean(L3D) / mean(L2D · [conf > 0]) over all 18 bones, plain 3D lengths
+    /// (an unconfident bone counts as length 0 in the 2D mean, so occlusion pushes people
+    /// away); the pelvis on the nose keypoint's ray; everyone the reference camera sees placed
+    /// from it, the others from the first camera (in index order) that has a human-centric
+    /// pose, through that pose, plus the release's `root_transl_compensator` (the body's
+    /// rest-pelvis offset, rotated into the world). One difference remains: the anchor's
+    /// confidence tie-break uses the summed detection scores, where the release keeps the
+    /// last camera's keypoint-confidence sum.
+    Release,
+}
+
 /// Where the initial cameras come from.
 #[derive(Debug, Clone, PartialEq)]
 pub enum InitSource {
@@ -170,6 +195,68 @@ fn place(
     }))
 }
 
+/// The release's similar triangles ([`InitRecipe::Release`]): z = f · mean(L3D) /
+/// mean(L2D · [conf > 0]) over all 18 bones with plain 3D lengths, the pelvis on the nose's
+/// ray (the mean of the confident body keypoints when the nose is not finite).
+fn place_release(
+    model: &BodyModel,
+    view: &ViewKeypoints,
+    focal: f64,
+    principal_point: Vector2<f64>,
+) -> Result<Option<Placement>, SolverError> {
+    let Some(init) = &view.init else {
+        return Ok(None);
+    };
+    let mut params = params_from_init(init)?;
+    let body_to_camera = So3::exp(&Vector3::new(
+        init.global_orient[0] as f64,
+        init.global_orient[1] as f64,
+        init.global_orient[2] as f64,
+    ));
+    params.pose[0] = Vector3::zeros();
+    let indices: Vec<usize> = (0..BODY_AND_FEET_COUNT).collect();
+    let kp3 = model.keypoints(&params, &indices)?;
+    let (mut l3, mut l2) = (0.0, 0.0);
+    for &(a, b) in &COCO_BONES {
+        l3 += (kp3.positions[a] - kp3.positions[b]).norm();
+        let (ka, kb) = (&view.keypoints[a], &view.keypoints[b]);
+        if ka.1 > 0.0 && kb.1 > 0.0 {
+            l2 += (ka.0 - kb.0).norm();
+        }
+    }
+    if !(l2 > 0.0 && l3 > 0.0) {
+        return Ok(None);
+    }
+    // Both means divide by the same 18.
+    let z = focal * l3 / l2;
+    let nose = view.keypoints[0].0;
+    let pixel = if nose.iter().all(|x| x.is_finite()) {
+        nose
+    } else {
+        let seen: Vec<Vector2<f64>> = view.keypoints[..BODY_AND_FEET_COUNT]
+            .iter()
+            .filter(|k| k.1 > 0.0)
+            .map(|k| k.0)
+            .collect();
+        if seen.is_empty() {
+            return Ok(None);
+        }
+        seen.iter().sum::<Vector2<f64>>() / seen.len() as f64
+    };
+    let ray = Vector3::new(
+        (pixel.x - principal_point.x) / focal,
+        (pixel.y - principal_point.y) / focal,
+        1.0,
+    );
+    Ok(Some(Placement {
+        camera: view.camera,
+        body_to_camera,
+        pelvis: z * ray,
+        params,
+        score: view.score,
+    }))
+}
+
 /// The world initialisation. `focals` and `principal_point` are the pointmap-pixel intrinsics
 /// (from the scene alignment, or the last solve); `scene_cameras` the scene's `world_from_camera`
 /// at its own scale, `None` without pointmaps. The world frame is the reference camera's.
@@ -191,13 +278,14 @@ pub fn initialise_world(
         reference_camera,
         camera_ids,
         AlphaInit::Ours,
+        InitRecipe::Ours,
     )
 }
 
-/// [`initialise_world`] with a choice of α's initialisation.
+/// [`initialise_world`] with a choice of α's initialisation and of the recipe.
 #[allow(
     clippy::too_many_arguments,
-    reason = "initialise_world's inputs and the ablation's choice"
+    reason = "initialise_world's inputs and the ablation's and recipe's choices"
 )]
 pub fn initialise_world_with(
     model: &BodyModel,
@@ -208,14 +296,26 @@ pub fn initialise_world_with(
     reference_camera: usize,
     camera_ids: &[String],
     alpha_init: AlphaInit,
+    recipe: InitRecipe,
 ) -> Result<WorldInit, SolverError> {
     let n = focals.len();
+    let reference_focal = focals.get(reference_camera).copied().ok_or_else(|| {
+        SolverError::Scale(format!(
+            "reference camera {reference_camera} has no focal ({n} cameras)"
+        ))
+    })?;
     // Every person's placements per camera.
     let mut placements: Vec<(u32, Vec<Placement>)> = Vec::new();
     for person in people {
         let mut list = Vec::new();
         for view in &person.views {
-            if let Some(p) = place(model, view, focals[view.camera], principal_point)? {
+            let placed = match recipe {
+                InitRecipe::Ours => place(model, view, focals[view.camera], principal_point)?,
+                InitRecipe::Release => {
+                    place_release(model, view, reference_focal, principal_point)?
+                }
+            };
+            if let Some(p) = placed {
                 list.push(p);
             }
         }
@@ -303,15 +403,28 @@ pub fn initialise_world_with(
         // Centres are metric already.
         alpha = 1.0;
     }
-    // People: each from its best view, then grow α while anyone is behind a camera.
+    // People: each from its best view (ours) or from the reference camera (the release's),
+    // then grow α while anyone is behind a camera.
     let mut bumps = 0;
     let people_at = |cameras: &[Se3], alpha: f64| -> Vec<(u32, BodyParams, Vector3<f64>)> {
         placements
             .iter()
             .filter_map(|(id, list)| {
-                let best = list.iter().max_by(|a, b| a.score.total_cmp(&b.score))?;
-                let (params, pelvis) = body_in_world(model, best, &cameras[best.camera], alpha)?;
-                Some((*id, params, pelvis))
+                let placed = match recipe {
+                    InitRecipe::Ours => {
+                        let best = list.iter().max_by(|a, b| a.score.total_cmp(&b.score))?;
+                        body_in_world(model, best, &cameras[best.camera], alpha)?
+                    }
+                    InitRecipe::Release => release_body_in_world(
+                        model,
+                        list,
+                        reference_camera,
+                        &cameras[reference_camera],
+                        alpha,
+                        &human_cameras,
+                    )?,
+                };
+                Some((*id, placed.0, placed.1))
             })
             .collect()
     };
@@ -338,6 +451,50 @@ pub fn initialise_world_with(
         anchor: anchor_id,
         alpha_bumps: bumps,
     })
+}
+
+/// The release's placement of one person: from the reference camera when it sees them,
+/// otherwise from the first camera (in index order) that sees them and has a human-centric
+/// pose, through that metric pose, with the release's `root_transl_compensator` added (the
+/// rest pelvis under the camera-frame orientation, rotated into the world).
+fn release_body_in_world(
+    model: &BodyModel,
+    list: &[Placement],
+    reference_camera: usize,
+    reference: &Se3,
+    alpha: f64,
+    human_cameras: &[Option<Se3>],
+) -> Option<(BodyParams, Vector3<f64>)> {
+    if let Some(at_ref) = list.iter().find(|p| p.camera == reference_camera) {
+        return body_in_world(model, at_ref, reference, alpha);
+    }
+    let mut other: Vec<&Placement> = list.iter().collect();
+    other.sort_by_key(|p| p.camera);
+    let (placement, camera) = other.into_iter().find_map(|p| {
+        human_cameras
+            .get(p.camera)
+            .copied()
+            .flatten()
+            .map(|c| (p, c))
+    })?;
+    let rest_pelvis = model
+        .forward(
+            &BodyParams {
+                transl: Vector3::zeros(),
+                pose: {
+                    let mut pose = placement.params.pose.clone();
+                    pose[0] = placement.body_to_camera.log();
+                    pose
+                },
+                ..placement.params.clone()
+            },
+            false,
+        )
+        .ok()?
+        .joints[0];
+    let mut shifted = placement.clone();
+    shifted.pelvis += rest_pelvis;
+    body_in_world(model, &shifted, &camera, 1.0)
 }
 
 /// A placement carried into the world through its camera (`world_from_camera` at the scene's

@@ -486,7 +486,7 @@ mod tests {
     use super::*;
     use crate::sim::{PointmapSize, SimConfig, Simulation};
     use crate::solver::cold::cold_start;
-    use crate::solver::init::AlphaInit;
+    use crate::solver::init::{AlphaInit, InitRecipe};
 
     /// A rig4 timestamp at a small pointmap size (debug-mode tests).
     fn small_frame(noise: f64, seed: u64) -> (BodyModel, crate::sim::SimFrame) {
@@ -524,7 +524,7 @@ mod tests {
     #[test]
     fn joint_gradient_matches_central_differences() {
         let (model, frame) = small_frame(1.0, 4);
-        let start = cold_start(&model, &frame.frame, AlphaInit::Ours).unwrap();
+        let start = cold_start(&model, &frame.frame, AlphaInit::Ours, InitRecipe::Ours).unwrap();
         let mut scene = start.scene.clone();
         SceneProblem::normalise_gauge(&mut scene);
         // Translations in metres, as stages 2–3 parametrise them.
@@ -670,7 +670,7 @@ mod tests {
 
     /// The objective both modes end on, at the world initialisation.
     fn initial_objective(model: &BodyModel, frame: &crate::observation::Frame) -> f64 {
-        let start = cold_start(model, frame, AlphaInit::Ours).unwrap();
+        let start = cold_start(model, frame, AlphaInit::Ours, InitRecipe::Ours).unwrap();
         final_objective(
             model,
             &start.people,
