@@ -1,11 +1,16 @@
-//! The metric scale's bias: rig4 timestamps with 1–4 people whose heights are set to chosen
+//! The metric scale's bias: rig4 (or `--preset`'s) timestamps with 1–4 people whose heights are set to chosen
 //! percentiles of the simulator's height distribution, solved cold, and for each scene the
 //! metric scale of the final and the initial world (the Sim(3) scale of the Umeyama fit of the
 //! true camera centres onto the predicted ones: 1 = metric, < 1 = the world too small), TE of
 //! both, and each person's height ratio (final / true, init / true).
 //!
 //! `cargo run --release --example scale_bias -- [--seeds A..B] [--people 1,2,3,4]
-//! [--mode fast|reference] [--prior zero|body-init] [--size W,H] [--sigma-px LO,HI] [--per-scene]`
+//! [--mode fast|reference] [--prior zero|body-init] [--size W,H] [--sigma-px LO,HI] [--per-scene]
+//! [--preset NAME] [--clean-pairs] [--exact-init] [--curvature]`
+//!
+//! `--preset` takes any simulator preset (`egohumans`, `egoexo`, …) with its own error models
+//! (e.g. egohumans' HMR2 shapes shrunk to the mean); the people count, heights, pointmap size
+//! and keypoint σ are set as for rig4.
 //!
 //! Defaults: seeds 100..106, 1–4 people, the fast mode with the default shape prior, 128×72
 //! pointmaps, keypoint σ 2–6 px. Heights: with one person the percentile cycles through 5, 50,
@@ -36,6 +41,7 @@ struct Args {
     clean_pairs: bool,
     exact_init: bool,
     curvature: bool,
+    preset: String,
 }
 
 fn parse() -> Result<Args, Error> {
@@ -50,6 +56,7 @@ fn parse() -> Result<Args, Error> {
         clean_pairs: false,
         exact_init: false,
         curvature: false,
+        preset: "rig4".to_string(),
     };
     let mut it = std::env::args().skip(1);
     while let Some(flag) = it.next() {
@@ -94,6 +101,7 @@ fn parse() -> Result<Args, Error> {
             "--clean-pairs" => args.clean_pairs = true,
             "--exact-init" => args.exact_init = true,
             "--curvature" => args.curvature = true,
+            "--preset" => args.preset = value()?,
             f => return Err(format!("unknown flag {f}").into()),
         }
     }
@@ -334,7 +342,7 @@ fn curvature(
 fn main() -> Result<(), Error> {
     let args = parse()?;
     let model = BodyModel::open_body()?;
-    let base = SimConfig::preset("rig4")?;
+    let base = SimConfig::preset(&args.preset)?;
     let num_betas = model
         .num_shape_components()
         .min(hsfm::body::DEFAULT_NUM_BETAS);
@@ -361,8 +369,8 @@ fn main() -> Result<(), Error> {
         options.shape_prior = prior;
     }
     eprintln!(
-        "mode {}, shape prior {:?}, {}×{}, keypoint σ {:?} px",
-        args.mode, options.shape_prior, args.size.0, args.size.1, args.sigma_px
+        "preset {}, mode {}, shape prior {:?}, {}×{}, keypoint σ {:?} px",
+        args.preset, args.mode, options.shape_prior, args.size.0, args.size.1, args.sigma_px
     );
     let mut rows = Vec::new();
     for &n in &args.people {
