@@ -5,8 +5,8 @@
 //! both, and each person's height ratio (final / true, init / true).
 //!
 //! `cargo run --release --example scale_bias -- [--seeds A..B] [--people 1,2,3,4]
-//! [--mode fast|reference] [--prior zero|body-init] [--size W,H] [--sigma-px LO,HI] [--per-scene]
-//! [--preset NAME] [--clean-pairs] [--exact-init] [--curvature]`
+//! [--mode fast|reference] [--prior zero|body-init-shape|body-init] [--size W,H] [--sigma-px LO,HI] [--per-scene]
+//! [--preset NAME] [--clean-pairs] [--exact-init] [--exact-pose] [--curvature]`
 //!
 //! `--preset` takes any simulator preset (`egohumans`, `egoexo`, …) with its own error models
 //! (e.g. egohumans' HMR2 shapes shrunk to the mean); the people count, heights, pointmap size
@@ -40,6 +40,7 @@ struct Args {
     per_scene: bool,
     clean_pairs: bool,
     exact_init: bool,
+    exact_pose: bool,
     curvature: bool,
     preset: String,
 }
@@ -55,6 +56,7 @@ fn parse() -> Result<Args, Error> {
         per_scene: false,
         clean_pairs: false,
         exact_init: false,
+        exact_pose: false,
         curvature: false,
         preset: "rig4".to_string(),
     };
@@ -84,6 +86,7 @@ fn parse() -> Result<Args, Error> {
                 args.prior = Some(match value()?.as_str() {
                     "zero" => ShapePrior::Zero,
                     "body-init" => ShapePrior::BodyInit,
+                    "body-init-shape" => ShapePrior::BodyInitShape,
                     p => return Err(format!("unknown prior {p}").into()),
                 })
             }
@@ -100,6 +103,7 @@ fn parse() -> Result<Args, Error> {
             "--per-scene" => args.per_scene = true,
             "--clean-pairs" => args.clean_pairs = true,
             "--exact-init" => args.exact_init = true,
+            "--exact-pose" => args.exact_pose = true,
             "--curvature" => args.curvature = true,
             "--preset" => args.preset = value()?,
             f => return Err(format!("unknown flag {f}").into()),
@@ -243,6 +247,9 @@ struct Row {
     te_final: f64,
     /// (percentile, init / true, final / true, body-init mean / true)
     heights: Vec<(f64, f64, f64, f64)>,
+    /// Mean over the people of the posed body's size (RMS distance of its 17 COCO keypoints
+    /// from their centroid), final / true: below 1 when the fitted poses are more compact.
+    posed: f64,
 }
 
 /// α after stage 1 alone (translations and betas with α, on the initial cameras; the fast
@@ -387,6 +394,11 @@ fn main() -> Result<(), Error> {
             if args.exact_init {
                 config.body_init_noise.betas_sigma = 0.0;
             }
+            if args.exact_pose {
+                // The body initialisations' poses exact (their shapes as drawn).
+                config.body_init_noise.joint_sigma_deg = 0.0;
+                config.body_init_noise.global_orient_sigma_deg = 0.0;
+            }
             if args.clean_pairs {
                 // Isolates the people: DUSt3R-like pair poses nearly exact, no warp.
                 config.pointmap_noise.pose_rotation_sigma_deg = 0.2;
@@ -440,11 +452,22 @@ fn main() -> Result<(), Error> {
                 .collect();
             let h = |b: &BodyParams| height(&model, &b.betas);
             let mut person_rows = Vec::new();
+            let mut posed = Vec::new();
+            let spread17 = |x: &[Vector3<f64>]| {
+                let m = x.iter().sum::<Vector3<f64>>() / x.len().max(1) as f64;
+                (x.iter().map(|p| (p - m).norm_squared()).sum::<f64>() / x.len().max(1) as f64)
+                    .sqrt()
+            };
+            let coco: Vec<usize> = (0..hsfm::body::COCO17_COUNT).collect();
             for (k, id) in s.person_ids.iter().enumerate() {
                 let Some(spec) = people.iter().position(|p| p.person_id == *id) else {
                     continue;
                 };
                 let true_h = height(&model, &people[spec].betas)?;
+                if let Some(truth) = f.truth.person(*id) {
+                    let fitted = model.keypoints(&s.bodies[k], &coco)?.positions;
+                    posed.push(spread17(&fitted) / spread17(&truth.coco17()));
+                }
                 // The detections' betas, averaged over the views.
                 let inits: Vec<Vec<f32>> = f
                     .frame
@@ -484,10 +507,11 @@ fn main() -> Result<(), Error> {
                 te_init: te(&centres(&init), &centres(truth))?,
                 te_final: te(&centres(&fin), &centres(truth))?,
                 heights: person_rows,
+                posed: posed.iter().sum::<f64>() / posed.len().max(1) as f64,
             };
             if args.per_scene {
                 println!(
-                    "{n} people seed {seed}: scale init {:.4} final {:.4} (spread {:.4}), TE init {:.3} final {:.3} m, α {:.3} → {:.3}; heights (pct: init, final, hmr-mean) {}",
+                    "{n} people seed {seed}: scale init {:.4} final {:.4} (spread {:.4}), TE init {:.3} final {:.3} m, α {:.3} → {:.3}, posed size {:.4}; heights (pct: init, final, hmr-mean) {}",
                     row.scale_init,
                     row.scale_final,
                     row.spread_final,
@@ -495,6 +519,7 @@ fn main() -> Result<(), Error> {
                     row.te_final,
                     s.init_alpha,
                     s.alpha,
+                    row.posed,
                     row.heights
                         .iter()
                         .map(|(p, i, f, m)| format!("{p:.0}: {i:.3} {f:.3} {m:.3}"))
@@ -510,8 +535,8 @@ fn main() -> Result<(), Error> {
         let worst = v.iter().cloned().fold(0.0, f64::max);
         (mean, worst)
     };
-    println!("\n| people | scenes | mean |1−s| final | worst | mean s final | mean |1−spread| final | mean |1−s| init | mean s stage 1 | TE init | TE final | TE worse than init | mean focal ratio |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("\n| people | scenes | mean |1−s| final | worst | mean s final | mean |1−spread| final | mean |1−s| init | mean s stage 1 | TE init | TE final | TE worse than init | mean focal ratio | posed size final/true |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut groups: Vec<Option<usize>> = args.people.iter().map(|&n| Some(n)).collect();
     groups.push(None);
     for g in groups {
@@ -533,8 +558,9 @@ fn main() -> Result<(), Error> {
         let tf = sel.iter().map(|r| r.te_final).sum::<f64>() / sel.len().max(1) as f64;
         let focal = sel.iter().map(|r| r.focal).sum::<f64>() / sel.len().max(1) as f64;
         let worse = sel.iter().filter(|r| r.te_final > r.te_init).count();
+        let posed = sel.iter().map(|r| r.posed).sum::<f64>() / sel.len().max(1) as f64;
         println!(
-            "| {} | {} | {:.2} % | {:.2} % | {:.4} | {:.2} % | {:.2} % | {:.4} | {ti:.3} m | {tf:.3} m | {worse} | {focal:.4} |",
+            "| {} | {} | {:.2} % | {:.2} % | {:.4} | {:.2} % | {:.2} % | {:.4} | {ti:.3} m | {tf:.3} m | {worse} | {focal:.4} | {posed:.4} |",
             g.map_or("all".to_string(), |n| n.to_string()),
             sel.len(),
             100.0 * mf,

@@ -9,8 +9,8 @@ use rayon::prelude::*;
 
 use super::cholesky::{fill_reducing_order, PersonCholesky};
 use super::humans::{
-    person_loss, person_residuals, shape_centre, shape_prior_sum, stage_keypoints, HumanKernel,
-    MetricCamera, PersonViews, ShapePrior,
+    person_loss, person_residuals, pose_centre, pose_prior_sum, shape_centre, shape_prior_sum,
+    stage_keypoints, HumanKernel, MetricCamera, PersonViews, ShapePrior, POSE_PRIOR_RATIO,
 };
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams, LEFT_HAND_START, NUM_BODY_JOINTS, NUM_JOINTS};
@@ -135,15 +135,23 @@ pub fn human_objective(
         people
             .iter()
             .zip(params)
-            .map(|(person, p)| {
-                shape_prior_sum(p, &shape_centre(person, options.shape_prior, p.betas.len()))
-            })
+            .map(|(person, p)| body_prior_sum(person, p, options.shape_prior))
             .sum::<f64>()
             / count as f64
     } else {
         0.0
     };
     Ok(options.weight * (data + super::humans::SHAPE_PRIOR_WEIGHT * prior))
+}
+
+/// One person's share of the body prior's sum: Σ (β − μ)² + POSE_PRIOR_RATIO · Σ_j ‖θ_j − θ̄_j‖²
+/// (the pose part only with the body-init prior, [`ShapePrior`]).
+pub(crate) fn body_prior_sum(person: &PersonViews, params: &BodyParams, prior: ShapePrior) -> f64 {
+    let shape = shape_prior_sum(params, &shape_centre(person, prior, params.betas.len()));
+    match pose_centre(person, prior) {
+        Some(centre) => shape + POSE_PRIOR_RATIO * pose_prior_sum(params, Some(&centre)),
+        None => shape,
+    }
 }
 
 /// One person's normal equations: H (p×p), g (p), the coupling with α, and, when asked, with
@@ -311,6 +319,22 @@ pub(crate) fn person_system(
     for b in 0..nb {
         h[(nt + b, nt + b)] += prior_scale;
         g[nt + b] += prior_scale * (params.betas[b] - centre[b]);
+    }
+    // Body-pose prior: prior_scale · POSE_PRIOR_RATIO · Σ_j ‖θ_j − θ̄_j‖² on the moved body joints.
+    let ratio = POSE_PRIOR_RATIO;
+    if set.body_pose {
+        if let Some(centre) = pose_centre(person, options.shape_prior) {
+            for (j, c) in centre.iter().enumerate() {
+                let s = slot[j + 1];
+                if s == usize::MAX {
+                    continue;
+                }
+                for k in 0..3 {
+                    h[(s + k, s + k)] += ratio * prior_scale;
+                    g[s + k] += ratio * prior_scale * (params.pose[j + 1][k] - c[k]);
+                }
+            }
+        }
     }
     let order = fill_reducing_order(&h);
     Ok(PersonSystem {
@@ -523,10 +547,7 @@ fn person_objective(
         indices.len(),
         options.kernel,
     );
-    let prior = shape_prior_sum(
-        params,
-        &shape_centre(person, options.shape_prior, params.betas.len()),
-    );
+    let prior = body_prior_sum(person, params, options.shape_prior);
     Ok(options.weight * data + prior_scale * prior)
 }
 
@@ -981,7 +1002,11 @@ mod tests {
                     // median) is off zero and off the start.
                     body_init: Some(crate::observation::BodyInit {
                         global_orient: [0.0; 3],
-                        body_pose: vec![0.0; 63],
+                        // Each view's own pose estimate, so that the pose prior's centre is
+                        // off the start too.
+                        body_pose: (0..63)
+                            .map(|k| (0.02 * ((k % 7) as f64 - 3.0) - 0.05 * c as f64) as f32)
+                            .collect(),
                         hand_pose: Vec::new(),
                         betas: (0..10)
                             .map(|b| (0.3 - 0.05 * b as f64 + 0.1 * c as f64) as f32)
@@ -1002,10 +1027,14 @@ mod tests {
             .enumerate()
             .for_each(|(k, b)| *b = 0.1 * k as f64);
         start.transl.x += 0.02;
-        // Either centre, and the squared loss and both robust kernels at a scale (2.5 pixels
+        // Each prior, and the squared loss and both robust kernels at a scale (2.5 pixels
         // of the 250-pixel box) that puts most keypoints' errors (up to 6 pixels) in their
         // robust range: g is half the robust objective's gradient.
-        for shape_prior in [ShapePrior::Zero, ShapePrior::BodyInit] {
+        for shape_prior in [
+            ShapePrior::Zero,
+            ShapePrior::BodyInitShape,
+            ShapePrior::BodyInit,
+        ] {
             for kernel in [
                 HumanKernel::Squared,
                 HumanKernel::GemanMcClure { scale: 0.01 },
@@ -1035,9 +1064,12 @@ mod tests {
         kernel: HumanKernel,
     ) {
         let centre = shape_centre(&people[0], shape_prior, start.betas.len());
-        if shape_prior == ShapePrior::BodyInit {
+        if shape_prior != ShapePrior::Zero {
             assert!(centre.iter().any(|c| c.abs() > 0.1), "centre {centre:?}");
         }
+        // The pose prior is in the objective (and so in the gradient) with BodyInit alone.
+        let pose_prior = pose_prior_sum(start, pose_centre(&people[0], shape_prior).as_deref());
+        assert_eq!(pose_prior > 1e-3, shape_prior == ShapePrior::BodyInit);
         let options = BodyFitOptions {
             params: BodyParamSet::ALL,
             all_keypoints: true,

@@ -808,7 +808,17 @@ mod tests {
     /// percentile of the simulator's shapes (betas ~ N(0, 1): h(0) ∓ 1.645 |∂h/∂β|), their
     /// other betas as drawn; the people in `(short, tall)` order.
     fn short_and_tall(body: &BodyModel, seed: u64) -> (SimFrame, [u32; 2]) {
+        short_and_tall_with(body, seed, |_| {})
+    }
+
+    /// [`short_and_tall`] with a change to the simulator's settings.
+    fn short_and_tall_with(
+        body: &BodyModel,
+        seed: u64,
+        change: impl Fn(&mut SimConfig),
+    ) -> (SimFrame, [u32; 2]) {
         let mut config = SimConfig::preset("rig4").unwrap();
+        change(&mut config);
         config.seconds = 0.0;
         config.images = false;
         config.pointmap_size = PointmapSize::Fixed {
@@ -927,6 +937,67 @@ mod tests {
             zero_error > 1.5 * scale_error,
             "{zero_error} vs {scale_error}"
         );
+    }
+
+    /// The body-pose prior keeps the world from shrinking with freely fitted poses: on rig4
+    /// timestamps with a 5th- and a 95th-percentile person whose body initialisations carry
+    /// their exact shapes (so that any scale error is the joint stages', not the shape
+    /// prior's centre), the shape prior alone ends the world small on average and the posed
+    /// bodies more compact than the true ones; with the pose prior both are near 1.
+    #[test]
+    fn the_pose_prior_keeps_the_world_from_shrinking_with_the_poses() {
+        let body = BodyModel::open_body().unwrap();
+        let frames: Vec<_> = (0..6)
+            .map(|seed| short_and_tall_with(&body, seed, |c| c.body_init_noise.betas_sigma = 0.0))
+            .collect();
+        let coco: Vec<usize> = (0..COCO17_COUNT).collect();
+        let spread = |x: &[nalgebra::Vector3<f64>]| {
+            let m = x.iter().sum::<nalgebra::Vector3<f64>>() / x.len() as f64;
+            (x.iter().map(|p| (p - m).norm_squared()).sum::<f64>() / x.len() as f64).sqrt()
+        };
+        let measure = |shape_prior: ShapePrior| {
+            let (mut scale, mut posed, mut people) = (0.0, 0.0, 0);
+            for (f, ids) in &frames {
+                let s = solve_cold_with_options(
+                    &body,
+                    &f.frame,
+                    &ColdOptions {
+                        shape_prior,
+                        ..ColdOptions::default()
+                    },
+                )
+                .unwrap();
+                let centres = |cams: &[Se3]| -> Vec<_> {
+                    cams.iter().map(|c| c.inverse().translation).collect()
+                };
+                scale += crate::geometry::umeyama_sim3(
+                    &centres(&f.truth.camera_from_world),
+                    &centres(&s.camera_from_world()),
+                    None,
+                )
+                .unwrap()
+                .scale
+                    / frames.len() as f64;
+                for id in ids {
+                    let fitted = body.keypoints(&s.body(*id).unwrap(), &coco).unwrap();
+                    let truth = f.truth.person(*id).unwrap().coco17();
+                    posed += spread(&fitted.positions) / spread(&truth);
+                    people += 1;
+                }
+            }
+            let posed = posed / people as f64;
+            eprintln!("{shape_prior:?}: mean scale {scale:.4}, posed size {posed:.4}");
+            (scale, posed)
+        };
+        let (scale, posed) = measure(ShapePrior::BodyInit);
+        let (shape_only, shape_only_posed) = measure(ShapePrior::BodyInitShape);
+        assert!((scale - 1.0).abs() < 0.01, "mean scale {scale}");
+        assert!(posed > 0.99, "posed size {posed}");
+        assert!(
+            shape_only < scale - 0.005,
+            "shape prior alone: {shape_only} vs {scale}"
+        );
+        assert!(shape_only_posed < posed, "{shape_only_posed} vs {posed}");
     }
 
     /// The fast mode forgets α's start when it lies in stage 1's basin: stage 1 is a

@@ -11,7 +11,9 @@
 //! The prior is [`SHAPE_PRIOR_WEIGHT`] · mean((β − μ)²). The release's μ = 0 puts every
 //! person at the mean shape's height, and since the keypoints cannot tell a body's size from
 //! α's, the world's metric scale with them; the default μ is the detections' body-init betas
-//! (their median over the views), see [`ShapePrior`] for the measurements.
+//! (their median over the views), with a weak prior on the body poses centred on the
+//! detections' too ([`POSE_PRIOR_RATIO`]): a freely fitted pose is more compact than the true
+//! one and shrinks the world with it. See [`ShapePrior`] for the measurements.
 //!
 //! # Robust kernels
 //!
@@ -69,6 +71,12 @@ use crate::observation::{CameraObservation, PersonObservation};
 pub const MIN_CONFIDENCE: f64 = 0.5;
 /// Weight of the shape prior mean((β − μ)²) (μ its centre, [`ShapePrior`]).
 pub const SHAPE_PRIOR_WEIGHT: f64 = 1.0;
+
+/// Weight of the body-pose prior of [`ShapePrior::BodyInit`] relative to the shape prior's:
+/// the body prior is SHAPE_PRIOR_WEIGHT · (Σ (β − μ)² + POSE_PRIOR_RATIO · Σ_j ‖θ_j − θ̄_j‖²) / N,
+/// N everyone's betas, θ̄ the body initialisations' body poses (see [`ShapePrior`] for why and
+/// for the measurements that set it).
+pub const POSE_PRIOR_RATIO: f64 = 0.01;
 
 /// The kernel ρ on L_Humans' keypoint terms (see the [module doc](self)): the default
 /// `Squared` is the release's objective. `scale` is σ in normalised units (pixel error over
@@ -438,27 +446,51 @@ pub fn person_loss(
     loss
 }
 
-/// Where the shape prior mean((β − μ)²) is centred.
+/// Where the body prior is centred: the shape prior mean((β − μ)²) and, with the default
+/// `BodyInit`, a prior on the 21 body joints' rotations too.
 ///
 /// Multi-view keypoints fix a body's proportions at best, never its size: scaling α and every
 /// body together moves no projection, so a body's metric height, and with it the world's
 /// scale, is wherever the prior's centre puts it. And the keypoint term, divided by b_ch² and
 /// by cameras × keypoints, is weak on the betas: at a solved rig4 timestamp its curvature per
 /// beta is 0–4 % of the prior's (`examples/scale_bias --curvature`), so the betas end at the
-/// centre whatever the prior's weight (weights 0.01 and 100 move the metric scale by 0.2 %).
-/// Centred on zero (the release) every person ends at the mean shape's height and the world
-/// is scaled by mean / true height: 0.91 for a 95th-percentile person, 1.116 for a 5th
-/// (`examples/scale_bias`, rig4 256×144, keypoint σ 2–6 px, seeds 100–111, 1–4 people:
-/// mean |scale error| 6.1 %, worst 16.9 %, 5 of 48 scenes with a final TE worse than the
-/// initialisation's; body-init centre: 2.9 %, 9.0 %, none).
+/// centre whatever the prior's weight (`examples/scale_bias`, rig4 128×72, seeds 100–111:
+/// the shape prior's weight × 0.01 and × 0.001 leave the final heights within 0.5 % and the
+/// mean |scale error| at 3.2 %). Centred on zero (the release) every person ends at the mean
+/// shape's height and the world is scaled by mean / true height: 0.91 for a 95th-percentile
+/// person, 1.116 for a 5th (rig4 256×144, keypoint σ 2–6 px, seeds 100–111, 1–4 people: mean
+/// |scale error| 6.1 %, worst 16.9 %, 5 of 48 scenes with a final TE worse than the
+/// initialisation's; body-init shape centre: 2.9 %, 9.0 %, none).
+///
+/// # The body-pose prior
+///
+/// With the shapes at the body-init centre the final heights are within 0.5 % of the truth
+/// on average, yet the world came out 2.9 % small (mean Sim(3) scale 0.971, rig4 128×72,
+/// seeds 100–111, 48 scenes): the joint stage that frees the body poses shrinks it (stage 1
+/// ends at 1.009; holding θ in stage 3 ends at 0.998). A pose fitted freely to noisy
+/// keypoints is more compact than the true one: its error bends limbs and trunk away from
+/// their extension in every direction, and a bend only ever shortens the body's extent (the
+/// final posed bodies' RMS keypoint spread was 0.980 of the truth's, 0.989 with exact shapes
+/// and clean pairs), so the cameras move closer to match the keypoints' extent and the
+/// world shrinks with the body. It is the converged minimum's bias: the reference mode's Adam
+/// stops short of it. `BodyInit` adds POSE_PRIOR_RATIO · Σ_j ‖θ_j − θ̄_j‖² to the prior's sum,
+/// θ̄ the per-component median of the detections' HMR-style body poses over the views (joint
+/// rotations relative to their parents, the same in every view), so the noise no longer buys
+/// free bends: mean scale 0.971 → 0.985, posed spread 0.980 → 0.991, mean |scale error| 3.22
+/// → 2.18 % (egohumans: mean scale 0.859 → 0.974). Ratios from 0.003 to 1 give the same
+/// scale within 0.3 %; 0.01 is the smallest that reaches it on both presets.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ShapePrior {
-    /// μ = 0: the release's mean(β²), its exact objective.
+    /// μ = 0 and no pose prior: the release's mean(β²), its exact objective.
     Zero,
     /// μ = the per-component median of the person's detections' body-initialisation betas
     /// over the views (HMR2-style, one estimate per view; the median resists one bad view);
-    /// zero for a person without any (the release's prior for them).
+    /// zero for a person without any. No pose prior.
+    BodyInitShape,
+    /// `BodyInitShape`'s shape prior and the body-pose prior centred on the detections' body
+    /// poses (their per-component median over the views); a person without any body
+    /// initialisation gets the release's prior.
     #[default]
     BodyInit,
 }
@@ -477,22 +509,72 @@ pub fn shape_centre(person: &PersonViews, prior: ShapePrior, num_betas: usize) -
         .collect();
     for (b, c) in centre.iter_mut().enumerate() {
         // A detection with fewer betas than the body leaves the missing ones at 0.
-        let mut values: Vec<f64> = inits
+        let values: Vec<f64> = inits
             .iter()
             .map(|i| i.get(b).map_or(0.0, |&x| f64::from(x)))
             .collect();
         if values.is_empty() {
             continue;
         }
-        values.sort_by(f64::total_cmp);
-        let n = values.len();
-        *c = if n % 2 == 1 {
-            values[n / 2]
-        } else {
-            0.5 * (values[n / 2 - 1] + values[n / 2])
-        };
+        *c = median(values);
     }
     centre
+}
+
+/// The body-pose prior's centre for `person`: each of the 21 body joints' axis-angle, the
+/// per-component median of the detections' body-init body poses over the views (relative
+/// joint rotations, the same in every view); `None` unless the prior is `BodyInit`, or
+/// without any body initialisation.
+pub fn pose_centre(person: &PersonViews, prior: ShapePrior) -> Option<Vec<Vector3<f64>>> {
+    if prior != ShapePrior::BodyInit {
+        return None;
+    }
+    let n = crate::body::NUM_BODY_JOINTS;
+    let inits: Vec<&[f32]> = person
+        .views
+        .iter()
+        .filter_map(|v| v.init.as_ref().map(|i| i.body_pose.as_slice()))
+        .filter(|b| b.len() == 3 * n && b.iter().all(|x| x.is_finite()))
+        .collect();
+    if inits.is_empty() {
+        return None;
+    }
+    Some(
+        (0..n)
+            .map(|j| {
+                Vector3::from_fn(|k, _| {
+                    let values: Vec<f64> = inits.iter().map(|i| f64::from(i[3 * j + k])).collect();
+                    median(values)
+                })
+            })
+            .collect(),
+    )
+}
+
+/// The median of a list (the mean of the middle two for an even count; 0 when empty).
+fn median(mut values: Vec<f64>) -> f64 {
+    values.sort_by(f64::total_cmp);
+    let n = values.len();
+    if n == 0 {
+        0.0
+    } else if n % 2 == 1 {
+        values[n / 2]
+    } else {
+        0.5 * (values[n / 2 - 1] + values[n / 2])
+    }
+}
+
+/// Σ_j ‖θ_j − θ̄_j‖² over the 21 body joints (j = 1..=21 of the pose): one person's share of
+/// the pose prior's sum; 0 without a centre.
+pub fn pose_prior_sum(params: &BodyParams, centre: Option<&[Vector3<f64>]>) -> f64 {
+    let Some(centre) = centre else {
+        return 0.0;
+    };
+    centre
+        .iter()
+        .enumerate()
+        .filter_map(|(j, c)| params.pose.get(j + 1).map(|p| (p - c).norm_squared()))
+        .sum()
 }
 
 /// Σ_b (β_b − μ_b)²: one person's share of the shape prior's sum (the prior is
@@ -741,6 +823,73 @@ mod tests {
         let mut params = BodyParams::rest(3);
         params.betas = vec![4.0, 1.0, 0.0];
         assert!((shape_prior(&params, &[3.0, 0.0, 0.0]) - 2.0 / 3.0).abs() < 1e-12);
+    }
+
+    /// The pose prior's centre is each body joint's per-component median over the views with
+    /// a body initialisation of the right length and finite values; only the default
+    /// `BodyInit` prior has one, and its sum is Σ_j ‖θ_j − θ̄_j‖² over the 21 body joints
+    /// (the global orientation and the hands are not in it).
+    #[test]
+    fn the_pose_prior_s_centre_is_the_views_median() {
+        let n = crate::body::NUM_BODY_JOINTS;
+        let view = |pose: Option<Vec<f32>>| ViewKeypoints {
+            camera: 0,
+            keypoints: Vec::new(),
+            bbox_height: 100.0,
+            score: 0.9,
+            init: pose.map(|body_pose| crate::observation::BodyInit {
+                global_orient: [1.0, 0.0, 0.0],
+                body_pose,
+                hand_pose: Vec::new(),
+                betas: vec![0.5; 10],
+            }),
+        };
+        // View v's joint j component k: v + j + 0.1 k, so the median of views 0, 1, 5 is
+        // 1 + j + 0.1 k.
+        let pose = |v: f32| -> Vec<f32> {
+            (0..n)
+                .flat_map(|j| (0..3).map(move |k| v + j as f32 + 0.1 * k as f32))
+                .collect()
+        };
+        let mut bad = pose(100.0);
+        bad[7] = f32::NAN;
+        let person = PersonViews {
+            person_id: 0,
+            views: vec![
+                view(Some(pose(0.0))),
+                view(None),
+                view(Some(pose(5.0))),
+                view(Some(bad)),
+                view(Some(vec![9.0; 6])),
+                view(Some(pose(1.0))),
+            ],
+        };
+        let centre = pose_centre(&person, ShapePrior::BodyInit).unwrap();
+        assert_eq!(centre.len(), n);
+        for (j, c) in centre.iter().enumerate() {
+            for k in 0..3 {
+                let expected = f64::from(1.0 + j as f32 + 0.1 * k as f32);
+                assert!((c[k] - expected).abs() < 1e-6, "joint {j} {k}: {}", c[k]);
+            }
+        }
+        assert_eq!(pose_centre(&person, ShapePrior::Zero), None);
+        assert_eq!(pose_centre(&person, ShapePrior::BodyInitShape), None);
+        let none = PersonViews {
+            person_id: 0,
+            views: vec![view(None)],
+        };
+        assert_eq!(pose_centre(&none, ShapePrior::BodyInit), None);
+        // Σ_j ‖θ_j − θ̄_j‖²: joint 1 (the first body joint) off by (0.3, 0, 0.4), the global
+        // orientation and a hand joint off by much more.
+        let mut params = BodyParams::rest(10);
+        for (j, c) in centre.iter().enumerate() {
+            params.pose[j + 1] = *c;
+        }
+        params.pose[1] += Vector3::new(0.3, 0.0, 0.4);
+        params.pose[0] = Vector3::new(2.0, 0.0, 0.0);
+        params.pose[crate::body::LEFT_HAND_START] = Vector3::new(0.0, 3.0, 0.0);
+        assert!((pose_prior_sum(&params, Some(&centre)) - 0.25).abs() < 1e-12);
+        assert_eq!(pose_prior_sum(&params, None), 0.0);
     }
 
     const ROBUST: [HumanKernel; 4] = [
