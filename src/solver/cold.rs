@@ -17,8 +17,9 @@
 //! α rows use it.
 //!
 //! L_Humans has two options beyond the release's, in both modes and through the warm solves
-//! of a sequence: the shape prior's centre ([`ColdOptions::shape_prior`], default the
-//! detections' body-init betas; see [`ShapePrior`]) and the kernel on its keypoint terms
+//! of a sequence: the body prior ([`ColdOptions::shape_prior`], default the detections'
+//! body-init betas and body poses as the centres of a shape and a pose prior; see
+//! [`ShapePrior`]) and the kernel on its keypoint terms
 //! ([`ColdOptions::human_kernel`], default `Squared`; see [`HumanKernel`]). `ShapePrior::Zero`
 //! with `HumanKernel::Squared` is the release's objective.
 
@@ -879,12 +880,13 @@ mod tests {
         (sim.frame(0).unwrap(), ids)
     }
 
-    /// The metric scale follows the people's real heights when the shape prior is centred on
-    /// the detections' body-init betas: a 5th- and a 95th-percentile person end within 2 % of
-    /// their heights on average over four seeds, and the world within 4 % of metric. Centred
-    /// on zero (the release) both end at the mean shape's height, the short one 11.6 % too
-    /// tall, the tall one 9 % too short, the world 6.2 % off. Measured (64×36, seeds 0–3):
-    /// heights 1.001 / 1.005 of the truth, scale error 2.6 %; zero: 1.116 / 0.910, 6.2 %.
+    /// The metric scale follows the people's real heights with the body-init prior: a 5th-
+    /// and a 95th-percentile person end within 2 % of their heights on average over four
+    /// seeds, and the world within 2 % of metric. Centred on zero (the release) both end at
+    /// the mean shape's height, the short one 11 % too tall, the tall one 9 % too short, the
+    /// world 6.4 % off. Measured (64×36, seeds 0–3): heights 1.001 / 1.005 of the truth, scale
+    /// error 1.1 % (2.6 % with the shape prior alone, `BodyInitShape`); zero: 1.111 / 0.909,
+    /// 6.4 %.
     #[test]
     fn the_metric_scale_follows_short_and_tall_people() {
         let body = BodyModel::open_body().unwrap();
@@ -927,7 +929,7 @@ mod tests {
         for r in ratios {
             assert!((r - 1.0).abs() < 0.02, "height ratios {ratios:?}");
         }
-        assert!(scale_error < 0.04, "scale error {scale_error}");
+        assert!(scale_error < 0.02, "scale error {scale_error}");
         let (zero, zero_error) = measure(ShapePrior::Zero);
         assert!(
             zero[0] > 1.08 && zero[1] < 0.93,

@@ -477,8 +477,11 @@ pub fn person_loss(
 /// θ̄ the per-component median of the detections' HMR-style body poses over the views (joint
 /// rotations relative to their parents, the same in every view), so the noise no longer buys
 /// free bends: mean scale 0.971 → 0.985, posed spread 0.980 → 0.991, mean |scale error| 3.22
-/// → 2.18 % (egohumans: mean scale 0.859 → 0.974). Ratios from 0.003 to 1 give the same
-/// scale within 0.3 %; 0.01 is the smallest that reaches it on both presets.
+/// → 2.18 % (held-out seeds 300–311: 0.978 → 0.994, 2.90 → 2.15 %; egohumans, whose
+/// scale error is mostly its cameras': 0.859 → 0.974, 15.9 → 11.1 %). On rig4 ratios from
+/// 0.003 to 1 end within 0.3 % of each other (mean scale 0.983–0.986); on egohumans 0.1
+/// reaches 1.000 but with more scenes whose TE ends worse than the initialisation's (10 of
+/// 48 against 6 at 0.01 and 5 with the shape prior alone), hence 0.01.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ShapePrior {

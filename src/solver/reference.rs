@@ -348,8 +348,9 @@ pub(crate) fn objective_and_gradient(
 }
 
 /// The reference mode from the shared prefix; `iterations` replaces the release's count (quick
-/// runs, convergence checks). Adam differentiates L_Humans with `kernel`'s ρ and the shape prior
-/// centred as `shape_prior` says.
+/// runs, convergence checks). Adam differentiates L_Humans with `kernel`'s ρ and the body prior
+/// `shape_prior` says (with `BodyInit`, the shape and the body-pose prior: the fast mode's
+/// objective, through the same [`human_objective`] and [`person_system`]).
 pub(crate) fn solve_reference(
     model: &BodyModel,
     start: ColdStart,
