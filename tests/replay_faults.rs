@@ -910,3 +910,165 @@ fn pointmaps_written_after_their_frames_keypoints_are_replayed_in_log_time_order
         );
     }
 }
+
+/// `hsfm replay IN --out OUT --json ARGS...`: the exit code, the summary (JSON on stdout;
+/// `Null` when there is none) and stderr.
+fn hsfm_replay_json(
+    input: &Path,
+    output: &Path,
+    args: &[&str],
+) -> (Option<i32>, serde_json::Value, String) {
+    let out: Output = Command::new(env!("CARGO_BIN_EXE_hsfm"))
+        .args(["replay".as_ref(), input.as_os_str(), "--out".as_ref()])
+        .arg(output)
+        .arg("--json")
+        .args(args)
+        .output()
+        .expect("run hsfm");
+    let err = String::from_utf8_lossy(&out.stderr).into_owned();
+    eprintln!("{err}");
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        stdout.len() < 1 << 20,
+        "the summary is {} bytes of JSON: not bounded",
+        stdout.len()
+    );
+    let summary = serde_json::from_str(&stdout).unwrap_or(serde_json::Value::Null);
+    (out.status.code(), summary, err)
+}
+
+/// The CDR offset of the length of the first `keypoint_format` string in `data`.
+fn keypoint_format_length_at(data: &[u8]) -> usize {
+    let needle = b"coco_wholebody_133\0";
+    let at = data
+        .windows(needle.len())
+        .position(|w| w == needle)
+        .expect("a keypoint_format string");
+    assert_eq!(
+        u32::from_le_bytes(data[at - 4..at].try_into().unwrap()),
+        needle.len() as u32
+    );
+    at - 4
+}
+
+#[test]
+fn a_string_one_byte_too_long_is_refused_and_the_output_bag_finished() {
+    // cam1's keypoints at frame 3: the first keypoint_format's CDR length one too long keeps
+    // its NUL (the next byte is alignment padding, so everything after still decodes).
+    let input = scratch("long_string.mcap");
+    let mut frame = 0;
+    rewrite(clean_bag(), &input, |m| {
+        if m.topic() != "/cam1/keypoints" {
+            return Edit::Keep;
+        }
+        frame += 1;
+        if frame != 4 {
+            return Edit::Keep;
+        }
+        let mut data = m.data.clone();
+        let at = keypoint_format_length_at(&data);
+        let n = u32::from_le_bytes(data[at..at + 4].try_into().unwrap());
+        assert_eq!(data[at + 4 + n as usize], 0, "padding follows the string");
+        data[at..at + 4].copy_from_slice(&(n + 1).to_le_bytes());
+        Edit::Replace(data)
+    });
+    let output = scratch("long_string_out.mcap");
+    let (code, s, err) = hsfm_replay_json(&input, &output, &[]);
+    assert_eq!(code, Some(EXIT_INPUT_NOT_CLEAN), "{err}");
+    assert_eq!(s["dropped"]["decode_error"], 1, "{s}");
+    let first = s["problems"][0]["first"].as_str().unwrap_or_default();
+    assert!(
+        first.contains("/cam1/keypoints") && first.contains("NUL byte at position 18"),
+        "{s}"
+    );
+    assert!(!s.to_string().contains("\\u0000"), "{s}");
+    // The output bag is finished and every frame has its diagnostics.
+    let (msgs, errors) = read_all(&output);
+    assert!(errors.is_empty(), "{errors:?}");
+    let diagnostics = msgs.iter().filter(|m| m.topic() == "/diagnostics").count();
+    assert_eq!(diagnostics as u64, FRAMES);
+}
+
+#[test]
+fn out_of_range_values_are_repaired_or_refused_by_field() {
+    let input = scratch("out_of_range.mcap");
+    let (mut kp, mut pm, mut swapped) = (0, 0, false);
+    rewrite(clean_bag(), &input, |m| {
+        if m.topic() == "/cam0/keypoints" {
+            kp += 1;
+            let mut h: HumanObservations = m.decode().expect("keypoints");
+            let p = &mut h.people[0];
+            match kp {
+                // A confidence far out of [0, 1], another negative.
+                2 => {
+                    p.keypoints[2] = 1e30;
+                    p.keypoints[5] = -5.0;
+                }
+                // A box at the float range's end.
+                3 => p.bbox = [-3e38, -3e38, 3e38, 3e38],
+                // A body pose and shape far out of range.
+                4 if p.has_body_init => {
+                    p.body_pose[0] = 1e20;
+                    p.betas[0] = 1e30;
+                }
+                _ => return Edit::Keep,
+            }
+            return Edit::Replace(encode(&h).expect("encode"));
+        }
+        if m.topic() == "/cam1/pointmaps" || m.topic() == "/cam2/pointmaps" {
+            let mut p: PairPointmap = m.decode().expect("pointmap");
+            if m.topic() == "/cam1/pointmaps" {
+                pm += 1;
+                if pm != 1 {
+                    return Edit::Keep;
+                }
+                // A crop at the float range's end.
+                p.crop[0] = 3e38;
+            } else {
+                if swapped {
+                    return Edit::Keep;
+                }
+                swapped = true;
+                // Width and height swapped.
+                std::mem::swap(&mut p.width, &mut p.height);
+            }
+            return Edit::Replace(encode(&p).expect("encode"));
+        }
+        Edit::Keep
+    });
+    let (code, s, err) = hsfm_replay_json(&input, &scratch("out_of_range_out.mcap"), &[]);
+    assert_eq!(code, Some(EXIT_INPUT_NOT_CLEAN), "{err}");
+    let problems = s["problems"].as_array().cloned().unwrap_or_default();
+    let find = |kind: &str, topic: &str| -> String {
+        problems
+            .iter()
+            .find(|p| p["kind"] == kind && p["topic"] == topic)
+            .and_then(|p| p["first"].as_str())
+            .unwrap_or_else(|| panic!("no {kind} on {topic}: {s}"))
+            .to_string()
+    };
+    let repaired = find("repaired", "/cam0/keypoints");
+    assert!(
+        repaired.contains("people[0].keypoints") && repaired.contains("outside [0, 1]"),
+        "{repaired}"
+    );
+    // Three repairs in the keypoints (confidences, box, body initialisation), counted.
+    let count = problems
+        .iter()
+        .find(|p| p["kind"] == "repaired" && p["topic"] == "/cam0/keypoints")
+        .and_then(|p| p["count"].as_u64())
+        .unwrap_or(0);
+    assert!(count >= 2, "{s}");
+    let refused = find("invalid", "/cam1/pointmaps");
+    assert!(
+        refused.contains("crop") && refused.contains("3e38"),
+        "{refused}"
+    );
+    let refused = find("invalid", "/cam2/pointmaps");
+    assert!(
+        refused.contains("width, height") && refused.contains("swapped"),
+        "{refused}"
+    );
+    assert_eq!(s["dropped"]["invalid"], 2, "{s}");
+}
+

@@ -414,7 +414,20 @@ impl<'de> Deserializer<'de> {
                 reason: "string is not NUL-terminated".into(),
             });
         }
-        std::str::from_utf8(&s[..n - 1]).map_err(|e| CdrError {
+        let text = &s[..n - 1];
+        if let Some(k) = text.iter().position(|b| *b == 0) {
+            // A string's only NUL is its terminator: one inside means the length is wrong (one
+            // too long keeps the terminator and swallows the next byte).
+            return Err(CdrError {
+                offset: start,
+                reason: format!(
+                    "string of declared length {n} holds a NUL byte at position {k}; a CDR \
+                     string's only NUL is its terminator (is its length {} too long?)",
+                    n - 1 - k
+                ),
+            });
+        }
+        std::str::from_utf8(text).map_err(|e| CdrError {
             offset: start,
             reason: format!("string is not UTF-8: {e}"),
         })
@@ -665,6 +678,30 @@ mod tests {
         let e = from_slice::<Mixed>(&bytes).unwrap_err();
         assert!(e.reason.contains("corrupt length"), "{e}");
         assert_eq!(e.offset, 24);
+    }
+
+    #[test]
+    fn a_string_one_byte_too_long_is_refused_not_kept_with_its_nul() {
+        #[derive(Debug, PartialEq, Serialize, Deserialize)]
+        struct S {
+            s: String,
+            n: u8,
+            m: u8,
+            k: u8,
+        }
+        let mut bytes = to_vec(&S {
+            s: "ab".into(),
+            n: 0,
+            m: 0,
+            k: 0,
+        })
+        .unwrap();
+        // Length 3 ("ab" + NUL) at buffer offset 4; one too long swallows the next byte (0).
+        bytes[4..8].copy_from_slice(&4u32.to_le_bytes());
+        let e = from_slice_prefix::<S>(&bytes).unwrap_err();
+        assert!(e.reason.contains("NUL byte at position 2"), "{e}");
+        assert!(e.reason.contains("1 too long"), "{e}");
+        assert_eq!(e.offset, 4);
     }
 
     #[test]

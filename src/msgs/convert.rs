@@ -49,6 +49,33 @@ fn invalid(context: &str, field: impl Into<String>, problem: impl Into<String>) 
     }
 }
 
+/// A list of indices for a message: the first few, then how many more.
+fn short_list(v: &[usize]) -> String {
+    const SHOWN: usize = 8;
+    if v.len() <= SHOWN {
+        format!("{v:?}")
+    } else {
+        format!("{:?} and {} more", &v[..SHOWN], v.len() - SHOWN)
+    }
+}
+
+/// How a string from outside is echoed in a message: quoted, control characters escaped and
+/// cut after 64 characters, so that no NUL, newline or megabyte string reaches a log or
+/// `/diagnostics`.
+pub fn quoted(s: &str) -> String {
+    const MAX: usize = 64;
+    let mut out: String = s
+        .chars()
+        .take(MAX)
+        .collect::<String>()
+        .escape_debug()
+        .collect();
+    if s.chars().nth(MAX).is_some() {
+        out.push_str("...");
+    }
+    format!("`{out}`")
+}
+
 /// A header from a stamp in nanoseconds since the epoch.
 pub fn header(stamp_ns: i64, frame_id: &str) -> Result<Header, MsgError> {
     let stamp = Time::from_nanos(stamp_ns).ok_or_else(|| {
@@ -73,6 +100,37 @@ pub fn keypoint_count(format: &str) -> Option<usize> {
     }
 }
 
+/// Valid ranges of the input fields (documented in `msg/*.msg`). Outside them a value is
+/// repaired (named and counted) or the message refused, as each converter says.
+///
+/// Image coordinates (keypoints with confidence > 0, boxes) may lie this many image sizes
+/// outside the image: u in [-m·width, (m+1)·width], v likewise.
+pub const PIXEL_MARGIN_IMAGES: f32 = 10.0;
+/// The largest norm of an axis-angle (`global_orient`, each joint of `body_pose` and
+/// `hand_pose`), radians: two full turns.
+pub const MAX_AXIS_ANGLE_RAD: f32 = 4.0 * std::f32::consts::PI;
+/// The largest magnitude of a shape coefficient (`betas`, in standard deviations).
+pub const MAX_ABS_BETA: f32 = 10.0;
+/// The most shape coefficients a body initialisation may carry (SMPL-X has 300).
+pub const MAX_BETAS: usize = 300;
+/// The range of a crop scale (`crop` sx, sy).
+pub const CROP_SCALE_RANGE: (f32, f32) = (1e-3, 1e3);
+/// The largest magnitude of a crop offset (`crop` ox, oy), pointmap pixels.
+pub const MAX_CROP_OFFSET: f32 = 1e6;
+/// The largest pointmap side (`width`, `height`), pixels.
+pub const MAX_POINTMAP_SIDE: u32 = 8192;
+/// The largest magnitude of a pointmap coordinate (scene units).
+pub const MAX_POINT_COORD: f32 = 1e6;
+/// The largest DUSt3R confidence kept; larger ones are lowered to it.
+pub const MAX_POINTMAP_CONFIDENCE: f32 = 1e4;
+
+/// Whether (u, v) lies within [`PIXEL_MARGIN_IMAGES`] image sizes of a `w` x `h` image.
+fn near_image(u: f32, v: f32, w: u32, h: u32) -> bool {
+    let (w, h) = (w as f32, h as f32);
+    let m = PIXEL_MARGIN_IMAGES;
+    (-m * w..=(m + 1.0) * w).contains(&u) && (-m * h..=(m + 1.0) * h).contains(&v)
+}
+
 /// Length of SMPL-X's body pose (21 joints × 3).
 pub const BODY_POSE_LEN: usize = 63;
 /// Length of SMPL-X's hand pose (30 joints × 3), when present.
@@ -82,10 +140,13 @@ pub const HAND_POSE_LEN: usize = 90;
 /// an image). `topic` names the source in errors.
 ///
 /// Refused (error): an empty `camera_id`, a zero image size, an unknown `keypoint_format` or a
-/// `keypoints` array that is not K×3 for it. Repaired (issue): non-finite keypoints (confidence
-/// 0), people with a non-finite or inverted box or a non-finite score (dropped), repeated
-/// `person_id`s (later ones dropped), body initialisations of the wrong lengths or with
-/// non-finite values (dropped).
+/// `keypoints` array that is not K×3 for it. Repaired (issue): non-finite keypoints
+/// (confidence 0), keypoints with a confidence outside [0, 1] or (when confident) a position
+/// more than [`PIXEL_MARGIN_IMAGES`] image sizes outside the image (confidence 0), people with
+/// a non-finite, inverted or far-outside box or a non-finite score (dropped), a score outside
+/// [0, 1] (clamped), repeated `person_id`s (later ones dropped), body initialisations of the
+/// wrong lengths, with non-finite values, an axis-angle longer than [`MAX_AXIS_ANGLE_RAD`] or
+/// a shape coefficient beyond ±[`MAX_ABS_BETA`] (dropped).
 pub fn camera_from_msg(
     msg: &hsfm_msgs::HumanObservations,
     topic: &str,
@@ -110,8 +171,8 @@ pub fn camera_from_msg(
                 &ctx,
                 at("keypoint_format"),
                 format!(
-                    "`{}` is not `coco_wholebody_133` or `coco_17`",
-                    p.keypoint_format
+                    "{} is not `coco_wholebody_133` or `coco_17`",
+                    quoted(&p.keypoint_format)
                 ),
             )
         })?;
@@ -128,6 +189,23 @@ pub fn camera_from_msg(
             ));
         }
         let [x1, y1, x2, y2] = p.bbox;
+        if p.bbox.iter().all(|v| v.is_finite())
+            && x1 <= x2
+            && y1 <= y2
+            && !(near_image(x1, y1, msg.width, msg.height)
+                && near_image(x2, y2, msg.width, msg.height))
+        {
+            issues.push(invalid(
+                &ctx,
+                at("bbox"),
+                format!(
+                    "{:?} lies more than {PIXEL_MARGIN_IMAGES} image sizes outside the {}x{} \
+                     image; person {} dropped",
+                    p.bbox, msg.width, msg.height, p.person_id
+                ),
+            ));
+            continue;
+        }
         if !p.bbox.iter().all(|v| v.is_finite()) || x1 > x2 || y1 > y2 {
             issues.push(invalid(
                 &ctx,
@@ -147,6 +225,18 @@ pub fn camera_from_msg(
             ));
             continue;
         }
+        let mut score = p.score;
+        if !(0.0..=1.0).contains(&score) {
+            score = score.clamp(0.0, 1.0);
+            issues.push(invalid(
+                &ctx,
+                at("score"),
+                format!(
+                    "{} is outside [0, 1]; clamped to {score} (person {})",
+                    p.score, p.person_id
+                ),
+            ));
+        }
         if people.iter().any(|q| q.person_id == p.person_id) {
             issues.push(invalid(
                 &ctx,
@@ -159,25 +249,58 @@ pub fn camera_from_msg(
             continue;
         }
         let mut bad = Vec::new();
+        let (mut bad_conf, mut far) = (Vec::new(), Vec::new());
         let keypoints: Vec<[f32; 3]> = p
             .keypoints
             .chunks_exact(3)
             .enumerate()
             .map(|(j, c)| {
-                if c.iter().all(|v| v.is_finite()) {
-                    [c[0], c[1], c[2]]
-                } else {
+                if !c.iter().all(|v| v.is_finite()) {
                     bad.push(j);
                     [0.0, 0.0, 0.0]
+                } else if !(0.0..=1.0).contains(&c[2]) {
+                    bad_conf.push(j);
+                    [c[0], c[1], 0.0]
+                } else if c[2] > 0.0 && !near_image(c[0], c[1], msg.width, msg.height) {
+                    far.push(j);
+                    [c[0], c[1], 0.0]
+                } else {
+                    [c[0], c[1], c[2]]
                 }
             })
             .collect();
+        if !bad_conf.is_empty() {
+            issues.push(invalid(
+                &ctx,
+                at("keypoints"),
+                format!(
+                    "the confidences of keypoints {} of person {} are outside [0, 1]; set to 0",
+                    short_list(&bad_conf),
+                    p.person_id
+                ),
+            ));
+        }
+        if !far.is_empty() {
+            issues.push(invalid(
+                &ctx,
+                at("keypoints"),
+                format!(
+                    "keypoints {} of person {} lie more than {PIXEL_MARGIN_IMAGES} image sizes \
+                     outside the {}x{} image; their confidence set to 0",
+                    short_list(&far),
+                    p.person_id,
+                    msg.width,
+                    msg.height
+                ),
+            ));
+        }
         if !bad.is_empty() {
             issues.push(invalid(
                 &ctx,
                 at("keypoints"),
                 format!(
-                    "keypoints {bad:?} of person {} are not finite; their confidence set to 0",
+                    "keypoints {} of person {} are not finite; their confidence set to 0",
+                    short_list(&bad),
                     p.person_id
                 ),
             ));
@@ -203,7 +326,7 @@ pub fn camera_from_msg(
         people.push(PersonObservation {
             person_id: p.person_id,
             bbox: p.bbox,
-            score: p.score,
+            score,
             keypoints,
             body_init,
         });
@@ -239,8 +362,11 @@ fn body_init(p: &hsfm_msgs::PersonObservation) -> Result<BodyInit, (&'static str
             ),
         ));
     }
-    if p.betas.is_empty() {
-        return Err(("betas", "is empty".into()));
+    if p.betas.is_empty() || p.betas.len() > MAX_BETAS {
+        return Err((
+            "betas",
+            format!("{} coefficients, expected 1..={MAX_BETAS}", p.betas.len()),
+        ));
     }
     for (name, values) in [
         ("global_orient", &p.global_orient[..]),
@@ -250,6 +376,29 @@ fn body_init(p: &hsfm_msgs::PersonObservation) -> Result<BodyInit, (&'static str
     ] {
         if let Some(j) = values.iter().position(|v| !v.is_finite()) {
             return Err((name, format!("element {j} is {}", values[j])));
+        }
+        if name == "betas" {
+            if let Some(j) = values.iter().position(|v| v.abs() > MAX_ABS_BETA) {
+                return Err((
+                    name,
+                    format!(
+                        "element {j} is {}, outside [-{MAX_ABS_BETA}, {MAX_ABS_BETA}]",
+                        values[j]
+                    ),
+                ));
+            }
+        } else if let Some((j, c)) = values
+            .chunks_exact(3)
+            .enumerate()
+            .find(|(_, c)| (c[0] * c[0] + c[1] * c[1] + c[2] * c[2]).sqrt() > MAX_AXIS_ANGLE_RAD)
+        {
+            return Err((
+                name,
+                format!(
+                    "axis-angle {j} is {c:?}, longer than {MAX_AXIS_ANGLE_RAD:.2} rad (two \
+                     turns)"
+                ),
+            ));
         }
     }
     Ok(BodyInit {
@@ -310,10 +459,13 @@ pub fn camera_to_msg(
 
 /// Converts a `PairPointmap` message into the solver's [`PairPointmap`].
 ///
-/// Refused (error): empty or equal camera ids, a zero size, `pts_i`/`pts_j` not
-/// width×height×3 floats, `conf_i`/`conf_j` not width×height, a non-finite crop or a
-/// non-positive crop scale. Repaired (issue): pixels with non-finite points or confidences get
-/// confidence 1 (weight 0) and points 0; confidences below 1 are raised to 1.
+/// Refused (error): empty or equal camera ids, a size of zero or over [`MAX_POINTMAP_SIDE`],
+/// `pts_i`/`pts_j` not width×height×3 floats, `conf_i`/`conf_j` not width×height, a crop that
+/// is not finite or whose scales are outside [`CROP_SCALE_RANGE`] or offsets beyond
+/// ±[`MAX_CROP_OFFSET`], a `pts_i` laid out as height×width (width and height swapped).
+/// Repaired (issue): pixels with non-finite points or confidences, or a coordinate beyond
+/// ±[`MAX_POINT_COORD`], get confidence 1 (weight 0) and points 0; confidences below 1 are
+/// raised to 1, above [`MAX_POINTMAP_CONFIDENCE`] lowered to it.
 pub fn pointmap_from_msg(
     msg: &hsfm_msgs::PairPointmap,
     topic: &str,
@@ -330,15 +482,18 @@ pub fn pointmap_from_msg(
         return Err(invalid(
             &ctx,
             "camera_i, camera_j",
-            format!("both are `{}`; a pair needs two cameras", msg.camera_i),
+            format!(
+                "both are {}; a pair needs two cameras",
+                quoted(&msg.camera_i)
+            ),
         ));
     }
     let (w, h) = (msg.width as usize, msg.height as usize);
-    if w == 0 || h == 0 {
+    if w == 0 || h == 0 || msg.width > MAX_POINTMAP_SIDE || msg.height > MAX_POINTMAP_SIDE {
         return Err(invalid(
             &ctx,
             "width, height",
-            format!("pointmap size {w}x{h} must be positive"),
+            format!("pointmap size {w}x{h}: each side must be 1..={MAX_POINTMAP_SIDE}"),
         ));
     }
     let n = w * h;
@@ -359,16 +514,23 @@ pub fn pointmap_from_msg(
             ));
         }
     }
-    let [sx, sy, ..] = msg.crop;
-    if !msg.crop.iter().all(|v| v.is_finite()) || sx <= 0.0 || sy <= 0.0 {
+    let [sx, sy, ox, oy] = msg.crop;
+    let (smin, smax) = CROP_SCALE_RANGE;
+    let scale_ok = |s: f32| (smin..=smax).contains(&s);
+    let offset_ok = |o: f32| o.abs() <= MAX_CROP_OFFSET;
+    if !(scale_ok(sx) && scale_ok(sy) && offset_ok(ox) && offset_ok(oy)) {
         return Err(invalid(
             &ctx,
             "crop",
             format!(
-                "{:?} must be finite (sx, sy, ox, oy) with sx, sy > 0",
+                "{:?} must be (sx, sy, ox, oy) with sx, sy in [{smin}, {smax}] and ox, oy in \
+                 [-{MAX_CROP_OFFSET}, {MAX_CROP_OFFSET}] pointmap pixels",
                 msg.crop
             ),
         ));
+    }
+    if let Some(why) = swapped_layout(&msg.pts_i, w, h) {
+        return Err(invalid(&ctx, "width, height", why));
     }
     let mut issues = Vec::new();
     let mut out = PairPointmap {
@@ -386,16 +548,42 @@ pub fn pointmap_from_msg(
         ("i", &mut out.pts_i, &mut out.conf_i),
         ("j", &mut out.pts_j, &mut out.conf_j),
     ] {
-        let (mut nonfinite, mut low) = (0usize, 0usize);
+        let (mut nonfinite, mut low, mut far, mut high) = (0usize, 0usize, 0usize, 0usize);
         for (p, c) in pts.chunks_exact_mut(3).zip(conf.iter_mut()) {
             if !(p.iter().all(|v| v.is_finite()) && c.is_finite()) {
                 nonfinite += 1;
                 p.fill(0.0);
                 *c = 1.0;
+            } else if p.iter().any(|v| v.abs() > MAX_POINT_COORD) {
+                far += 1;
+                p.fill(0.0);
+                *c = 1.0;
             } else if *c < 1.0 {
                 low += 1;
                 *c = 1.0;
+            } else if *c > MAX_POINTMAP_CONFIDENCE {
+                high += 1;
+                *c = MAX_POINTMAP_CONFIDENCE;
             }
+        }
+        if far > 0 {
+            issues.push(invalid(
+                &ctx,
+                format!("pts_{view}"),
+                format!(
+                    "{far} of {n} pixels have a coordinate beyond ±{MAX_POINT_COORD}; given \
+                     confidence 1 (weight 0)"
+                ),
+            ));
+        }
+        if high > 0 {
+            issues.push(invalid(
+                &ctx,
+                format!("conf_{view}"),
+                format!(
+                    "{high} of {n} confidences are above {MAX_POINTMAP_CONFIDENCE}; lowered to it"
+                ),
+            ));
         }
         if nonfinite > 0 {
             issues.push(invalid(
@@ -413,6 +601,50 @@ pub fn pointmap_from_msg(
         }
     }
     Ok(Checked { value: out, issues })
+}
+
+/// Why `pts_i` (view i in its own camera frame) looks laid out as `h` rows of `w` with width
+/// and height swapped: in camera i's own frame x/z grows along a row (with the pixel column),
+/// so it correlates with the column index of the declared layout; when it correlates far
+/// better with the column of the swapped one, the sizes are swapped. `None` when the layout
+/// fits, or the points say nothing (too few with z > 0, a square pointmap).
+fn swapped_layout(pts_i: &[f32], w: usize, h: usize) -> Option<String> {
+    if w == h || w < 2 || h < 2 {
+        return None;
+    }
+    // Correlation of x/z with the column index for rows of `width`.
+    let corr = |width: usize| -> Option<f64> {
+        let (mut n, mut su, mut sr, mut suu, mut srr, mut sur) = (0.0f64, 0.0, 0.0, 0.0, 0.0, 0.0);
+        for (k, p) in pts_i.chunks_exact(3).enumerate() {
+            let z = f64::from(p[2]);
+            if z.is_nan() || z <= 0.0 || !p.iter().all(|v| v.is_finite()) {
+                continue;
+            }
+            let r = f64::from(p[0]) / z;
+            let u = (k % width) as f64;
+            n += 1.0;
+            su += u;
+            sr += r;
+            suu += u * u;
+            srr += r * r;
+            sur += u * r;
+        }
+        if n < 16.0 {
+            return None;
+        }
+        let cov = sur / n - (su / n) * (sr / n);
+        let vu = suu / n - (su / n).powi(2);
+        let vr = srr / n - (sr / n).powi(2);
+        (vu > 0.0 && vr > 0.0).then(|| cov / (vu * vr).sqrt())
+    };
+    let (declared, swapped) = (corr(w)?, corr(h)?);
+    (declared < 0.5 && swapped > 0.9).then(|| {
+        format!(
+            "pts_i does not fit a {w}x{h} (width x height) layout: its x/z follows the column \
+             of a {h}x{w} one (correlation {swapped:.2} against {declared:.2}); width and \
+             height look swapped"
+        )
+    })
 }
 
 /// The `PairPointmap` message of a pointmap pair; `frame_id` is camera i's optical frame.
@@ -469,7 +701,7 @@ pub fn image_from_msg(img: &Image, topic: &str) -> Result<RgbImage, MsgError> {
             return Err(invalid(
                 &ctx,
                 "encoding",
-                format!("`{other}` is not one of {IMAGE_ENCODINGS:?}"),
+                format!("{} is not one of {IMAGE_ENCODINGS:?}", quoted(other)),
             ))
         }
     };
