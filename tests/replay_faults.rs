@@ -990,6 +990,74 @@ fn a_string_one_byte_too_long_is_refused_and_the_output_bag_finished() {
 }
 
 #[test]
+fn bytes_after_the_closing_magic_are_reported() {
+    let bytes = std::fs::read(clean_bag()).expect("read");
+    // A whole second bag appended.
+    let input = scratch("two_bags.mcap");
+    let mut two = bytes.clone();
+    two.extend_from_slice(&bytes);
+    std::fs::write(&input, &two).expect("write");
+    let (msgs, errors) = read_all(&input);
+    assert_eq!(errors.len(), 1, "{errors:?}");
+    assert!(
+        errors[0].contains(&format!("{} bytes after the closing magic", bytes.len()))
+            && errors[0].contains(&format!("from byte {}", bytes.len()))
+            && errors[0].contains("second MCAP file"),
+        "{errors:?}"
+    );
+    assert_eq!(msgs.len(), read_all(clean_bag()).0.len());
+    let (code, _, err) = hsfm_replay_json(&input, &scratch("two_bags_out.mcap"), &[]);
+    assert_eq!(code, Some(EXIT_INPUT_NOT_CLEAN), "{err}");
+    assert!(err.contains("after the closing magic"), "{err}");
+
+    // A few stray bytes.
+    let input = scratch("stray_bytes.mcap");
+    let mut stray = bytes.clone();
+    stray.extend_from_slice(b"oops");
+    std::fs::write(&input, &stray).expect("write");
+    let (_, errors) = read_all(&input);
+    assert!(
+        errors.len() == 1 && errors[0].contains("4 bytes after the closing magic"),
+        "{errors:?}"
+    );
+}
+
+#[test]
+fn a_chunk_removed_cleanly_is_reported_from_the_summary() {
+    let bytes = std::fs::read(clean_bag()).expect("read");
+    let recs = records(&bytes);
+    let chunks: Vec<usize> = recs
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| r.1 == 0x06)
+        .map(|(k, _)| k)
+        .collect();
+    assert!(chunks.len() >= 4, "{} chunks", chunks.len());
+    // Every chunk but the first (which defines the channels), one at a time: the chunk and
+    // its message indexes cut out, nothing else touched.
+    for &k in &chunks[1..] {
+        let start = recs[k].0;
+        let end = recs[k + 1..]
+            .iter()
+            .find(|r| r.1 != 0x07)
+            .map_or(bytes.len(), |r| r.0);
+        let mut cut = bytes[..start].to_vec();
+        cut.extend_from_slice(&bytes[end..]);
+        let input = scratch("chunk_removed.mcap");
+        std::fs::write(&input, &cut).expect("write");
+        let (_, errors) = read_all(&input);
+        assert!(
+            errors.iter().any(|e| e.contains("summary section")
+                && e.contains(&format!("lists a chunk at byte {start}"))
+                && e.contains("removed")),
+            "chunk at byte {start}: {errors:?}"
+        );
+    }
+    // The clean file agrees with its summary.
+    assert!(read_all(clean_bag()).1.is_empty());
+}
+
+#[test]
 fn out_of_range_values_are_repaired_or_refused_by_field() {
     let input = scratch("out_of_range.mcap");
     let (mut kp, mut pm, mut swapped) = (0, 0, false);

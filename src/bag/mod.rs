@@ -32,6 +32,18 @@ use crate::msgs::MsgError;
 /// The MCAP magic that starts and ends every file.
 pub const MCAP_MAGIC: &[u8; 8] = b"\x89MCAP0\r\n";
 
+/// Damage reports a summary lists (the first ones met); the rest are only counted, so a file
+/// with millions of bad records still gives a short summary in bounded memory.
+pub const MAX_LISTED_DAMAGE: usize = 8;
+
+/// Counts one damage report and keeps it when fewer than [`MAX_LISTED_DAMAGE`] are listed.
+pub fn note_damage(listed: &mut Vec<String>, count: &mut u64, e: &BagError) {
+    *count += 1;
+    if listed.len() < MAX_LISTED_DAMAGE {
+        listed.push(e.to_string());
+    }
+}
+
 /// Errors of reading and writing bags.
 #[derive(Debug, thiserror::Error)]
 pub enum BagError {
@@ -66,6 +78,26 @@ pub enum BagError {
         offset: u64,
         record: String,
         reason: String,
+    },
+    /// Bytes after the closing magic (another file appended, or garbage): not read.
+    #[error(
+        "{path}: {len} bytes after the closing magic (from byte {offset} to the end of the \
+         file) {what}"
+    )]
+    TrailingBytes {
+        path: String,
+        offset: u64,
+        len: u64,
+        /// What they are: "start a second MCAP file ..." or "are not part of the bag ...".
+        what: String,
+    },
+    /// The summary section (chunk index, statistics, footer) disagrees with the data read:
+    /// something was removed from or inserted into the file.
+    #[error("{path}: the summary section at byte {offset} disagrees with the data read: {what}")]
+    SummaryMismatch {
+        path: String,
+        offset: u64,
+        what: String,
     },
     /// The MCAP library refused a write.
     #[error("{path}: writing MCAP: {source}")]

@@ -169,6 +169,47 @@ struct Registry {
     channels: HashMap<u16, Arc<ChannelInfo>>,
     metadata: Vec<(String, BTreeMap<String, String>)>,
     seen_footer: bool,
+    /// What the summary section says, to check against what was read.
+    summary: SummaryFacts,
+}
+
+/// Chunks (and chunk index entries) remembered for the end-of-file check; a file with more
+/// is not checked chunk by chunk (its counts still are).
+const MAX_CHECKED_CHUNKS: usize = 1 << 20;
+
+/// Mismatches named one by one at the end of the file; the rest are counted.
+const MAX_NAMED_MISMATCHES: usize = 4;
+
+/// A chunk's log-time range (first, last message), `None` when its header does not parse.
+type LogTimes = Option<(u64, u64)>;
+
+/// A chunk: where, how long, its log-time range (`None` when its header does not parse).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct ChunkFacts {
+    offset: u64,
+    length: u64,
+    times: LogTimes,
+}
+
+/// What the summary section says and what the data section held.
+#[derive(Default)]
+struct SummaryFacts {
+    /// Offset of the first summary record read (the chunk index or statistics).
+    at: Option<u64>,
+    /// The summary's chunk index, in file order.
+    index: Vec<ChunkFacts>,
+    index_entries: u64,
+    /// The summary's statistics: messages, chunks, messages per channel.
+    statistics: Option<(u64, u32, BTreeMap<u16, u64>)>,
+    /// The footer's `summary_start` (0: no summary).
+    footer_summary_start: Option<u64>,
+    /// Where the summary section actually starts (the record after Data End).
+    summary_starts_at: Option<u64>,
+    /// The chunks of the data section, in file order.
+    chunks: Vec<ChunkFacts>,
+    chunks_read: u64,
+    messages_read: u64,
+    per_channel: HashMap<u16, u64>,
 }
 
 impl Registry {
@@ -227,6 +268,12 @@ impl Registry {
                             header.channel_id
                         )
                     })?;
+                self.summary.messages_read += 1;
+                *self
+                    .summary
+                    .per_channel
+                    .entry(header.channel_id)
+                    .or_default() += 1;
                 return Ok(Some(BagMessage {
                     channel,
                     sequence: header.sequence,
@@ -237,7 +284,26 @@ impl Registry {
                 }));
             }
             Record::Metadata(m) => self.metadata.push((m.name, m.metadata)),
-            Record::Footer(_) => self.seen_footer = true,
+            Record::Footer(f) => {
+                self.seen_footer = true;
+                self.summary.footer_summary_start = Some(f.summary_start);
+            }
+            Record::ChunkIndex(ci) => {
+                self.summary.at.get_or_insert(offset);
+                self.summary.index_entries += 1;
+                if self.summary.index.len() < MAX_CHECKED_CHUNKS {
+                    self.summary.index.push(ChunkFacts {
+                        offset: ci.chunk_start_offset,
+                        length: ci.chunk_length,
+                        times: Some((ci.message_start_time, ci.message_end_time)),
+                    });
+                }
+            }
+            Record::Statistics(st) => {
+                self.summary.at.get_or_insert(offset);
+                self.summary.statistics =
+                    Some((st.message_count, st.chunk_count, st.channel_message_counts));
+            }
             _ => {}
         }
         Ok(None)
@@ -269,6 +335,8 @@ pub struct BagReader<R: Read + Seek = BufReader<File>> {
     chunk_pos: usize,
     chunk_offset: u64,
     pending: VecDeque<BagError>,
+    /// Damage reports yielded so far.
+    damage: u64,
 }
 
 impl BagReader<BufReader<File>> {
@@ -309,6 +377,7 @@ impl<R: Read + Seek> BagReader<R> {
             chunk_pos: 0,
             chunk_offset: 0,
             pending: VecDeque::new(),
+            damage: 0,
         }
     }
 
@@ -598,6 +667,187 @@ impl<R: Read + Seek> Iterator for BagReader<R> {
     type Item = Result<BagMessage, BagError>;
 
     fn next(&mut self) -> Option<Self::Item> {
+        let item = self.next_item();
+        if matches!(item, Some(Err(_))) {
+            self.damage += 1;
+        }
+        item
+    }
+}
+
+impl<R: Read + Seek> BagReader<R> {
+    /// Checks what the summary section says (chunk index, statistics, where it starts)
+    /// against what the data section held, and that nothing follows the closing magic at
+    /// `magic_at` (found intact); queues a report per mismatch.
+    fn check_end(&mut self, magic_at: u64) {
+        let name = self.name.clone();
+        let f = &self.reg.summary;
+        let at = f.at.or(f.summary_starts_at).unwrap_or(magic_at);
+        let mut found: Vec<String> = Vec::new();
+        if let (Some(said), Some(is)) = (f.footer_summary_start, f.summary_starts_at) {
+            if said != 0 && said != is {
+                found.push(format!(
+                    "the footer says the summary starts at byte {said}, it starts at byte {is}: \
+                     {} bytes were {} before it",
+                    said.abs_diff(is),
+                    if said > is { "removed" } else { "inserted" }
+                ));
+            }
+        }
+        let checked = (f.index_entries as usize) <= f.index.len()
+            && (f.chunks_read as usize) <= f.chunks.len();
+        let mut missing_chunks = 0u64;
+        if f.index_entries > 0 && checked {
+            // Matched by offset and length, else by length and log times (a chunk moved by a
+            // removal before it); what is left over was removed, or was never indexed.
+            let mut unmatched: Vec<ChunkFacts> = f.chunks.clone();
+            let mut absent = Vec::new();
+            let mut by_offset: HashMap<u64, usize> = HashMap::new();
+            for (k, c) in unmatched.iter().enumerate() {
+                by_offset.insert(c.offset, k);
+            }
+            let mut used = vec![false; unmatched.len()];
+            let mut pending_index = Vec::new();
+            for e in &f.index {
+                match by_offset.get(&e.offset) {
+                    Some(&k) if !used[k] && unmatched[k].length == e.length => used[k] = true,
+                    _ => pending_index.push(*e),
+                }
+            }
+            // Then by length and log times, then (for a writer that counts a chunk's length
+            // otherwise) by log times alone; each time the earliest chunk left first.
+            let mut by_shape: HashMap<(u64, LogTimes), VecDeque<usize>> = HashMap::new();
+            for (k, c) in unmatched.iter().enumerate() {
+                if !used[k] {
+                    by_shape
+                        .entry((c.length, c.times))
+                        .or_default()
+                        .push_back(k);
+                }
+            }
+            let mut left = Vec::new();
+            for e in pending_index {
+                match by_shape
+                    .get_mut(&(e.length, e.times))
+                    .and_then(VecDeque::pop_front)
+                {
+                    Some(k) => used[k] = true,
+                    None => left.push(e),
+                }
+            }
+            let mut by_times: HashMap<LogTimes, VecDeque<usize>> = HashMap::new();
+            for (k, c) in unmatched.iter().enumerate() {
+                if !used[k] {
+                    by_times.entry(c.times).or_default().push_back(k);
+                }
+            }
+            for e in left {
+                match by_times.get_mut(&e.times).and_then(VecDeque::pop_front) {
+                    Some(k) => used[k] = true,
+                    None => absent.push(e),
+                }
+            }
+            missing_chunks = absent.len() as u64;
+            for e in absent.iter().take(MAX_NAMED_MISMATCHES) {
+                let times = e
+                    .times
+                    .map(|(a, b)| format!(", messages logged {a}..{b} ns"))
+                    .unwrap_or_default();
+                found.push(format!(
+                    "its chunk index lists a chunk at byte {} ({} bytes{times}) that the file \
+                     does not hold: the chunk was removed and its messages are missing",
+                    e.offset, e.length
+                ));
+            }
+            if absent.len() > MAX_NAMED_MISMATCHES {
+                found.push(format!(
+                    "and {} more indexed chunks are missing",
+                    absent.len() - MAX_NAMED_MISMATCHES
+                ));
+            }
+            unmatched.retain(|c| {
+                let k = by_offset.get(&c.offset).copied().unwrap_or(0);
+                !used[k]
+            });
+            for c in unmatched.iter().take(MAX_NAMED_MISMATCHES) {
+                found.push(format!(
+                    "the chunk at byte {} ({} bytes) is not in its chunk index",
+                    c.offset, c.length
+                ));
+            }
+        } else if f.index_entries > 0 && f.index_entries != f.chunks_read {
+            found.push(format!(
+                "its chunk index lists {} chunks, the file holds {}",
+                f.index_entries, f.chunks_read
+            ));
+        }
+        if let Some((messages, chunks, per_channel)) = &f.statistics {
+            if u64::from(*chunks) != f.chunks_read && f.index_entries == 0 {
+                found.push(format!(
+                    "its statistics count {chunks} chunks, the file holds {}",
+                    f.chunks_read
+                ));
+            }
+            // Messages are only compared when nothing else explains a difference.
+            // A count of 0 is a writer that left the statistics blank.
+            if self.damage == 0
+                && missing_chunks == 0
+                && *messages != 0
+                && *messages != f.messages_read
+            {
+                found.push(format!(
+                    "its statistics count {messages} messages, {} were read",
+                    f.messages_read
+                ));
+                let mut off: Vec<String> = per_channel
+                    .iter()
+                    .filter(|&(ch, n)| f.per_channel.get(ch).copied().unwrap_or(0) != *n)
+                    .take(MAX_NAMED_MISMATCHES)
+                    .map(|(ch, n)| {
+                        let topic = self
+                            .reg
+                            .channels
+                            .get(ch)
+                            .map_or_else(|| format!("channel {ch}"), |c| c.topic.clone());
+                        format!(
+                            "{topic}: {n} counted, {} read",
+                            f.per_channel.get(ch).copied().unwrap_or(0)
+                        )
+                    })
+                    .collect();
+                if !off.is_empty() {
+                    off.insert(0, "per channel".into());
+                    found.push(off.join("; "));
+                }
+            }
+        }
+        if !found.is_empty() {
+            self.pending.push_back(BagError::SummaryMismatch {
+                path: name.clone(),
+                offset: at,
+                what: found.join("; "),
+            });
+        }
+        let end = magic_at + 8;
+        if let Some(len) = self.file_len.filter(|l| *l > end) {
+            let mut head = [0u8; 8];
+            let n = self.fill(8).unwrap_or(0);
+            head[..n].copy_from_slice(&self.body[..n]);
+            let what = if n == 8 && &head == MCAP_MAGIC {
+                "start a second MCAP file appended to this one; its messages were not read"
+            } else {
+                "are not part of the bag and were not read"
+            };
+            self.pending.push_back(BagError::TrailingBytes {
+                path: name,
+                offset: end,
+                len: len - end,
+                what: what.into(),
+            });
+        }
+    }
+
+    fn next_item(&mut self) -> Option<Result<BagMessage, BagError>> {
         if let Some(e) = self.pending.pop_front() {
             return Some(Err(e));
         }
@@ -634,7 +884,10 @@ impl<R: Read + Seek> Iterator for BagReader<R> {
                 let at = self.pos;
                 return match self.fill(8) {
                     Err(e) => Some(Err(self.io_err(e))),
-                    Ok(8) if &self.body[..8] == MCAP_MAGIC => None,
+                    Ok(8) if &self.body[..8] == MCAP_MAGIC => {
+                        self.check_end(at);
+                        self.pending.pop_front().map(Err)
+                    }
                     Ok(n) => Some(Err(self.truncated(
                         at,
                         "closing magic".into(),
@@ -719,7 +972,26 @@ impl<R: Read + Seek> Iterator for BagReader<R> {
                 ));
                 self.reg.profile = Some(String::new());
             }
+            if op == 0x0F {
+                self.reg.summary.summary_starts_at = Some(end);
+            }
             if op == 0x06 {
+                let s = &mut self.reg.summary;
+                s.chunks_read += 1;
+                if s.chunks.len() < MAX_CHECKED_CHUNKS {
+                    let times = (self.body.len() >= 16).then(|| {
+                        let mut a = [0u8; 8];
+                        let mut b = [0u8; 8];
+                        a.copy_from_slice(&self.body[0..8]);
+                        b.copy_from_slice(&self.body[8..16]);
+                        (u64::from_le_bytes(a), u64::from_le_bytes(b))
+                    });
+                    s.chunks.push(ChunkFacts {
+                        offset,
+                        length: end - offset,
+                        times,
+                    });
+                }
                 match self.open_chunk(offset) {
                     Ok(()) => {
                         if let Some(m) = self.next_in_chunk() {

@@ -98,8 +98,10 @@ pub struct FeedSummary {
     pub published: BTreeMap<String, u64>,
     /// Messages that could not be published (or re-encoded), per topic.
     pub failed: BTreeMap<String, u64>,
-    /// Damage met in the bag.
+    /// Damage met in the bag: the first [`crate::bag::MAX_LISTED_DAMAGE`] reports.
     pub input_damage: Vec<String>,
+    /// Damage reports met in all (listed or not).
+    pub input_damage_count: u64,
     /// Topics (and iceoryx2 services) that had no subscriber when playback started.
     pub unmatched_topics: Vec<String>,
     /// The iceoryx2 services played into, `topic -> service`.
@@ -144,6 +146,15 @@ impl std::fmt::Display for FeedSummary {
         }
         for d in &self.input_damage {
             writeln!(f, "damage    {d}")?;
+        }
+        let unlisted = self
+            .input_damage_count
+            .saturating_sub(self.input_damage.len() as u64);
+        if unlisted > 0 {
+            writeln!(
+                f,
+                "damage    and {unlisted} more damage reports (not listed)"
+            )?;
         }
         Ok(())
     }
@@ -357,7 +368,11 @@ pub fn feed(input: &Path, options: &FeedOptions) -> Result<FeedSummary, NodeErro
         let msg = match item {
             Ok(m) => m,
             Err(e) => {
-                summary.input_damage.push(e.to_string());
+                crate::bag::note_damage(
+                    &mut summary.input_damage,
+                    &mut summary.input_damage_count,
+                    &e,
+                );
                 continue;
             }
         };
