@@ -70,9 +70,154 @@ pub enum EvalError {
         truth: String,
         reason: String,
     },
+    /// The truth is not the ground truth of this output (another rig, recording or seed).
+    #[error(
+        "{truth} is not the ground truth of {output}: {reason}. Pass the bag this output was \
+         replayed from with --truth, or leave --truth out when the output carries its input's \
+         ground truth"
+    )]
+    WrongTruth {
+        output: String,
+        truth: String,
+        reason: String,
+    },
     /// The metrics refused the matched data.
     #[error("metrics: {0}")]
     Metrics(#[from] MetricsError),
+}
+
+/// A truth whose stamps match fewer than this share of the output's is refused.
+pub const MIN_MATCHED_STAMP_SHARE: f64 = 0.5;
+
+/// The camera ids of every timestamp of a side.
+fn camera_ids(rigs: &BTreeMap<i64, RigEntry>) -> BTreeSet<&str> {
+    rigs.values()
+        .flat_map(|r| r.cameras.iter().map(|(id, _)| id.as_str()))
+        .collect()
+}
+
+fn id_list(ids: &BTreeSet<&str>) -> String {
+    if ids.is_empty() {
+        "none".into()
+    } else {
+        ids.iter().copied().collect::<Vec<_>>().join(", ")
+    }
+}
+
+/// Why `other` is not the same ground truth as `own` (the copy an output bag carries of its
+/// input's): other cameras, other stamps, or other poses or people at the same stamps.
+fn truth_differs(own: &Side, other: &Side) -> Option<String> {
+    let (a, b) = (camera_ids(&own.rigs), camera_ids(&other.rigs));
+    if a != b {
+        return Some(format!(
+            "the output carries its input's ground truth with cameras {}, this truth has {}",
+            id_list(&a),
+            id_list(&b)
+        ));
+    }
+    let common: Vec<i64> = own
+        .rigs
+        .keys()
+        .filter(|s| other.rigs.contains_key(s))
+        .copied()
+        .collect();
+    if (common.len() as f64) < MIN_MATCHED_STAMP_SHARE * own.rigs.len() as f64 {
+        return Some(format!(
+            "the output carries its input's ground truth, and only {} of its {} stamps are in \
+             this truth",
+            common.len(),
+            own.rigs.len()
+        ));
+    }
+    const TOL_M: f64 = 1e-4;
+    for stamp in &common {
+        let (Some(x), Some(y)) = (own.rigs.get(stamp), other.rigs.get(stamp)) else {
+            continue;
+        };
+        for (id, p) in &x.cameras {
+            if let Some((_, q)) = y.cameras.iter().find(|(j, _)| j == id) {
+                let d = (p.inverse().translation - q.inverse().translation).norm();
+                if d.is_nan() || d > TOL_M {
+                    return Some(format!(
+                        "at stamp {stamp} ns camera `{id}` is {d:.3} m from where the ground \
+                         truth carried by the output puts it (another recording or seed?)"
+                    ));
+                }
+            }
+        }
+        let (Some(x), Some(y)) = (own.bodies.get(stamp), other.bodies.get(stamp)) else {
+            continue;
+        };
+        for (id, kp) in x {
+            match y.iter().find(|(j, _)| j == id) {
+                None => {
+                    return Some(format!(
+                        "at stamp {stamp} ns person {id} of the ground truth carried by the \
+                         output is not in this truth"
+                    ))
+                }
+                Some((_, kq)) => {
+                    let d = kp
+                        .iter()
+                        .zip(kq)
+                        .map(|(u, v)| (u - v).norm())
+                        .fold(0.0, f64::max);
+                    if d.is_nan() || d > TOL_M {
+                        return Some(format!(
+                            "at stamp {stamp} ns person {id} is {d:.3} m from the ground truth \
+                             carried by the output (another recording or seed?)"
+                        ));
+                    }
+                }
+            }
+        }
+    }
+    None
+}
+
+/// Refuses a truth whose cameras are not the output's or whose stamps mostly miss the
+/// output's; warns when some stamps miss.
+fn check_truth_fits(
+    pred: &Side,
+    gt: &Side,
+    own_truth: bool,
+    notes: &mut Notes,
+) -> Result<(), EvalError> {
+    let wrong = |reason: String| EvalError::WrongTruth {
+        output: pred.path.clone(),
+        truth: gt.path.clone(),
+        reason,
+    };
+    let (p, t) = (camera_ids(&pred.rigs), camera_ids(&gt.rigs));
+    // Fewer cameras than its own input's truth (a replay limited with --cameras, or cameras
+    // never estimated: counted in `cameras_missed`) is fine; any other difference is another
+    // rig's truth.
+    if p != t && !(own_truth && p.is_subset(&t)) {
+        return Err(wrong(format!(
+            "the output estimates cameras {}, the truth has cameras {}",
+            id_list(&p),
+            id_list(&t)
+        )));
+    }
+    let n = pred.rigs.len();
+    let matched = pred.rigs.keys().filter(|s| gt.rigs.contains_key(s)).count();
+    if (matched as f64) < MIN_MATCHED_STAMP_SHARE * n as f64 {
+        return Err(wrong(format!(
+            "only {matched} of the output's {n} stamps are in the truth (output: {}; truth: {})",
+            stamp_span(pred.rigs.keys().copied()),
+            stamp_span(gt.rigs.keys().copied())
+        )));
+    }
+    if matched < n {
+        notes.add("stamps without truth", || {
+            format!(
+                "{} of the output's {n} stamps are not in the truth {} and are not evaluated",
+                n - matched,
+                gt.path
+            )
+        });
+    }
+    Ok(())
 }
 
 /// Warnings grouped by kind: the first message of each kind and how many more.
@@ -338,7 +483,12 @@ fn read_bag(
     for m in reader.by_ref() {
         let m = match m {
             Ok(m) => m,
-            Err(e @ (BagError::Corrupt { .. } | BagError::Truncated { .. })) => {
+            Err(
+                e @ (BagError::Corrupt { .. }
+                | BagError::Truncated { .. }
+                | BagError::TrailingBytes { .. }
+                | BagError::SummaryMismatch { .. }),
+            ) => {
                 notes.add(format!("{name} damage"), || {
                     format!("{e}; evaluating what could be read")
                 });
@@ -463,11 +613,26 @@ pub fn evaluate_bags(
              input bag with --truth IN.mcap)",
             &present,
         )?;
+        check_truth_fits(&pred, &gt, true, &mut notes)?;
     } else {
-        let present = read_bag(output, Some(&mut pred), None, body, &mut notes)?;
+        // The ground truth the output carries (replay copies its input's) tells whether
+        // `truth` is the right one.
+        let mut own = Side::new(TOPIC_GROUND_TRUTH_RIG, TOPIC_GROUND_TRUTH_BODIES, output);
+        let present = read_bag(output, Some(&mut pred), Some(&mut own), body, &mut notes)?;
         pred.require("", &present)?;
         let present = read_bag(truth_path, None, Some(&mut gt), body, &mut notes)?;
         gt.require("", &present)?;
+        let has_own = own.rig_messages > 0;
+        if has_own {
+            if let Some(reason) = truth_differs(&own, &gt) {
+                return Err(EvalError::WrongTruth {
+                    output: pred.path.clone(),
+                    truth: gt.path.clone(),
+                    reason,
+                });
+            }
+        }
+        check_truth_fits(&pred, &gt, has_own, &mut notes)?;
     }
     pred.check_model(body, &mut notes);
     gt.check_model(body, &mut notes);

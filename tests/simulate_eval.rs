@@ -254,3 +254,126 @@ fn simulate_sim_settings_change_the_rig_and_bad_ones_are_named() {
     );
     assert!(!out.exists());
 }
+
+/// Simulates `preset` (0.3 s at 10 fps, pointmaps every 0.2 s) with `seed` into `out`.
+fn simulate(preset: &str, seed: u64, seconds: &str, out: &Path) {
+    let r = hsfm(&[
+        "simulate",
+        "--preset",
+        preset,
+        "--seed",
+        &seed.to_string(),
+        "--seconds",
+        seconds,
+        "--fps",
+        "10",
+        "--pointmap-every",
+        "0.2",
+        "--out",
+        s(out),
+    ]);
+    assert!(r.status.success(), "{}", text(&r.stderr));
+}
+
+/// [`perfect_output`] that also carries its input's ground truth, as `hsfm replay` copies it.
+fn perfect_output_with_truth(input: &Path, out: &Path) {
+    let mut w = BagWriter::create(out).unwrap();
+    for m in BagReader::open(input).unwrap() {
+        let m = m.unwrap();
+        match m.topic() {
+            "/ground_truth/rig" => {
+                let mut rig: RigEstimate = m.decode().unwrap();
+                w.write("/ground_truth/rig", &rig, m.log_time, m.publish_time)
+                    .unwrap();
+                rig.mode = "fast".into();
+                w.write("/hsfm/rig", &rig, m.log_time, m.publish_time)
+                    .unwrap();
+            }
+            "/ground_truth/bodies" => {
+                let b: SmplxBodies = m.decode().unwrap();
+                w.write("/ground_truth/bodies", &b, m.log_time, m.publish_time)
+                    .unwrap();
+                w.write("/hsfm/bodies", &b, m.log_time, m.publish_time)
+                    .unwrap();
+            }
+            _ => {}
+        }
+    }
+    w.finish().unwrap();
+}
+
+#[test]
+fn eval_refuses_the_truth_of_another_rig_recording_or_seed() {
+    let (seed3, seed4, rig4, long) = (
+        temp("wt-seed3.mcap"),
+        temp("wt-seed4.mcap"),
+        temp("wt-rig4.mcap"),
+        temp("wt-long.mcap"),
+    );
+    simulate("rig2", 3, "0.3", &seed3);
+    simulate("rig2", 4, "0.3", &seed4);
+    simulate("rig4", 3, "0.3", &rig4);
+    let out = temp("wt-out.mcap");
+    perfect_output_with_truth(&seed3, &out);
+    let bare = temp("wt-bare.mcap");
+    perfect_output(&seed3, &bare);
+
+    // The right truth, given or carried: scored, no warning.
+    for args in [
+        vec!["eval", s(&out), "--truth", s(&seed3)],
+        vec!["eval", s(&out)],
+        vec!["eval", s(&bare), "--truth", s(&seed3)],
+    ] {
+        let r = hsfm(&args);
+        assert!(r.status.success(), "{args:?}: {}", text(&r.stderr));
+        assert!(
+            !text(&r.stderr).contains("warning"),
+            "{args:?}: {}",
+            text(&r.stderr)
+        );
+    }
+    // Another seed's truth: the output's own copy of its truth tells.
+    let r = hsfm(&["eval", s(&out), "--truth", s(&seed4)]);
+    assert_eq!(r.status.code(), Some(1), "{}", text(&r.stderr));
+    let err = text(&r.stderr);
+    assert!(
+        err.contains("wt-seed4.mcap is not the ground truth of") && err.contains("wt-out.mcap"),
+        "{err}"
+    );
+    // A rig4 truth for a rig2 output: other cameras.
+    for o in [&out, &bare] {
+        let r = hsfm(&["eval", s(o), "--truth", s(&rig4)]);
+        assert_eq!(r.status.code(), Some(1), "{}", text(&r.stderr));
+        let err = text(&r.stderr);
+        assert!(
+            err.contains("not the ground truth of") && err.contains("cam0, cam1, cam2, cam3"),
+            "{err}"
+        );
+    }
+    // Most stamps missing: refused; some missing: a warning.
+    simulate("rig2", 3, "1.0", &long);
+    let long_out = temp("wt-long-out.mcap");
+    perfect_output(&long, &long_out);
+    let r = hsfm(&["eval", s(&long_out), "--truth", s(&seed3)]);
+    assert_eq!(r.status.code(), Some(1), "{}", text(&r.stderr));
+    assert!(
+        text(&r.stderr).contains("only 3 of the output's 10 stamps are in the truth"),
+        "{}",
+        text(&r.stderr)
+    );
+    let r = hsfm(&["eval", s(&bare), "--truth", s(&long)]);
+    let err = text(&r.stderr);
+    assert!(r.status.success(), "{err}");
+    let mid = temp("wt-mid.mcap");
+    simulate("rig2", 3, "0.2", &mid);
+    let r = hsfm(&["eval", s(&bare), "--truth", s(&mid)]);
+    let err = text(&r.stderr);
+    assert!(r.status.success(), "{err}");
+    assert!(
+        err.contains("warning") && err.contains("1 of the output's 3 stamps are not in the truth"),
+        "{err}"
+    );
+    for p in [seed3, seed4, rig4, long, out, bare, long_out, mid] {
+        std::fs::remove_file(p).ok();
+    }
+}

@@ -435,10 +435,12 @@ fn missing_topics_and_wrong_types_are_named_with_the_file() {
             ),
         ],
     );
+    // Disjoint stamps: not this output's truth.
     let e = evaluate_bags(&out4, Some(&truth), body(), &MetricsConfig::default()).unwrap_err();
     assert!(
-        matches!(e, EvalError::NothingToEvaluate { .. })
-            && e.to_string().contains("no timestamp in common"),
+        matches!(e, EvalError::WrongTruth { .. })
+            && e.to_string()
+                .contains("only 0 of the output's 1 stamps are in the truth"),
         "{e}"
     );
 
