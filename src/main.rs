@@ -6,16 +6,18 @@
 //!   replayed (the input is unreadable, not an MCAP file, or has no camera topic; the output
 //!   cannot be written);
 //! - 2: usage error (clap's own code: unknown flag, bad value, missing argument);
-//! - 3: the subcommand is not implemented yet: nothing was done;
-//! - 4: `replay` is done and its output written, but the input was not clean: damage in the
-//!   file (a truncated end, a corrupt chunk), messages refused (wrong type, undecodable,
-//!   invalid, late, duplicate, unknown camera), values repaired (NaN keypoints, bad pixels) or
-//!   frames solved without some camera's keypoints. The summary says which; one line on
-//!   stderr sums it up.
+//! - 3: the subcommand is not offered with these settings (`hsfm node` with
+//!   `solver.mode = reference`): nothing was done, and the message says what to use instead;
+//! - 4: `replay` is done and its output written, but not cleanly: damage in the file (a
+//!   truncated end, a corrupt chunk, bytes after the end, a summary that disagrees with the
+//!   data), messages refused (wrong type, undecodable, invalid, late, duplicate, unknown
+//!   camera), values repaired (NaN keypoints, bad pixels, out-of-range values), frames solved
+//!   without some camera's keypoints, frames not solved (or none formed), or outputs that
+//!   could not be encoded. The summary says which; one line on stderr sums it up.
 //!
-//! Every subcommand is a variant of [`Command`]; [`run`] dispatches it. A subcommand that is not
-//! built yet returns [`Outcome::NotImplemented`] naming the issue that tracks it, so it never
-//! pretends to have worked.
+//! Every subcommand is a variant of [`Command`]; [`run`] dispatches it. A subcommand that does
+//! not do what was asked returns [`Outcome::NotOffered`] saying why and what to use instead, so
+//! it never pretends to have worked.
 
 use std::fmt;
 use std::ops::Range;
@@ -25,7 +27,7 @@ use std::str::FromStr;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
 
-/// Exit code of a subcommand that is not implemented yet (clap uses 2 for usage errors).
+/// Exit code of a subcommand that does not offer what was asked (clap uses 2 for usage errors).
 const EXIT_NOT_IMPLEMENTED: u8 = 3;
 /// Exit code of a command that ran and failed.
 const EXIT_FAILURE: u8 = 1;
@@ -39,9 +41,9 @@ const EXIT_INPUT_NOT_CLEAN: u8 = 4;
     version,
     about = "Humans and Structure from Motion: people, places and cameras in one metric world frame",
     after_help = "Exit codes: 0 ok, 1 failure (for replay: nothing replayed), 2 usage error, \
-                  3 subcommand not implemented yet, 4 replay done but the input was not clean \
-                  (damaged file, messages refused, values repaired or a camera missing; the \
-                  summary says which)."
+                  3 not offered with these settings (node: solver.mode = reference), 4 replay \
+                  done but not clean (damaged file, messages refused, values repaired, a \
+                  camera missing or frames not solved; the summary says which)."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -118,13 +120,16 @@ struct SimulateArgs {
 #[derive(Debug, Args)]
 #[allow(dead_code, reason = "read by the subcommand once it lands")]
 #[command(
-    after_help = "Exit codes: 0 done, the input intact and every message used; \
-                        1 nothing replayed (unreadable, not an MCAP file, no camera topic); \
-                        2 usage error; 4 done, but the input was not clean: damage in the \
-                        file (truncated, corrupt chunk; the byte offset is named), messages \
-                        refused (wrong type, undecodable, invalid; topic and field named), \
-                        values repaired (NaN keypoints) or frames solved without a camera. \
-                        The closing summary (stderr, or stdout with --json) says which."
+    after_help = "Exit codes: 0 done, the input intact, every message used and every frame \
+                        solved; 1 nothing replayed (unreadable, not an MCAP file, no camera \
+                        topic, more cameras than --max-cameras); 2 usage error; 4 done, but not \
+                        clean: damage in the file (truncated, corrupt chunk, bytes after its \
+                        end, a summary that disagrees with the data; the byte offset is named), \
+                        messages refused (wrong type, undecodable, invalid; topic and field \
+                        named), values repaired (NaN or out-of-range values), frames solved \
+                        without a camera, frames not solved (the first one's reason is named) or \
+                        outputs left out. The closing summary (stderr, or stdout with --json) \
+                        says which."
 )]
 struct ReplayArgs {
     /// Input bag.
@@ -145,6 +150,9 @@ struct ReplayArgs {
     /// Cameras in rig order, comma-separated (default: every /<camera>/keypoints topic, sorted).
     #[arg(long, value_name = "IDS", value_delimiter = ',')]
     cameras: Vec<String>,
+    /// Most cameras accepted: a bag (or a --cameras list) with more is refused.
+    #[arg(long, value_name = "N", default_value_t = hsfm::pipeline::DEFAULT_MAX_CAMERAS)]
+    max_cameras: usize,
     /// Body model in the SMPL-X .npz layout (default: the built-in open body).
     #[arg(long, value_name = "PATH")]
     body_model: Option<PathBuf>,
@@ -417,37 +425,17 @@ enum Outcome {
         /// What was wrong with the input, in one line.
         problems: String,
     },
-    /// It is not built yet: nothing was done.
-    NotImplemented {
-        /// The subcommand as typed, e.g. `bench solve`.
+    /// It does not offer what was asked: nothing was done.
+    NotOffered {
+        /// The subcommand as typed, e.g. `node`.
         command: String,
-        /// The issue that tracks it.
-        issue: Issue,
+        /// Why, and what to use instead.
+        why: String,
     },
 }
 
-/// An issue of the project's tracker, for "not implemented yet" messages.
-#[derive(Debug, Clone, Copy)]
-struct Issue {
-    number: u32,
-    title: &'static str,
-}
-
-const ISSUE_NODE: Issue = Issue {
-    number: 7,
-    title: "The live ROS 2 node: parameters and launch configs, synchronisation, publishing, \
-            iceoryx2 zero-copy ingestion",
-};
-
 /// The error type of [`run`]; becomes exit code 1.
 type Error = Box<dyn std::error::Error + Send + Sync>;
-
-fn not_implemented(command: impl Into<String>, issue: Issue) -> Result<Outcome, Error> {
-    Ok(Outcome::NotImplemented {
-        command: command.into(),
-        issue,
-    })
-}
 
 /// Prints a report as one JSON object, or as its aligned table.
 fn print_report<R: serde::Serialize + fmt::Display>(report: &R, json: bool) -> Result<(), Error> {
@@ -806,10 +794,10 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
                 }
                 Ok(Outcome::Done)
             }
-            Err(hsfm::node::NodeError::NotImplemented(why)) => {
-                eprintln!("hsfm node: {why}");
-                not_implemented("node", ISSUE_NODE)
-            }
+            Err(hsfm::node::NodeError::NotOffered(why)) => Ok(Outcome::NotOffered {
+                command: "node".into(),
+                why,
+            }),
             Err(e) => Err(e.into()),
         },
         Command::Feed(args) => feed(&args),
@@ -896,6 +884,7 @@ fn replay(args: &ReplayArgs) -> Result<hsfm::pipeline::replay::ReplaySummary, Er
     let mut options = hsfm::pipeline::replay::ReplayOptions {
         rate: args.rate,
         cameras: args.cameras.clone(),
+        max_cameras: args.max_cameras,
         ..Default::default()
     };
     options.sequence.cold.mode = mode;
@@ -914,16 +903,13 @@ fn main() -> ExitCode {
         Ok(Outcome::Done) => ExitCode::SUCCESS,
         Ok(Outcome::InputNotClean { command, problems }) => {
             eprintln!(
-                "hsfm {command}: done, but the input was not clean (exit code \
-                 {EXIT_INPUT_NOT_CLEAN}): {problems}"
+                "hsfm {command}: done, but not clean (exit code {EXIT_INPUT_NOT_CLEAN}): \
+                 {problems}"
             );
             ExitCode::from(EXIT_INPUT_NOT_CLEAN)
         }
-        Ok(Outcome::NotImplemented { command, issue }) => {
-            eprintln!(
-                "hsfm {command}: not implemented yet (tracked in issue {} \"{}\"); nothing was done",
-                issue.number, issue.title
-            );
+        Ok(Outcome::NotOffered { command, why }) => {
+            eprintln!("hsfm {command}: {why}; nothing was done");
             ExitCode::from(EXIT_NOT_IMPLEMENTED)
         }
         Err(e) => {

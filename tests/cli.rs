@@ -69,7 +69,7 @@ fn version_prints_the_crate_version() {
 }
 
 #[test]
-fn unbuilt_subcommands_exit_3_and_say_so() {
+fn node_refuses_the_reference_mode_with_exit_3_saying_why_and_what_instead() {
     let cases: &[&[&str]] = &[&[
         "node",
         "--ros-args",
@@ -87,7 +87,16 @@ fn unbuilt_subcommands_exit_3_and_say_so() {
             "hsfm {args:?}: {err}"
         );
         assert!(
-            err.contains(&format!("hsfm {}", args[0])) && err.contains("not implemented yet"),
+            err.contains(&format!("hsfm {}", args[0]))
+                && err.contains("solver.mode = reference is refused")
+                && err.contains("minutes per joint solve")
+                && err.contains("solver.mode:=fast")
+                && err.contains("--mode reference"),
+            "hsfm {args:?}: {err}"
+        );
+        // User output names no tracker entries.
+        assert!(
+            !err.to_lowercase().contains("issue"),
             "hsfm {args:?}: {err}"
         );
         assert!(out.stdout.is_empty(), "hsfm {args:?} printed on stdout");
@@ -466,4 +475,56 @@ fn bench_body_names_a_missing_model_file() {
     assert_eq!(out.status.code(), Some(1));
     let err = text(&out.stderr);
     assert!(err.contains("/nonexistent/SMPLX_NEUTRAL.npz"), "{err}");
+}
+
+#[test]
+fn parameter_messages_name_the_valid_range() {
+    let dir = std::env::temp_dir().join(format!("hsfm-cli-params-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("huge.yaml");
+    std::fs::write(
+        &file,
+        "hsfm:\n  ros__parameters:\n    cameras: [cam0]\n    sync:\n      queue_size: 100000000000000000000\n",
+    )
+    .unwrap();
+    let file_arg = file.display().to_string();
+    let cases: Vec<(Vec<&str>, Vec<&str>)> = vec![
+        (
+            vec!["-p", "world_frame:=''"],
+            vec!["world_frame", "non-empty TF frame id", "hsfm_world"],
+        ),
+        (
+            vec!["-p", "sync.queue_size:=1000000000000"],
+            vec!["sync.queue_size", "1000000000000", "an integer in 1..=1024"],
+        ),
+        (
+            vec!["-p", "sync.queue_size:=100000000000000000000"],
+            vec!["sync.queue_size", "does not fit in a 64-bit"],
+        ),
+        (
+            vec!["--params-file", &file_arg],
+            vec![
+                "huge.yaml",
+                "line 5",
+                "100000000000000000000",
+                "does not fit in 64 bits",
+            ],
+        ),
+        (
+            vec!["-p", "limits.max_cameras:=2", "-p", "cameras:=[a, b, c]"],
+            vec!["cameras", "3 cameras", "limits.max_cameras = 2"],
+        ),
+    ];
+    for (extra, needles) in cases {
+        let mut args = vec!["node", "--ros-args", "-p", "cameras:=[cam0]"];
+        args.extend(extra);
+        let out = hsfm(&args);
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "hsfm {args:?}: {err}");
+        for n in needles {
+            assert!(err.contains(n), "hsfm {args:?}: `{err}` lacks `{n}`");
+        }
+        assert!(!err.contains("u128"), "hsfm {args:?}: {err}");
+    }
+    std::fs::remove_dir_all(dir).ok();
 }

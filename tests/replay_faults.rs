@@ -937,6 +937,78 @@ fn hsfm_replay_json(
     (out.status.code(), summary, err)
 }
 
+/// Copies `src` with the raw `mcap` writer, declaring `extra` more `/<x>/keypoints` channels
+/// of type `HumanObservations` that never publish.
+fn with_silent_keypoint_channels(src: &Path, dst: &Path, extra: usize) {
+    let file = std::io::BufWriter::new(std::fs::File::create(dst).expect("create"));
+    let mut w = mcap::WriteOptions::new()
+        .profile("ros2")
+        .chunk_size(Some(16 << 10))
+        .create(file)
+        .expect("mcap writer");
+    let mut reader = BagReader::open(src).expect("open");
+    reader.preload_summary();
+    let mut ids = BTreeMap::new();
+    let mut channels: Vec<Arc<ChannelInfo>> = reader.channels().cloned().collect();
+    channels.sort_by(|a, b| a.topic.cmp(&b.topic));
+    let qos = BTreeMap::from([("offered_qos_profiles".to_string(), String::new())]);
+    let mut keypoints_schema = None;
+    for c in &channels {
+        let schema = w
+            .add_schema(&c.schema_name, "ros2msg", c.schema_data.as_bytes())
+            .expect("schema");
+        if c.schema_name == HumanObservations::TYPE_NAME {
+            keypoints_schema = Some(schema);
+        }
+        let id = w
+            .add_channel(schema, &c.topic, "cdr", &qos)
+            .expect("channel");
+        ids.insert(c.topic.clone(), id);
+    }
+    let schema = keypoints_schema.expect("a keypoints channel");
+    for k in 0..extra {
+        w.add_channel(schema, &format!("/extra{k:05}/keypoints"), "cdr", &qos)
+            .expect("channel");
+    }
+    for m in reader {
+        let m = m.expect("intact");
+        let header = mcap::records::MessageHeader {
+            channel_id: ids[m.topic()],
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+        };
+        w.write_to_known_channel(&header, &m.data).expect("write");
+    }
+    w.finish().expect("finish");
+}
+
+#[test]
+fn a_bag_with_more_cameras_than_accepted_is_refused_by_name() {
+    let input = scratch("many_cameras.mcap");
+    with_silent_keypoint_channels(clean_bag(), &input, 100);
+    let out = scratch("many_cameras_out.mcap");
+    let (code, _, err) = hsfm_replay_json(&input, &out, &[]);
+    assert_eq!(code, Some(EXIT_FAILURE), "{err}");
+    assert!(
+        err.contains("104 cameras")
+            && err.contains("more than the 64 accepted")
+            && err.contains("--cameras")
+            && err.contains("--max-cameras"),
+        "{err}"
+    );
+    // The rig chosen by name replays cleanly; a raised cap takes every channel as a camera.
+    let (code, s, err) = hsfm_replay_json(&input, &out, &["--cameras", "cam0,cam1,cam2,cam3"]);
+    assert_eq!(code, Some(0), "{err}");
+    assert_eq!(s["frames"], FRAMES, "{s}");
+    let started = std::time::Instant::now();
+    let (code, s, err) = hsfm_replay_json(&input, &out, &["--max-cameras", "200"]);
+    assert_eq!(code, Some(EXIT_INPUT_NOT_CLEAN), "{err}");
+    assert_eq!(s["cameras"].as_array().map(Vec::len), Some(104), "{s}");
+    assert_eq!(s["frames"], FRAMES, "{s}");
+    assert!(started.elapsed().as_secs_f64() < 60.0);
+}
+
 /// The CDR offset of the length of the first `keypoint_format` string in `data`.
 fn keypoint_format_length_at(data: &[u8]) -> usize {
     let needle = b"coco_wholebody_133\0";
@@ -987,6 +1059,117 @@ fn a_string_one_byte_too_long_is_refused_and_the_output_bag_finished() {
     assert!(errors.is_empty(), "{errors:?}");
     let diagnostics = msgs.iter().filter(|m| m.topic() == "/diagnostics").count();
     assert_eq!(diagnostics as u64, FRAMES);
+}
+
+/// `bytes` with `record` inserted before its Data End record, the footer's summary offsets
+/// moved past it (the summary CRC cleared).
+fn insert_before_data_end(bytes: &[u8], record: &[u8]) -> Vec<u8> {
+    let recs = records(bytes);
+    let (data_end, _, _) = *recs.iter().find(|r| r.1 == 0x0F).expect("data end");
+    let mut out = bytes[..data_end].to_vec();
+    out.extend_from_slice(record);
+    out.extend_from_slice(&bytes[data_end..]);
+    let footer = out.len() - 8 - 29;
+    assert_eq!(out[footer], 0x02);
+    for k in 0..2 {
+        let at = footer + 9 + 8 * k;
+        let v = u64::from_le_bytes(out[at..at + 8].try_into().unwrap());
+        if v != 0 {
+            out[at..at + 8].copy_from_slice(&(v + record.len() as u64).to_le_bytes());
+        }
+    }
+    let crc = footer + 9 + 16;
+    out[crc..crc + 4].copy_from_slice(&0u32.to_le_bytes());
+    out
+}
+
+#[test]
+fn a_chunk_of_records_on_an_undefined_channel_gives_a_bounded_summary() {
+    // One uncompressed chunk of 200 000 Message records on channel 999, never defined.
+    let n = 200_000u64;
+    let mut body = Vec::new();
+    for k in 0..n {
+        body.push(0x05);
+        body.extend_from_slice(&22u64.to_le_bytes());
+        body.extend_from_slice(&999u16.to_le_bytes());
+        body.extend_from_slice(&(k as u32).to_le_bytes());
+        body.extend_from_slice(&k.to_le_bytes());
+        body.extend_from_slice(&k.to_le_bytes());
+    }
+    let mut chunk = vec![0x06];
+    let mut head = Vec::new();
+    head.extend_from_slice(&0u64.to_le_bytes()); // message start time
+    head.extend_from_slice(&n.to_le_bytes()); // message end time
+    head.extend_from_slice(&(body.len() as u64).to_le_bytes()); // uncompressed size
+    head.extend_from_slice(&0u32.to_le_bytes()); // no CRC
+    head.extend_from_slice(&0u32.to_le_bytes()); // compression "" (none)
+    head.extend_from_slice(&(body.len() as u64).to_le_bytes()); // records length
+    chunk.extend_from_slice(&((head.len() + body.len()) as u64).to_le_bytes());
+    chunk.extend_from_slice(&head);
+    chunk.extend_from_slice(&body);
+    let bytes = std::fs::read(clean_bag()).expect("read");
+    let input = scratch("undefined_channel.mcap");
+    std::fs::write(&input, insert_before_data_end(&bytes, &chunk)).expect("write");
+    let (code, s, err) = hsfm_replay_json(&input, &scratch("undefined_channel_out.mcap"), &[]);
+    assert_eq!(code, Some(EXIT_INPUT_NOT_CLEAN), "{err}");
+    let listed = s["input_damage"].as_array().map_or(usize::MAX, Vec::len);
+    assert!(listed <= 8, "{listed} damage reports listed");
+    assert!(s["input_damage_count"].as_u64().unwrap_or(0) >= n, "{s}");
+    assert!(
+        s["input_damage"][0]
+            .as_str()
+            .unwrap_or_default()
+            .contains("never defined"),
+        "{s}"
+    );
+    assert!(err.len() < 64 << 10, "{} bytes on stderr", err.len());
+    // Everything else replayed as it would have.
+    assert_eq!(s["frames"], FRAMES, "{s}");
+    assert_eq!(s["solved"]["keypoints_only"], 8, "{s}");
+}
+
+#[test]
+fn a_replay_that_solves_no_frame_exits_4_and_says_why() {
+    // No pointmaps at all: no scene, nothing can be solved.
+    let input = scratch("no_pointmaps.mcap");
+    rewrite(clean_bag(), &input, |m| {
+        if m.topic().ends_with("/pointmaps") {
+            Edit::Skip
+        } else {
+            Edit::Keep
+        }
+    });
+    let (code, s, err) = hsfm_replay_json(&input, &scratch("no_pointmaps_out.mcap"), &[]);
+    assert_eq!(s["frames"], FRAMES, "{s}");
+    assert_eq!(s["unsolved"]["no_scene_yet"], FRAMES, "{s}");
+    assert_eq!(code, Some(EXIT_INPUT_NOT_CLEAN), "{err}");
+    assert!(
+        err.contains("10 of 10 frames not solved (no_scene_yet 10)")
+            && err.contains("first: stamp"),
+        "{err}"
+    );
+
+    // A pair whose points are all zero (every pixel at the camera centre): no usable scene.
+    let input = scratch("zero_points.mcap");
+    rewrite(clean_bag(), &input, |m| {
+        if !m.topic().ends_with("/pointmaps") {
+            return Edit::Keep;
+        }
+        let mut p: PairPointmap = m.decode().expect("pointmap");
+        p.pts_i
+            .iter_mut()
+            .chain(p.pts_j.iter_mut())
+            .for_each(|v| *v = 0.0);
+        Edit::Replace(encode(&p).expect("encode"))
+    });
+    let (code, s, err) = hsfm_replay_json(&input, &scratch("zero_points_out.mcap"), &[]);
+    let solved: u64 = s["solved"]
+        .as_object()
+        .map_or(0, |m| m.values().filter_map(|v| v.as_u64()).sum());
+    if solved < FRAMES {
+        assert_eq!(code, Some(EXIT_INPUT_NOT_CLEAN), "{err}");
+        assert!(err.contains("frames not solved"), "{err}");
+    }
 }
 
 #[test]
@@ -1140,3 +1323,35 @@ fn out_of_range_values_are_repaired_or_refused_by_field() {
     assert_eq!(s["dropped"]["invalid"], 2, "{s}");
 }
 
+/// Replay time against the number of camera channels (measurement, not a check):
+/// `HSFM_CHANNELS=2000,16000,65000 cargo test --test replay_faults -- --ignored
+/// --nocapture replay_time_against_the_number_of_camera_channels`; `HSFM_BIN` times another
+/// build of `hsfm` (run without `--max-cameras`). Each bag is the clean recording with that many silent `/<x>/keypoints`
+/// channels added, replayed with the camera cap raised above them.
+#[test]
+#[ignore = "a measurement; run it by name"]
+fn replay_time_against_the_number_of_camera_channels() {
+    let counts = std::env::var("HSFM_CHANNELS").unwrap_or_else(|_| "2000,16000".into());
+    let bin = std::env::var("HSFM_BIN").unwrap_or_else(|_| env!("CARGO_BIN_EXE_hsfm").into());
+    for n in counts
+        .split(',')
+        .filter_map(|s| s.trim().parse::<usize>().ok())
+    {
+        let input = scratch(&format!("channels_{n}.mcap"));
+        with_silent_keypoint_channels(clean_bag(), &input, n);
+        let mut cmd = Command::new(&bin);
+        cmd.args(["replay".as_ref(), input.as_os_str(), "--out".as_ref()])
+            .arg(scratch(&format!("channels_{n}_out.mcap")));
+        if std::env::var_os("HSFM_BIN").is_none() {
+            // Another build may not know the flag (nor cap the cameras).
+            cmd.args(["--max-cameras", "70000"]);
+        }
+        let started = std::time::Instant::now();
+        let out = cmd.output().expect("run hsfm");
+        eprintln!(
+            "{n} extra channels: {:.2} s, exit {:?}",
+            started.elapsed().as_secs_f64(),
+            out.status.code()
+        );
+    }
+}

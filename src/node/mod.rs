@@ -82,9 +82,10 @@ use crate::shm::{spawn_ingestion, Ingestion, ShmError, ShmKind, ShmSample, ShmSt
 pub enum NodeError {
     #[error(transparent)]
     Params(#[from] ParamError),
-    /// Something this build does not do yet; the command exits with code 3.
+    /// Settings the node refuses by design (the message says why and what to use instead);
+    /// the command exits with code 3.
     #[error("{0}")]
-    NotImplemented(String),
+    NotOffered(String),
     /// Creating the DDS participant, node, topics, readers or writers failed.
     #[error("ROS 2: {0}")]
     Ros(String),
@@ -520,10 +521,12 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
     let params = ros_args.node_params()?;
     params.validate_for_node()?;
     if params.mode == SolverMode::Reference {
-        return Err(NodeError::NotImplemented(
-            "parameter solver.mode = reference: the release's Adam schedule takes minutes per \
-             joint solve and is not offered live (issue 5); use fast here, or `hsfm replay \
-             --mode reference` offline"
+        return Err(NodeError::NotOffered(
+            "parameter solver.mode = reference is refused: the node solves each timestamp as it \
+             arrives, and the reference mode (the release's Adam schedule) takes minutes per \
+             joint solve, far behind any camera rate. Use -p solver.mode:=fast here (the same \
+             objective, solved in milliseconds), or replay a recording with the reference mode \
+             offline: hsfm replay IN.mcap --out OUT.mcap --mode reference"
                 .into(),
         ));
     }

@@ -105,6 +105,8 @@ impl ParamValue {
             Value::Bool(b) => ParamValue::Bool(*b),
             Value::Number(n) => match n.as_i64() {
                 Some(i) if n.is_i64() || n.is_u64() => ParamValue::Integer(i),
+                // Beyond int64: kept as its digits, so that an integer parameter can say so.
+                None if n.is_u64() => ParamValue::String(n.to_string()),
                 _ => ParamValue::Double(n.as_f64()?),
             },
             Value::String(s) => ParamValue::String(s.clone()),
@@ -494,7 +496,7 @@ pub fn parse_params_yaml(
         path: source.to_string(),
         reason,
     };
-    let doc: Value = serde_norway::from_str(text).map_err(|e| syntax(e.to_string()))?;
+    let doc: Value = serde_norway::from_str(text).map_err(|e| syntax(yaml_error(&e, text)))?;
     let Value::Mapping(top) = doc else {
         if doc.is_null() {
             return Ok(Vec::new());
@@ -533,6 +535,32 @@ pub fn parse_params_yaml(
     }
     wildcard.extend(exact);
     Ok(wildcard)
+}
+
+/// A YAML parse error in words a user can act on: an integer too large for 64 bits is named
+/// with its line instead of the parser's internal "u128 is not supported".
+fn yaml_error(e: &serde_norway::Error, text: &str) -> String {
+    let message = e.to_string();
+    if !(message.contains("u128") || message.contains("i128")) {
+        return message;
+    }
+    let too_big =
+        |tok: &str| looks_like_integer(tok) && tok.replace('_', "").parse::<i64>().is_err();
+    let line = text.lines().enumerate().find_map(|(k, line)| {
+        line.split(|c: char| !(c.is_ascii_alphanumeric() || c == '-' || c == '+' || c == '_'))
+            .find(|tok| too_big(tok))
+            .map(|tok| (k + 1, tok.to_string()))
+    });
+    let what = match line {
+        Some((k, tok)) => format!("line {k}: the integer {tok}"),
+        None => "an integer".to_string(),
+    };
+    format!(
+        "{what} does not fit in 64 bits (ROS 2 integer parameters are int64, {} ..= {}; each \
+         parameter's own range is in launch_configs/README.md)",
+        i64::MIN,
+        i64::MAX
+    )
 }
 
 fn key_text(k: &Value, source: &str) -> Result<String, ParamError> {
@@ -735,6 +763,8 @@ pub struct NodeParams {
     /// `limits.max_message_bytes`: larger input messages are refused before decoding, and
     /// pointmaps or images whose declared size would need more are refused (`oversized`).
     pub max_message_bytes: usize,
+    /// `limits.max_cameras`: a `cameras` list longer than this is refused.
+    pub max_cameras: usize,
     /// `diagnostics.period_s`: `/diagnostics` is also published this often between frames.
     pub diagnostics_period_s: f64,
     /// `use_sim_time` (every ROS 2 node has it; this node runs on the receive clock either way).
@@ -779,21 +809,40 @@ impl Default for NodeParams {
             cloud_min_confidence: f64::from(out.cloud_min_confidence),
             mesh_cell_m: out.mesh_cell_m,
             max_message_bytes: crate::pipeline::DEFAULT_MAX_MESSAGE_BYTES,
+            max_cameras: crate::pipeline::DEFAULT_MAX_CAMERAS,
             diagnostics_period_s: 1.0,
             use_sim_time: false,
         }
     }
 }
 
+/// The largest `sync.queue_size`: frames held waiting (each holds every camera's keypoints and
+/// images).
+pub const MAX_QUEUE_SIZE: i64 = 1024;
+/// The largest `solver.keypoints_iterations`.
+pub const MAX_KEYPOINTS_ITERATIONS: i64 = 1000;
+/// The largest `limits.max_message_bytes` (1 GiB, the bag reader's record limit).
+pub const MAX_MESSAGE_BYTES_LIMIT: i64 = 1 << 30;
+/// The largest `limits.max_cameras`.
+pub const MAX_CAMERAS_LIMIT: i64 = 65_536;
+
+/// Whether `t` is an integer literal (a sign, then digits), as YAML would read one.
+fn looks_like_integer(t: &str) -> bool {
+    let digits = t.strip_prefix(['-', '+']).unwrap_or(t).replace('_', "");
+    !digits.is_empty() && digits.bytes().all(|b| b.is_ascii_digit())
+}
+
 /// What a parameter accepts.
 #[derive(Debug, Clone, Copy)]
 enum Kind {
     Bool,
-    /// An integer ≥ the bound.
-    Int(i64),
+    /// An integer in `min..=max`.
+    Int(i64, i64),
     /// A finite double ≥ the bound (`true`: strictly greater).
     Double(f64, bool),
     String,
+    /// A TF frame id: non-empty, no whitespace or control characters.
+    Frame,
     /// A topic name template.
     Topic,
     Choice(&'static [&'static str]),
@@ -807,10 +856,13 @@ impl Kind {
     fn expected(&self) -> String {
         match self {
             Kind::Bool => "a bool (true or false)".into(),
-            Kind::Int(min) => format!("an integer >= {min}"),
+            Kind::Int(min, max) => format!("an integer in {min}..={max}"),
             Kind::Double(min, false) => format!("a finite double >= {min}"),
             Kind::Double(min, true) => format!("a finite double > {min}"),
             Kind::String => "a string".into(),
+            Kind::Frame => "a non-empty TF frame id without spaces or control characters, \
+                            e.g. hsfm_world"
+                .into(),
             Kind::Topic => "a topic name (tokens of letters, digits and _ separated by /, \
                             `{camera}` for the camera id, optionally starting with / or ~/)"
                 .into(),
@@ -852,7 +904,7 @@ const SPECS: &[(&str, Kind, &str)] = &[
     ),
     (
         "world_frame",
-        Kind::String,
+        Kind::Frame,
         "frame_id of every world-frame output",
     ),
     (
@@ -867,12 +919,12 @@ const SPECS: &[(&str, Kind, &str)] = &[
     ),
     (
         "solver.retire_after",
-        Kind::Int(1),
+        Kind::Int(1, 1_000_000),
         "a person unseen for this many solved timestamps is retired",
     ),
     (
         "solver.keypoints_iterations",
-        Kind::Int(1),
+        Kind::Int(1, MAX_KEYPOINTS_ITERATIONS),
         "LM iterations of a keypoints-only timestamp",
     ),
     (
@@ -900,7 +952,11 @@ const SPECS: &[(&str, Kind, &str)] = &[
         Kind::Double(0.0, false),
         "a frame whose own pointmaps have begun to arrive waits this long for the rest",
     ),
-    ("sync.queue_size", Kind::Int(1), "frames waiting at most"),
+    (
+        "sync.queue_size",
+        Kind::Int(1, MAX_QUEUE_SIZE),
+        "frames waiting at most",
+    ),
     (
         "sync.require_images",
         Kind::Bool,
@@ -951,7 +1007,7 @@ const SPECS: &[(&str, Kind, &str)] = &[
     ),
     (
         "cloud.stride",
-        Kind::Int(1),
+        Kind::Int(1, 4096),
         "every this-many-th pointmap pixel and row goes into the cloud",
     ),
     (
@@ -966,9 +1022,14 @@ const SPECS: &[(&str, Kind, &str)] = &[
     ),
     (
         "limits.max_message_bytes",
-        Kind::Int(1),
+        Kind::Int(1, MAX_MESSAGE_BYTES_LIMIT),
         "input messages larger than this (bytes) are refused before decoding, and pointmaps or \
          images whose declared size needs more (oversized on /diagnostics)",
+    ),
+    (
+        "limits.max_cameras",
+        Kind::Int(1, MAX_CAMERAS_LIMIT),
+        "cameras accepted at most; a longer cameras list is refused",
     ),
     (
         "diagnostics.period_s",
@@ -1066,20 +1127,34 @@ impl NodeParams {
                     _ => unreachable!("bool parameter {name} has no field"),
                 }
             }
-            Kind::Int(min) => {
-                let ParamValue::Integer(i) = value else {
-                    return Err(bad());
+            Kind::Int(min, max) => {
+                let i = match value {
+                    ParamValue::Integer(i) => *i,
+                    // A YAML integer too large for 64 bits arrives as its digits.
+                    ParamValue::String(t) if looks_like_integer(t) => {
+                        return Err(ParamError::Invalid {
+                            origin: origin.to_string(),
+                            name: name.to_string(),
+                            value: value.to_string(),
+                            expected: format!(
+                                "{} (this one does not fit in a 64-bit ROS 2 integer)",
+                                kind.expected()
+                            ),
+                        });
+                    }
+                    _ => return Err(bad()),
                 };
-                if *i < min {
+                if i < min || i > max {
                     return Err(bad());
                 }
-                let n = usize::try_from(*i).map_err(|_| bad())?;
+                let n = usize::try_from(i).map_err(|_| bad())?;
                 match name {
                     "solver.retire_after" => self.retire_after = n,
                     "solver.keypoints_iterations" => self.keypoints_iterations = n,
                     "sync.queue_size" => self.queue_size = n,
                     "cloud.stride" => self.cloud_stride = n,
                     "limits.max_message_bytes" => self.max_message_bytes = n,
+                    "limits.max_cameras" => self.max_cameras = n,
                     _ => unreachable!("integer parameter {name} has no field"),
                 }
             }
@@ -1109,14 +1184,20 @@ impl NodeParams {
                     return Err(bad());
                 };
                 match name {
-                    "world_frame" => {
-                        if s.is_empty() {
-                            return Err(bad());
-                        }
-                        self.world_frame = s.clone()
-                    }
                     "body_model" => self.body_model = s.clone(),
                     _ => unreachable!("string parameter {name} has no field"),
+                }
+            }
+            Kind::Frame => {
+                let ParamValue::String(s) = value else {
+                    return Err(bad());
+                };
+                if s.is_empty() || s.chars().any(|c| c.is_whitespace() || c.is_control()) {
+                    return Err(bad());
+                }
+                match name {
+                    "world_frame" => self.world_frame = s.clone(),
+                    _ => unreachable!("frame parameter {name} has no field"),
                 }
             }
             Kind::Topic => {
@@ -1196,6 +1277,18 @@ impl NodeParams {
 
     /// Checks what needs every parameter at once: the node needs cameras.
     pub fn validate_for_node(&self) -> Result<(), ParamError> {
+        if self.cameras.len() > self.max_cameras {
+            return Err(ParamError::Invalid {
+                origin: "parameters".into(),
+                name: "cameras".into(),
+                value: format!("a list of {} cameras", self.cameras.len()),
+                expected: format!(
+                    "at most limits.max_cameras = {} cameras (raise limits.max_cameras, up to \
+                     {MAX_CAMERAS_LIMIT}, for a larger rig)",
+                    self.max_cameras
+                ),
+            });
+        }
         if self.cameras.is_empty() {
             return Err(ParamError::Invalid {
                 origin: "parameters".into(),
@@ -1265,6 +1358,7 @@ impl NodeParams {
                     "cloud.min_confidence" => ParamValue::Double(self.cloud_min_confidence),
                     "mesh.cell_m" => ParamValue::Double(self.mesh_cell_m),
                     "limits.max_message_bytes" => i(self.max_message_bytes),
+                    "limits.max_cameras" => i(self.max_cameras),
                     "diagnostics.period_s" => ParamValue::Double(self.diagnostics_period_s),
                     "use_sim_time" => ParamValue::Bool(self.use_sim_time),
                     other => unreachable!("parameter {other} has no value"),
@@ -1580,12 +1674,12 @@ other_node:
             (
                 "cloud.stride",
                 ParamValue::String("two".into()),
-                &["cloud.stride", "two", "(string)", "integer >= 1"],
+                &["cloud.stride", "two", "(string)", "integer in 1..=4096"],
             ),
             (
                 "cloud.stride",
                 ParamValue::Integer(0),
-                &["cloud.stride", "0 (integer)", ">= 1"],
+                &["cloud.stride", "0 (integer)", "in 1..=4096"],
             ),
             (
                 "sync.camera_timeout_s",

@@ -3,7 +3,7 @@
 //! (wall time live, log time in replay). [`super::Ingest`] keeps one; `/diagnostics` reports it
 //! ([`super::diagnostics`]), so a silent camera or a dead feeder is visible.
 
-use std::collections::{BTreeMap, VecDeque};
+use std::collections::{BTreeMap, HashSet, VecDeque};
 
 use super::InputTopic;
 
@@ -76,10 +76,18 @@ impl InputHealth {
     }
 }
 
+/// Cameras outside the rig that the monitor also tracks (the first seen); later ones are
+/// not listed (their messages are dropped as `unknown_camera` and counted there).
+pub const MAX_EXTRA_CAMERAS: usize = 8;
+
 /// Counts arrivals per camera and stream.
 #[derive(Debug, Clone)]
 pub struct InputMonitor {
     cameras: Vec<String>,
+    /// `cameras` as a set (a lookup per message, whatever the number of cameras).
+    known: HashSet<String>,
+    /// Cameras of the rig (the first `rig` of `cameras`).
+    rig: usize,
     streams: BTreeMap<(String, usize), Stream>,
     started_ns: Option<i64>,
     now_ns: Option<i64>,
@@ -88,7 +96,10 @@ pub struct InputMonitor {
 
 impl InputMonitor {
     pub fn new(cameras: Vec<String>, stale_after_ns: i64) -> Self {
+        let known = cameras.iter().cloned().collect();
         Self {
+            rig: cameras.len(),
+            known,
             cameras,
             streams: BTreeMap::new(),
             started_ns: None,
@@ -124,7 +135,11 @@ impl InputMonitor {
             Some(InputTopic::Pointmaps { camera_id }) => (camera_id, 2),
             None => return,
         };
-        if !self.cameras.contains(&camera) {
+        if !self.known.contains(&camera) {
+            if self.cameras.len() >= self.rig + MAX_EXTRA_CAMERAS {
+                return;
+            }
+            self.known.insert(camera.clone());
             self.cameras.push(camera.clone());
         }
         let s = self.streams.entry((camera, k)).or_default();

@@ -9,7 +9,7 @@ pub mod outputs;
 pub mod replay;
 pub mod sync;
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashSet};
 
 use serde::Serialize;
 
@@ -87,10 +87,13 @@ pub struct IngestStats {
     pub repaired: u64,
     /// The last refusal or repair, for the diagnostics message.
     pub last_problem: Option<String>,
-    /// Refusals and repairs by kind and topic, in order of first occurrence. The
+    /// Refusals and repairs by kind and topic, in order of first occurrence, at most
+    /// [`MAX_LISTED_PROBLEMS`] of them (the rest are counted in `problems_not_listed`). The
     /// synchroniser's drops that no single message causes (`superseded`, `no_keypoints`) are
     /// only counted in `dropped`.
     pub problems: Vec<InputProblem>,
+    /// Problems of kinds and topics beyond the first [`MAX_LISTED_PROBLEMS`] listed.
+    pub problems_not_listed: u64,
     /// Per camera and stream: received, rate, time since the last message.
     pub health: InputHealth,
 }
@@ -98,29 +101,77 @@ pub struct IngestStats {
 impl IngestStats {
     pub fn drop_reason(&mut self, reason: &str, problem: impl Into<String>) {
         *self.dropped.entry(reason.to_string()).or_default() += 1;
-        self.last_problem = Some(problem.into());
+        self.last_problem = Some(bounded_text(&problem.into()));
     }
 
     /// Counts `count` problems of `kind` on `topic`; `first` (called once per kind and topic)
-    /// gives the message kept.
+    /// gives the message kept. At most [`MAX_LISTED_PROBLEMS`] kinds and topics are listed;
+    /// later ones are only counted (`problems_not_listed`).
     pub fn note(&mut self, kind: &str, topic: &str, count: u64, first: impl FnOnce() -> String) {
+        let full = self.problems.len() >= MAX_LISTED_PROBLEMS;
         match self
             .problems
             .iter_mut()
             .find(|p| p.kind == kind && p.topic == topic)
         {
             Some(p) => p.count += count,
+            None if full => {
+                self.problems_not_listed += count;
+            }
             None => self.problems.push(InputProblem {
                 kind: kind.to_string(),
                 topic: topic.to_string(),
                 count,
-                first: first(),
+                first: bounded_text(&first()),
             }),
         }
     }
 
     pub fn total_dropped(&self) -> u64 {
         self.dropped.values().sum()
+    }
+}
+
+/// Problems listed by kind and topic in [`IngestStats::problems`] (and so in summaries and on
+/// `/diagnostics`); more are only counted.
+pub const MAX_LISTED_PROBLEMS: usize = 32;
+
+/// Characters of one problem message kept (a message quoting a huge value is cut).
+pub const MAX_PROBLEM_CHARS: usize = 512;
+
+/// The default of the most cameras accepted (`limits.max_cameras`, `hsfm replay
+/// --max-cameras`): a rig or a bag with more is refused.
+pub const DEFAULT_MAX_CAMERAS: usize = 64;
+
+/// `text` fit for a summary or `/diagnostics`: NUL bytes (which no CDR string may hold) shown
+/// as `\0`, and cut after [`MAX_PROBLEM_CHARS`] characters.
+pub fn bounded_text(text: &str) -> String {
+    let mut out: String = text.chars().take(MAX_PROBLEM_CHARS).collect();
+    if text.chars().nth(MAX_PROBLEM_CHARS).is_some() {
+        out.push_str("...");
+    }
+    if out.contains('\0') {
+        out = out.replace('\0', "\\0");
+    }
+    out
+}
+
+/// Makes every string of a diagnostics message encodable (no NUL byte), in place.
+fn sanitise_diagnostics(d: &mut DiagnosticArray) {
+    fn fix(s: &mut String) {
+        if s.contains('\0') {
+            *s = s.replace('\0', "\\0");
+        }
+    }
+    fix(&mut d.header.frame_id);
+    for st in &mut d.status {
+        fix(&mut st.name);
+        fix(&mut st.message);
+        fix(&mut st.hardware_id);
+        for v in &mut st.values {
+            fix(&mut v.key);
+            fix(&mut v.value);
+        }
     }
 }
 
@@ -597,7 +648,9 @@ fn diagnostics(
     let mut status = vec![solver];
     status.extend(camera_statuses(Some(synced), ingest));
     status.push(drops_status(ingest));
-    DiagnosticArray { header, status }
+    let mut d = DiagnosticArray { header, status };
+    sanitise_diagnostics(&mut d);
+    d
 }
 
 /// `/diagnostics` between frames (the node publishes it on a timer, so a silent camera or a
@@ -634,7 +687,9 @@ pub fn periodic_diagnostics(
     let mut status = vec![solver];
     status.extend(camera_statuses(None, ingest));
     status.push(drops_status(ingest));
-    DiagnosticArray { header, status }
+    let mut d = DiagnosticArray { header, status };
+    sanitise_diagnostics(&mut d);
+    d
 }
 
 /// The solver's status after one frame.
@@ -695,6 +750,11 @@ fn solver_status(
 fn camera_statuses(synced: Option<&SyncedFrame>, ingest: &IngestStats) -> Vec<DiagnosticStatus> {
     let health = &ingest.health;
     let mut cameras: Vec<CameraHealth> = health.cameras.clone();
+    // Sets, not searches in the lists: linear in the number of cameras.
+    let mut known: HashSet<String> = cameras.iter().map(|c| c.camera.clone()).collect();
+    let missing_set: HashSet<&str> = synced
+        .map(|f| f.missing_cameras.iter().map(String::as_str).collect())
+        .unwrap_or_default();
     if let Some(f) = synced {
         for cam in f
             .frame
@@ -703,7 +763,7 @@ fn camera_statuses(synced: Option<&SyncedFrame>, ingest: &IngestStats) -> Vec<Di
             .map(|c| &c.camera_id)
             .chain(&f.missing_cameras)
         {
-            if !cameras.iter().any(|c| &c.camera == cam) {
+            if known.insert(cam.clone()) {
                 cameras.push(CameraHealth {
                     camera: cam.clone(),
                     ..CameraHealth::default()
@@ -716,7 +776,7 @@ fn camera_statuses(synced: Option<&SyncedFrame>, ingest: &IngestStats) -> Vec<Di
         .iter()
         .map(|c| {
             let cam = c.camera.as_str();
-            let missing = synced.is_some_and(|f| f.missing_cameras.iter().any(|m| m == cam));
+            let missing = missing_set.contains(cam);
             let silence_s = health.silence_ns(c).map(|n| n as f64 * 1e-9);
             let stale = health.is_stale(c);
             let mut parts = Vec::new();
@@ -774,6 +834,9 @@ fn drops_status(ingest: &IngestStats) -> DiagnosticStatus {
             &format!("{} {}", p.kind, p.topic),
             format!("{}; first: {}", p.count, p.first),
         ));
+    }
+    if ingest.problems_not_listed > 0 {
+        values.push(kv("problems_not_listed", ingest.problems_not_listed));
     }
     DiagnosticStatus {
         level: if ingest.total_dropped() > 0 {
@@ -908,5 +971,61 @@ mod tests {
         ingest.refuse_at("/cam1/keypoints", "decode_error", &"bad", 2 * S + 1);
         let d = periodic_diagnostics(Default::default(), None, &ingest.stats());
         assert_eq!(status(&d, "hsfm: input cam1").level, DiagnosticStatus::OK);
+    }
+
+    #[test]
+    fn camera_statuses_take_linear_time_in_the_number_of_cameras() {
+        // A frame of one camera with 40 000 others missing (a bag of many silent channels):
+        // a search per camera in the list of cameras made this quadratic (many seconds).
+        let n = 40_000;
+        let missing: Vec<String> = (0..n).map(|k| format!("x{k}")).collect();
+        let synced = SyncedFrame {
+            frame: crate::observation::Frame {
+                stamp_ns: 0,
+                cameras: Vec::new(),
+                pointmaps: Vec::new(),
+            },
+            missing_cameras: missing,
+            pointmaps_stamp_ns: None,
+            complete: false,
+        };
+        let stats = IngestStats::default();
+        let started = std::time::Instant::now();
+        let out = camera_statuses(Some(&synced), &stats);
+        let took = started.elapsed().as_secs_f64();
+        assert_eq!(out.len(), n);
+        assert!(out.iter().all(|s| s.level == DiagnosticStatus::WARN));
+        assert!(took < 2.0, "{n} cameras took {took:.2} s");
+    }
+
+    #[test]
+    fn a_nul_in_a_problem_message_still_gives_encodable_diagnostics() {
+        let mut ingest = Ingest::new(SyncConfig::new(vec!["cam0".into()]));
+        ingest.refuse_at(
+            "/cam0/keypoints",
+            "invalid",
+            &"people[0].keypoint_format: `coco_17\0` is not known",
+            0,
+        );
+        let d = periodic_diagnostics(Default::default(), None, &ingest.stats());
+        crate::msgs::encode(&d).expect("diagnostics encode");
+        let drops = status(&d, "hsfm: inputs dropped");
+        assert!(drops.message.contains("coco_17\\0"), "{drops:?}");
+    }
+
+    #[test]
+    fn problem_lists_are_bounded() {
+        let mut stats = IngestStats::default();
+        for k in 0..10_000 {
+            stats.note("invalid", &format!("/c{k}/keypoints"), 1, || {
+                "x".repeat(10_000)
+            });
+        }
+        assert_eq!(stats.problems.len(), MAX_LISTED_PROBLEMS);
+        assert_eq!(
+            stats.problems_not_listed,
+            (10_000 - MAX_LISTED_PROBLEMS) as u64
+        );
+        assert!(stats.problems[0].first.len() <= MAX_PROBLEM_CHARS + 3);
     }
 }

@@ -58,6 +58,9 @@ pub struct ReplayOptions {
     pub progress: bool,
     /// Input messages larger than this are refused before decoding (`oversized`), bytes.
     pub max_message_bytes: usize,
+    /// A bag (or a `cameras` list) with more cameras than this is refused
+    /// ([`ReplayError::TooManyCameras`]).
+    pub max_cameras: usize,
 }
 
 impl Default for ReplayOptions {
@@ -71,6 +74,7 @@ impl Default for ReplayOptions {
             copy_ground_truth: true,
             progress: true,
             max_message_bytes: super::DEFAULT_MAX_MESSAGE_BYTES,
+            max_cameras: super::DEFAULT_MAX_CAMERAS,
         }
     }
 }
@@ -130,13 +134,24 @@ pub struct ReplaySummary {
     pub dropped: BTreeMap<String, u64>,
     /// Values repaired inside accepted inputs.
     pub repaired: u64,
-    /// Refusals and repairs per kind and topic, with the first one's message.
+    /// Refusals and repairs per kind and topic, with the first one's message (at most
+    /// [`super::MAX_LISTED_PROBLEMS`] kinds and topics).
     pub problems: Vec<InputProblem>,
+    /// Refusals and repairs of kinds and topics beyond those listed.
+    pub problems_not_listed: u64,
     /// Per camera, frames solved without its keypoints.
     pub missing_per_camera: BTreeMap<String, u64>,
     /// Damage met in the input bag, each naming its byte offset (every message outside the
-    /// damaged region was replayed).
+    /// damaged region was replayed): the first [`crate::bag::MAX_LISTED_DAMAGE`] reports.
     pub input_damage: Vec<String>,
+    /// Damage reports met in all, listed or not.
+    pub input_damage_count: u64,
+    /// Output messages that could not be encoded and were left out of the output bag.
+    pub outputs_dropped: u64,
+    /// The first of those: its topic and why.
+    pub first_output_problem: Option<String>,
+    /// The first frame that was not solved: its stamp and why.
+    pub first_unsolved: Option<String>,
     /// Messages the file holds after a message logged later, replayed in log-time order.
     pub reordered: u64,
     /// Messages the file holds more than the reorder window (1 s of bag time) after a message
@@ -147,25 +162,53 @@ pub struct ReplaySummary {
 }
 
 impl ReplaySummary {
-    /// Whether the input was intact and every message used: no damage in the file, no message
-    /// refused, no value repaired, no frame without some camera's keypoints.
+    /// Whether the input was intact, every message used and every frame solved: no damage in
+    /// the file, no message refused, no value repaired, no frame without some camera's
+    /// keypoints, no frame unsolved, no output left out.
     pub fn input_was_clean(&self) -> bool {
         self.input_problems().is_none()
     }
 
-    /// What was not clean about the input, in one line; `None` when it was clean.
+    /// Frames solved, of every kind.
+    pub fn frames_solved(&self) -> u64 {
+        self.solved.values().sum()
+    }
+
+    /// What was not clean about the replay, in one line; `None` when it was clean.
     pub fn input_problems(&self) -> Option<String> {
         let mut parts = Vec::new();
-        if !self.input_damage.is_empty() {
+        let solved = self.frames_solved();
+        if self.frames == 0 {
+            parts.push(if self.input_messages == 0 {
+                "no frame was solved: the input holds no message that could be read".to_string()
+            } else {
+                "no frame was solved: no camera's keypoints were accepted, so no frame was \
+                 formed (see the problems listed)"
+                    .to_string()
+            });
+        } else if solved < self.frames {
+            let reasons: Vec<String> = self
+                .unsolved
+                .iter()
+                .map(|(k, v)| format!("{k} {v}"))
+                .collect();
             parts.push(format!(
-                "{} damaged region{} in the file ({})",
-                self.input_damage.len(),
-                if self.input_damage.len() == 1 {
-                    ""
-                } else {
-                    "s"
-                },
-                self.input_damage[0]
+                "{} of {} frames not solved ({}){}",
+                self.frames - solved,
+                self.frames,
+                reasons.join(", "),
+                self.first_unsolved
+                    .as_ref()
+                    .map(|w| format!("; first: {w}"))
+                    .unwrap_or_default()
+            ));
+        }
+        let damage = self.input_damage_count.max(self.input_damage.len() as u64);
+        if damage > 0 {
+            parts.push(format!(
+                "{damage} damaged region{} in the file ({})",
+                if damage == 1 { "" } else { "s" },
+                self.input_damage.first().map_or("", String::as_str)
             ));
         }
         let dropped: u64 = self.dropped.values().sum();
@@ -198,6 +241,19 @@ impl ReplaySummary {
             parts.push(format!(
                 "frames solved without a camera's keypoints ({})",
                 missing.join(", ")
+            ));
+        }
+        if self.outputs_dropped > 0 {
+            parts.push(format!(
+                "{} output message{} could not be encoded and {} left out ({})",
+                self.outputs_dropped,
+                if self.outputs_dropped == 1 { "" } else { "s" },
+                if self.outputs_dropped == 1 {
+                    "was"
+                } else {
+                    "were"
+                },
+                self.first_output_problem.as_deref().unwrap_or("")
             ));
         }
         (!parts.is_empty()).then(|| parts.join("; "))
@@ -238,6 +294,22 @@ impl ReplaySummary {
                 p.kind, p.topic, p.count, p.first
             );
         }
+        if self.problems_not_listed > 0 {
+            s += &format!(
+                "problem   {} more on other topics (not listed)\n",
+                self.problems_not_listed
+            );
+        }
+        if let Some(first) = &self.first_unsolved {
+            s += &format!("first unsolved frame: {first}\n");
+        }
+        if self.outputs_dropped > 0 {
+            s += &format!(
+                "outputs   {} left out (could not be encoded); first: {}\n",
+                self.outputs_dropped,
+                self.first_output_problem.as_deref().unwrap_or("")
+            );
+        }
         let missing: BTreeMap<String, u64> = self
             .missing_per_camera
             .iter()
@@ -250,6 +322,12 @@ impl ReplaySummary {
         }
         for d in &self.input_damage {
             s += &format!("damage    {d}\n");
+        }
+        let unlisted = self
+            .input_damage_count
+            .saturating_sub(self.input_damage.len() as u64);
+        if unlisted > 0 {
+            s += &format!("damage    and {unlisted} more damage reports (not listed)\n");
         }
         s
     }
@@ -268,6 +346,17 @@ pub enum ReplayError {
         /// The damage met while looking, if any.
         damage: String,
     },
+    #[error(
+        "{path}: {found} cameras ({examples}), more than the {max} accepted: choose the rig's \
+         cameras with --cameras, or raise --max-cameras"
+    )]
+    TooManyCameras {
+        path: String,
+        found: usize,
+        /// The first few camera ids.
+        examples: String,
+        max: usize,
+    },
     #[error("outputs: {0}")]
     Output(#[from] super::OutputError),
     #[error("{0}")]
@@ -278,11 +367,32 @@ pub enum ReplayError {
 struct Recorder {
     writer: BagWriter,
     count: u64,
+    /// Messages that could not be encoded, left out; the first one's topic and error.
+    dropped: u64,
+    first_dropped: Option<String>,
 }
 
 impl Recorder {
     fn write(&mut self, out: &FrameOutput, log_time: u64) -> Result<(), ReplayError> {
         for m in &out.messages {
+            // An output that cannot be encoded is left out and counted, never fatal.
+            let (schema, data) = match m
+                .message
+                .schema_text()
+                .and_then(|schema| m.message.encode().map(|data| (schema, data)))
+            {
+                Ok(x) => x,
+                Err(e) => {
+                    self.dropped += 1;
+                    if self.first_dropped.is_none() {
+                        self.first_dropped = Some(super::bounded_text(&format!(
+                            "{} at stamp {} ns: {e}",
+                            m.topic, out.stamp_ns
+                        )));
+                    }
+                    continue;
+                }
+            };
             let qos = if m.topic.ends_with("/rig") {
                 Qos {
                     durability: crate::bag::Durability::TransientLocal,
@@ -292,13 +402,8 @@ impl Recorder {
             } else {
                 Qos::default()
             };
-            self.writer.add_topic(
-                &m.topic,
-                m.message.type_name(),
-                m.message.schema_text()?,
-                qos,
-            )?;
-            let data = m.message.encode()?;
+            self.writer
+                .add_topic(&m.topic, m.message.type_name(), schema, qos)?;
             self.writer
                 .write_cdr(&m.topic, m.message.type_name(), &data, log_time, log_time)?;
             self.count += 1;
@@ -307,7 +412,8 @@ impl Recorder {
     }
 }
 
-/// Replays `input` into `output`.
+/// Replays `input` into `output`. The output bag is finished (readable) whenever it was
+/// created, also when the replay stops on an error.
 pub fn replay(
     input: &Path,
     output: &Path,
@@ -336,6 +442,18 @@ pub fn replay(
         }
         cameras = found;
     }
+    if cameras.len() > options.max_cameras {
+        let mut examples: Vec<String> = cameras.iter().take(4).cloned().collect();
+        if cameras.len() > 4 {
+            examples.push("...".into());
+        }
+        return Err(ReplayError::TooManyCameras {
+            path: input.display().to_string(),
+            found: cameras.len(),
+            examples: examples.join(", "),
+            max: options.max_cameras,
+        });
+    }
     let file_len = std::fs::metadata(input).map(|m| m.len()).unwrap_or(0);
     let mut ingest = Ingest::new(SyncConfig {
         cameras: cameras.clone(),
@@ -346,6 +464,8 @@ pub fn replay(
     let mut recorder = Recorder {
         writer: BagWriter::create(output)?,
         count: 0,
+        dropped: 0,
+        first_dropped: None,
     };
     let mut summary = ReplaySummary {
         input: input.display().to_string(),
@@ -353,30 +473,99 @@ pub fn replay(
         cameras: cameras.clone(),
         ..ReplaySummary::default()
     };
+    let mut messages = LogTimeOrder::new(reader);
+    let run = replay_messages(
+        &mut messages,
+        &mut ingest,
+        &mut solve,
+        &mut recorder,
+        &mut summary,
+        options,
+        started,
+        file_len,
+    );
+    // Finished whatever happened, so the output bag is always readable.
+    let finished = recorder.writer.finish();
+    run?;
+    finished?;
+    summary.output_messages = recorder.count;
+    summary.outputs_dropped = recorder.dropped;
+    summary.first_output_problem = recorder.first_dropped.take();
+    summary.reordered = messages.reordered();
+    summary.late = messages.late();
+    let stats = ingest.stats();
+    let solved = solve.stats();
+    summary.frames = solved.frames;
+    summary.solved = solved
+        .by_kind
+        .iter()
+        .map(|(k, v)| (k.to_string(), *v))
+        .collect();
+    summary.unsolved = solved.unsolved.clone();
+    summary.solve_time = solved
+        .solve_times_s
+        .iter()
+        .map(|(k, v)| (k.to_string(), TimeStats::of(v)))
+        .collect();
+    summary.dropped = stats.dropped.clone();
+    summary.repaired = stats.repaired;
+    summary.problems = stats.problems.clone();
+    summary.problems_not_listed = stats.problems_not_listed;
+    summary.missing_per_camera = ingest
+        .synchroniser()
+        .missed_per_camera()
+        .map(|(c, n)| (c.to_string(), n))
+        .collect();
+    summary.wall_s = started.elapsed().as_secs_f64();
+    summary.frames_per_s = summary.frames as f64 / summary.wall_s.max(1e-9);
+    Ok(summary)
+}
+
+/// Feeds every message of the bag through the pipeline into the recorder.
+#[allow(clippy::too_many_arguments)]
+fn replay_messages(
+    messages: &mut LogTimeOrder<BagReader>,
+    ingest: &mut Ingest,
+    solve: &mut Solve,
+    recorder: &mut Recorder,
+    summary: &mut ReplaySummary,
+    options: &ReplayOptions,
+    started: Instant,
+    file_len: u64,
+) -> Result<(), ReplayError> {
     let progress = options.progress && std::io::stderr().is_terminal();
     let mut bar = Progress::new(progress, file_len);
     let mut first_log: Option<u64> = None;
     let mut last_log = 0u64;
-    // In log-time order, as the node would have received the messages.
-    let mut messages = LogTimeOrder::new(reader);
     let handle = |frames: Vec<SyncedFrame>,
                   ingest: &Ingest,
                   solve: &mut Solve,
                   recorder: &mut Recorder,
+                  summary: &mut ReplaySummary,
                   log_time: u64|
      -> Result<(), ReplayError> {
         for synced in frames {
             let out = solve.process(&synced, &ingest.stats());
+            if let (Err(why), None) = (&out.solution, &summary.first_unsolved) {
+                summary.first_unsolved = Some(super::bounded_text(&format!(
+                    "stamp {} ns: {why}",
+                    out.stamp_ns
+                )));
+            }
             recorder.write(&out, log_time)?;
         }
         Ok(())
     };
-    for item in &mut messages {
+    for item in &mut *messages {
         let msg = match item {
             Ok(m) => m,
             Err(e @ BagError::NotMcap { .. }) => return Err(e.into()),
             Err(e) => {
-                summary.input_damage.push(e.to_string());
+                crate::bag::note_damage(
+                    &mut summary.input_damage,
+                    &mut summary.input_damage_count,
+                    &e,
+                );
                 continue;
             }
         };
@@ -416,9 +605,9 @@ pub fn replay(
         if InputTopic::parse(&topic).is_some() && ingest.oversized(msg.data.len()) {
             let head = &msg.data[..msg.data.len().min(HEAD_BYTES)];
             let frames = ingest.refuse_oversized(&topic, msg.data.len(), head, now);
-            handle(frames, &ingest, &mut solve, &mut recorder, log_time)?;
+            handle(frames, ingest, solve, recorder, summary, log_time)?;
             let frames = ingest.poll(now);
-            handle(frames, &ingest, &mut solve, &mut recorder, log_time)?;
+            handle(frames, ingest, solve, recorder, summary, log_time)?;
             continue;
         }
         let decoded = match InputTopic::parse(&topic) {
@@ -442,42 +631,14 @@ pub fn replay(
                 Vec::new()
             }
         };
-        handle(frames, &ingest, &mut solve, &mut recorder, log_time)?;
+        handle(frames, ingest, solve, recorder, summary, log_time)?;
         let frames = ingest.poll(now);
-        handle(frames, &ingest, &mut solve, &mut recorder, log_time)?;
+        handle(frames, ingest, solve, recorder, summary, log_time)?;
     }
     let frames = ingest.flush();
-    handle(frames, &ingest, &mut solve, &mut recorder, last_log)?;
+    handle(frames, ingest, solve, recorder, summary, last_log)?;
     bar.finish();
-    summary.output_messages = recorder.count;
-    summary.reordered = messages.reordered();
-    summary.late = messages.late();
-    recorder.writer.finish()?;
-    let stats = ingest.stats();
-    let solved = solve.stats();
-    summary.frames = solved.frames;
-    summary.solved = solved
-        .by_kind
-        .iter()
-        .map(|(k, v)| (k.to_string(), *v))
-        .collect();
-    summary.unsolved = solved.unsolved.clone();
-    summary.solve_time = solved
-        .solve_times_s
-        .iter()
-        .map(|(k, v)| (k.to_string(), TimeStats::of(v)))
-        .collect();
-    summary.dropped = stats.dropped.clone();
-    summary.repaired = stats.repaired;
-    summary.problems = stats.problems.clone();
-    summary.missing_per_camera = ingest
-        .synchroniser()
-        .missed_per_camera()
-        .map(|(c, n)| (c.to_string(), n))
-        .collect();
-    summary.wall_s = started.elapsed().as_secs_f64();
-    summary.frames_per_s = summary.frames as f64 / summary.wall_s.max(1e-9);
-    Ok(summary)
+    Ok(())
 }
 
 /// Fails with [`BagError::NotMcap`] unless the file starts with the MCAP magic (before the

@@ -18,7 +18,7 @@
 //! It is sans-io and clock-agnostic: every call takes `now_ns` (the receive clock: wall time
 //! live, log time in replay), so replay is deterministic.
 
-use std::collections::BTreeMap;
+use std::collections::{BTreeMap, HashMap, HashSet};
 
 use crate::observation::{CameraObservation, Frame, PairPointmap, RgbImage};
 
@@ -132,31 +132,19 @@ struct PendingFrame {
 struct PendingPointmaps {
     first_arrival_ns: i64,
     pairs: Vec<PairPointmap>,
-    /// Directed pairs whose message was refused (they count towards completeness).
-    refused: Vec<(String, String)>,
+    /// Directed pairs arrived, valid (in `pairs`) or refused (they count towards
+    /// completeness): a lookup per pair, whatever the number of cameras.
+    arrived: HashSet<(String, String)>,
 }
 
 impl PendingPointmaps {
     fn has(&self, i: &str, j: &str) -> bool {
-        self.pairs
-            .iter()
-            .any(|p| p.camera_i == i && p.camera_j == j)
-            || self.refused.iter().any(|(a, b)| a == i && b == j)
+        self.arrived.contains(&(i.to_string(), j.to_string()))
     }
 
     /// Directed pairs arrived (valid or refused), each counted once.
     fn arrived(&self) -> usize {
-        self.pairs.len()
-            + self
-                .refused
-                .iter()
-                .filter(|(i, j)| {
-                    !self
-                        .pairs
-                        .iter()
-                        .any(|p| &p.camera_i == i && &p.camera_j == j)
-                })
-                .count()
+        self.arrived.len()
     }
 }
 
@@ -172,12 +160,19 @@ pub struct Synchroniser {
     drops: BTreeMap<DropReason, u64>,
     /// Per camera: frames emitted without it.
     missed: Vec<u64>,
+    /// Camera id → its place in the rig order.
+    index: HashMap<String, usize>,
 }
 
 impl Synchroniser {
     pub fn new(config: SyncConfig) -> Self {
         let n = config.cameras.len();
+        let mut index = HashMap::with_capacity(n);
+        for (k, c) in config.cameras.iter().enumerate() {
+            index.entry(c.clone()).or_insert(k);
+        }
         Self {
+            index,
             config,
             pending: Vec::new(),
             pointmap_groups: BTreeMap::new(),
@@ -216,7 +211,7 @@ impl Synchroniser {
     }
 
     fn camera_index(&self, id: &str) -> Option<usize> {
-        self.config.cameras.iter().position(|c| c == id)
+        self.index.get(id).copied()
     }
 
     fn matches(&self, a: i64, b: i64) -> bool {
@@ -336,13 +331,15 @@ impl Synchroniser {
             return out;
         }
         let group = self.group_for(stamp_ns, now_ns);
+        let key = (pair.camera_i.clone(), pair.camera_j.clone());
         if group
             .pairs
             .iter()
-            .any(|p| p.camera_i == pair.camera_i && p.camera_j == pair.camera_j)
+            .any(|p| p.camera_i == key.0 && p.camera_j == key.1)
         {
             self.drop_input(DropReason::Duplicate);
         } else {
+            group.arrived.insert(key);
             group.pairs.push(pair);
         }
         self.ready_groups(now_ns);
@@ -364,11 +361,9 @@ impl Synchroniser {
             return out;
         }
         let group = self.group_for(stamp_ns, now_ns);
-        if !group.has(camera_i, camera_j) {
-            group
-                .refused
-                .push((camera_i.to_string(), camera_j.to_string()));
-        }
+        group
+            .arrived
+            .insert((camera_i.to_string(), camera_j.to_string()));
         self.ready_groups(now_ns);
         self.emit_complete(now_ns, &mut out);
         out
@@ -387,7 +382,7 @@ impl Synchroniser {
             .or_insert_with(|| PendingPointmaps {
                 first_arrival_ns: now_ns,
                 pairs: Vec::new(),
-                refused: Vec::new(),
+                arrived: HashSet::new(),
             })
     }
 
