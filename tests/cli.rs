@@ -219,14 +219,19 @@ fn bench_calibrate_prints_the_rows_beside_the_papers() {
             assert!(row["passed"].as_u64() <= row["checked"].as_u64());
         }
         assert_eq!(report["signature"].is_object(), preset == "egohumans");
-        assert_eq!(report["init_recipe"], "release", "the paper's rows' recipe by default");
+        assert_eq!(
+            report["init_recipe"], "release",
+            "the paper's rows' recipe by default"
+        );
     }
     assert_refused_naming(
         &["bench", "calibrate", "--preset", "rig4", "--seeds", "0..1"],
         "egohumans",
     );
     assert_refused_naming(
-        &["bench", "solve", "--preset", "rig4", "--seeds", "0..1", "--init", "ours"],
+        &[
+            "bench", "solve", "--preset", "rig4", "--seeds", "0..1", "--init", "ours",
+        ],
         "--init applies to `bench calibrate`",
     );
 }
