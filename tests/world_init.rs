@@ -17,43 +17,18 @@ struct Rig {
 }
 
 fn run(preset: &str, noise: f64, seed: u64, with_scene: bool) -> Rig {
-    let body = BodyModel::open_body().unwrap();
-    let mut config = SimConfig::preset(preset).unwrap();
-    config.noise = noise;
-    config.seconds = 0.0;
-    config.images = false;
-    config.pointmap_size = PointmapSize::Fixed {
-        width: 256,
-        height: 144,
-    };
-    let sim = Simulation::new(config, &body, seed).unwrap();
-    let frame = sim.frame(0).unwrap();
-    let ids: Vec<String> = frame
-        .frame
-        .cameras
-        .iter()
-        .map(|c| c.camera_id.clone())
-        .collect();
-    let problem = SceneProblem::new(&ids, &frame.frame.pointmaps).unwrap();
-    let scene_init = init_mst(&problem).unwrap();
-    let (scene, _) = align_fast(&problem, &scene_init, &FastOptions::default()).unwrap();
-    let crops: Vec<[f64; 4]> = sim.cameras().iter().map(|c| c.crop).collect();
-    let people = people_views(&frame.frame.cameras, &crops, problem.pointmap_size());
-    let (cx, cy) = problem.principal_point();
+    let (inputs, truth) = simulated(preset, noise, seed);
     let init = initialise_world(
-        &body,
-        &people,
-        &scene.focal,
-        Vector2::new(cx, cy),
-        with_scene.then_some(&scene.world_from_camera[..]),
+        &inputs.body,
+        &inputs.people,
+        &inputs.focals,
+        inputs.principal_point,
+        with_scene.then_some(&inputs.scene_cameras[..]),
         0,
-        &ids,
+        &inputs.ids,
     )
     .unwrap();
-    Rig {
-        init,
-        truth: frame.truth.camera_from_world,
-    }
+    Rig { init, truth }
 }
 
 /// The scale that maps the initial metric camera centres onto the true ones (1 = exact).
@@ -105,7 +80,7 @@ fn default_noise_world_init_is_usable() {
     assert!(e < 0.1, "scale error {e}");
 }
 
-/// A noise-free rig4 timestamp's inputs to the world initialisation.
+/// The world initialisation's inputs.
 struct Inputs {
     body: BodyModel,
     people: Vec<hsfm::solver::humans::PersonViews>,
@@ -115,10 +90,12 @@ struct Inputs {
     ids: Vec<String>,
 }
 
-fn inputs(seed: u64) -> Inputs {
+/// A simulated timestamp's inputs to the world initialisation (256×144 pointmaps, the scene
+/// aligned by the fast solver) and its true cameras.
+fn simulated(preset: &str, noise: f64, seed: u64) -> (Inputs, Vec<Se3>) {
     let body = BodyModel::open_body().unwrap();
-    let mut config = SimConfig::preset("rig4").unwrap();
-    config.noise = 0.0;
+    let mut config = SimConfig::preset(preset).unwrap();
+    config.noise = noise;
     config.seconds = 0.0;
     config.images = false;
     config.pointmap_size = PointmapSize::Fixed {
@@ -143,14 +120,20 @@ fn inputs(seed: u64) -> Inputs {
     let crops: Vec<[f64; 4]> = sim.cameras().iter().map(|c| c.crop).collect();
     let people = people_views(&frame.frame.cameras, &crops, problem.pointmap_size());
     let (cx, cy) = problem.principal_point();
-    Inputs {
+    let inputs = Inputs {
         body,
         people,
         focals: scene.focal.clone(),
         principal_point: Vector2::new(cx, cy),
         scene_cameras: scene.world_from_camera.clone(),
         ids,
-    }
+    };
+    (inputs, frame.truth.camera_from_world)
+}
+
+/// A noise-free rig4 timestamp's inputs.
+fn inputs(seed: u64) -> Inputs {
+    simulated("rig4", 0.0, seed).0
 }
 
 fn init_with(

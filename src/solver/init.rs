@@ -124,15 +124,13 @@ fn params_from_init(init: &BodyInit) -> Result<BodyParams, SolverError> {
     Ok(p)
 }
 
-/// Similar triangles: z = f · mean(L3D) / mean(L2D) over the bones whose two keypoints are
-/// confident, with L3D the bones' image-plane extent under the init's orientation; the pelvis
-/// from the hips' midpoint ray plus the body's own hip-to-pelvis offset.
-fn place(
+/// A view's body initialisation as the placements use it: the body's parameters with a zero
+/// global orientation, its body-to-camera rotation and its body and foot keypoints (body
+/// frame); `None` without an initialisation.
+fn body_from_init(
     model: &BodyModel,
     view: &ViewKeypoints,
-    focal: f64,
-    principal_point: Vector2<f64>,
-) -> Result<Option<Placement>, SolverError> {
+) -> Result<Option<(BodyParams, So3, crate::body::Keypoints)>, SolverError> {
     let Some(init) = &view.init else {
         return Ok(None);
     };
@@ -145,6 +143,21 @@ fn place(
     params.pose[0] = Vector3::zeros();
     let indices: Vec<usize> = (0..BODY_AND_FEET_COUNT).collect();
     let kp3 = model.keypoints(&params, &indices)?;
+    Ok(Some((params, body_to_camera, kp3)))
+}
+
+/// Similar triangles: z = f · mean(L3D) / mean(L2D) over the bones whose two keypoints are
+/// confident, with L3D the bones' image-plane extent under the init's orientation; the pelvis
+/// from the hips' midpoint ray plus the body's own hip-to-pelvis offset.
+fn place(
+    model: &BodyModel,
+    view: &ViewKeypoints,
+    focal: f64,
+    principal_point: Vector2<f64>,
+) -> Result<Option<Placement>, SolverError> {
+    let Some((params, body_to_camera, kp3)) = body_from_init(model, view)? else {
+        return Ok(None);
+    };
     let joints = model.forward(&params, false)?.joints;
     let (mut l3, mut l2, mut n) = (0.0, 0.0, 0);
     for &(a, b) in &COCO_BONES {
@@ -204,18 +217,9 @@ fn place_release(
     focal: f64,
     principal_point: Vector2<f64>,
 ) -> Result<Option<Placement>, SolverError> {
-    let Some(init) = &view.init else {
+    let Some((params, body_to_camera, kp3)) = body_from_init(model, view)? else {
         return Ok(None);
     };
-    let mut params = params_from_init(init)?;
-    let body_to_camera = So3::exp(&Vector3::new(
-        init.global_orient[0] as f64,
-        init.global_orient[1] as f64,
-        init.global_orient[2] as f64,
-    ));
-    params.pose[0] = Vector3::zeros();
-    let indices: Vec<usize> = (0..BODY_AND_FEET_COUNT).collect();
-    let kp3 = model.keypoints(&params, &indices)?;
     let (mut l3, mut l2) = (0.0, 0.0);
     for &(a, b) in &COCO_BONES {
         l3 += (kp3.positions[a] - kp3.positions[b]).norm();
@@ -482,7 +486,7 @@ fn release_body_in_world(
             &BodyParams {
                 transl: Vector3::zeros(),
                 pose: {
-                    let mut pose = placement.params.pose.clone();
+                    let mut pose = placement.params.pose;
                     pose[0] = placement.body_to_camera.log();
                     pose
                 },
