@@ -16,6 +16,10 @@
 //! on the start, so its α ablation (the paper's Table S.1) differs from the start; the bench's
 //! α rows use it.
 //!
+//! Before and after stage 1, the fast mode moves anyone whose body crosses the image plane of a
+//! camera that detects them back onto their detections' rays ([`super::cheirality`]): LM cannot
+//! carry a body through that singularity, where the release's small Adam steps walk through it.
+//!
 //! L_Humans has two options beyond the release's, in both modes and through the warm solves
 //! of a sequence: the body prior ([`ColdOptions::shape_prior`], default the detections'
 //! body-init betas and body poses as the centres of a shape and a pose prior; see
@@ -26,6 +30,7 @@
 use nalgebra::Vector2;
 
 use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
+use super::cheirality::replace_crossing_people;
 use super::humans::{people_views, HumanKernel, PersonViews, ShapePrior};
 use super::init::{initialise_world_with, AlphaInit, InitRecipe, WorldInit};
 use super::joint::{
@@ -394,14 +399,33 @@ fn solve_fast(
     let init_bodies = bodies.clone();
     let mut alpha = init.alpha;
     let init_alpha = alpha;
-    let stage1 = fit_bodies(
+    let stage1_options = stage(BodyParamSet::STAGE1, 5.0, false, shape_prior, kernel);
+    let held = cameras_of(&problem, &scene);
+    replace_crossing_people(model, &people, &mut bodies, &held, alpha, &stage1_options)?;
+    let mut stage1 = fit_bodies(
         model,
         &people,
         &mut bodies,
-        &cameras_of(&problem, &scene),
+        &held,
         &mut alpha,
-        &stage(BodyParamSet::STAGE1, 5.0, false, shape_prior, kernel),
+        &stage1_options,
     )?;
+    // Stage 1 can also carry someone into a camera's image plane; re-place and fit again.
+    if replace_crossing_people(model, &people, &mut bodies, &held, alpha, &stage1_options)? > 0 {
+        let again = fit_bodies(
+            model,
+            &people,
+            &mut bodies,
+            &held,
+            &mut alpha,
+            &stage1_options,
+        )?;
+        stage1 = BodyFitReport {
+            iterations: stage1.iterations + again.iterations,
+            initial_cost: stage1.initial_cost,
+            final_cost: again.final_cost,
+        };
+    }
     let mut places_at_end = None;
     let (stage2, stage3) = match ablation {
         Ablation::Detached => {

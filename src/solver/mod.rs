@@ -2,6 +2,7 @@
 //! world initialisation, and the solvers.
 
 pub mod bodies;
+pub mod cheirality;
 mod cholesky;
 pub mod cold;
 pub mod humans;
