@@ -212,6 +212,10 @@ struct BenchArgs {
     /// (the default there: the recipe that produced the paper's rows) or `ours`.
     #[arg(long, value_name = "RECIPE")]
     init: Option<InitRecipeArg>,
+    /// Which solver produces the people-only (M2) row (bench calibrate): `fast` (ours, the
+    /// default) or `reference` (the release's Adam schedule, about 35 s per seed at 512×288).
+    #[arg(long, value_enum, value_name = "MODE")]
+    mode: Option<Mode>,
     /// Time spent on each timed operation, milliseconds.
     #[arg(long, value_name = "MS", default_value_t = 1000.0)]
     budget_ms: f64,
@@ -319,7 +323,7 @@ struct FeedArgs {
     dds_mb_per_s: f64,
 }
 
-/// Solver mode of `hsfm replay` (DESIGN §5.4).
+/// Solver mode of `hsfm replay` and of `hsfm bench calibrate`'s M2 row (DESIGN §5.4).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 enum Mode {
     /// Structured Gauss–Newton / LM solver.
@@ -569,6 +573,7 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
         sim,
         human_kernel,
         init,
+        mode,
         ..
     }) = &cli.command
     {
@@ -592,6 +597,13 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
         if init.is_some() && !matches!(target, BenchTarget::Calibrate) {
             return Err(format!(
                 "bench: --init applies to `bench calibrate`, not to `bench {}`",
+                name()
+            )
+            .into());
+        }
+        if mode.is_some() && !matches!(target, BenchTarget::Calibrate) {
+            return Err(format!(
+                "bench: --mode applies to `bench calibrate`, not to `bench {}`",
                 name()
             )
             .into());
@@ -699,10 +711,15 @@ fn run(cli: Cli) -> Result<Outcome, Error> {
             sim,
             pointmap_size,
             init,
+            mode,
             ..
         }) => {
             let body = load_body(body_model.as_deref())?;
             let options = hsfm::bench::CalibrateBenchOptions {
+                m2_mode: match mode {
+                    Some(Mode::Reference) => hsfm::solver::SolverMode::Reference,
+                    Some(Mode::Fast) | None => hsfm::solver::SolverMode::Fast,
+                },
                 preset: preset.unwrap_or_else(|| "egohumans".into()),
                 seeds: seeds.map_or(0..20, |s| s.0),
                 sim_settings: sim,

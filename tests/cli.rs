@@ -223,6 +223,7 @@ fn bench_calibrate_prints_the_rows_beside_the_papers() {
             report["init_recipe"], "release",
             "the paper's rows' recipe by default"
         );
+        assert_eq!(report["m2_mode"], "fast", "M2 by the fast mode by default");
     }
     assert_refused_naming(
         &["bench", "calibrate", "--preset", "rig4", "--seeds", "0..1"],
@@ -233,6 +234,19 @@ fn bench_calibrate_prints_the_rows_beside_the_papers() {
             "bench", "solve", "--preset", "rig4", "--seeds", "0..1", "--init", "ours",
         ],
         "--init applies to `bench calibrate`",
+    );
+    assert_refused_naming(
+        &[
+            "bench",
+            "solve",
+            "--preset",
+            "rig4",
+            "--seeds",
+            "0..1",
+            "--mode",
+            "reference",
+        ],
+        "--mode applies to `bench calibrate`",
     );
 }
 

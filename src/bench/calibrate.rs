@@ -4,8 +4,9 @@
 //! The calibrated presets are fitted to these two rows only, never to the full method's: the
 //! full method's row is the prediction `hsfm bench solve` tests. M0 is the world
 //! initialisation (the scene alignment's cameras at the initial α, the bodies placed by
-//! similar triangles); M2 is the fast solver without L_Places (the paper's Table 3 ablation)
-//! started from it.
+//! similar triangles); M2 is the solve without L_Places (the paper's Table 3 ablation)
+//! started from it, by the fast mode or, as the paper's row was, by the release's Adam
+//! schedule (`m2_mode`).
 //!
 //! Both rows start from the release's initialisation recipe by default
 //! ([`InitRecipe::Release`]), because that recipe produced the paper's rows: a simulator
@@ -31,6 +32,7 @@ use crate::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use crate::sim::{SimConfig, SimSetting, Simulation};
 use crate::solver::cold::{solve_cold_with_options, Ablation, ColdOptions};
 use crate::solver::init::InitRecipe;
+use crate::solver::SolverMode;
 
 /// The presets calibrated to the paper's rows.
 pub const CALIBRATED_PRESETS: [&str; 2] = ["egohumans", "egoexo"];
@@ -201,6 +203,9 @@ pub struct CalibrateBenchOptions {
     /// Whose initialisation recipe both rows start from (the release's reproduces the
     /// paper's).
     pub init_recipe: InitRecipe,
+    /// The solver of the M2 row: ours (`Fast`) or the release's Adam schedule (`Reference`,
+    /// the one that produced the paper's row; about 35× slower).
+    pub m2_mode: SolverMode,
     /// One line on stderr per finished seed.
     pub progress: bool,
 }
@@ -213,6 +218,8 @@ pub struct CalibrateBenchReport {
     pub seeds: usize,
     /// The initialisation recipe both rows started from.
     pub init_recipe: InitRecipe,
+    /// The solver of the M2 row.
+    pub m2_mode: SolverMode,
     pub rows: Vec<CalibratedRow>,
     /// On presets with an M2 row in the paper.
     pub signature: Option<Signature>,
@@ -287,6 +294,7 @@ pub fn bench_calibrate(
     let total = options.seeds.clone().count();
     let started = Instant::now();
     let m2 = ColdOptions {
+        mode: options.m2_mode,
         ablation: Ablation::NoPlaces,
         init_recipe: options.init_recipe,
         ..ColdOptions::default()
@@ -378,6 +386,7 @@ pub fn bench_calibrate(
         sim_settings: options.sim_settings.iter().map(|s| s.to_string()).collect(),
         seeds: total,
         init_recipe: options.init_recipe,
+        m2_mode: options.m2_mode,
         rows,
         signature,
         failures,
@@ -389,13 +398,17 @@ impl fmt::Display for CalibrateBenchReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         writeln!(
             f,
-            "hsfm bench calibrate: {} seeds of {} ({:.1} s per seed), {} initialisation",
+            "hsfm bench calibrate: {} seeds of {} ({:.1} s per seed), {} initialisation, M2 by {}",
             self.seeds,
             self.preset,
             self.seed_s_median,
             match self.init_recipe {
                 InitRecipe::Release => "the release's",
                 InitRecipe::Ours => "our",
+            },
+            match self.m2_mode {
+                SolverMode::Fast => "the fast mode",
+                SolverMode::Reference => "the release's Adam schedule",
             }
         )?;
         if !self.sim_settings.is_empty() {

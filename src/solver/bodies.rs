@@ -113,20 +113,10 @@ pub fn human_objective(
     alpha: f64,
     options: &BodyFitOptions,
 ) -> Result<f64, SolverError> {
-    let indices = stage_keypoints(options.all_keypoints);
     let data = people
         .par_iter()
         .zip(params.par_iter())
-        .map(|(person, p)| {
-            Ok(person_loss(
-                person,
-                &model.keypoints(p, &indices)?,
-                cameras,
-                alpha,
-                indices.len(),
-                options.kernel,
-            ))
-        })
+        .map(|(person, p)| person_keypoint_loss(model, person, p, cameras, alpha, options))
         .collect::<Result<Vec<f64>, SolverError>>()?
         .into_iter()
         .sum::<f64>();
@@ -526,6 +516,26 @@ pub fn fit_bodies(
     })
 }
 
+/// One person's L_h (no prior) over the keypoints of `options`' stage, under its kernel.
+pub(crate) fn person_keypoint_loss(
+    model: &BodyModel,
+    person: &PersonViews,
+    params: &BodyParams,
+    cameras: &[MetricCamera],
+    alpha: f64,
+    options: &BodyFitOptions,
+) -> Result<f64, SolverError> {
+    let indices = stage_keypoints(options.all_keypoints);
+    Ok(person_loss(
+        person,
+        &model.keypoints(params, &indices)?,
+        cameras,
+        alpha,
+        indices.len(),
+        options.kernel,
+    ))
+}
+
 /// One person's share of [`human_objective`]:
 /// weight · (L_h + SHAPE_PRIOR · Σ_{β of h} (β − μ)² / N), with N the betas of everyone
 /// (`prior_scale` = weight · SHAPE_PRIOR / N) and μ the person's prior centre.
@@ -538,15 +548,7 @@ fn person_objective(
     options: &BodyFitOptions,
     prior_scale: f64,
 ) -> Result<f64, SolverError> {
-    let indices = stage_keypoints(options.all_keypoints);
-    let data = person_loss(
-        person,
-        &model.keypoints(params, &indices)?,
-        cameras,
-        alpha,
-        indices.len(),
-        options.kernel,
-    );
+    let data = person_keypoint_loss(model, person, params, cameras, alpha, options)?;
     let prior = body_prior_sum(person, params, options.shape_prior);
     Ok(options.weight * data + prior_scale * prior)
 }

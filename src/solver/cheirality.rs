@@ -15,8 +15,8 @@
 
 use nalgebra::{Matrix3, Vector3};
 
-use super::bodies::BodyFitOptions;
-use super::humans::{person_loss, stage_keypoints, MetricCamera, PersonViews};
+use super::bodies::{person_keypoint_loss, BodyFitOptions};
+use super::humans::{stage_keypoints, MetricCamera, PersonViews};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams, Keypoints};
 
@@ -153,16 +153,7 @@ pub fn replace_crossing_people(
         };
         let mut candidate = body.clone();
         candidate.transl += shift;
-        let loss = |p: &BodyParams| -> Result<f64, SolverError> {
-            Ok(person_loss(
-                person,
-                &model.keypoints(p, &indices)?,
-                cameras,
-                alpha,
-                indices.len(),
-                options.kernel,
-            ))
-        };
+        let loss = |p: &BodyParams| person_keypoint_loss(model, person, p, cameras, alpha, options);
         if loss(&candidate)? < loss(body)? {
             *body = candidate;
             moved += 1;

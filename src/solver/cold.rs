@@ -402,24 +402,13 @@ fn solve_fast(
     let stage1_options = stage(BodyParamSet::STAGE1, 5.0, false, shape_prior, kernel);
     let held = cameras_of(&problem, &scene);
     replace_crossing_people(model, &people, &mut bodies, &held, alpha, &stage1_options)?;
-    let mut stage1 = fit_bodies(
-        model,
-        &people,
-        &mut bodies,
-        &held,
-        &mut alpha,
-        &stage1_options,
-    )?;
+    let fit = |bodies: &mut [BodyParams], alpha: &mut f64| {
+        fit_bodies(model, &people, bodies, &held, alpha, &stage1_options)
+    };
+    let mut stage1 = fit(&mut bodies, &mut alpha)?;
     // Stage 1 can also carry someone into a camera's image plane; re-place and fit again.
     if replace_crossing_people(model, &people, &mut bodies, &held, alpha, &stage1_options)? > 0 {
-        let again = fit_bodies(
-            model,
-            &people,
-            &mut bodies,
-            &held,
-            &mut alpha,
-            &stage1_options,
-        )?;
+        let again = fit(&mut bodies, &mut alpha)?;
         stage1 = BodyFitReport {
             iterations: stage1.iterations + again.iterations,
             initial_cost: stage1.initial_cost,

@@ -16,7 +16,7 @@
 //!   quaternions with `signed_expm1` translations, focal = exp(φ/20), pair log-scales), and
 //!   the L_Places gradient is that module's, so that the scene part is the released
 //!   optimiser's. Its pair-scale normalisation holds the scales' geometric mean at
-//!   `BASE_PAIR_SCALE`, the fast mode's gauge (README "What differs"), so both modes minimise
+//!   `BASE_PAIR_SCALE`, the fast mode's gauge (docs/differences.md), so both modes minimise
 //!   the same objective. The release instead bakes ρ into the scene at stage 2 and frees the
 //!   scene's scale (`norm_pw_scale = False`), which makes its L_Places α times ours; we keep
 //!   the gauge and let ρ carry the scale through stages 2–3 instead. That is a different

@@ -1,0 +1,61 @@
+//! Build one timestamp's observations, solve it, print the paper's metrics: the library in
+//! about forty lines.
+//!
+//! `cargo run --release --example solve_frame -- [PRESET] [SEED]` (default `egohumans` 0).
+//! The simulator stands in for the upstream networks here: `sim.frame(k)?.frame` is the same
+//! `observation::Frame` a user builds from their own keypoints, body initialisations and
+//! pairwise pointmaps (one `CameraObservation` per camera, one `PairPointmap` per ordered pair).
+use hsfm::body::{BodyModel, COCO17_COUNT};
+use hsfm::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
+use hsfm::sim::{SimConfig, Simulation};
+use hsfm::solver::cold::{solve_cold_with_options, ColdOptions};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let mut args = std::env::args().skip(1);
+    let preset = args.next().unwrap_or_else(|| "egohumans".into());
+    let seed: u64 = args.next().map_or(Ok(0), |s| s.parse())?;
+
+    // Observations: per camera the people's 2D keypoints and body initialisations, per pair
+    // of cameras a DUSt3R-style pointmap.
+    let body = BodyModel::open_body()?;
+    let sim = Simulation::new(SimConfig::preset(&preset)?, &body, seed)?;
+    let simulated = sim.frame(0)?;
+    let frame = &simulated.frame;
+    println!(
+        "{preset} seed {seed}: {} cameras, {} pair pointmaps",
+        frame.cameras.len(),
+        frame.pointmaps.len()
+    );
+
+    // Optimise: scene alignment, world initialisation, the three HSfM stages.
+    let solution = solve_cold_with_options(&body, frame, &ColdOptions::default())?;
+    println!(
+        "metric scale α = {:.3}, {} people",
+        solution.alpha,
+        solution.bodies.len()
+    );
+
+    // Print: the paper's metrics against the simulator's ground truth.
+    let coco: Vec<usize> = (0..COCO17_COUNT).collect();
+    let pred_joints = solution
+        .bodies
+        .iter()
+        .map(|b| body.keypoints(b, &coco).map(|k| k.positions))
+        .collect::<Result<_, _>>()?;
+    let true_joints = solution
+        .person_ids
+        .iter()
+        .filter_map(|id| simulated.truth.person(*id).map(|p| p.coco17()))
+        .collect();
+    let scored = ScoredFrame {
+        pred_camera_from_world: solution.camera_from_world(),
+        true_camera_from_world: simulated.truth.camera_from_world.clone(),
+        pred_joints,
+        true_joints,
+    };
+    println!(
+        "{}",
+        MetricsReport::evaluate_scored([&scored], &MetricsConfig::default())?
+    );
+    Ok(())
+}
