@@ -19,6 +19,7 @@ use super::bodies::{person_keypoint_loss, BodyFitOptions};
 use super::humans::{stage_keypoints, MetricCamera, PersonViews};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams, Keypoints};
+use crate::geometry::PinholeCamera;
 
 /// How close (metres) a detected body's keypoint may come to a camera's image plane before
 /// the body counts as crossing it: no camera images a whole person from nearer than this.
@@ -86,11 +87,11 @@ pub fn shift_onto_rays(
             if !(available && confidence > 0.0) {
                 continue;
             }
-            let local = Vector3::new(
-                (pixel.x - camera.principal_point.x) / camera.focal,
-                (pixel.y - camera.principal_point.y) / camera.focal,
-                1.0,
-            );
+            let local = PinholeCamera {
+                focal: camera.focal,
+                principal_point: camera.principal_point,
+            }
+            .unproject(&pixel);
             let direction = (camera.rotation.matrix() * local).normalize();
             let projector = Matrix3::identity() - direction * direction.transpose();
             a += confidence * projector;

@@ -8,7 +8,7 @@ use nalgebra::{Vector2, Vector3};
 use super::humans::{PersonViews, ViewKeypoints};
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams, BODY_AND_FEET_COUNT, DEFAULT_NUM_BETAS};
-use crate::geometry::{Se3, So3};
+use crate::geometry::{PinholeCamera, Se3, So3};
 use crate::observation::BodyInit;
 
 /// The 18 COCO bones of the release's similar-triangle depth.
@@ -194,11 +194,11 @@ fn place(
         let m3 = seen.iter().map(|&k| kp3.positions[k]).sum::<Vector3<f64>>() / seen.len() as f64;
         (m2, body_to_camera.act(&(joints[0] - m3)))
     };
-    let ray = Vector3::new(
-        (pixel.x - principal_point.x) / focal,
-        (pixel.y - principal_point.y) / focal,
-        1.0,
-    );
+    let ray = PinholeCamera {
+        focal,
+        principal_point,
+    }
+    .unproject(&pixel);
     Ok(Some(Placement {
         camera: view.camera,
         body_to_camera,
@@ -247,11 +247,11 @@ fn place_release(
         }
         seen.iter().sum::<Vector2<f64>>() / seen.len() as f64
     };
-    let ray = Vector3::new(
-        (pixel.x - principal_point.x) / focal,
-        (pixel.y - principal_point.y) / focal,
-        1.0,
-    );
+    let ray = PinholeCamera {
+        focal,
+        principal_point,
+    }
+    .unproject(&pixel);
     Ok(Some(Placement {
         camera: view.camera,
         body_to_camera,
