@@ -11,13 +11,16 @@
 //! ground truth), [`node`] (the live ROS 2 node and the DDS feeder), [`render`] (pictures) and [`bench`] (the `hsfm bench` measurements).
 
 pub mod bag;
+#[cfg(feature = "cli")]
 pub mod bench;
 pub mod body;
+#[cfg(feature = "cli")]
 pub mod demo;
 pub mod eval;
 pub mod geometry;
 pub mod metrics;
 pub mod msgs;
+#[cfg(feature = "ros")]
 pub mod node;
 pub mod observation;
 pub mod parallel;
@@ -25,6 +28,7 @@ pub mod pipeline;
 pub mod process;
 pub mod render;
 pub mod scene;
+#[cfg(feature = "shm")]
 pub mod shm;
 pub mod sim;
 pub mod simbag;

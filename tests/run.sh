@@ -36,6 +36,9 @@ cargo fmt --all --check
 section "cargo clippy"
 cargo clippy --all-targets --locked -- -D warnings
 
+section "the library alone (--no-default-features: no DDS, iceoryx2 or clap)"
+cargo clippy --no-default-features --all-targets --locked -- -D warnings
+
 section "system tools for the DDS tests"
 # DDS tests run in a private loopback-only network namespace (DESIGN §6): unshare (util-linux)
 # and ip (iproute2). Installed from Debian's packages when missing (CI runs as root).
