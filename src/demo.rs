@@ -15,7 +15,8 @@ use crate::geometry::{umeyama_se3, Se3, Sim3};
 use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use crate::msgs::hsfm_msgs::{RigEstimate, SmplxBodies};
 use crate::msgs::sensor_msgs::PointCloud2;
-use crate::pipeline::replay::{replay, ReplayOptions, ReplaySummary};
+use crate::pipeline::replay::{replay_with_progress, ReplayOptions, ReplaySummary};
+use crate::progress::TerminalProgress;
 use crate::render::{
     figure, palette, render_panel_with, with_heading, write_png, CameraGlyph, Mesh, SceneGlyphs,
     Skeleton, Style, View,
@@ -26,9 +27,13 @@ use crate::simbag::{record_simulation, RecordSummary};
 /// What the demo runs.
 #[derive(Debug, Clone)]
 pub struct DemoOptions {
+    /// Directory the bags, metrics and picture are written to (created if missing).
     pub out_dir: PathBuf,
+    /// Simulation preset ([`SimConfig::preset`]), e.g. `rig4`.
     pub preset: String,
+    /// Seed of the simulation.
     pub seed: u64,
+    /// Length of the simulated sequence, seconds.
     pub seconds: f64,
     /// Progress bars on stderr (drawn only on a terminal).
     pub progress: bool,
@@ -49,38 +54,58 @@ impl Default for DemoOptions {
 /// Where the demo put things and what it measured.
 #[derive(Debug, Serialize)]
 pub struct DemoReport {
+    /// The simulated input bag (`in.mcap`).
     pub input_bag: PathBuf,
+    /// The replay's output bag (`out.mcap`).
     pub output_bag: PathBuf,
+    /// The evaluation report as JSON (`metrics.json`).
     pub metrics_json: PathBuf,
+    /// The before/after picture (`demo.png`).
     pub picture: PathBuf,
+    /// Stamp of the pictured timestamp, nanoseconds since the epoch.
     pub picture_stamp_ns: i64,
+    /// What the simulation recorded.
     pub record: RecordSummary,
+    /// What the replay did.
     pub replay: ReplaySummary,
+    /// The output bag's metrics against the ground truth.
     pub eval: EvalReport,
-    /// W-MPJPE of the pictured timestamp, before (world initialisation) and after.
+    /// W-MPJPE of the pictured timestamp's world initialisation, metres (`None` when it
+    /// cannot be computed, e.g. no camera or person matches the truth).
     pub pictured_w_mpjpe_before_m: Option<f64>,
+    /// W-MPJPE of the pictured timestamp's joint solve, metres (`None` as above).
     pub pictured_w_mpjpe_after_m: Option<f64>,
 }
 
 /// Errors of the demo, each naming the step.
 #[derive(Debug, thiserror::Error)]
 pub enum DemoError {
+    /// Creating the output directory failed.
     #[error("creating {path}: {source}")]
     Dir {
+        /// The directory.
         path: String,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// Building or recording the simulation failed.
     #[error("simulate: {0}")]
     Simulate(String),
+    /// Replaying the input bag failed.
     #[error("replay: {0}")]
     Replay(#[from] crate::pipeline::replay::ReplayError),
+    /// Evaluating the output bag failed.
     #[error("eval: {0}")]
     Eval(#[from] crate::eval::EvalError),
+    /// Reading the output bag, drawing or encoding the picture (or the metrics JSON) failed.
     #[error("picture: {0}")]
     Picture(String),
+    /// Writing a file failed.
     #[error("writing {path}: {source}")]
     Write {
+        /// The file.
         path: String,
+        /// The I/O error.
         source: std::io::Error,
     },
 }
@@ -101,14 +126,12 @@ pub fn run_demo(options: &DemoOptions, model: &BodyModel) -> Result<DemoReport, 
     config.seconds = options.seconds;
     let record = record_simulation(config, model, options.seed, &input_bag, |_, _| {})
         .map_err(|e| DemoError::Simulate(e.to_string()))?;
-    let replay = replay(
+    let replay = replay_with_progress(
         &input_bag,
         &output_bag,
         model,
-        &ReplayOptions {
-            progress: options.progress,
-            ..ReplayOptions::default()
-        },
+        &ReplayOptions::default(),
+        &mut TerminalProgress::new("replay", options.progress),
     )?;
     let eval = evaluate_bags(&output_bag, None, model, &MetricsConfig::default())?;
     let json =
@@ -147,8 +170,11 @@ struct Snapshot {
 /// What [`draw_picture`] drew.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Pictured {
+    /// Stamp of the pictured timestamp, nanoseconds since the epoch.
     pub stamp_ns: i64,
+    /// W-MPJPE of its world initialisation, metres (`None` when it cannot be computed).
     pub w_mpjpe_before_m: Option<f64>,
+    /// W-MPJPE of its joint solve, metres (`None` when it cannot be computed).
     pub w_mpjpe_after_m: Option<f64>,
 }
 

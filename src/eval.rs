@@ -49,25 +49,37 @@ pub enum EvalError {
     /// A required topic has no messages in the file.
     #[error("{path}: no messages on {topic} ({type_name}){hint}; topics in the file: {present}")]
     MissingTopic {
+        /// The bag.
         path: String,
+        /// The topic, e.g. `/hsfm/rig`.
         topic: &'static str,
+        /// The message type expected on it.
         type_name: &'static str,
+        /// Text appended to the message (e.g. which bag to pass); may be empty.
         hint: &'static str,
+        /// The topics the file has, with their types.
         present: String,
     },
     /// A topic carries another message type (or an incompatible schema of the right name).
     #[error("{path}: topic {topic} carries {found}, expected {expected}")]
     WrongType {
+        /// The bag.
         path: String,
+        /// The topic.
         topic: String,
+        /// The message type expected.
         expected: &'static str,
+        /// The message type (or schema) found.
         found: String,
     },
     /// No timestamp could be evaluated.
     #[error("nothing to evaluate in {output} against {truth}: {reason}")]
     NothingToEvaluate {
+        /// The output bag.
         output: String,
+        /// The ground-truth bag.
         truth: String,
+        /// Why no timestamp was evaluated.
         reason: String,
     },
     /// The truth is not the ground truth of this output (another rig, recording or seed).
@@ -77,8 +89,11 @@ pub enum EvalError {
          ground truth"
     )]
     WrongTruth {
+        /// The output bag.
         output: String,
+        /// The ground-truth bag.
         truth: String,
+        /// How they disagree (cameras, people or stamps).
         reason: String,
     },
     /// The metrics refused the matched data.
@@ -541,15 +556,17 @@ pub struct EvalReport {
     pub timestamps_missing_in_truth: usize,
     /// Timestamps in both with fewer than two matched cameras (not evaluated).
     pub timestamps_too_few_cameras: usize,
-    /// (timestamp, camera) pairs matched; true cameras without an estimate; estimated cameras
-    /// unknown to the truth (over evaluated timestamps).
+    /// (timestamp, camera) pairs matched (over evaluated timestamps).
     pub cameras_matched: usize,
+    /// True cameras without an estimate (over evaluated timestamps).
     pub cameras_missed: usize,
+    /// Estimated cameras unknown to the truth (over evaluated timestamps).
     pub cameras_spurious: usize,
-    /// (timestamp, person) pairs matched; true people without an estimate; estimated people
-    /// unknown to the truth (over evaluated timestamps).
+    /// (timestamp, person) pairs matched (over evaluated timestamps).
     pub people_matched: usize,
+    /// True people without an estimate (over evaluated timestamps).
     pub people_missed: usize,
+    /// Estimated people unknown to the truth (over evaluated timestamps).
     pub people_spurious: usize,
     /// Over every evaluated timestamp.
     pub metrics: MetricsReport,

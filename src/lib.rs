@@ -8,7 +8,7 @@
 //! [`msgs`] (ROS 2 message types, CDR, `.msg` schemas), [`bag`] (rosbag2-compatible MCAP),
 //! [`simbag`] (simulated rigs recorded as input bags), [`pipeline`] (synchroniser, sequence
 //! solver and outputs shared by the node and replay), [`eval`] (metrics of an output bag against
-//! ground truth), [`node`] (the live ROS 2 node and the DDS feeder), [`render`] (pictures) and [`bench`] (the `hsfm bench` measurements).
+//! ground truth), [`node`] (the live ROS 2 node and the DDS feeder), [`render`] (pictures), [`progress`] (progress reports of long calls) and [`bench`] (the `hsfm bench` measurements).
 
 pub mod bag;
 #[cfg(feature = "cli")]
@@ -26,6 +26,7 @@ pub mod observation;
 pub mod parallel;
 pub mod pipeline;
 pub mod process;
+pub mod progress;
 pub mod render;
 pub mod scene;
 #[cfg(feature = "shm")]

@@ -26,6 +26,7 @@ use std::process::ExitCode;
 use std::str::FromStr;
 
 use clap::{Args, Parser, Subcommand, ValueEnum};
+use hsfm::progress::{ProgressSink, TerminalProgress};
 
 /// Exit code of a subcommand that does not offer what was asked (clap uses 2 for usage errors).
 const EXIT_NOT_IMPLEMENTED: u8 = 3;
@@ -463,50 +464,6 @@ fn load_body(path: Option<&std::path::Path>) -> Result<hsfm::body::BodyModel, Er
     })
 }
 
-/// A one-line progress bar on stderr, redrawn in place; only when stderr is a terminal.
-struct Progress {
-    enabled: bool,
-    drawn: usize,
-}
-
-impl Progress {
-    fn new() -> Self {
-        use std::io::IsTerminal;
-        Progress {
-            enabled: std::io::stderr().is_terminal(),
-            drawn: usize::MAX,
-        }
-    }
-
-    fn update(&mut self, label: &str, done: usize, total: usize) {
-        use std::io::Write;
-        const WIDTH: usize = 30;
-        if !self.enabled || total == 0 {
-            return;
-        }
-        let filled = WIDTH * done / total;
-        let percent = 100 * done / total;
-        if percent == self.drawn && done != total {
-            return;
-        }
-        self.drawn = percent;
-        let mut err = std::io::stderr().lock();
-        let _ = write!(
-            err,
-            "\r{label} [{}{}] {done}/{total} frames",
-            "#".repeat(filled),
-            " ".repeat(WIDTH - filled)
-        );
-        let _ = err.flush();
-    }
-
-    fn finish(&mut self) {
-        if self.enabled && self.drawn != usize::MAX {
-            eprintln!();
-        }
-    }
-}
-
 /// `hsfm simulate`.
 fn simulate(args: SimulateArgs) -> Result<Outcome, Error> {
     let mut config = hsfm::sim::SimConfig::preset(&args.preset)?.with_settings(&args.sim)?;
@@ -523,9 +480,10 @@ fn simulate(args: SimulateArgs) -> Result<Outcome, Error> {
         config.images = false;
     }
     let body = load_body(args.body_model.as_deref())?;
-    let mut progress = Progress::new();
+    let mut progress = TerminalProgress::new("simulate", true);
     let result = hsfm::simbag::record_simulation(config, &body, args.seed, &args.out, |d, n| {
-        progress.update("simulate", d, n)
+        progress.set_length(n as u64);
+        progress.set_position(d as u64, d as u64);
     });
     progress.finish();
     println!("{}", result?);
@@ -910,6 +868,8 @@ fn feed(args: &FeedArgs) -> Result<Outcome, Error> {
         dds_bytes_per_s: args.dds_mb_per_s * 1e6,
         ..Default::default()
     };
+    // RustDDS's and ros2-client's log output (RUST_LOG), as for the node.
+    hsfm::node::init_logging(&[]);
     let summary = hsfm::node::feed::feed(&args.input, &options)?;
     eprint!("{summary}");
     Ok(Outcome::Done)
@@ -938,11 +898,13 @@ fn replay(args: &ReplayArgs) -> Result<hsfm::pipeline::replay::ReplaySummary, Er
     };
     options.sequence.cold.mode = mode;
     options.outputs.mode = mode.name().to_string();
-    Ok(hsfm::pipeline::replay::replay(
+    let mut progress = TerminalProgress::new("replay", true);
+    Ok(hsfm::pipeline::replay::replay_with_progress(
         &args.input,
         &args.out,
         &model,
         &options,
+        &mut progress,
     )?)
 }
 

@@ -36,18 +36,24 @@ pub struct PersonObservation {
 /// An 8-bit RGB image, row-major, 3 bytes per pixel.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RgbImage {
+    /// Width, pixels.
     pub width: u32,
+    /// Height, pixels.
     pub height: u32,
+    /// Pixel bytes, width × height × 3, rows top to bottom.
     pub data: Vec<u8>,
 }
 
 /// Everything one camera saw at one timestamp.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CameraObservation {
+    /// Camera identifier (as in the messages' `camera_id`).
     pub camera_id: String,
-    /// Image size in pixels.
+    /// Image width, pixels.
     pub width: u32,
+    /// Image height, pixels.
     pub height: u32,
+    /// The people detected (may be empty).
     pub people: Vec<PersonObservation>,
     /// The image at pointmap resolution, for coloured clouds; optional.
     pub image: Option<RgbImage>,
@@ -57,10 +63,13 @@ pub struct CameraObservation {
 /// scale, at network resolution.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PairPointmap {
+    /// Camera i, whose optical frame both views' points are in.
     pub camera_i: String,
+    /// Camera j (≠ `camera_i`).
     pub camera_j: String,
-    /// Network resolution (e.g. 512 × 288).
+    /// Pointmap (network) width, pixels (e.g. 512 of 512 × 288).
     pub width: u32,
+    /// Pointmap height, pixels.
     pub height: u32,
     /// (sx, sy, ox, oy): pointmap pixel = s · image pixel − o, per axis.
     pub crop: [f32; 4],
@@ -92,6 +101,7 @@ impl PairPointmap {
 pub struct Frame {
     /// Exposure time, nanoseconds since the epoch.
     pub stamp_ns: i64,
+    /// Every camera's observations, in rig order.
     pub cameras: Vec<CameraObservation>,
     /// Directed pairs; empty at keypoints-only timestamps.
     pub pointmaps: Vec<PairPointmap>,

@@ -95,28 +95,49 @@ pub fn optical_frame(camera_id: &str) -> String {
 pub enum SimBagError {
     /// The simulation could not be built or a frame could not be generated.
     #[error("{path}: simulation: {source}")]
-    Sim { path: String, source: SimError },
+    Sim {
+        /// The bag being recorded.
+        path: String,
+        /// The simulator's error.
+        source: SimError,
+    },
     /// Creating, writing or closing the bag failed (the error names the file).
     #[error(transparent)]
     Bag(BagError),
     /// A bag error that does not name the file itself.
     #[error("{path}: {source}")]
-    Write { path: String, source: BagError },
+    Write {
+        /// The bag being recorded.
+        path: String,
+        /// The bag error.
+        source: BagError,
+    },
     /// A simulated value that does not fit its message (e.g. a stamp outside ROS 2's range).
     #[error("{path}: frame {frame}: {source}")]
     Message {
+        /// The bag being recorded.
         path: String,
+        /// Index of the frame.
         frame: usize,
+        /// The message error.
         source: MsgError,
     },
     /// The body model could not evaluate a person (standing height).
     #[error("{path}: {source}")]
-    Body { path: String, source: BodyError },
+    Body {
+        /// The bag being recorded.
+        path: String,
+        /// The body model's error.
+        source: BodyError,
+    },
     /// A stamp before the epoch: MCAP log times are unsigned.
     #[error("{path}: frame {frame}: stamp {stamp_ns} ns is before the epoch; MCAP log times are unsigned (set a start_ns >= 0)")]
     NegativeStamp {
+        /// The bag being recorded.
         path: String,
+        /// Index of the frame.
         frame: usize,
+        /// The frame's stamp, nanoseconds since the epoch (negative).
         stamp_ns: i64,
     },
 }
@@ -156,14 +177,19 @@ impl MessageCounts {
 pub struct RecordSummary {
     /// The bag file.
     pub path: String,
-    /// The simulation preset (the config's name) and seed.
+    /// The simulation preset (the config's name).
     pub preset: String,
+    /// Seed of the simulation.
     pub seed: u64,
+    /// Frames (timestamps) recorded.
     pub frames: usize,
     /// Frames carrying pointmaps (and images, when enabled).
     pub pointmap_frames: usize,
+    /// Cameras in the rig.
     pub cameras: usize,
+    /// People in the simulation.
     pub people: usize,
+    /// Messages written, per kind.
     pub messages: MessageCounts,
     /// Size of the finished file.
     pub bytes: u64,

@@ -1,6 +1,12 @@
 //! The human block of the fast solver on simulated rigs: bodies and α fitted to exact keypoints
 //! through known cameras converge to the truth; the step is a descent on the stage objective.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail by panicking"
+)]
+
 use hsfm::body::BodyModel;
 use hsfm::geometry::Se3;
 use hsfm::sim::{SimConfig, Simulation};

@@ -2,6 +2,12 @@
 //! subcommand that is not built yet exits with code 3 and says so. Change the expectations here
 //! as subcommands land.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail by panicking"
+)]
+
 use std::process::{Command, Output};
 
 const SUBCOMMANDS: [&str; 7] = [

@@ -14,6 +14,12 @@
 //! Malformed CDR on an input is tested in `tests/node_interop.rs`. Every test runs inside a
 //! private loopback-only network namespace (`tests/common/dds.rs`).
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail by panicking"
+)]
+
 mod common;
 
 use std::path::{Path, PathBuf};

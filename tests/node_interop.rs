@@ -28,6 +28,12 @@
 //! machine. Outside CI without `unshare` rights the test prints SKIPPED and passes; under CI it
 //! fails.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail by panicking"
+)]
+
 mod common;
 
 use common::dds::{enter_private_netns, lines_of, report, ros_env, Proc};
@@ -156,16 +162,7 @@ struct Replayed {
 
 fn replay_outputs(bag: &Path, model: &BodyModel, out: &str) -> Replayed {
     let out = scratch(out);
-    replay(
-        bag,
-        &out,
-        model,
-        &ReplayOptions {
-            progress: false,
-            ..ReplayOptions::default()
-        },
-    )
-    .expect("replay");
+    replay(bag, &out, model, &ReplayOptions::default()).expect("replay");
     let mut replayed = Replayed {
         poses: BTreeMap::new(),
         meshes: BTreeMap::new(),

@@ -7,6 +7,12 @@
 //! and a simulated rig re-recorded message by message by rosbags is replayed by `hsfm replay`
 //! into every output topic, with the same bodies as the replay of our own recording.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail by panicking"
+)]
+
 mod common;
 
 use std::ffi::OsStr;
@@ -135,7 +141,7 @@ fn write_peer_bag(path: &std::path::Path) -> Vec<Written> {
             let name = <$t as RosMessage>::TYPE_NAME;
             let topic = format!("/sample/{}", name.replace("/msg/", "/"));
             w.add_typed_topic::<$t>(&topic, Default::default()).unwrap();
-            let v: $t = sample();
+            let v: $t = sample().unwrap();
             for _ in 0..2 {
                 put(
                     &mut w,
@@ -463,16 +469,7 @@ fn hsfm_replay_consumes_an_input_bag_written_by_rosbags() {
 
     // The same bodies as the replay of our own recording: nothing was lost in rosbags' CDR.
     let our_out = common::temp_path("replay-ours-out", "mcap");
-    let s = replay(
-        &ours,
-        &our_out,
-        &model,
-        &ReplayOptions {
-            progress: false,
-            ..ReplayOptions::default()
-        },
-    )
-    .unwrap();
+    let s = replay(&ours, &our_out, &model, &ReplayOptions::default()).unwrap();
     assert!(s.input_was_clean(), "{}", s.table());
     let (a, b) = (bodies_of(&our_out), bodies_of(&their_out));
     assert_eq!(a.len(), 6);

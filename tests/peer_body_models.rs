@@ -15,6 +15,12 @@
 //! same body with the hands' poses swapped, and the synthetic file without its pose correctives,
 //! must both be far outside the tolerance.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail by panicking"
+)]
+
 mod common;
 
 use std::path::Path;

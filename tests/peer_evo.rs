@@ -5,6 +5,12 @@
 //! noise of 0.05–0.5 m per coordinate. Our `hsfm::metrics::{te, s_te}` must agree with evo to
 //! 1e-9, absolute and relative.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail by panicking"
+)]
+
 mod common;
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};

@@ -1,6 +1,12 @@
 //! End-to-end replay: a simulated rig recorded as an input bag, replayed through the pipeline,
 //! read back and evaluated against its own ground truth.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail by panicking"
+)]
+
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
@@ -40,16 +46,7 @@ fn replayed_rig4_has_every_output_and_evaluates_against_its_ground_truth() {
     let output = scratch("rig4_out.mcap");
     let rec = record_simulation(small_rig4(1.0), &model, 3, &input, |_, _| {}).expect("record");
     assert_eq!(rec.frames, 10);
-    let summary = replay(
-        &input,
-        &output,
-        &model,
-        &ReplayOptions {
-            progress: false,
-            ..ReplayOptions::default()
-        },
-    )
-    .expect("replay");
+    let summary = replay(&input, &output, &model, &ReplayOptions::default()).expect("replay");
     eprintln!("{}", summary.table());
     assert_eq!(summary.cameras, ["cam0", "cam1", "cam2", "cam3"]);
     assert_eq!(summary.frames, 10, "{}", summary.table());
@@ -160,10 +157,7 @@ fn reference_mode_replays_and_says_so_in_the_rig_estimate() {
     let input = scratch("rig4_ref_in.mcap");
     let output = scratch("rig4_ref_out.mcap");
     record_simulation(small_rig4(0.3), &model, 1, &input, |_, _| {}).expect("record");
-    let mut options = ReplayOptions {
-        progress: false,
-        ..ReplayOptions::default()
-    };
+    let mut options = ReplayOptions::default();
     options.sequence.cold.mode = hsfm::solver::SolverMode::Reference;
     options.outputs.mode = "reference".into();
     let summary = replay(&input, &output, &model, &options).expect("replay");

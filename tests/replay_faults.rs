@@ -7,6 +7,12 @@
 //! Inputs are made by recording a simulation and then rewriting its messages (decode, corrupt,
 //! re-encode, skip) or damaging its bytes.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail by panicking"
+)]
+
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -133,16 +139,7 @@ fn keypoint_stamps(msgs: &[BagMessage]) -> BTreeSet<i64> {
 }
 
 fn replay_lib(input: &Path, output: &Path) -> ReplaySummary {
-    let summary = replay(
-        input,
-        output,
-        model(),
-        &ReplayOptions {
-            progress: false,
-            ..ReplayOptions::default()
-        },
-    )
-    .expect("replay");
+    let summary = replay(input, output, model(), &ReplayOptions::default()).expect("replay");
     eprintln!("{}", summary.table());
     summary
 }
@@ -751,7 +748,6 @@ fn messages_over_the_size_limit_are_refused_before_decoding() {
         &output,
         model(),
         &ReplayOptions {
-            progress: false,
             max_message_bytes: limit,
             ..ReplayOptions::default()
         },
@@ -817,7 +813,6 @@ fn messages_over_the_size_limit_are_refused_before_decoding() {
         &scratch("one_oversized_pair_out.mcap"),
         model(),
         &ReplayOptions {
-            progress: false,
             max_message_bytes: 100_000,
             ..ReplayOptions::default()
         },

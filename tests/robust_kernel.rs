@@ -3,6 +3,12 @@
 //! squared solve's people away, and every fast-mode LM lowers the robust objective it
 //! accepts its steps on.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail by panicking"
+)]
+
 use hsfm::body::{BodyModel, BodyParams, BODY_AND_FEET_COUNT, COCO17_COUNT};
 use hsfm::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use hsfm::observation::Frame;

@@ -2,6 +2,12 @@
 //! fast solver reaching the reference's objective (small pointmaps here; `hsfm bench scene`
 //! measures the full 512×288 problem).
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail by panicking"
+)]
+
 use hsfm::body::BodyModel;
 use hsfm::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use hsfm::scene::{

@@ -1,6 +1,12 @@
 //! `hsfm simulate` and `hsfm eval` through the binary: a short rig2 recording, its topics, the
 //! evaluation of an output bag against it, and the named failures (exit code 1).
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail by panicking"
+)]
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};

@@ -1,6 +1,12 @@
 //! World initialisation (DESIGN §5.3) end to end on simulated rigs: pointmaps → scene
 //! alignment → people's depths by similar triangles → α, and its fallbacks.
 
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "tests fail by panicking"
+)]
+
 use hsfm::body::BodyModel;
 use hsfm::geometry::{umeyama_sim3, Se3};
 use hsfm::scene::{align_fast, init_mst, FastOptions, SceneProblem};

@@ -50,23 +50,32 @@ pub enum BagError {
     /// The file could not be opened, read or written.
     #[error("{path}: {source}")]
     Io {
+        /// The file.
         path: String,
+        /// The I/O error.
         source: std::io::Error,
     },
     /// The file does not start with the MCAP magic.
     #[error("{path}: not an MCAP file (the first 8 bytes are {found:02x?}, not the MCAP magic)")]
-    NotMcap { path: String, found: Vec<u8> },
+    NotMcap {
+        /// The file.
+        path: String,
+        /// The file's first bytes (at most 8).
+        found: Vec<u8>,
+    },
     /// The file ends inside a record, or without its footer; every message before is delivered.
     #[error(
         "{path}: truncated at byte {file_len}: {record} starting at byte {offset} is incomplete \
          ({detail}); every message before byte {offset} was read"
     )]
     Truncated {
+        /// The file.
         path: String,
         /// Where the incomplete record starts.
         offset: u64,
         /// The record, e.g. `Chunk record (opcode 0x06)`.
         record: String,
+        /// What is missing, e.g. how many of its bytes are present.
         detail: String,
         /// Bytes in the file.
         file_len: u64,
@@ -74,9 +83,13 @@ pub enum BagError {
     /// A damaged record; reading goes on with the next one.
     #[error("{path}: {record} at byte {offset} is corrupt: {reason}")]
     Corrupt {
+        /// The file.
         path: String,
+        /// Where the record starts, bytes from the start of the file.
         offset: u64,
+        /// The record, e.g. `Chunk record (opcode 0x06)`.
         record: String,
+        /// What is wrong with it.
         reason: String,
     },
     /// Bytes after the closing magic (another file appended, or garbage): not read.
@@ -85,8 +98,11 @@ pub enum BagError {
          file) {what}"
     )]
     TrailingBytes {
+        /// The file.
         path: String,
+        /// Where the trailing bytes start (just after the closing magic), bytes.
         offset: u64,
+        /// How many trailing bytes there are.
         len: u64,
         /// What they are: "start a second MCAP file ..." or "are not part of the bag ...".
         what: String,
@@ -95,21 +111,29 @@ pub enum BagError {
     /// something was removed from or inserted into the file.
     #[error("{path}: the summary section at byte {offset} disagrees with the data read: {what}")]
     SummaryMismatch {
+        /// The file.
         path: String,
+        /// Where the summary section starts, bytes from the start of the file.
         offset: u64,
+        /// What disagrees, `; `-separated.
         what: String,
     },
     /// The MCAP library refused a write.
     #[error("{path}: writing MCAP: {source}")]
     Mcap {
+        /// The file.
         path: String,
+        /// The MCAP library's error.
         source: mcap::McapError,
     },
     /// A topic written with two different message types.
     #[error("topic {topic} was added as {existing}; cannot write a {new} message on it")]
     TopicTypeConflict {
+        /// The topic.
         topic: String,
+        /// The message type the topic was added with.
         existing: String,
+        /// The message type of the refused write.
         new: String,
     },
     /// A message written on a topic that was not added (raw writes need [`BagWriter::add_topic`]).

@@ -5,21 +5,27 @@
 /// History policy.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum History {
+    /// Keep the last `depth` samples.
     KeepLast,
+    /// Keep every sample (up to resource limits).
     KeepAll,
 }
 
 /// Reliability policy.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Reliability {
+    /// Every sample is delivered, retransmitted if need be.
     Reliable,
+    /// Samples may be lost.
     BestEffort,
 }
 
 /// Durability policy.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Durability {
+    /// Late-joining subscribers get no earlier samples.
     Volatile,
+    /// Late-joining subscribers get the last `depth` samples.
     TransientLocal,
 }
 
@@ -27,9 +33,13 @@ pub enum Durability {
 /// liveliness automatic, as for rclcpp's default publisher profile.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Qos {
+    /// History policy.
     pub history: History,
+    /// Samples kept with [`History::KeepLast`].
     pub depth: u32,
+    /// Reliability policy.
     pub reliability: Reliability,
+    /// Durability policy.
     pub durability: Durability,
 }
 

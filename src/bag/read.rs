@@ -25,7 +25,9 @@ const RECORD_LIMIT: u64 = 1 << 30;
 /// A channel (topic) of the bag.
 #[derive(Debug)]
 pub struct ChannelInfo {
+    /// Channel id in the file.
     pub id: u16,
+    /// Topic name, e.g. `/cam0/keypoints`.
     pub topic: String,
     /// Schema name, `pkg/msg/Type` in a rosbag2 bag; empty for a schemaless channel.
     pub schema_name: String,
@@ -35,6 +37,7 @@ pub struct ChannelInfo {
     pub schema_data: Arc<str>,
     /// Message encoding, `cdr` in a rosbag2 bag.
     pub message_encoding: String,
+    /// Channel metadata, e.g. rosbag2's `offered_qos_profiles`.
     pub metadata: BTreeMap<String, String>,
     /// Whether the bag's schema has the same fields as the crate's `.msg` definition (checked
     /// once, on the first typed decode).
@@ -44,7 +47,9 @@ pub struct ChannelInfo {
 /// One message of a bag.
 #[derive(Debug, Clone)]
 pub struct BagMessage {
+    /// The channel (topic) the message is on.
     pub channel: Arc<ChannelInfo>,
+    /// Sequence number the writer gave the message.
     pub sequence: u32,
     /// Receive time, ns since the epoch.
     pub log_time: u64,

@@ -38,8 +38,11 @@ pub struct ModelFigures {
 /// The report of `hsfm bench body`.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct BodyBenchReport {
+    /// Threads of the rayon pool the timings ran on.
     pub threads: usize,
+    /// Figures per body model.
     pub models: Vec<ModelFigures>,
+    /// Peak resident memory of the process (VmHWM), MiB; `None` off Linux.
     pub peak_memory_mib: Option<f64>,
 }
 

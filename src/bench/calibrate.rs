@@ -32,6 +32,7 @@ use crate::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use crate::sim::{SimConfig, SimSetting, Simulation};
 use crate::solver::cold::{solve_cold_with_options, Ablation, ColdOptions};
 use crate::solver::init::InitRecipe;
+use crate::solver::left_right::LeftRight;
 use crate::solver::SolverMode;
 
 /// The presets calibrated to the paper's rows.
@@ -154,11 +155,15 @@ impl fmt::Display for Tolerance {
 /// One metric of one row against the paper.
 #[derive(Debug, Clone, Serialize)]
 pub struct MetricCheck {
+    /// The metric's key in our reports, e.g. `w_mpjpe_m`.
     pub metric: String,
+    /// Our value, in the metric's unit (metres, degrees or a share); `None` if not computed.
     pub ours: Option<f64>,
+    /// The paper's value, same unit; `None` if the paper does not report it.
     pub paper: Option<f64>,
     /// ours / paper.
     pub ratio: Option<f64>,
+    /// How `ours` is held to `paper` ([`Tolerance::of`] the metric).
     pub tolerance: Tolerance,
     /// `None` when either value is missing.
     pub pass: Option<bool>,
@@ -171,10 +176,13 @@ pub struct CalibratedRow {
     pub method: String,
     /// The paper's row it is held to.
     pub paper_row: String,
+    /// Our metrics of the method over every seed that solved.
     pub metrics: MetricsReport,
+    /// One per metric of the paper's row, in its column order.
     pub checks: Vec<MetricCheck>,
     /// Checks passed of those with both values.
     pub passed: usize,
+    /// Checks with both values (ours and the paper's).
     pub checked: usize,
 }
 
@@ -188,13 +196,16 @@ pub struct Signature {
     pub ae_m2_minus_m0_deg: Option<f64>,
     /// M2's CCA@15 minus M0's (< 0 to hold).
     pub cca15_m2_minus_m0: Option<f64>,
+    /// All three hold.
     pub pass: bool,
 }
 
 /// What to run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CalibrateBenchOptions {
+    /// The simulation preset, one of [`CALIBRATED_PRESETS`].
     pub preset: String,
+    /// Simulation seeds, one scene (its first timestamp) each.
     pub seeds: Range<u64>,
     /// Changes to the preset's simulation (`--sim`), applied to every seed.
     pub sim_settings: Vec<SimSetting>,
@@ -213,13 +224,17 @@ pub struct CalibrateBenchOptions {
 /// The report of `hsfm bench calibrate`.
 #[derive(Debug, Clone, Serialize)]
 pub struct CalibrateBenchReport {
+    /// The simulation preset.
     pub preset: String,
+    /// The `--sim` changes applied, each as `path=value`.
     pub sim_settings: Vec<String>,
+    /// Seeds run, failed ones included.
     pub seeds: usize,
     /// The initialisation recipe both rows started from.
     pub init_recipe: InitRecipe,
     /// The solver of the M2 row.
     pub m2_mode: SolverMode,
+    /// The M0 row, then M2's where the paper has one.
     pub rows: Vec<CalibratedRow>,
     /// On presets with an M2 row in the paper.
     pub signature: Option<Signature>,
@@ -297,6 +312,8 @@ pub fn bench_calibrate(
         mode: options.m2_mode,
         ablation: Ablation::NoPlaces,
         init_recipe: options.init_recipe,
+        // The release takes every detection as labelled; so was the paper's M2 row made.
+        left_right: LeftRight::AsDetected,
         ..ColdOptions::default()
     };
     for (done, seed) in options.seeds.clone().enumerate() {

@@ -23,16 +23,22 @@ pub use solve::{bench_solve, SolveBenchOptions, SolveBenchReport};
 /// Errors of a benchmark run.
 #[derive(Debug, thiserror::Error)]
 pub enum BenchError {
+    /// The body model could not be loaded or evaluated.
     #[error(transparent)]
     Body(#[from] crate::body::BodyError),
+    /// The simulation could not be built.
     #[error(transparent)]
     Sim(#[from] crate::sim::SimError),
+    /// The scene alignment refused its problem.
     #[error(transparent)]
     Scene(#[from] crate::scene::SceneError),
+    /// The metrics refused the results.
     #[error(transparent)]
     Metrics(#[from] crate::metrics::MetricsError),
+    /// The solver failed.
     #[error(transparent)]
     Solver(#[from] crate::solver::SolverError),
+    /// Anything else (I/O, recording, replaying, starting processes), as a message.
     #[error("{0}")]
     Other(String),
 }
@@ -77,8 +83,11 @@ fn evaluate<'a>(
 /// Timing of one benchmarked operation: the median and 95th percentile of per-call times.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct Timing {
+    /// Median time per call, microseconds.
     pub median_us: f64,
+    /// 95th percentile of the time per call, microseconds.
     pub p95_us: f64,
+    /// Calls timed in all.
     pub calls: usize,
 }
 

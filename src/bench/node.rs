@@ -57,10 +57,13 @@ pub fn enter_private_netns(args: &[String]) -> Result<ExitStatus, BenchError> {
 /// What to run.
 #[derive(Debug, Clone)]
 pub struct NodeBenchOptions {
+    /// Simulation preset recorded into the bag, e.g. `rig4`.
     pub preset: String,
+    /// Seed of the simulation.
     pub seed: u64,
-    /// Length of the bag, seconds, and its frame rate.
+    /// Length of the bag, seconds.
     pub seconds: f64,
+    /// Frame rate of the bag, frames per second.
     pub fps: f64,
     /// Where the bag, the summaries and the processes' stderr go.
     pub dir: PathBuf,
@@ -71,30 +74,45 @@ pub struct NodeBenchOptions {
 /// One transport's run.
 #[derive(Debug, Clone, Serialize)]
 pub struct NodeBenchRow {
+    /// Pointmap transport of the run: `dds` or `iceoryx2`.
     pub transport: String,
+    /// Frames (timestamps) in the bag fed to the node.
     pub frames_fed: u64,
-    /// Pointmap pairs in the bag, and those the node received (after the transport).
+    /// Pointmap pairs in the bag.
     pub pointmaps_fed: u64,
+    /// Pointmap pairs the node received (after the transport).
     pub pointmaps_received: u64,
+    /// The node summary's `frames_solved`: frames solved per solve kind.
     pub frames_solved: serde_json::Value,
+    /// Frames the node skipped because solving fell behind.
     pub frames_skipped: u64,
     /// Per solve kind: count, p50, p95, p99, max (ms), from the node's summary.
     pub latency_ms: serde_json::Value,
+    /// The node summary's `inputs_dropped`: inputs refused per reason.
     pub inputs_dropped: serde_json::Value,
-    /// Resident memory of the node: mean over the second and the last quarter of the run
-    /// (after start-up), and the peak (VmHWM).
+    /// Mean resident memory of the node over the second quarter of the run (after start-up),
+    /// MiB.
     pub rss_mib_second_quarter: Option<f64>,
+    /// Mean resident memory of the node over the last quarter of the run, MiB.
     pub rss_mib_last_quarter: Option<f64>,
+    /// Peak resident memory of the node (VmHWM), MiB.
     pub peak_mib: Option<f64>,
 }
 
+/// The report of `hsfm bench node`: one row per pointmap transport.
 #[derive(Debug, Clone, Serialize)]
 pub struct NodeBenchReport {
+    /// Simulation preset run.
     pub preset: String,
+    /// Length of the bag, seconds.
     pub seconds: f64,
+    /// Frame rate of the bag, frames per second.
     pub fps: f64,
+    /// Seconds between pointmap groups in the bag.
     pub pointmap_every_s: f64,
+    /// Pointmap resolution of the simulation ([`crate::sim::PointmapSize`], debug-formatted).
     pub pointmap_size: String,
+    /// One row per transport, DDS first.
     pub rows: Vec<NodeBenchRow>,
     /// Median latency of joint (cold or full) timestamps, iceoryx2 over DDS.
     pub full_p50_ratio_iceoryx2_over_dds: Option<f64>,

@@ -15,13 +15,16 @@ use crate::simbag::record_simulation;
 /// What to replay.
 #[derive(Debug, Clone)]
 pub struct ReplayBenchOptions {
+    /// Simulation preset recorded, e.g. `rig4`.
     pub preset: String,
+    /// Seed of the simulations.
     pub seed: u64,
     /// Length of the throughput bags, seconds.
     pub seconds: f64,
     /// Lengths of the two memory bags (seconds; keypoints only after the first frame, at
     /// `memory_fps`); empty skips the memory comparison.
     pub memory_seconds: Vec<f64>,
+    /// Frame rate of the memory bags, frames per second.
     pub memory_fps: f64,
     /// Where the bags go.
     pub dir: PathBuf,
@@ -56,11 +59,16 @@ pub struct ReplayRow {
     pub peak_mib: Option<f64>,
 }
 
+/// The report of `hsfm bench replay`.
 #[derive(Debug, Clone, Serialize)]
 pub struct ReplayBenchReport {
+    /// Simulation preset run.
     pub preset: String,
+    /// Threads of the rayon pool the replays ran on.
     pub threads: usize,
+    /// The throughput bags: keypoints only, and full (pointmaps at the preset's period).
     pub throughput: Vec<ReplayRow>,
+    /// The memory bags, shortest first (keypoints only after the first frame, no images).
     pub memory: Vec<ReplayRow>,
     /// Peak memory of the longest memory bag over the shortest.
     pub memory_ratio: Option<f64>,
@@ -83,16 +91,8 @@ fn run_one(
         .map_err(|e| BenchError::Other(format!("recording {}: {e}", path.display())))?;
     let out = path.with_extension("out.mcap");
     reset_peak_memory();
-    let summary: ReplaySummary = replay(
-        path,
-        &out,
-        body,
-        &ReplayOptions {
-            progress: false,
-            ..ReplayOptions::default()
-        },
-    )
-    .map_err(|e| BenchError::Other(format!("replaying {}: {e}", path.display())))?;
+    let summary: ReplaySummary = replay(path, &out, body, &ReplayOptions::default())
+        .map_err(|e| BenchError::Other(format!("replaying {}: {e}", path.display())))?;
     let peak_mib = peak_memory_mib();
     let _ = std::fs::remove_file(&out);
     let _ = std::fs::remove_file(path);
@@ -108,6 +108,13 @@ fn run_one(
     })
 }
 
+/// Records and replays the throughput bags and the memory bags of `options` under
+/// `options.dir` (each removed after its replay) and reports speed and peak memory.
+///
+/// # Errors
+///
+/// [`BenchError::Other`] if a bag cannot be recorded or replayed, or the directory made;
+/// [`BenchError::Sim`] for an unknown preset.
 pub fn bench_replay(
     options: &ReplayBenchOptions,
     body: &BodyModel,

@@ -18,6 +18,7 @@ use crate::sim::{PointmapSize, SimConfig, Simulation};
 /// What to run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SceneBenchOptions {
+    /// Simulation preset, e.g. `rig4`.
     pub preset: String,
     /// Seeds of the accuracy table.
     pub seeds: Range<u64>,
@@ -104,9 +105,13 @@ pub struct ScalingRow {
 /// The report of `hsfm bench scene`.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SceneBenchReport {
+    /// Threads of the rayon pool the solvers ran on.
     pub threads: usize,
+    /// Fast against reference solver on one problem.
     pub comparison: SolverComparison,
+    /// Accuracy of the fast solver per noise level, pooled over seeds.
     pub accuracy: Vec<AccuracyRow>,
+    /// Solve time against problem size.
     pub scaling: Vec<ScalingRow>,
 }
 

@@ -21,10 +21,13 @@ use crate::solver::sequence::{FrameSolution, SequenceOptions, SequenceSolver, So
 /// What to run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SequenceBenchOptions {
+    /// Simulation preset ([`SimConfig::preset`]), e.g. `rig4`.
     pub preset: String,
+    /// Seed of the simulation.
     pub seed: u64,
-    /// Timestamps of the sequence, and its frame rate.
+    /// Timestamps of the sequence.
     pub frames: usize,
+    /// Frame rate of the sequence, frames per second.
     pub fps: f64,
     /// Every this-many-th timestamp is also solved cold, independently.
     pub cold_every: usize,
@@ -71,12 +74,17 @@ pub struct KindTimes {
 /// The report of `hsfm bench sequence`.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SequenceBenchReport {
+    /// Simulation preset run.
     pub preset: String,
     /// The changes made to the preset's simulation (`PATH=VALUE`).
     pub sim_settings: Vec<String>,
+    /// Seed of the simulation.
     pub seed: u64,
+    /// Timestamps of the sequence.
     pub frames: usize,
+    /// Frame rate, frames per second.
     pub fps: f64,
+    /// Seconds between pointmap groups.
     pub pointmap_every_s: f64,
     /// Every this-many-th timestamp was also solved cold.
     pub cold_every: usize,
@@ -84,43 +92,54 @@ pub struct SequenceBenchReport {
     pub keypoints_iterations: usize,
     /// Every this-many-th pointmap pixel and row held by the warm joint solves' scenes.
     pub warm_scene_stride: usize,
+    /// People in the simulation.
     pub people: usize,
+    /// Cameras in the rig.
     pub cameras: usize,
     /// The warm sequence over every timestamp.
     pub warm_all: MetricsReport,
-    /// Warm and cold over the sampled timestamps.
+    /// The warm sequence's metrics over the sampled timestamps.
     pub warm_sampled: MetricsReport,
+    /// The independent cold solves' metrics over the sampled timestamps.
     pub cold_sampled: MetricsReport,
+    /// Timestamps sampled (solved cold as well as warm).
     pub sampled_timestamps: usize,
     /// Sampled timestamps where the warm W-MPJPE is at most the cold one (+1 mm).
     pub warm_w_mpjpe_at_most_cold: usize,
     /// Sampled timestamps where the warm camera centre error (TE) is at most the cold one
     /// (+1 mm).
     pub warm_te_at_most_cold: usize,
-    /// α over the sequence: mean, standard deviation over the mean.
+    /// Mean of α (metres per scene unit) over the sequence.
     pub alpha_mean: f64,
+    /// Standard deviation of α over the sequence, relative to its mean.
     pub alpha_relative_std: f64,
     /// α after each joint (cold or full) solve, in order. α maps scene units to metres, and
     /// every pointmap group comes at its own unknown scale (DUSt3R's, drawn per pair by the
     /// simulator), so α moves with the pointmaps; the metric size of the rig must not.
     pub alpha_at_joint_solves: Vec<f64>,
-    /// The metric scale of each solution: mean distance between camera centres over the true
-    /// one; its mean and its standard deviation over the mean across the sequence.
+    /// Mean over the sequence of each solution's metric scale: its mean distance between
+    /// camera centres over the true one.
     pub metric_scale_mean: f64,
+    /// Standard deviation of the metric scale over the sequence, relative to its mean.
     pub metric_scale_relative_std: f64,
     /// The metric scale after each joint (cold or full) solve, in order: keypoints-only
     /// timestamps keep the cameras, so this is the whole series.
     pub metric_scale_at_joint_solves: Vec<f64>,
-    /// The metric scale of the independent cold solves at the sampled timestamps: mean, and
-    /// standard deviation over the mean (what a solver without memory achieves).
+    /// Mean metric scale of the independent cold solves at the sampled timestamps (what a
+    /// solver without memory achieves).
     pub cold_metric_scale_mean: f64,
+    /// Standard deviation of the cold solves' metric scale, relative to its mean.
     pub cold_metric_scale_relative_std: f64,
     /// Timestamps at which a solved person is nearer another person's ground truth than their
-    /// own (after the W-MPJPE world alignment), and the number of such persons in total.
+    /// own (after the W-MPJPE world alignment).
     pub identity_swap_timestamps: usize,
+    /// Identity swaps in total: solved persons nearer another person's truth than their own.
     pub identity_swaps: usize,
+    /// Solve times per kind of timestamp (`cold`, `full`, `keypoints_only`).
     pub times: Vec<KindTimes>,
+    /// Median time of the independent cold solves, milliseconds.
     pub cold_ms_p50: f64,
+    /// Peak resident memory of the process (VmHWM), MiB; `None` off Linux.
     pub peak_memory_mib: Option<f64>,
 }
 

@@ -23,6 +23,7 @@ use crate::solver::cold::{solve_cold_with_options, Ablation, ColdOptions, ColdSo
 use crate::solver::humans::HumanKernel;
 use crate::solver::init::AlphaInit;
 use crate::solver::joint::JointFocals;
+use crate::solver::left_right::LeftRight;
 use crate::solver::sequence::aligned_cameras;
 use crate::solver::warm::solve_keypoints_only;
 use crate::solver::warm_full::{solve_warm_full, WarmFullOptions};
@@ -38,8 +39,11 @@ const WARM_JOINT_EVERY_S: f64 = 0.3;
 /// What to run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SolveBenchOptions {
+    /// The simulation preset's name.
     pub preset: String,
+    /// Simulation seeds: each a cold-solved timestamp, then its warm timestamps.
     pub seeds: Range<u64>,
+    /// Global noise scale on every simulated error model (0 = exact observations).
     pub noise: f64,
     /// The reference solve's Adam iterations instead of the release's schedule (`None`, the
     /// baseline proper): fewer for quick runs, more to see where Adam converges.
@@ -60,38 +64,52 @@ pub const ALPHA_ABLATION: [f64; 2] = [1.0, 100.0];
 /// Fast over reference for one metric (lower-is-better metrics: < 1 is fast better).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct MetricRatio {
+    /// The metric's short name, e.g. `W-MPJPE` or `CCA@10`.
     pub metric: String,
+    /// The fast solve's value, in the metric's unit; `None` if not computed.
     pub fast: Option<f64>,
+    /// The reference solve's value, same unit; `None` if not computed.
     pub reference: Option<f64>,
     /// fast / reference.
     pub ratio: Option<f64>,
+    /// Whether lower is better (errors; false for the RRA and CCA shares).
     pub lower_is_better: bool,
 }
 
 /// One row of the metrics table.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct MethodRow {
+    /// The method's name, e.g. `HSfM (init.)` or `HSfM (fast)`.
     pub method: String,
+    /// Its metrics, pooled over the seeds.
     pub metrics: MetricsReport,
 }
 
 /// The report of `hsfm bench solve`.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SolveBenchReport {
+    /// The simulation preset's name.
     pub preset: String,
     /// The changes made to the preset's simulation (`PATH=VALUE`).
     pub sim_settings: Vec<String>,
     /// The kernel on L_Humans, as `--human-kernel` takes it.
     pub human_kernel: String,
+    /// Seeds whose fast and reference cold solves both succeeded.
     pub seeds: usize,
+    /// Global noise scale on every simulated error model.
     pub noise: f64,
+    /// The metrics table: initialisation, ablations, subsets, then the fast and reference
+    /// solves.
     pub rows: Vec<MethodRow>,
     /// The fast cold solve's time per timestamp.
     pub solve_s_median: f64,
+    /// The fast cold solve's longest time per timestamp, seconds.
     pub solve_s_max: f64,
     /// The reference cold solve's time per timestamp, and its Adam iterations.
     pub reference_s_median: f64,
+    /// The reference cold solve's longest time per timestamp, seconds.
     pub reference_s_max: f64,
+    /// Median Adam iterations of the reference solves.
     pub reference_iterations_median: usize,
     /// The iteration count of this run instead of the schedule's, if any (`None`: the release's
     /// schedule).
@@ -105,18 +123,24 @@ pub struct SolveBenchReport {
     pub ratios: Vec<MetricRatio>,
     /// Warm keypoints-only timestamps after each cold solve (10 per seed at 10 Hz).
     pub warm_timestamps: usize,
+    /// Median time of a warm keypoints-only timestamp, milliseconds.
     pub warm_ms_p50: f64,
+    /// 95th percentile of that time, milliseconds.
     pub warm_ms_p95: f64,
     /// W-MPJPE over the warm timestamps, cameras from the cold solve.
     pub warm_w_mpjpe_m: Option<f64>,
     /// Warm joint solves of the timestamps with new pointmaps (three per seed), each from the
     /// seed's previous solution (the cold solve, then the last warm joint solve).
     pub warm_joint_timestamps: usize,
+    /// Median time of a warm joint solve, milliseconds.
     pub warm_joint_ms_p50: f64,
+    /// 95th percentile of that time, milliseconds.
     pub warm_joint_ms_p95: f64,
     /// W-MPJPE and TE over the warm joint timestamps.
     pub warm_joint_w_mpjpe_m: Option<f64>,
+    /// TE over the warm joint timestamps, metres.
     pub warm_joint_te_m: Option<f64>,
+    /// Peak resident memory of the process (VmHWM), MiB; `None` off Linux.
     pub peak_memory_mib: Option<f64>,
     /// Solves that failed with a solver error (e.g. nobody seen in the reference camera and
     /// another view), as "seed N, method: error". A failed fast or reference solve drops the
@@ -259,8 +283,8 @@ pub fn bench_solve(
         (Vec::new(), Vec::new(), Vec::new());
     let (mut time_ratios, mut objective_ratios) = (Vec::new(), Vec::new());
     // Per variant (M1, M2, α = 1 and α = 100 by the reference mode, focals free, L_Places in
-    // metres by both modes):
-    // cameras and joints per timestamp.
+    // metres by both modes, M2 and the full method with the detections as labelled): cameras
+    // and joints per timestamp.
     // Every solve's options start here: the kernel is the run's.
     let base = ColdOptions {
         human_kernel: options.human_kernel,
@@ -272,7 +296,7 @@ pub fn bench_solve(
         reference_iterations: options.reference_iterations,
         ..base
     };
-    let variants: [(&str, ColdOptions); 7] = [
+    let variants: [(&str, ColdOptions); 9] = [
         ("M1 (detached)", fast(Ablation::Detached, AlphaInit::Ours)),
         (
             "M2 (no L_Places)",
@@ -314,6 +338,21 @@ pub fn bench_solve(
             ColdOptions {
                 mode: SolverMode::Reference,
                 ..fast(Ablation::MetricPlaces, AlphaInit::Ours)
+            },
+        ),
+        // Every detection as labelled, as the release takes them (`solver::left_right`).
+        (
+            "M2, as labelled (fast)",
+            ColdOptions {
+                left_right: LeftRight::AsDetected,
+                ..fast(Ablation::NoPlaces, AlphaInit::Ours)
+            },
+        ),
+        (
+            "as labelled (fast)",
+            ColdOptions {
+                left_right: LeftRight::AsDetected,
+                ..fast(Ablation::Full, AlphaInit::Ours)
             },
         ),
     ];

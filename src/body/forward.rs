@@ -15,9 +15,13 @@ use crate::geometry::So3;
 /// expression, and the root translation `transl` added after posing.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BodyParams {
+    /// Shape coefficients (unitless); as many as the model's shape components used.
     pub betas: Vec<f64>,
+    /// Expression coefficients (unitless); may be empty.
     pub expression: Vec<f64>,
+    /// Axis-angle rotation of each joint relative to its parent, radians.
     pub pose: [Vector3<f64>; NUM_JOINTS],
+    /// Root translation added after posing, metres.
     pub transl: Vector3<f64>,
 }
 

@@ -15,6 +15,17 @@ pub const COCO17_COUNT: usize = 17;
 /// Body (0–16) and feet (17–22).
 pub const BODY_AND_FEET_COUNT: usize = 23;
 
+/// Left/right pairs of COCO-WholeBody: the body's eyes, ears, shoulders, elbows, wrists, hips,
+/// knees and ankles, the feet's big toes, small toes and heels, and the two hands point by
+/// point. The face's 68 points are left out: a detector's left–right inversion happens on
+/// views that show no face.
+pub fn left_right_pairs() -> Vec<(usize, usize)> {
+    let mut pairs: Vec<(usize, usize)> = (0..8).map(|i| (1 + 2 * i, 2 + 2 * i)).collect();
+    pairs.extend([(17, 20), (18, 21), (19, 22)]);
+    pairs.extend((0..21).map(|i| (91 + i, 112 + i)));
+    pairs
+}
+
 /// Where a keypoint comes from on the body.
 #[derive(Debug, Clone, PartialEq)]
 pub enum KeypointSource {

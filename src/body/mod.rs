@@ -8,7 +8,7 @@ mod npz;
 
 pub use forward::{BodyOutput, BodyParams};
 pub use keypoints::{
-    coco_wholebody_keypoint_weight, KeypointJacobians, KeypointSource, Keypoints,
+    coco_wholebody_keypoint_weight, left_right_pairs, KeypointJacobians, KeypointSource, Keypoints,
     BODY_AND_FEET_COUNT, COCO17_COUNT, COCO_WHOLEBODY_COUNT,
 };
 pub use model::{BodyModel, BodyModelParts, OPEN_BODY_NAME};
@@ -30,10 +30,15 @@ pub const DEFAULT_NUM_BETAS: usize = 10;
 
 /// Index of `global_orient` in the full pose; body pose is 1..22, then jaw, eyes, hands.
 pub const PELVIS: usize = 0;
+/// Index of the jaw in the full pose.
 pub const JAW: usize = 22;
+/// Index of the left eye in the full pose.
 pub const LEFT_EYE: usize = 23;
+/// Index of the right eye in the full pose.
 pub const RIGHT_EYE: usize = 24;
+/// First of the 15 left-hand joints in the full pose (25..40).
 pub const LEFT_HAND_START: usize = 25;
+/// First of the 15 right-hand joints in the full pose (40..55).
 pub const RIGHT_HAND_START: usize = 40;
 
 /// SMPL-X parents (DESIGN §5.5); the pelvis has none.
@@ -118,23 +123,50 @@ pub const VERTEX_JOINT_IDS_KEY: &str = "hsfm_vertex_joint_ids";
 /// Errors at the body-model boundary.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum BodyError {
+    /// The file could not be opened or read.
     #[error("cannot read body model {path}: {message}")]
-    Io { path: PathBuf, message: String },
-    #[error("{path} is not an .npz archive ({message}); body models use the SMPL-X .npz layout")]
-    NotNpz { path: PathBuf, message: String },
-    #[error("{path} is not a body model: key `{key}` is missing (SMPL-X layout needs v_template, f, shapedirs, J_regressor, weights, kintree_table)")]
-    MissingKey { path: PathBuf, key: String },
-    #[error("{path}: `{key}` {message}")]
-    BadArray {
+    Io {
+        /// The body model file.
         path: PathBuf,
-        key: String,
+        /// The I/O error.
         message: String,
     },
+    /// The file is not a zip (`.npz`) archive.
+    #[error("{path} is not an .npz archive ({message}); body models use the SMPL-X .npz layout")]
+    NotNpz {
+        /// The body model file.
+        path: PathBuf,
+        /// Why the archive could not be read.
+        message: String,
+    },
+    /// An array the SMPL-X layout needs is missing.
+    #[error("{path} is not a body model: key `{key}` is missing (SMPL-X layout needs v_template, f, shapedirs, J_regressor, weights, kintree_table)")]
+    MissingKey {
+        /// The body model file.
+        path: PathBuf,
+        /// The missing array's key, e.g. `shapedirs`.
+        key: String,
+    },
+    /// An array of the wrong type, shape or values.
+    #[error("{path}: `{key}` {message}")]
+    BadArray {
+        /// The body model file.
+        path: PathBuf,
+        /// The array's key.
+        key: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// Parameters or values whose length (or an index) does not fit the model.
     #[error("body model `{model}`: {field} has {got} values, expected {expected}")]
     BadParams {
+        /// The model's name.
         model: String,
+        /// What was given, e.g. `betas`, `vertices`, `keypoint index`.
         field: &'static str,
+        /// How many values were given (or the index).
         got: usize,
+        /// What the model accepts.
         expected: String,
     },
 }

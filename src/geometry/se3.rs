@@ -7,7 +7,9 @@ use super::So3;
 /// A rigid transform x ↦ R x + t. Name values by the frames they map: `camera_from_world`.
 #[derive(Debug, Clone, Copy, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 pub struct Se3 {
+    /// Rotation R.
     pub rotation: So3,
+    /// Translation t (metres in metric frames).
     pub translation: Vector3<f64>,
 }
 

@@ -8,8 +8,11 @@ use super::{Se3, So3};
 /// A similarity transform x ↦ s R x + t with s > 0.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Sim3 {
+    /// Scale s (> 0).
     pub scale: f64,
+    /// Rotation R.
     pub rotation: So3,
+    /// Translation t, applied after scaling and rotation.
     pub translation: Vector3<f64>,
 }
 

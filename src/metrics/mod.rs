@@ -21,29 +21,52 @@ use crate::geometry::GeometryError;
 pub enum MetricsError {
     /// Predicted and true camera lists differ in length.
     #[error("{pred} predicted cameras but {truth} true cameras: match them by camera id first")]
-    CameraCountMismatch { pred: usize, truth: usize },
+    CameraCountMismatch {
+        /// Predicted cameras.
+        pred: usize,
+        /// True cameras.
+        truth: usize,
+    },
     /// Fewer than two cameras.
     #[error("camera metrics need at least 2 cameras, got {cameras}")]
-    TooFewCameras { cameras: usize },
+    TooFewCameras {
+        /// Cameras given.
+        cameras: usize,
+    },
     /// Predicted and true people lists differ in length.
     #[error("{pred} predicted people but {truth} true people: match them by person_id first")]
-    PeopleCountMismatch { pred: usize, truth: usize },
+    PeopleCountMismatch {
+        /// Predicted people.
+        pred: usize,
+        /// True people.
+        truth: usize,
+    },
     /// One person has different joint counts in prediction and truth.
     #[error("person {person}: {pred} predicted joints but {truth} true joints")]
     JointCountMismatch {
+        /// Index of the person in the lists.
         person: usize,
+        /// Predicted joints of the person.
         pred: usize,
+        /// True joints of the person.
         truth: usize,
     },
     /// The metric is undefined for this input.
     #[error("{metric} is not applicable: {reason}")]
     NotApplicable {
+        /// The metric, e.g. `s-TE`.
         metric: &'static str,
+        /// Why it does not apply.
         reason: &'static str,
     },
     /// A threshold is not a finite positive number.
     #[error("threshold {name} = {value} must be finite and > 0")]
-    BadThreshold { name: &'static str, value: f64 },
+    BadThreshold {
+        /// The threshold list, e.g. `rotation_thresholds_deg`.
+        name: &'static str,
+        /// The value given.
+        value: f64,
+    },
     /// An alignment failed (degenerate point sets, NaN).
     #[error("alignment failed: {0}")]
     Alignment(#[from] GeometryError),

@@ -28,9 +28,13 @@ pub struct EvalFrame<'a> {
 /// before it pools the metrics ([`MetricsReport::evaluate_scored`]).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ScoredFrame {
+    /// Predicted `camera_from_world` per camera.
     pub pred_camera_from_world: Vec<Se3>,
+    /// True `camera_from_world` per camera, same order.
     pub true_camera_from_world: Vec<Se3>,
+    /// Predicted joints per person (the 17 COCO body joints unless stated), world frame, metres.
     pub pred_joints: Vec<Vec<Vector3<f64>>>,
+    /// True joints per person, same order.
     pub true_joints: Vec<Vec<Vector3<f64>>>,
 }
 
@@ -71,15 +75,25 @@ impl Default for MetricsConfig {
 /// metrics, which a similarity makes trivially perfect.
 #[derive(Debug, Clone, PartialEq)]
 pub struct MetricsReport {
+    /// The thresholds used.
     pub config: MetricsConfig,
+    /// Frames pooled.
     pub frames: usize,
+    /// Most cameras in one frame.
     pub cameras: usize,
+    /// Most people in one frame.
     pub people: usize,
+    /// W-MPJPE, metres: joint error after one SE(3) fit of the predicted to the true camera centres.
     pub w_mpjpe_m: Option<f64>,
+    /// GA-MPJPE, metres: joint error after one Sim(3) fit over all people's joints together.
     pub ga_mpjpe_m: Option<f64>,
+    /// PA-MPJPE, metres: joint error after a Sim(3) fit per person.
     pub pa_mpjpe_m: Option<f64>,
+    /// TE, metres: camera-centre error after an SE(3) fit of the centres.
     pub te_m: Option<f64>,
+    /// s-TE, metres: camera-centre error after a Sim(3) fit of the centres (`None` with two cameras).
     pub s_te_m: Option<f64>,
+    /// AE, degrees: geodesic error of the relative rotations over camera pairs i < j.
     pub ae_deg: Option<f64>,
     /// RRA@τ per rotation threshold.
     pub rra: Vec<Option<f64>>,

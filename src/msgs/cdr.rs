@@ -27,6 +27,7 @@ const HEADER_LEN: usize = 4;
 pub struct CdrError {
     /// Byte offset in the buffer (header included) where it happened.
     pub offset: usize,
+    /// What went wrong.
     pub reason: String,
 }
 

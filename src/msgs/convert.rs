@@ -32,6 +32,7 @@ use super::{MsgError, RosMessage};
 /// A converted value and the issues repaired on the way.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Checked<T> {
+    /// The converted value.
     pub value: T,
     /// Values that were repaired or dropped, each naming its field.
     pub issues: Vec<MsgError>,

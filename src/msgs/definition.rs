@@ -120,23 +120,31 @@ pub enum BaseType {
 /// One field of a `.msg` definition.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Field {
+    /// Element type.
     pub base: BaseType,
+    /// Single value or array, and its length.
     pub array: ArrayKind,
+    /// Field name.
     pub name: String,
 }
 
 /// One constant of a `.msg` definition (`TYPE NAME=VALUE`).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Constant {
+    /// Type as written, e.g. `uint8` or `string`.
     pub ty: String,
+    /// Constant name, e.g. `OK`.
     pub name: String,
+    /// Value as written after `=`, trimmed.
     pub value: String,
 }
 
 /// A parsed `.msg` definition.
 #[derive(Debug, Clone, PartialEq, Eq, Default)]
 pub struct MsgDefinition {
+    /// Fields, in file order.
     pub fields: Vec<Field>,
+    /// Constants, in file order.
     pub constants: Vec<Constant>,
 }
 

@@ -32,29 +32,41 @@ pub enum MsgError {
     /// A `.msg` file that does not parse.
     #[error("{package}: .msg line {line} `{text}`: {reason}")]
     MsgSyntax {
+        /// The package of the `.msg` file, e.g. `hsfm_msgs`.
         package: String,
+        /// Line number in the file, from 1.
         line: usize,
+        /// The line as written.
         text: String,
+        /// What does not parse.
         reason: String,
     },
     /// A message that could not be encoded.
     #[error("encoding {type_name} as CDR: {source}")]
     Encode {
+        /// `pkg/msg/Type` of the message.
         type_name: &'static str,
+        /// The CDR encoder's error.
         source: cdr::CdrError,
     },
     /// A message that could not be decoded as the expected type.
     #[error("decoding {type_name} from {len} bytes of CDR: {source}")]
     Decode {
+        /// `pkg/msg/Type` expected.
         type_name: &'static str,
+        /// Bytes of the message (encapsulation header included).
         len: usize,
+        /// The CDR decoder's error.
         source: cdr::CdrError,
     },
     /// A message on a topic whose type is not the one the reader expects.
     #[error("topic {topic}: message type is {found}, expected {expected}")]
     WrongType {
+        /// The topic.
         topic: String,
+        /// `pkg/msg/Type` the reader expects.
         expected: &'static str,
+        /// The type the topic carries.
         found: String,
     },
     /// A field whose value or length does not fit its documented shape.
@@ -62,7 +74,9 @@ pub enum MsgError {
     Invalid {
         /// What was being converted, e.g. `topic /cam0/pointmaps (hsfm_msgs/msg/PairPointmap)`.
         context: String,
+        /// The field, e.g. `pts_i` or `people[2].bbox`.
         field: String,
+        /// What is wrong with its value or length.
         problem: String,
     },
 }

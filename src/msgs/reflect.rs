@@ -293,7 +293,7 @@ mod round_trip {
     fn every_type_round_trips_through_cdr() {
         macro_rules! rt {
             ($t:ty) => {
-                let v: $t = sample();
+                let v: $t = sample().unwrap();
                 let bytes = encode(&v).unwrap();
                 assert_eq!(&bytes[..4], &[0, 1, 0, 0]);
                 let back: $t = decode(&bytes).unwrap();

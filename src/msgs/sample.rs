@@ -8,10 +8,15 @@ use super::cdr::CdrError;
 
 /// A value of `T` with every field set to a distinct non-trivial value (sequences of two
 /// elements, strings of varying length, byte arrays of odd length), for round-trip tests.
-pub fn sample<T: de::DeserializeOwned>() -> T {
+///
+/// # Errors
+///
+/// A [`CdrError`] if `T` has a serde shape message types never have (an `Option`, an enum, a
+/// map, a `char`, a unit or newtype struct): the message types in [`super::types`] are plain
+/// structs of primitives, strings, sequences and arrays, and always succeed.
+pub fn sample<T: de::DeserializeOwned>() -> Result<T, CdrError> {
     let mut n = 0u32;
     T::deserialize(Sampler { n: &mut n })
-        .expect("message types are plain structs of primitives, sequences and arrays")
 }
 
 struct Sampler<'a> {

@@ -36,8 +36,9 @@ use crate::shm::{ShmKind, ShmPublisher};
 /// `iceoryx2.*` parameters).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Iceoryx2Feed {
-    /// Service name templates, `{camera}` = the camera id.
+    /// Service name template of each camera's pair pointmaps, `{camera}` = the camera id.
     pub pointmaps_service: String,
+    /// Service name template of each camera's images, `{camera}` = the camera id.
     pub images_service: String,
     /// Images over iceoryx2 too (else DDS).
     pub images: bool,
@@ -61,8 +62,9 @@ pub struct FeedOptions {
     pub rate: f64,
     /// Wait up to this long for subscribers before playing, seconds.
     pub wait_s: f64,
-    /// QoS of keypoints and images, and of pointmaps (the node's `qos.inputs`, `qos.pointmaps`).
+    /// QoS of keypoints and images (the node's `qos.inputs`).
     pub qos_inputs: QosChoice,
+    /// QoS of the pointmaps (the node's `qos.pointmaps`).
     pub qos_pointmaps: QosChoice,
     /// Name of the feeder's node.
     pub node_name: String,
@@ -93,6 +95,7 @@ impl Default for FeedOptions {
 /// What a feed did.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct FeedSummary {
+    /// The bag played.
     pub input: String,
     /// Messages published per topic.
     pub published: BTreeMap<String, u64>,
@@ -106,7 +109,9 @@ pub struct FeedSummary {
     pub unmatched_topics: Vec<String>,
     /// The iceoryx2 services played into, `topic -> service`.
     pub iceoryx2_services: BTreeMap<String, String>,
+    /// Time spent waiting for subscribers before playing, seconds.
     pub waited_s: f64,
+    /// Wall-clock time of the playback, seconds.
     pub played_s: f64,
     /// Stopped by SIGINT / SIGTERM before the end of the bag.
     pub interrupted: bool,

@@ -40,6 +40,12 @@
 //!   gets the latest rig estimate.
 //! - **Shutdown.** SIGINT and SIGTERM stop the receive loop; the frame being solved finishes,
 //!   the summary goes to stderr and the process exits 0.
+//! - **Logging** ([`init_logging`]): `env_logger` on stderr, in rcl's console format, for the
+//!   node's own messages and for RustDDS's and ros2-client's (they log through `log`). Levels:
+//!   `info` for `hsfm`, `warn` for the rest, unless `RUST_LOG` says otherwise (env_logger's
+//!   syntax, e.g. `RUST_LOG=rustdds=debug`); `--ros-args --log-level LEVEL` sets every logger,
+//!   `--log-level NAME:=LEVEL` one logger (see [`params::LogLevelRule`]). The closing summary is
+//!   not a log message: it is always printed.
 
 pub mod feed;
 pub mod params;
@@ -70,7 +76,8 @@ use crate::pipeline::{
     OutputMessage, Solve, SolveStats, SyncedFrame,
 };
 use params::{
-    NodeParams, ParamError, ParamValue, PointmapTransport, QosChoice, RosArgs, SolverMode,
+    LogLevelRule, NodeParams, ParamError, ParamValue, PointmapTransport, QosChoice, RosArgs,
+    SolverMode,
 };
 use raw::RawCdr;
 
@@ -80,6 +87,7 @@ use crate::shm::{spawn_ingestion, Ingestion, ShmError, ShmKind, ShmSample, ShmSt
 /// reported on `/diagnostics`).
 #[derive(Debug, thiserror::Error)]
 pub enum NodeError {
+    /// A command line, parameter file or parameter value the node refuses.
     #[error(transparent)]
     Params(#[from] ParamError),
     /// Settings the node refuses by design (the message says why and what to use instead);
@@ -89,19 +97,27 @@ pub enum NodeError {
     /// Creating the DDS participant, node, topics, readers or writers failed.
     #[error("ROS 2: {0}")]
     Ros(String),
+    /// The body model could not be loaded.
     #[error("body model: {0}")]
     Body(#[from] BodyError),
+    /// The output builders could not be made.
     #[error("outputs: {0}")]
     Output(#[from] OutputError),
+    /// A bag could not be read (the feeder's input).
     #[error(transparent)]
     Bag(#[from] crate::bag::BagError),
+    /// A message could not be encoded or decoded outside the data path.
     #[error("{0}")]
     Msg(#[from] crate::msgs::MsgError),
+    /// iceoryx2 ingestion could not be set up.
     #[error(transparent)]
     Shm(#[from] ShmError),
+    /// An operating-system call failed.
     #[error("{what}: {source}")]
     Io {
+        /// What was being done, e.g. `starting the solver thread`.
         what: String,
+        /// The I/O error.
         source: std::io::Error,
     },
 }
@@ -277,6 +293,54 @@ fn input_topic_qos(qos: &QosProfile) -> ros2_client::dds::rustdds::QosPolicies {
     QosPolicies::from(qos).modify_by(&limits)
 }
 
+/// Installs `env_logger` on stderr (rcl's console format, `[LEVEL] [SECONDS.NANOS] [TARGET]:
+/// message`), unless the process has a logger already. The filter: `rules`' last `LEVEL` when
+/// there is one, else `RUST_LOG` when set, else `warn` with `hsfm` at `info`; then `rules`'
+/// `NAME:=LEVEL`, in order.
+pub fn init_logging(rules: &[LogLevelRule]) {
+    use std::io::Write;
+    let mut builder = env_logger::Builder::new();
+    match rules.iter().rev().find(|r| r.logger.is_none()) {
+        Some(every) => {
+            builder.filter_level(every.level);
+        }
+        None => match std::env::var("RUST_LOG") {
+            Ok(spec) => {
+                builder.parse_filters(&spec);
+            }
+            Err(_) => {
+                builder
+                    .filter_level(log::LevelFilter::Warn)
+                    .filter_module("hsfm", log::LevelFilter::Info);
+            }
+        },
+    }
+    for rule in rules {
+        if let Some(logger) = &rule.logger {
+            builder.filter_module(logger, rule.level);
+        }
+    }
+    builder
+        .target(env_logger::Target::Stderr)
+        .format(|buf, record| {
+            let now = std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .unwrap_or_default();
+            let style = buf.default_level_style(record.level());
+            writeln!(
+                buf,
+                "[{style}{}{style:#}] [{}.{:09}] [{}]: {}",
+                record.level(),
+                now.as_secs(),
+                now.subsec_nanos(),
+                record.target(),
+                record.args()
+            )
+        });
+    // Err: a logger is installed already (a second node in one process); it stays.
+    let _ = builder.try_init();
+}
+
 /// Runs the node's spinner on its own thread until the node is dropped.
 pub fn spawn_spinner(node: &mut Node) -> Result<std::thread::JoinHandle<()>, NodeError> {
     let spinner = node.spinner().map_err(|e| ros_err("spinner", e))?;
@@ -284,7 +348,7 @@ pub fn spawn_spinner(node: &mut Node) -> Result<std::thread::JoinHandle<()>, Nod
         .name("ros2-spinner".into())
         .spawn(move || {
             if let Err(e) = futures::executor::block_on(spinner.spin()) {
-                eprintln!("hsfm: ROS 2 spinner stopped: {e:?}");
+                log::error!("the ROS 2 spinner stopped: {e:?}");
             }
         })
         .map_err(|source| NodeError::Io {
@@ -451,14 +515,23 @@ struct Input {
 /// What a node run did (printed on stderr at shutdown).
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct NodeSummary {
+    /// The node's fully qualified name, e.g. `/hsfm`.
     pub node: String,
+    /// The rig's cameras, in rig order.
     pub cameras: Vec<String>,
+    /// Input messages received, per topic.
     pub inputs_received: BTreeMap<String, u64>,
+    /// Inputs refused, per reason.
     pub inputs_dropped: BTreeMap<String, u64>,
+    /// Frames solved, per solve kind (`cold`, `full`, `keypoints_only`).
     pub frames_solved: BTreeMap<String, u64>,
+    /// Frames not solved, per reason.
     pub frames_unsolved: BTreeMap<String, u64>,
+    /// Frames skipped because solving fell behind (the newest wins).
     pub frames_skipped: u64,
+    /// Messages published (outputs and periodic diagnostics).
     pub messages_published: u64,
+    /// Publications that failed.
     pub publish_errors: u64,
     /// Per solve kind: from the last input of a frame sent to its outputs published.
     pub latency_ms: BTreeMap<String, TimeStats>,
@@ -518,6 +591,7 @@ fn now_ns() -> i64 {
 /// `hsfm node [--ros-args ...]`: runs until SIGINT or SIGTERM.
 pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
     let ros_args = RosArgs::parse(args)?;
+    init_logging(&ros_args.log_levels);
     let params = ros_args.node_params()?;
     params.validate_for_node()?;
     if params.mode == SolverMode::Reference {
@@ -675,7 +749,7 @@ pub fn run(args: &[String]) -> Result<NodeSummary, NodeError> {
                 .join(", ")
         )
     };
-    eprintln!(
+    log::info!(
         "hsfm node {fqn}: {} cameras ({}), {} input and {} output topics{services}; ros2-client \
          built for ROS 2 {}",
         params.cameras.len(),
@@ -818,11 +892,11 @@ fn receive_loop(
     let mut batch: Vec<(i64, u8, usize, Taken)> = Vec::new();
     while !stop_requested() {
         if !solver_alive() {
-            eprintln!("hsfm node: the solver thread stopped; shutting down");
+            log::error!("the solver thread stopped; shutting down");
             break;
         }
         if shm.as_ref().is_some_and(|s| s.is_finished()) {
-            eprintln!("hsfm node: the iceoryx2 ingestion thread stopped; shutting down");
+            log::error!("the iceoryx2 ingestion thread stopped; shutting down");
             break;
         }
         if let Err(e) = poll.poll(&mut events, Some(Duration::from_millis(20))) {
@@ -934,7 +1008,7 @@ fn receive_loop(
                     Ok(()) => published += 1,
                     Err(e) => {
                         if errors == 0 {
-                            eprintln!("hsfm node: publishing the periodic /diagnostics: {e}");
+                            log::warn!("publishing the periodic /diagnostics: {e}");
                         }
                         errors += 1;
                     }
@@ -971,7 +1045,7 @@ fn solver_loop(
         for Outgoing { topic, message } in &out.messages {
             let Some(p) = publishers.get(topic) else {
                 if warned.insert(topic.clone()) {
-                    eprintln!("hsfm node: no publisher for output topic {topic}; not published");
+                    log::warn!("no publisher for output topic {topic}; not published");
                 }
                 errors += 1;
                 continue;
@@ -981,7 +1055,7 @@ fn solver_loop(
                 Err(e) => {
                     errors += 1;
                     if warned.insert(format!("{topic}: {e}")) {
-                        eprintln!("hsfm node: publishing {topic}: {e}");
+                        log::warn!("publishing {topic}: {e}");
                     }
                 }
             }

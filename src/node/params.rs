@@ -12,7 +12,8 @@
 //! | `-p NAME:=VALUE`, `--param NAME:=VALUE` | one parameter; VALUE is parsed as YAML (`[cam0,cam1]` is a string array, `0.5` a double, `true` a bool) |
 //! | `-r __ns:=/NS`, `-r __node:=NAME` (`__name`) | the node's namespace and name |
 //! | `-r FROM:=TO`, `--remap` | a topic remap (resolved names; `NODE:FROM:=TO` applies when NODE is this node's name) |
-//! | `--log-level L`, `--enclave E`, `--disable-rosout-logs`, … | accepted; logging goes to stderr |
+//! | `--log-level LEVEL`, `--log-level NAME:=LEVEL` | the log level ([`LogLevelRule`]): `debug`, `info`, `warn`, `error` or `fatal` (as `error`), of every logger or of logger NAME |
+//! | `--enclave E`, `--disable-rosout-logs`, … | accepted and ignored; logging goes to stderr |
 //!
 //! # Parameter files
 //!
@@ -47,23 +48,40 @@ pub enum ParamError {
     Usage(String),
     /// A parameter file that could not be read.
     #[error("parameter file {path}: {reason}")]
-    File { path: String, reason: String },
+    File {
+        /// The parameter file.
+        path: String,
+        /// The I/O error.
+        reason: String,
+    },
     /// A parameter file that is not ROS 2 parameter YAML.
     #[error("parameter file {path}: {reason}")]
-    Syntax { path: String, reason: String },
+    Syntax {
+        /// The parameter file.
+        path: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// A parameter this node does not have.
     #[error("{origin}: unknown parameter `{name}` (the node's parameters: {known})")]
     Unknown {
+        /// Where the assignment came from (`parameter file PATH (section KEY)` or `command line (-p)`).
         origin: String,
+        /// The parameter name given.
         name: String,
+        /// The node's parameter names, comma-separated.
         known: String,
     },
     /// A value of the wrong type or out of range.
     #[error("{origin}: parameter `{name}` = {value}: expected {expected}")]
     Invalid {
+        /// Where the assignment came from (`parameter file PATH (section KEY)` or `command line (-p)`).
         origin: String,
+        /// The parameter name.
         name: String,
+        /// The value given, as written.
         value: String,
+        /// What the parameter accepts (type and range).
         expected: String,
     },
 }
@@ -71,13 +89,21 @@ pub enum ParamError {
 /// A parameter value as ROS 2 types it (`rcl_interfaces/msg/ParameterValue`).
 #[derive(Debug, Clone, PartialEq)]
 pub enum ParamValue {
+    /// `bool`.
     Bool(bool),
+    /// `integer` (64-bit).
     Integer(i64),
+    /// `double`.
     Double(f64),
+    /// `string`.
     String(String),
+    /// `bool_array`.
     BoolArray(Vec<bool>),
+    /// `integer_array`.
     IntegerArray(Vec<i64>),
+    /// `double_array`.
     DoubleArray(Vec<f64>),
+    /// `string_array`.
     StringArray(Vec<String>),
 }
 
@@ -226,8 +252,55 @@ pub struct RosArgs {
     pub node_name: Option<String>,
     /// Topic remaps `FROM:=TO`, in order, with the node they are limited to (`NODE:FROM:=TO`).
     pub remaps: Vec<Remap>,
-    /// `--log-level` (the last one).
-    pub log_level: Option<String>,
+    /// `--log-level [NAME:=]LEVEL`, in order.
+    pub log_levels: Vec<LogLevelRule>,
+}
+
+/// One `--log-level`: `LEVEL` sets every logger's level, `NAME:=LEVEL` one logger's. The
+/// node's loggers are `log` targets: `hsfm` (and `hsfm::node`, …), `rustdds`, `ros2_client`;
+/// ROS's `.` separator reads as `::` (`hsfm.node` is `hsfm::node`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LogLevelRule {
+    /// The logger (a target prefix); `None`: every logger.
+    pub logger: Option<String>,
+    /// The level, ROS's mapped onto `log`'s (`fatal` is `error`).
+    pub level: log::LevelFilter,
+}
+
+/// The levels `--log-level` takes.
+pub const LOG_LEVELS: &str = "debug, info, warn, error, fatal";
+
+impl LogLevelRule {
+    /// Parses `--log-level`'s value, `LEVEL` or `NAME:=LEVEL` (levels in any case).
+    pub fn parse(value: &str) -> Result<LogLevelRule, ParamError> {
+        let (logger, level) = match value.split_once(":=") {
+            Some((name, level)) => (Some(name), level),
+            None => (None, value),
+        };
+        let level = match level.to_ascii_lowercase().as_str() {
+            "debug" => log::LevelFilter::Debug,
+            "info" => log::LevelFilter::Info,
+            "warn" => log::LevelFilter::Warn,
+            "error" | "fatal" => log::LevelFilter::Error,
+            _ => {
+                return Err(ParamError::Usage(format!(
+                    "--log-level {value}: `{level}` is not a log level (valid: {LOG_LEVELS}; \
+                     or NAME:=LEVEL for one logger)"
+                )))
+            }
+        };
+        let logger = match logger {
+            Some("") => {
+                return Err(ParamError::Usage(format!(
+                    "--log-level {value}: the logger name before := is empty (expected \
+                     NAME:=LEVEL, e.g. rustdds:=warn)"
+                )))
+            }
+            Some(name) => Some(name.replace('.', "::")),
+            None => None,
+        };
+        Ok(LogLevelRule { logger, level })
+    }
 }
 
 /// One `-r FROM:=TO`.
@@ -235,7 +308,9 @@ pub struct RosArgs {
 pub struct Remap {
     /// Only for the node of this name, when given (`NODE:FROM:=TO`).
     pub node: Option<String>,
+    /// `FROM`: the topic name to replace, as written on the command line.
     pub from: String,
+    /// `TO`: the topic name used instead, as written.
     pub to: String,
 }
 
@@ -322,7 +397,7 @@ impl RosArgs {
                         }),
                     }
                 }
-                "--log-level" => out.log_level = Some(value(a)?),
+                "--log-level" => out.log_levels.push(LogLevelRule::parse(&value(a)?)?),
                 "-e" | "--enclave" | "--log-config-file" | "--log-file-name" => {
                     value(a)?;
                 }
@@ -335,7 +410,7 @@ impl RosArgs {
                 other => {
                     return usage(format!(
                     "unknown ROS argument `{other}` (known: --params-file FILE, -p NAME:=VALUE, \
-                         -r FROM:=TO, --log-level LEVEL, --)"
+                         -r FROM:=TO, --log-level [NAME:=]LEVEL, --)"
                 ))
                 }
             }
@@ -468,7 +543,9 @@ pub fn resolve_name(name: &str, ns: &str, node: &str) -> Option<String> {
 /// One parameter assignment from a source.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Assignment {
+    /// Fully qualified parameter name, nested keys joined with `.` (e.g. `sync.policy`).
     pub name: String,
+    /// The value assigned.
     pub value: ParamValue,
     /// `parameter file PATH (section KEY)` or `command line (-p)`.
     pub origin: String,
@@ -694,7 +771,9 @@ impl NodeParams {
 /// Transport of pointmaps (and images) into the node.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PointmapTransport {
+    /// Over DDS, as ROS 2 messages on the pointmaps topics.
     Dds,
+    /// Over iceoryx2 shared memory, same host only (`iceoryx2.*_service`).
     Iceoryx2,
 }
 
@@ -714,8 +793,12 @@ pub struct NodeParams {
     pub cameras: Vec<String>,
     /// `topics.keypoints`, `topics.image`, `topics.pointmaps`: input topic names per camera,
     /// `{camera}` standing for the camera id; relative names resolve in the node's namespace.
+    ///
+    /// `topics.keypoints`: the `HumanObservations` topic of each camera.
     pub keypoints_topic: String,
+    /// `topics.image`: the `sensor_msgs/Image` topic of each camera.
     pub image_topic: String,
+    /// `topics.pointmaps`: the `PairPointmap` topic of each camera (pairs whose camera i it is).
     pub pointmaps_topic: String,
     /// `topics.output_prefix`: prefix of the `hsfm` output topics (`hsfm` → `hsfm/cameras`).
     pub output_prefix: String,
@@ -725,40 +808,63 @@ pub struct NodeParams {
     pub body_model: String,
     /// `solver.mode`.
     pub mode: SolverMode,
-    /// `solver.retire_after`, `solver.keypoints_iterations`.
+    /// `solver.retire_after`: a person unseen for this many solved timestamps is retired
+    /// (1..=1 000 000).
     pub retire_after: usize,
+    /// `solver.keypoints_iterations`: LM iterations of a keypoints-only timestamp
+    /// (1..=[`MAX_KEYPOINTS_ITERATIONS`]).
     pub keypoints_iterations: usize,
-    /// `sync.policy` (`exact` or `approximate`) and `sync.slop_s` (approximate only).
+    /// `sync.policy`: true for `approximate` stamp matching across cameras, false for `exact`.
     pub approximate: bool,
+    /// `sync.slop_s` (approximate policy only): stamps this close join one frame, seconds (≥ 0).
     pub slop_s: f64,
-    /// `sync.camera_timeout_s`, `sync.pointmap_timeout_s`, `sync.pointmap_hold_s`,
-    /// `sync.queue_size`, `sync.require_images`.
+    /// `sync.camera_timeout_s`: a frame is solved this long after its first message even with
+    /// cameras missing, seconds (> 0).
     pub camera_timeout_s: f64,
+    /// `sync.pointmap_timeout_s`: a pointmap group is used this long after its first pair even
+    /// if incomplete, seconds (> 0).
     pub pointmap_timeout_s: f64,
+    /// `sync.pointmap_hold_s`: a frame whose own pointmaps have begun to arrive waits this long
+    /// for the rest, seconds (≥ 0).
     pub pointmap_hold_s: f64,
+    /// `sync.queue_size`: frames waiting at most (1..=[`MAX_QUEUE_SIZE`]).
     pub queue_size: usize,
+    /// `sync.require_images`: a frame also waits for every camera's image.
     pub require_images: bool,
     /// `pointmaps.transport`.
     pub pointmap_transport: PointmapTransport,
     /// `iceoryx2.pointmaps_service`, `iceoryx2.images_service`: iceoryx2 service names per
     /// camera (`{camera}` = the id), used when `pointmaps.transport` is `iceoryx2`.
+    ///
+    /// `iceoryx2.pointmaps_service`: the service of each camera's pair pointmaps.
     pub iceoryx2_pointmaps_service: String,
+    /// `iceoryx2.images_service`: the service of each camera's images (`iceoryx2.images`).
     pub iceoryx2_images_service: String,
     /// `iceoryx2.images`: with `pointmaps.transport` = `iceoryx2`, images come over iceoryx2
     /// too (else over DDS).
     pub iceoryx2_images: bool,
-    /// `qos.inputs` (keypoints and images), `qos.pointmaps`, `qos.outputs`.
+    /// `qos.inputs`: QoS of the keypoints and image subscriptions.
     pub qos_inputs: QosChoice,
+    /// `qos.pointmaps`: QoS of the pointmaps subscriptions.
     pub qos_pointmaps: QosChoice,
+    /// `qos.outputs`: QoS of the output publishers (the rig estimate is always reliable,
+    /// transient local).
     pub qos_outputs: QosChoice,
-    /// `publish.tf`, `publish.cloud`, `publish.meshes`, `publish.init`.
+    /// `publish.tf`: publish the cameras on `/tf`.
     pub publish_tf: bool,
+    /// `publish.cloud`: publish the scene point cloud.
     pub publish_cloud: bool,
+    /// `publish.meshes`: publish the body meshes.
     pub publish_meshes: bool,
+    /// `publish.init`: also publish each joint solve's world initialisation (`init/rig`,
+    /// `init/bodies`).
     pub publish_init: bool,
-    /// `cloud.stride`, `cloud.min_confidence`, `mesh.cell_m`.
+    /// `cloud.stride`: every this-many-th pointmap pixel and row goes into the cloud (1..=4096).
     pub cloud_stride: usize,
+    /// `cloud.min_confidence`: pixels below this DUSt3R confidence are left out of the cloud
+    /// (≥ 0).
     pub cloud_min_confidence: f64,
+    /// `mesh.cell_m`: mesh decimation grid cell, metres (≥ 0; 0 keeps the full mesh).
     pub mesh_cell_m: f64,
     /// `limits.max_message_bytes`: larger input messages are refused before decoding, and
     /// pointmaps or images whose declared size would need more are refused (`oversized`).
@@ -1488,7 +1594,13 @@ mod tests {
         assert_eq!(a.namespace().unwrap(), "/rig_a");
         assert_eq!(a.node_name().unwrap(), "solver");
         assert_eq!(a.fully_qualified_name().unwrap(), "/rig_a/solver");
-        assert_eq!(a.log_level.as_deref(), Some("info"));
+        assert_eq!(
+            a.log_levels,
+            vec![LogLevelRule {
+                logger: None,
+                level: log::LevelFilter::Info
+            }]
+        );
         assert_eq!(
             a.remaps,
             [Remap {
@@ -1516,6 +1628,37 @@ mod tests {
             .namespace()
             .unwrap_err();
         assert!(e.to_string().contains("__ns"), "{e}");
+    }
+
+    #[test]
+    fn log_levels_parse_as_rcl_reads_them() {
+        let a = RosArgs::parse(&args(
+            "--ros-args --log-level DEBUG --log-level rustdds:=fatal --log-level hsfm.node:=warn",
+        ))
+        .unwrap();
+        let rule = |logger: Option<&str>, level| LogLevelRule {
+            logger: logger.map(String::from),
+            level,
+        };
+        assert_eq!(
+            a.log_levels,
+            [
+                rule(None, log::LevelFilter::Debug),
+                rule(Some("rustdds"), log::LevelFilter::Error),
+                rule(Some("hsfm::node"), log::LevelFilter::Warn),
+            ]
+        );
+        for bad in ["loud", "rustdds:=loud", ":=info", "trace"] {
+            let e = RosArgs::parse(&args(&format!("--ros-args --log-level {bad}"))).expect_err(bad);
+            let text = e.to_string();
+            assert!(matches!(e, ParamError::Usage(_)), "{bad}: {e}");
+            assert!(text.contains("--log-level"), "{bad}: {text}");
+            if bad != ":=info" {
+                assert!(text.contains(LOG_LEVELS), "{bad}: {text}");
+            }
+        }
+        let e = RosArgs::parse(&args("--ros-args --log-level")).unwrap_err();
+        assert!(e.to_string().contains("--log-level needs a value"), "{e}");
     }
 
     #[test]

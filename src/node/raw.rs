@@ -131,7 +131,7 @@ mod tests {
         // and raw bytes agree on the wire.
         macro_rules! check {
             ($t:ty) => {{
-                let m: $t = sample::<$t>();
+                let m: $t = sample::<$t>().unwrap();
                 let ours = msgs::encode(&m).unwrap();
                 let theirs = CDRSerializerAdapter::<$t>::to_bytes(&m).unwrap();
                 assert_eq!(&ours[4..], &theirs[..], "{}", <$t as RosMessage>::TYPE_NAME);

@@ -25,16 +25,19 @@ struct Stream {
 /// One stream's figures at a moment.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct StreamHealth {
+    /// Messages received on the stream.
     pub received: u64,
     /// Messages per second over the last [`RATE_WINDOW_NS`] (or since the stream's first
     /// message, at least one second, when that is shorter).
     pub rate_hz: f64,
+    /// Receive time of the stream's last message, nanoseconds (receive clock); `None` before any.
     pub last_ns: Option<i64>,
 }
 
 /// One camera's inputs at a moment.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct CameraHealth {
+    /// The camera id.
     pub camera: String,
     /// Keypoints, image, pointmaps ([`STREAMS`] order).
     pub streams: [StreamHealth; 3],
@@ -95,6 +98,8 @@ pub struct InputMonitor {
 }
 
 impl InputMonitor {
+    /// A monitor of the rig's `cameras` (in rig order); a camera is stale after `stale_after_ns`
+    /// nanoseconds without input (the camera timeout).
     pub fn new(cameras: Vec<String>, stale_after_ns: i64) -> Self {
         let known = cameras.iter().cloned().collect();
         Self {

@@ -30,8 +30,11 @@ pub use sync::{DropReason, SyncConfig, SyncPolicy, SyncedFrame, Synchroniser};
 /// A decoded input message.
 #[derive(Debug, Clone)]
 pub enum InputMessage {
+    /// A camera's people (`/<cam>/keypoints`).
     Keypoints(HumanObservations),
+    /// A camera's image (`/<cam>/image`).
     Image(Image),
+    /// A pair pointmap (`/<cam>/pointmaps`).
     Pointmap(PairPointmap),
 }
 
@@ -39,9 +42,21 @@ pub enum InputMessage {
 /// `/<cam>/pointmaps` (DESIGN §4).
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum InputTopic {
-    Keypoints { camera_id: String },
-    Image { camera_id: String },
-    Pointmaps { camera_id: String },
+    /// `/<cam>/keypoints`: `hsfm_msgs/msg/HumanObservations`.
+    Keypoints {
+        /// The camera id, the topic's first name token.
+        camera_id: String,
+    },
+    /// `/<cam>/image`: `sensor_msgs/msg/Image`.
+    Image {
+        /// The camera id, the topic's first name token.
+        camera_id: String,
+    },
+    /// `/<cam>/pointmaps`: `hsfm_msgs/msg/PairPointmap`.
+    Pointmaps {
+        /// The camera id (camera i of the pairs), the topic's first name token.
+        camera_id: String,
+    },
 }
 
 impl InputTopic {
@@ -68,6 +83,7 @@ pub struct InputProblem {
     /// A drop reason (`wrong_type`, `decode_error`, `oversized`, `invalid`, `late`,
     /// `duplicate`, `unknown_camera`) or `repaired`.
     pub kind: String,
+    /// The topic the problem was seen on.
     pub topic: String,
     /// Messages refused, or values repaired.
     pub count: u64,
@@ -99,6 +115,8 @@ pub struct IngestStats {
 }
 
 impl IngestStats {
+    /// Counts a refusal for `reason` (a key of `dropped`) and keeps `problem` (cut to
+    /// [`MAX_PROBLEM_CHARS`]) as the last problem.
     pub fn drop_reason(&mut self, reason: &str, problem: impl Into<String>) {
         *self.dropped.entry(reason.to_string()).or_default() += 1;
         self.last_problem = Some(bounded_text(&problem.into()));
@@ -127,6 +145,7 @@ impl IngestStats {
         }
     }
 
+    /// Messages refused, every reason together.
     pub fn total_dropped(&self) -> u64 {
         self.dropped.values().sum()
     }
@@ -200,6 +219,8 @@ pub struct Ingest {
 }
 
 impl Ingest {
+    /// A decode side for the rig of `config`, with the default message size limit
+    /// ([`DEFAULT_MAX_MESSAGE_BYTES`]).
     pub fn new(config: SyncConfig) -> Self {
         let monitor = InputMonitor::new(config.cameras.clone(), config.camera_timeout_ns);
         Self {
@@ -215,6 +236,7 @@ impl Ingest {
         self.max_message_bytes = bytes.max(1);
     }
 
+    /// The largest input message accepted, bytes.
     pub fn max_message_bytes(&self) -> usize {
         self.max_message_bytes
     }
@@ -270,6 +292,7 @@ impl Ingest {
         }
     }
 
+    /// The synchroniser, for its pending frames and counters.
     pub fn synchroniser(&self) -> &Synchroniser {
         &self.sync
     }
@@ -441,11 +464,14 @@ impl Ingest {
         }
     }
 
+    /// Advances the input monitor to `now_ns` (receive clock, nanoseconds) and returns the frames
+    /// the synchroniser's timeouts release.
     pub fn poll(&mut self, now_ns: i64) -> Vec<SyncedFrame> {
         self.monitor.tick(now_ns);
         self.sync.poll(now_ns)
     }
 
+    /// End of input: every pending frame, oldest first, with what it has.
     pub fn flush(&mut self) -> Vec<SyncedFrame> {
         self.sync.flush()
     }
@@ -454,16 +480,20 @@ impl Ingest {
 /// One processed timestamp.
 #[derive(Debug, Clone)]
 pub struct FrameOutput {
+    /// The frame's stamp, nanoseconds since the epoch.
     pub stamp_ns: i64,
     /// The solution, or why there is none.
     pub solution: Result<FrameSolution, String>,
+    /// Output messages built for this timestamp (and diagnostics), in publishing order.
     pub messages: Vec<Outgoing>,
 }
 
 /// Counters of the solve side.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct SolveStats {
+    /// Frames handed to [`Solve::process`].
     pub frames: u64,
+    /// Frames solved, by solve kind ([`kind_name`]: `cold`, `full`, `keypoints_only`).
     pub by_kind: BTreeMap<&'static str, u64>,
     /// Frames not solved, by reason.
     pub unsolved: BTreeMap<String, u64>,
@@ -504,6 +534,12 @@ fn grid_for_cloud(scene_stride: usize, cloud_stride: usize) -> usize {
 }
 
 impl<'m> Solve<'m> {
+    /// The solve side for `model`: the sequence solver with `sequence` and the output builders of
+    /// `outputs`; a warm scene grid is narrowed to one the cloud's stride lands on.
+    ///
+    /// # Errors
+    ///
+    /// [`OutputError::Body`] if the decimated body mesh of `model` cannot be built.
     pub fn new(
         model: &'m BodyModel,
         mut sequence: SequenceOptions,
@@ -523,6 +559,7 @@ impl<'m> Solve<'m> {
         })
     }
 
+    /// The counters.
     pub fn stats(&self) -> &SolveStats {
         &self.stats
     }
@@ -533,6 +570,7 @@ impl<'m> Solve<'m> {
         self.stats.skipped += n;
     }
 
+    /// The sequence solver, for its state (people, the last full solve).
     pub fn solver(&self) -> &SequenceSolver<'m> {
         &self.solver
     }
@@ -913,7 +951,7 @@ mod tests {
             .is_empty());
         // A pointmap declaring 100000 x 100000 pixels is refused before anything that size
         // exists (its arrays are empty).
-        let mut pm: PairPointmap = crate::msgs::sample::sample();
+        let mut pm: PairPointmap = crate::msgs::sample::sample().unwrap();
         pm.camera_i = "cam0".into();
         pm.camera_j = "cam1".into();
         pm.width = 100_000;

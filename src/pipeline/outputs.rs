@@ -31,8 +31,11 @@ pub struct OutputConfig {
     pub topic_prefix: String,
     /// Solver mode name reported in the rig estimate.
     pub mode: String,
+    /// Publish `/tf`: each camera's optical frame and each body's pelvis (`body_<id>`) in the world frame.
     pub publish_tf: bool,
+    /// Publish the scene point cloud (`points`).
     pub publish_cloud: bool,
+    /// Publish the body meshes (`body_meshes`).
     pub publish_meshes: bool,
     /// Publish the world initialisation of each joint solve on `init/rig` and `init/bodies`
     /// (before-and-after views, debugging the initialisation).
@@ -100,13 +103,21 @@ impl OutputConfig {
     reason = "built once per timestamp and moved, never stored in bulk"
 )]
 pub enum OutputMessage {
+    /// The cameras and pelvises on `/tf`.
     Tf(TFMessage),
+    /// The camera poses (`cameras`), in the world frame.
     Cameras(PoseArray),
+    /// One camera's intrinsics (`<camera>/camera_info`).
     CameraInfo(CameraInfo),
+    /// The scene point cloud from the pointmaps (`points`), in the world frame, metres.
     Cloud(PointCloud2),
+    /// The body meshes (`body_meshes`).
     Meshes(MarkerArray),
+    /// The bodies (`bodies`, `init/bodies`).
     Bodies(SmplxBodies),
+    /// The rig estimate (`rig`, `init/rig`).
     Rig(RigEstimate),
+    /// The node's status on `/diagnostics`.
     Diagnostics(DiagnosticArray),
 }
 
@@ -157,14 +168,18 @@ impl OutputMessage {
 /// A message and the topic it goes out on.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Outgoing {
+    /// Resolved topic name, e.g. `/hsfm/rig`.
     pub topic: String,
+    /// The message.
     pub message: OutputMessage,
 }
 
 /// A decimated mesh: the vertices kept (indices into the model's) and faces over them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DecimatedMesh {
+    /// Indices of the model's vertices kept, ascending.
     pub vertex_ids: Vec<usize>,
+    /// Triangles as indices into `vertex_ids`, with the model's winding.
     pub faces: Vec<[u32; 3]>,
 }
 
@@ -261,6 +276,11 @@ pub struct OutputBuilder {
 }
 
 impl OutputBuilder {
+    /// Output builders of `config` for `model`, with the body mesh decimated at `config.mesh_cell_m`.
+    ///
+    /// # Errors
+    ///
+    /// A [`BodyError`](crate::body::BodyError) if the mesh cannot be decimated.
     pub fn new(model: &BodyModel, config: OutputConfig) -> Result<Self, crate::body::BodyError> {
         let mesh = DecimatedMesh::new(model, config.mesh_cell_m)?;
         Ok(Self {
@@ -271,10 +291,12 @@ impl OutputBuilder {
         })
     }
 
+    /// The output settings.
     pub fn config(&self) -> &OutputConfig {
         &self.config
     }
 
+    /// The decimated body mesh the `body_meshes` markers use.
     pub fn mesh(&self) -> &DecimatedMesh {
         &self.mesh
     }
@@ -584,8 +606,10 @@ impl OutputBuilder {
 /// Errors building outputs.
 #[derive(Debug, thiserror::Error)]
 pub enum OutputError {
+    /// An output message could not be built (e.g. a stamp outside ROS 2's time range).
     #[error("output message: {0}")]
     Msg(#[from] MsgError),
+    /// The body model could not pose a body or build the mesh.
     #[error("body model: {0}")]
     Body(#[from] crate::body::BodyError),
 }

@@ -19,7 +19,6 @@
 //! file finds them.
 
 use std::collections::BTreeMap;
-use std::io::{IsTerminal, Write};
 use std::path::Path;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
@@ -36,6 +35,7 @@ use crate::bag::{
 use crate::body::BodyModel;
 use crate::msgs::hsfm_msgs::{HumanObservations, PairPointmap};
 use crate::msgs::sensor_msgs::Image;
+use crate::progress::{NoProgress, ProgressSink};
 use crate::solver::sequence::SequenceOptions;
 
 /// Bytes of an oversized message read for its stamp and ids (`Ingest::refuse_oversized`).
@@ -50,12 +50,12 @@ pub struct ReplayOptions {
     pub cameras: Vec<String>,
     /// Synchroniser settings other than the cameras.
     pub sync: SyncConfig,
+    /// Sequence solver settings (mode, warm starts, person retirement).
     pub sequence: SequenceOptions,
+    /// Which outputs are built and how (tf, cloud, meshes).
     pub outputs: OutputConfig,
     /// Copy `/ground_truth/*` topics into the output bag (so `hsfm eval` needs one file).
     pub copy_ground_truth: bool,
-    /// Progress bar on stderr (only drawn when stderr is a terminal).
-    pub progress: bool,
     /// Input messages larger than this are refused before decoding (`oversized`), bytes.
     pub max_message_bytes: usize,
     /// A bag (or a `cameras` list) with more cameras than this is refused
@@ -72,7 +72,6 @@ impl Default for ReplayOptions {
             sequence: SequenceOptions::default(),
             outputs: OutputConfig::default(),
             copy_ground_truth: true,
-            progress: true,
             max_message_bytes: super::DEFAULT_MAX_MESSAGE_BYTES,
             max_cameras: super::DEFAULT_MAX_CAMERAS,
         }
@@ -82,14 +81,20 @@ impl Default for ReplayOptions {
 /// Percentiles of a set of durations, milliseconds.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct TimeStats {
+    /// Durations counted (the finite ones).
     pub count: usize,
+    /// Median, milliseconds (NaN when `count` is 0).
     pub p50_ms: f64,
+    /// 95th percentile, milliseconds (NaN when `count` is 0).
     pub p95_ms: f64,
+    /// 99th percentile, milliseconds (NaN when `count` is 0).
     pub p99_ms: f64,
+    /// Largest, milliseconds (NaN when `count` is 0).
     pub max_ms: f64,
 }
 
 impl TimeStats {
+    /// Percentiles of `seconds` (durations in seconds; non-finite ones are left out), nearest rank.
     pub fn of(seconds: &[f64]) -> Self {
         let mut v: Vec<f64> = seconds
             .iter()
@@ -117,10 +122,15 @@ impl TimeStats {
 /// What a replay did.
 #[derive(Debug, Clone, Default, Serialize)]
 pub struct ReplaySummary {
+    /// The input bag's path.
     pub input: String,
+    /// The output bag's path.
     pub output: String,
+    /// The rig's cameras, in rig order.
     pub cameras: Vec<String>,
+    /// Input messages read from the bag (every topic).
     pub input_messages: u64,
+    /// Messages written to the output bag.
     pub output_messages: u64,
     /// Frames out of the synchroniser.
     pub frames: u64,
@@ -157,7 +167,9 @@ pub struct ReplaySummary {
     /// Messages the file holds more than the reorder window (1 s of bag time) after a message
     /// logged later: replayed when read, out of log-time order.
     pub late: u64,
+    /// Wall-clock time of the replay, seconds.
     pub wall_s: f64,
+    /// Synchronised frames per second of wall-clock time.
     pub frames_per_s: f64,
 }
 
@@ -336,10 +348,13 @@ impl ReplaySummary {
 /// Errors that stop a replay (damage inside the input bag does not: it is summarised).
 #[derive(Debug, thiserror::Error)]
 pub enum ReplayError {
+    /// The input bag could not be read, or the output bag written.
     #[error(transparent)]
     Bag(#[from] BagError),
+    /// The input bag has no `/<camera>/keypoints` topic.
     #[error("{path}: no camera input: expected topics /<camera>/keypoints of type hsfm_msgs/msg/HumanObservations; topics in the file: {topics}{damage}")]
     NoCameras {
+        /// The input bag.
         path: String,
         /// The topics found, with their types.
         topics: String,
@@ -350,15 +365,21 @@ pub enum ReplayError {
         "{path}: {found} cameras ({examples}), more than the {max} accepted: choose the rig's \
          cameras with --cameras, or raise --max-cameras"
     )]
+    /// More cameras than `ReplayOptions::max_cameras`.
     TooManyCameras {
+        /// The input bag.
         path: String,
+        /// Cameras found (in the bag or the `cameras` list).
         found: usize,
         /// The first few camera ids.
         examples: String,
+        /// The largest number accepted (`ReplayOptions::max_cameras`).
         max: usize,
     },
+    /// The output builders could not be made (the decimated body mesh).
     #[error("outputs: {0}")]
     Output(#[from] super::OutputError),
+    /// A message could not be encoded, decoded or given its schema.
     #[error("{0}")]
     Msg(#[from] crate::msgs::MsgError),
 }
@@ -420,6 +441,18 @@ pub fn replay(
     model: &BodyModel,
     options: &ReplayOptions,
 ) -> Result<ReplaySummary, ReplayError> {
+    replay_with_progress(input, output, model, options, &mut NoProgress)
+}
+
+/// [`replay`], reporting its progress to `progress`: the length is the input file's size, the
+/// position the offset of the message being replayed, with the frames solved so far.
+pub fn replay_with_progress(
+    input: &Path,
+    output: &Path,
+    model: &BodyModel,
+    options: &ReplayOptions,
+    progress: &mut dyn ProgressSink,
+) -> Result<ReplaySummary, ReplayError> {
     let started = Instant::now();
     check_magic(input)?;
     let mut reader = BagReader::open(input)?;
@@ -474,6 +507,7 @@ pub fn replay(
         ..ReplaySummary::default()
     };
     let mut messages = LogTimeOrder::new(reader);
+    progress.set_length(file_len);
     let run = replay_messages(
         &mut messages,
         &mut ingest,
@@ -482,8 +516,9 @@ pub fn replay(
         &mut summary,
         options,
         started,
-        file_len,
+        progress,
     );
+    progress.finish();
     // Finished whatever happened, so the output bag is always readable.
     let finished = recorder.writer.finish();
     run?;
@@ -531,10 +566,8 @@ fn replay_messages(
     summary: &mut ReplaySummary,
     options: &ReplayOptions,
     started: Instant,
-    file_len: u64,
+    progress: &mut dyn ProgressSink,
 ) -> Result<(), ReplayError> {
-    let progress = options.progress && std::io::stderr().is_terminal();
-    let mut bar = Progress::new(progress, file_len);
     let mut first_log: Option<u64> = None;
     let mut last_log = 0u64;
     let handle = |frames: Vec<SyncedFrame>,
@@ -579,7 +612,7 @@ fn replay_messages(
                 std::thread::sleep(wait);
             }
         }
-        bar.update(msg.offset, solve.stats().frames);
+        progress.set_position(msg.offset, solve.stats().frames);
         let topic = msg.topic().to_string();
         if topic.starts_with("/ground_truth/") {
             if options.copy_ground_truth {
@@ -637,7 +670,6 @@ fn replay_messages(
     }
     let frames = ingest.flush();
     handle(frames, ingest, solve, recorder, summary, last_log)?;
-    bar.finish();
     Ok(())
 }
 
@@ -715,58 +747,4 @@ fn discover_cameras(input: &Path) -> Result<(Vec<String>, String, String), Repla
     let channels: Vec<&Arc<ChannelInfo>> = reader.channels().collect();
     let (cameras, topics) = keypoint_cameras(&channels);
     Ok((cameras, topics, damage))
-}
-
-/// A one-line progress bar on stderr, by bytes of the input read.
-struct Progress {
-    enabled: bool,
-    total: u64,
-    last_draw: Option<Instant>,
-    started: Instant,
-}
-
-impl Progress {
-    fn new(enabled: bool, total: u64) -> Self {
-        Self {
-            enabled,
-            total,
-            last_draw: None,
-            started: Instant::now(),
-        }
-    }
-
-    fn update(&mut self, at: u64, frames: u64) {
-        if !self.enabled
-            || self
-                .last_draw
-                .is_some_and(|t| t.elapsed() < Duration::from_millis(100))
-        {
-            return;
-        }
-        self.last_draw = Some(Instant::now());
-        let share = if self.total > 0 {
-            (at as f64 / self.total as f64).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        let width = 30;
-        let filled = (share * width as f64) as usize;
-        let secs = self.started.elapsed().as_secs_f64();
-        let mut err = std::io::stderr();
-        let _ = write!(
-            err,
-            "\rreplay [{}{}] {:>3.0}%  {frames} frames  {:.1} frames/s ",
-            "=".repeat(filled),
-            " ".repeat(width - filled),
-            100.0 * share,
-            frames as f64 / secs.max(1e-9)
-        );
-        let _ = err.flush();
-    }
-
-    fn finish(&mut self) {
-        if self.enabled {
-            let _ = writeln!(std::io::stderr());
-        }
-    }
 }

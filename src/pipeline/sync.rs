@@ -28,7 +28,10 @@ pub enum SyncPolicy {
     /// Equal stamps only.
     Exact,
     /// Stamps within `slop_ns` of a frame's first stamp join it.
-    Approximate { slop_ns: i64 },
+    Approximate {
+        /// Largest stamp difference to the frame's first stamp, nanoseconds (≥ 0).
+        slop_ns: i64,
+    },
 }
 
 /// Synchroniser settings.
@@ -36,6 +39,7 @@ pub enum SyncPolicy {
 pub struct SyncConfig {
     /// The expected cameras, in the rig's order (the first is the reference camera).
     pub cameras: Vec<String>,
+    /// How stamps are matched across cameras.
     pub policy: SyncPolicy,
     /// A frame is emitted this long (receive clock) after its first message even if cameras
     /// are missing.
@@ -84,6 +88,7 @@ pub enum DropReason {
 }
 
 impl DropReason {
+    /// The reason's name in counters and diagnostics (`late`, `unknown_camera`, …).
     pub fn as_str(&self) -> &'static str {
         match self {
             DropReason::Late => "late",
@@ -109,6 +114,7 @@ impl DropReason {
 /// One synchronised timestamp.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SyncedFrame {
+    /// The cameras' observations and the pointmaps attached, in rig order.
     pub frame: Frame,
     /// Expected cameras whose keypoints did not arrive in time.
     pub missing_cameras: Vec<String>,
@@ -165,6 +171,7 @@ pub struct Synchroniser {
 }
 
 impl Synchroniser {
+    /// A synchroniser for `config`, with nothing pending.
     pub fn new(config: SyncConfig) -> Self {
         let n = config.cameras.len();
         let mut index = HashMap::with_capacity(n);
@@ -183,6 +190,7 @@ impl Synchroniser {
         }
     }
 
+    /// The settings.
     pub fn config(&self) -> &SyncConfig {
         &self.config
     }

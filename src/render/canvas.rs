@@ -14,7 +14,9 @@ pub const MAX_SIDE: u32 = 16_384;
 /// canvas whose `rgb` does not hold width × height × 3 bytes draws nothing.
 #[derive(Debug, Clone)]
 pub struct Canvas {
+    /// Width, pixels ([`Canvas::new`] clamps it to [`MAX_SIDE`]).
     pub width: u32,
+    /// Height, pixels ([`Canvas::new`] clamps it to [`MAX_SIDE`]).
     pub height: u32,
     /// width × height × 3 bytes, rows top to bottom.
     pub rgb: Vec<u8>,

@@ -1,8 +1,10 @@
 //! A built-in 5 × 7 bitmap font for printable ASCII (unknown characters draw as a box).
 
-/// Glyph cell width and height in font pixels, and the advance between characters.
+/// Glyph cell width, font pixels.
 pub const GLYPH_WIDTH: u32 = 5;
+/// Glyph cell height, font pixels.
 pub const GLYPH_HEIGHT: u32 = 7;
+/// Advance from one character to the next, font pixels (the cell and one column of space).
 pub const GLYPH_ADVANCE: u32 = 6;
 /// Line height in font pixels (glyph plus spacing).
 pub const LINE_HEIGHT: u32 = 9;

@@ -61,12 +61,19 @@ pub fn palette(i: usize) -> Rgb {
 pub struct CameraGlyph {
     /// The camera's optical frame (x right, y down, z forward) in the world.
     pub world_from_camera: Se3,
+    /// Focal length along x, pixels.
     pub fx: f64,
+    /// Focal length along y, pixels.
     pub fy: f64,
+    /// Principal point x, pixels.
     pub cx: f64,
+    /// Principal point y, pixels.
     pub cy: f64,
+    /// Image width, pixels.
     pub width: u32,
+    /// Image height, pixels.
     pub height: u32,
+    /// Colour of the frustum and label.
     pub colour: Rgb,
     /// Drawn next to the camera in top views ("cam0"); empty for none.
     pub label: String,
@@ -142,9 +149,11 @@ impl CameraGlyph {
 /// Joints and the bones between them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Skeleton {
+    /// Joint positions in the world frame, metres.
     pub joints: Vec<Vector3<f64>>,
     /// (a, b) joint indices; out-of-range bones are skipped.
     pub bones: Vec<(usize, usize)>,
+    /// Colour of bones and joints.
     pub colour: Rgb,
     /// Drawn beside the skeleton ("P3"); empty for none.
     pub label: String,
@@ -175,16 +184,22 @@ impl Skeleton {
 /// A triangle mesh drawn flat-shaded in one colour.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Mesh {
+    /// Vertex positions in the world frame, metres.
     pub vertices: Vec<Vector3<f64>>,
+    /// Triangles as indices into `vertices`.
     pub faces: Vec<[u32; 3]>,
+    /// Fill colour (flat-shaded).
     pub colour: Rgb,
 }
 
 /// Everything one reconstruction (or its ground truth) contributes to a picture.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct SceneGlyphs {
+    /// Cameras, drawn as frusta.
     pub cameras: Vec<CameraGlyph>,
+    /// People as skeletons.
     pub skeletons: Vec<Skeleton>,
+    /// People (or objects) as meshes.
     pub meshes: Vec<Mesh>,
     /// World point and its colour.
     pub points: Vec<([f32; 3], Rgb)>,

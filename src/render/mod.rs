@@ -25,28 +25,48 @@ pub use view::{CameraView, Projector, TopView, View, NEAR_M};
 /// Errors of the renderer.
 #[derive(Debug, thiserror::Error)]
 pub enum RenderError {
+    /// A file could not be written.
     #[error("cannot write {path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// The I/O error.
         source: std::io::Error,
     },
+    /// A canvas whose pixel buffer does not hold width × height × 3 bytes (or a side of 0).
     #[error("canvas {width} × {height} with {bytes} pixel bytes cannot be encoded (needs sides ≥ 1 and width × height × 3 bytes)")]
     BadCanvas {
+        /// Canvas width, pixels.
         width: u32,
+        /// Canvas height, pixels.
         height: u32,
+        /// Bytes in the pixel buffer.
         bytes: usize,
     },
+    /// [`RenderError::BadCanvas`], naming the file being written.
     #[error("{path}: canvas {width} × {height} with {bytes} pixel bytes cannot be encoded (needs sides ≥ 1 and width × height × 3 bytes)")]
     BadCanvasAt {
+        /// The file.
         path: PathBuf,
+        /// Canvas width, pixels.
         width: u32,
+        /// Canvas height, pixels.
         height: u32,
+        /// Bytes in the pixel buffer.
         bytes: usize,
     },
+    /// PNG encoding failed.
     #[error("PNG compression failed: {message}")]
-    Encode { message: String },
+    Encode {
+        /// The encoder's error.
+        message: String,
+    },
+    /// A PNG could not be decoded.
     #[error("PNG decoding: {message}")]
-    Decode { message: String },
+    Decode {
+        /// What is wrong with the data.
+        message: String,
+    },
 }
 
 impl RenderError {
@@ -75,9 +95,11 @@ impl RenderError {
 /// Colours and sizes of a panel.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Style {
+    /// Colour of the panel behind everything.
     pub background: Rgb,
     /// Panel area outside a camera view's image.
     pub letterbox: Rgb,
+    /// Colour of headings, labels and notes.
     pub text: Rgb,
     /// Every truth glyph is drawn in this colour, under the estimate.
     pub truth: Rgb,
@@ -85,6 +107,7 @@ pub struct Style {
     pub point_radius: f64,
     /// Width of bones and frustum edges, panel pixels.
     pub line_width: f64,
+    /// Radius of joint dots, panel pixels.
     pub joint_radius: f64,
     /// Integer scale of the font (font pixels per panel pixel side).
     pub text_scale: u32,

@@ -21,11 +21,15 @@ pub const NEAR_M: f64 = 0.05;
 /// viewer looks along −up.
 #[derive(Debug, Clone, PartialEq)]
 pub struct TopView {
+    /// World direction that points up (unit); the viewer looks along −up.
     pub up: Vector3<f64>,
+    /// World direction drawn as screen right (unit, ⟂ `up`).
     pub right: Vector3<f64>,
+    /// World direction drawn as screen down (unit, ⟂ `up` and `right`).
     pub down: Vector3<f64>,
-    /// Covered ground-plane rectangle, in (right, down) coordinates, metres.
+    /// Covered ground-plane rectangle: smallest (right, down) coordinates, metres.
     pub min: [f64; 2],
+    /// Largest (right, down) coordinates covered, metres.
     pub max: [f64; 2],
     /// Points higher than this (along `up`) are not drawn; `None` draws all.
     pub ceiling: Option<f64>,
@@ -34,6 +38,7 @@ pub struct TopView {
 /// A pinhole view through a camera glyph's pose and intrinsics.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CameraView {
+    /// The camera looked through: pose, intrinsics and image size.
     pub camera: CameraGlyph,
     /// Points nearer than this along the optical axis are clipped, metres.
     pub near_m: f64,
@@ -42,7 +47,9 @@ pub struct CameraView {
 /// How a panel sees the world.
 #[derive(Debug, Clone, PartialEq)]
 pub enum View {
+    /// Orthographic, from above.
     Top(TopView),
+    /// Through a camera.
     Camera(CameraView),
 }
 
@@ -252,21 +259,32 @@ fn fix_extent(mut t: TopView) -> TopView {
 /// A view bound to a panel size.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Projector {
+    /// A top view on a panel.
     Top {
+        /// The view.
         view: TopView,
         /// Panel pixels per metre.
         scale: f64,
+        /// Panel pixel of ground-plane coordinates (0, 0): panel = `offset` + `scale` · (right, down).
         offset: [f64; 2],
     },
+    /// A camera view on a panel, the image letterboxed to fit.
     Camera {
+        /// The camera's pose: world → camera optical frame.
         camera_from_world: crate::geometry::Se3,
+        /// Focal length along x, image pixels.
         fx: f64,
+        /// Focal length along y, image pixels.
         fy: f64,
+        /// Principal point x, image pixels.
         cx: f64,
+        /// Principal point y, image pixels.
         cy: f64,
+        /// Points nearer than this along the optical axis are clipped, metres.
         near: f64,
         /// Panel pixels per image pixel.
         scale: f64,
+        /// Panel pixel of image pixel (0, 0).
         offset: [f64; 2],
         /// The image's rectangle on the panel (x0, y0, x1, y1).
         image: [f64; 4],

@@ -47,8 +47,9 @@ impl Default for FastOptions {
 /// What the fast solver did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FastReport {
-    /// Sweeps on the coarse grid, then at full resolution.
+    /// Sweeps on the coarse grid.
     pub coarse_sweeps: usize,
+    /// Sweeps at full resolution.
     pub sweeps: usize,
     /// Full-resolution objective at the start of each full-resolution sweep and at the end.
     pub objective_history: Vec<f64>,

@@ -17,27 +17,43 @@ pub use reference::{align_reference, ReferenceOptions, ReferenceReport};
 /// Errors at the scene boundary.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SceneError {
+    /// A pointmap pair that cannot be used (unknown camera, self-pair, sizes or array lengths).
     #[error("pointmap pair ({camera_i}, {camera_j}): {message}")]
     BadPair {
+        /// Camera i of the pair.
         camera_i: String,
+        /// Camera j of the pair.
         camera_j: String,
+        /// What is wrong with it.
         message: String,
     },
     #[error(
         "camera `{camera}` appears in no pointmap pair; every camera needs pairs with the others"
     )]
-    CameraWithoutPairs { camera: String },
+    /// A camera that appears in no pointmap pair.
+    CameraWithoutPairs {
+        /// The camera id.
+        camera: String,
+    },
+    /// The pairs' graph does not connect every camera.
     #[error("the pointmap pairs do not connect all cameras: {unreached:?} cannot be reached from {first}")]
     Disconnected {
+        /// The first camera (the reference), where the search starts.
         first: String,
+        /// The cameras it cannot reach.
         unreached: Vec<String>,
     },
+    /// Fewer than two cameras (the count given).
     #[error("scene alignment needs at least 2 cameras, got {0}")]
     TooFewCameras(usize),
+    /// Aligning one pair during the initialisation failed.
     #[error("alignment of pair ({camera_i}, {camera_j}) failed: {message}")]
     Alignment {
+        /// Camera i of the pair.
         camera_i: String,
+        /// Camera j of the pair.
         camera_j: String,
+        /// Why the alignment failed.
         message: String,
     },
 }

@@ -17,17 +17,22 @@ pub const BASE_PAIR_SCALE: f64 = 0.5;
 /// One directed pair e = (i, j) as the solvers use it.
 #[derive(Debug, Clone)]
 pub struct PairData {
-    /// Camera indices.
+    /// Index of camera i (whose frame is the pair's) in [`SceneProblem::camera_ids`].
     pub i: usize,
+    /// Index of camera j in [`SceneProblem::camera_ids`].
     pub j: usize,
-    /// H × W points of view i and of view j, both in the pair's frame (i's camera frame).
+    /// H × W points of view i in the pair's frame (camera i's frame), row-major.
     pub pts_i: Vec<[f32; 3]>,
+    /// H × W points of view j in the pair's frame, row-major.
     pub pts_j: Vec<[f32; 3]>,
-    /// Per-pixel weights log(conf) ≥ 0 (0 where the input was not finite or conf < 1).
+    /// Per-pixel weights of view i, log(conf) ≥ 0 (0 where the input was not finite or
+    /// conf < 1).
     pub w_i: Vec<f32>,
+    /// Per-pixel weights of view j, likewise.
     pub w_j: Vec<f32>,
-    /// Mean raw confidences, for the MST's edge scores.
+    /// Mean raw confidence of view i, for the MST's edge scores.
     pub mean_conf_i: f64,
+    /// Mean raw confidence of view j, likewise.
     pub mean_conf_j: f64,
 }
 
@@ -45,14 +50,17 @@ impl PairData {
 /// Pair pointmaps over a set of cameras, all at one network resolution.
 #[derive(Debug, Clone)]
 pub struct SceneProblem {
+    /// The cameras, in rig order; [`PairData::i`] and [`PairData::j`] index it.
     pub camera_ids: Vec<String>,
-    /// The pixel grid held (the network resolution, or a subsampled grid of it).
+    /// Width of the pixel grid held (the network resolution, or a subsampled grid of it).
     pub width: usize,
+    /// Height of the pixel grid held.
     pub height: usize,
     /// Grid pixel (x, y) sits at pointmap coordinates (stride·x, stride·y).
     pub stride: usize,
     /// Principal point in pointmap coordinates: the centre of the full pointmap.
     pub principal_point: (f64, f64),
+    /// The directed pairs.
     pub pairs: Vec<PairData>,
 }
 
@@ -60,9 +68,13 @@ pub struct SceneProblem {
 /// principal point at the centre); per pair `world_from_pair` = σ_e P_e.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SceneState {
+    /// Per view, the camera's pose: optical frame → world.
     pub world_from_camera: Vec<Se3>,
+    /// Per view, the focal length, pointmap pixels (principal point at the centre).
     pub focal: Vec<f64>,
+    /// Per view, the depth of each grid pixel along the optical axis, scene units, row-major.
     pub depth: Vec<Vec<f64>>,
+    /// Per pair e, σ_e P_e: the pair's frame (camera i's) → world, with the pair's scale σ_e.
     pub world_from_pair: Vec<Sim3>,
 }
 
@@ -247,10 +259,12 @@ impl SceneProblem {
         }
     }
 
+    /// Number of cameras.
     pub fn num_cameras(&self) -> usize {
         self.camera_ids.len()
     }
 
+    /// Pixels of the grid held: width × height.
     pub fn num_pixels(&self) -> usize {
         self.width * self.height
     }

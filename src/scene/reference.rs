@@ -18,8 +18,11 @@ const CHUNK: usize = 4096;
 /// Options of the reference solver (DUSt3R's defaults).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ReferenceOptions {
+    /// Adam iterations (DUSt3R: 300).
     pub iterations: usize,
+    /// Initial learning rate, decayed linearly to `lr_min` (DUSt3R: 0.01).
     pub lr: f64,
+    /// Final learning rate (DUSt3R: 1e-6).
     pub lr_min: f64,
 }
 

@@ -46,11 +46,14 @@ impl ShmKind {
 /// A decoded payload.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ShmMessage {
+    /// A pair pointmap.
     Pointmap(PairPointmap),
     /// An image and the camera it belongs to (a `sensor_msgs/Image` does not name it; its DDS
     /// topic does).
     Image {
+        /// The camera whose image it is.
         camera_id: String,
+        /// The image.
         image: Image,
     },
 }

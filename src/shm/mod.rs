@@ -71,9 +71,13 @@ pub enum ShmError {
          payload has {have}"
     )]
     Truncated {
+        /// The iceoryx2 service the payload came from.
         service: String,
+        /// The field being read.
         field: String,
+        /// Bytes the field needs, counted from the payload's start.
         need: usize,
+        /// Bytes the payload has.
         have: usize,
     },
     /// Not an hsfm payload.
@@ -81,61 +85,95 @@ pub enum ShmError {
         "iceoryx2 service `{service}`: payload starts with {found:02x?}, not the magic \
          \"HSFMSHM1\": the publisher does not write the hsfm payload layout"
     )]
-    BadMagic { service: String, found: Vec<u8> },
+    BadMagic {
+        /// The iceoryx2 service the payload came from.
+        service: String,
+        /// The payload's first bytes (at most 8).
+        found: Vec<u8>,
+    },
     /// A layout version this build does not read.
     #[error(
         "iceoryx2 service `{service}`: payload layout version {found}, this build reads \
          version {supported}: publisher and node are from different hsfm versions"
     )]
     Version {
+        /// The iceoryx2 service the payload came from.
         service: String,
+        /// The payload's layout version.
         found: u16,
+        /// The layout version this build reads ([`LAYOUT_VERSION`]).
         supported: u16,
     },
     /// The payload's kind is not what the service carries.
     #[error("iceoryx2 service `{service}`: payload kind {found}, expected {expected}")]
     Kind {
+        /// The iceoryx2 service the payload came from.
         service: String,
+        /// The payload's kind.
         found: String,
+        /// The kind the service carries.
         expected: String,
     },
     /// Array lengths that do not match width and height.
     #[error("iceoryx2 service `{service}`: {field}: expected {expected}, found {found}")]
     Shape {
+        /// The iceoryx2 service the payload came from.
         service: String,
+        /// The array field, e.g. `pts_i`.
         field: String,
+        /// The length width and height call for.
         expected: String,
+        /// The length found.
         found: String,
     },
     /// A string field that is not UTF-8.
     #[error("iceoryx2 service `{service}`: field {field} is not valid UTF-8")]
-    Utf8 { service: String, field: String },
+    Utf8 {
+        /// The iceoryx2 service the payload came from.
+        service: String,
+        /// The string field.
+        field: String,
+    },
     /// An image whose camera id is not the service's camera.
     #[error(
         "iceoryx2 service `{service}`: image of camera `{found}`, but the service carries \
          camera `{expected}`'s images"
     )]
     Camera {
+        /// The iceoryx2 service the image came from.
         service: String,
+        /// The camera whose images the service carries.
         expected: String,
+        /// The camera id in the image.
         found: String,
     },
     /// A ROS message that the layout cannot carry (arrays not matching width × height, a string
     /// longer than 65 535 bytes, a payload over 4 GiB).
     #[error("cannot encode {message} for iceoryx2: {field}: {reason}")]
     Encode {
+        /// The message being encoded (its type name).
         message: String,
+        /// The field that does not fit.
         field: String,
+        /// Why it does not fit.
         reason: String,
     },
     /// A service name that iceoryx2 refuses.
     #[error("iceoryx2 service name `{name}`: {reason}")]
-    ServiceName { name: String, reason: String },
+    ServiceName {
+        /// The service name.
+        name: String,
+        /// iceoryx2's reason.
+        reason: String,
+    },
     /// iceoryx2 itself failed (creating a node, service or port, loaning, sending, receiving).
     #[error("iceoryx2 service `{service}`: {what}: {reason}")]
     Iceoryx2 {
+        /// The iceoryx2 service.
         service: String,
+        /// The operation that failed (e.g. `opening the event service`).
         what: String,
+        /// iceoryx2's error, debug-formatted.
         reason: String,
     },
 }

@@ -154,6 +154,7 @@ impl ShmPublisher {
         })
     }
 
+    /// The iceoryx2 service name this publisher sends on.
     pub fn service(&self) -> &str {
         &self.service
     }
@@ -232,18 +233,23 @@ pub struct ShmStream {
     pub service: String,
     /// The topic [`crate::pipeline::Ingest`] knows the stream by (`/<cam>/pointmaps`).
     pub topic: String,
+    /// What the stream carries.
     pub kind: ShmKind,
+    /// The camera the stream belongs to.
     pub camera: String,
 }
 
 /// One received payload, decoded (or the reason it was refused).
 #[derive(Debug)]
 pub struct ShmSample {
+    /// The topic [`crate::pipeline::Ingest`] knows the stream by.
     pub topic: String,
+    /// The iceoryx2 service it came on.
     pub service: String,
     /// Wall-clock send time from the sample's user header (the receive time when absent), ns
     /// since the epoch.
     pub sent_ns: i64,
+    /// The decoded message, or why the payload was refused.
     pub message: Result<InputMessage, ShmError>,
 }
 

@@ -20,17 +20,19 @@ pub struct SimCamera {
     pub camera_from_world: Se3,
     /// Intrinsics in image pixels (principal point at the image centre).
     pub intrinsics: PinholeCamera,
-    /// Image size, pixels.
+    /// Image width, pixels.
     pub width: u32,
+    /// Image height, pixels.
     pub height: u32,
-    /// Pointmap (network) resolution.
+    /// Pointmap (network) width, pixels.
     pub pointmap_width: u32,
+    /// Pointmap height, pixels.
     pub pointmap_height: u32,
     /// (sx, sy, ox, oy): pointmap pixel = s · image pixel − o, per axis.
     pub crop: [f64; 4],
-    /// Drift: angular velocity (rad/s, in the camera frame) and velocity of the optical
-    /// frame's origin (m/s, camera frame); zero for a static camera.
+    /// Drift: angular velocity, radians per second, in the camera frame (zero: static).
     pub drift_angular: Vector3<f64>,
+    /// Velocity of the optical frame's origin, metres per second, camera frame (zero: static).
     pub drift_linear: Vector3<f64>,
 }
 

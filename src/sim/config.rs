@@ -37,7 +37,12 @@ pub enum CameraLayout {
     /// Evenly spaced on an ellipse around the action, semi-axes drawn from `radius_x_m`,
     /// `radius_z_m`: over the whole ring when `arc_deg` ≥ 360, else from one end of an arc of
     /// `arc_deg` to the other; each angle jittered by ±`jitter_deg`.
-    Ring { jitter_deg: f64, arc_deg: f64 },
+    Ring {
+        /// Each camera's angle on the ellipse is jittered by up to ± this, degrees.
+        jitter_deg: f64,
+        /// Arc the cameras span, degrees (≥ 360: the whole ring).
+        arc_deg: f64,
+    },
     /// Anywhere in the annulus between the action area and the walls.
     Random,
 }
@@ -47,6 +52,7 @@ pub enum CameraLayout {
 pub struct CameraConfig {
     /// Inclusive range of the camera count (drawn per seed; set both ends to fix it).
     pub count: (usize, usize),
+    /// How the cameras are placed around the action.
     pub layout: CameraLayout,
     /// Ring semi-axis along x (or the random layout's inner radius), metres.
     pub radius_x_m: (f64, f64),
@@ -75,8 +81,9 @@ pub struct PeopleConfig {
     /// Relative weights of standing, walking, reaching, jumping, crouching (kneeling at a
     /// task on the floor, as in EgoHumans' assembly) and running.
     pub motion_weights: [f64; 6],
-    /// Betas ~ N(0, sigma²), clipped to ±clip.
+    /// σ of the drawn betas (unitless): betas ~ N(0, σ²).
     pub betas_sigma: f64,
+    /// Betas are clipped to ± this (unitless).
     pub betas_clip: f64,
     /// Walking speed range, metres per second.
     pub walk_speed_m_s: (f64, f64),
@@ -93,7 +100,12 @@ pub enum PointmapSize {
     /// 4:3 (1280×720 → 512×288, 1024×1024 → 512×384).
     Dust3r512,
     /// A fixed size: scale to cover, centre crop (e.g. 224×224).
-    Fixed { width: u32, height: u32 },
+    Fixed {
+        /// Pointmap width, pixels.
+        width: u32,
+        /// Pointmap height, pixels.
+        height: u32,
+    },
 }
 
 /// 2D keypoint error model (COCO-WholeBody 133, image pixels), see
@@ -103,8 +115,9 @@ pub struct KeypointNoise {
     /// Per (person, view) pixel σ range at a 1280×720 image (log-uniform; scaled by the image
     /// diagonal / 1468.6).
     pub sigma_px: (f64, f64),
-    /// Share and σ factor of the wide Gaussian-mixture component.
+    /// Probability of the wide Gaussian-mixture component per keypoint.
     pub wide_share: f64,
+    /// σ factor of the wide component (m_k in [`super::observe`]).
     pub wide_factor: f64,
     /// σ factor for face and hand keypoints (23–132).
     pub face_hand_factor: f64,
@@ -194,14 +207,15 @@ pub struct PointmapNoise {
     pub lateral_sigma: f64,
     /// Amplitude of the smooth low-frequency depth warp (relative).
     pub warp_amplitude: f64,
-    /// σ of view j's relative pose error: rotation (degrees) and translation (share of the
-    /// baseline).
+    /// σ of view j's relative rotation error, degrees.
     pub pose_rotation_sigma_deg: f64,
+    /// σ of view j's relative translation error, as a share of the baseline.
     pub pose_translation_sigma: f64,
     /// Share of directed pairs whose pose error has `pose_wide_factor` times the σ (DUSt3R's
     /// failures on some pairs); 0 by default.
     #[serde(default)]
     pub pose_wide_share: f64,
+    /// σ factor of the wide pose error (1 by default).
     #[serde(default = "one")]
     pub pose_wide_factor: f64,
     /// Share of cameras whose every pair, both directions, has the wide pose error (a view
@@ -231,8 +245,9 @@ pub struct PointmapNoise {
     pub outlier_share: f64,
     /// conf = 1 + confidence_max · q / (1 + e / depth_sigma) · jitter.
     pub confidence_max: f64,
-    /// Confidence quality q on people and at depth edges (1 elsewhere), reached at noise ≥ 1.
+    /// Confidence quality q on people (1 off people and depth edges), reached at noise ≥ 1.
     pub person_confidence: f64,
+    /// Confidence quality q at depth edges, reached at noise ≥ 1.
     pub edge_confidence: f64,
 }
 
@@ -255,16 +270,23 @@ pub struct SimConfig {
     pub pointmap_every_s: f64,
     /// Stamp of k = 0, nanoseconds since the epoch.
     pub start_ns: i64,
+    /// The pointmap (network) resolution of every camera.
     pub pointmap_size: PointmapSize,
     /// Attach rgb8 images (pointmap resolution) to the cameras at pointmap timestamps.
     pub images: bool,
     /// Attach HMR-style body initialisations to the detections.
     pub body_init: bool,
+    /// The room and what stands in it.
     pub scene: SceneConfig,
+    /// The camera rig.
     pub cameras: CameraConfig,
+    /// The people and their motions.
     pub people: PeopleConfig,
+    /// The 2D keypoint error model.
     pub keypoint_noise: KeypointNoise,
+    /// The body initialisation error model.
     pub body_init_noise: BodyInitNoise,
+    /// The pairwise pointmap error model.
     pub pointmap_noise: PointmapNoise,
 }
 
@@ -696,7 +718,9 @@ impl SimConfig {
 /// (`5`, `[2, 2]`, `true`) or, when it is not, a string.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimSetting {
+    /// Dotted path of the field, e.g. `pointmap_noise.pose_confidence_deg`.
     pub path: String,
+    /// The new value (JSON; a string when the text is not JSON).
     pub value: serde_json::Value,
 }
 

@@ -55,19 +55,47 @@ use random::{
 /// Errors of the simulator.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
+    /// A preset name [`SimConfig::preset`] does not know.
     #[error("unknown simulation preset `{name}`; valid presets: {valid}")]
-    UnknownPreset { name: String, valid: String },
+    UnknownPreset {
+        /// The name given.
+        name: String,
+        /// The preset names, comma-separated.
+        valid: String,
+    },
+    /// A setting of the configuration out of range or inconsistent.
     #[error("simulation setting `{field}`: {message}")]
     BadConfig {
+        /// The setting, e.g. `noise` or `cameras`.
         field: &'static str,
+        /// What is wrong with it.
         message: String,
     },
+    /// A `PATH=VALUE` override ([`SimSetting`], [`SimConfig::with_settings`]) that does not parse or apply.
     #[error("simulation setting `{path}`: {message}")]
-    BadSetting { path: String, message: String },
+    BadSetting {
+        /// The override as given.
+        path: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// Something could not be placed in the room without collisions.
     #[error("cannot place a {what}: {message}; use a larger room or fewer of them")]
-    Placement { what: &'static str, message: String },
+    Placement {
+        /// What, e.g. `camera`.
+        what: &'static str,
+        /// Why (the room and the constraints).
+        message: String,
+    },
+    /// A frame index past the end of the sequence.
     #[error("frame {index} is out of range: the sequence has {frames} frames")]
-    FrameOutOfRange { index: usize, frames: usize },
+    FrameOutOfRange {
+        /// The index asked for.
+        index: usize,
+        /// Frames in the sequence.
+        frames: usize,
+    },
+    /// The body model refused the simulated parameters.
     #[error("body model: {0}")]
     Body(#[from] BodyError),
 }
@@ -215,15 +243,19 @@ impl<'m> Simulation<'m> {
         })
     }
 
+    /// The configuration simulated.
     pub fn config(&self) -> &SimConfig {
         &self.config
     }
+    /// The seed every random draw derives from.
     pub fn seed(&self) -> u64 {
         self.seed
     }
+    /// The body model of the people.
     pub fn body(&self) -> &BodyModel {
         self.body
     }
+    /// The static scene (room, boxes, the people's area).
     pub fn scene(&self) -> &Scene {
         &self.scene
     }
@@ -231,6 +263,7 @@ impl<'m> Simulation<'m> {
     pub fn cameras(&self) -> &[SimCamera] {
         &self.cameras
     }
+    /// The people's static descriptions (identity, shape, motion), in person-id order.
     pub fn people(&self) -> &[PersonSpec] {
         &self.people
     }

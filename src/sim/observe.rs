@@ -87,13 +87,7 @@ const REFERENCE_DIAGONAL: f64 = 1468.6;
 /// Keypoints closer to the camera plane than this are "behind" it, metres.
 const BEHIND_M: f64 = 0.05;
 
-/// Left/right pairs of COCO-WholeBody: body, feet and the two hands.
-pub fn left_right_pairs() -> Vec<(usize, usize)> {
-    let mut pairs: Vec<(usize, usize)> = (0..8).map(|i| (1 + 2 * i, 2 + 2 * i)).collect();
-    pairs.extend([(17, 20), (18, 21), (19, 22)]);
-    pairs.extend((0..21).map(|i| (91 + i, 112 + i)));
-    pairs
-}
+pub use crate::body::left_right_pairs;
 
 /// What one camera needs to observe people.
 pub(crate) struct ViewContext<'a> {

@@ -21,9 +21,13 @@ use crate::geometry::So3;
 /// What a person does for the whole sequence.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub enum Motion {
+    /// Standing in place, facing `yaw` with a slow sway.
     Stand,
+    /// Walking an ellipse around the person's home.
     Walk,
+    /// Reaching out with one or both arms, cyclically.
     Reach,
+    /// Jumping on the spot, cyclically.
     Jump,
     /// Squatting or kneeling at a task on the floor (EgoHumans' assembly), hands forward and
     /// down, the depth of the squat changing slowly.
@@ -43,31 +47,40 @@ const RUN_LOOP_FACTOR: f64 = 1.6;
 /// A person's static description; their pose at any time follows from it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PersonSpec {
+    /// Identity across cameras and timestamps.
     pub person_id: u32,
+    /// Shape coefficients of the body model (unitless).
     pub betas: Vec<f64>,
+    /// What the person does.
     pub motion: Motion,
-    /// Centre of the person's area (x, z) and its radius (no other person enters it).
+    /// Centre of the person's area (x, z), metres (no other person enters the area).
     pub home: Vector2<f64>,
+    /// Radius of the person's area around `home`, metres.
     pub area_radius: f64,
-    /// Walking ellipse semi-axes (x, z), angular rate (rad/s, signed) and start angle.
+    /// Walking ellipse semi-axes (x, z), metres.
     pub loop_axes: Vector2<f64>,
+    /// Angular rate on the walking ellipse, radians per second (signed).
     pub loop_rate: f64,
+    /// Start angle on the walking ellipse, radians.
     pub loop_phase: f64,
     /// Facing direction when not walking (yaw about +y, radians) and its slow sway.
     pub yaw: f64,
-    /// Period (s) and phase of reaching / jumping cycles.
+    /// Period of reaching / jumping cycles, seconds.
     pub cycle_period: f64,
+    /// Phase of the reaching / jumping cycle, as a fraction of a cycle in [0, 1).
     pub cycle_phase: f64,
-    /// Reach: which arms (left, right) and how far (degrees of shoulder flexion).
+    /// Which arms reach (left, right).
     pub reach_arms: [bool; 2],
+    /// Shoulder flexion of a reach, degrees.
     pub reach_deg: f64,
     /// Jump height, metres.
     pub jump_height: f64,
     /// Gait stride (metres per gait cycle).
     pub stride_m: f64,
-    /// Resting arm lowering (degrees from the T-pose) and a small static per-joint jitter
-    /// (axis-angle, radians) that makes poses individual.
+    /// Resting arm lowering, degrees from the T-pose.
     pub arm_down_deg: f64,
+    /// Small static per-joint pose jitter that makes poses individual: axis-angle (radians),
+    /// one per joint 0..22 (the pelvis's is zero).
     pub jitter: Vec<Vector3<f64>>,
     /// Clothes colours: shirt, trousers; and skin.
     pub colours: [[f32; 3]; 3],
@@ -76,15 +89,21 @@ pub struct PersonSpec {
 /// A posed person at one instant, in the world frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PosedPerson {
+    /// Identity across cameras and timestamps.
     pub person_id: u32,
+    /// The body model's parameters at this instant (world frame).
     pub params: BodyParams,
+    /// The posed model's joints in the world frame, metres.
     pub joints: Vec<Vector3<f64>>,
+    /// The posed mesh's vertices in the world frame, metres.
     pub vertices: Vec<Vector3<f64>>,
-    /// The 133 COCO-WholeBody keypoints and whether the model can place each.
+    /// The 133 COCO-WholeBody keypoints in the world frame, metres.
     pub keypoints: Vec<Vector3<f64>>,
+    /// Whether the model can place each of the 133 keypoints.
     pub keypoint_available: Vec<bool>,
     /// Feet off the ground.
     pub jumping: bool,
+    /// Height of the lowest vertex above the floor, metres (0 unless jumping).
     pub lowest_vertex_y: f64,
 }
 

@@ -27,19 +27,26 @@ fn light_world() -> Vector3<f64> {
 /// A view to render: pose, intrinsics in the target's pixel frame, size.
 #[derive(Debug, Clone, Copy)]
 pub struct View {
+    /// Pose of the view: world → camera optical frame.
     pub camera_from_world: Se3,
+    /// Intrinsics in the target's pixels.
     pub camera: PinholeCamera,
+    /// Target width, pixels.
     pub width: u32,
+    /// Target height, pixels.
     pub height: u32,
 }
 
 /// A rendered view, row-major.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Render {
+    /// Width, pixels.
     pub width: u32,
+    /// Height, pixels.
     pub height: u32,
     /// z in the camera frame (metres); +∞ where nothing was hit.
     pub depth: Vec<f32>,
+    /// Surface id seen per pixel: a scene primitive, `PERSON_BASE + h`, or [`NO_SURFACE`].
     pub surface: Vec<u32>,
     /// Shaded colour; empty when not requested.
     pub colour: Vec<[u8; 3]>,

@@ -9,8 +9,10 @@ use serde::{Deserialize, Serialize};
 use super::config::SceneConfig;
 use super::random::uniform;
 
-/// Primitive ids returned by [`Scene::cast`]: the room's faces, then the boxes.
+/// Primitive ids returned by [`Scene::cast`]: the room's faces, then the boxes. This one is
+/// the floor's.
 pub const FLOOR: u32 = 0;
+/// Primitive id of the ceiling.
 pub const CEILING: u32 = 1;
 /// Walls at x = min, x = max, z = min, z = max.
 pub const WALLS: [u32; 4] = [2, 3, 4, 5];
@@ -20,17 +22,24 @@ pub const FIRST_BOX: u32 = 6;
 /// Surface appearance. Uniform materials are the texture-free regions.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub enum Material {
+    /// One colour, RGB in [0, 1].
     Uniform([f32; 3]),
     /// Checker of squares of `size` metres in the surface's two tangent coordinates.
     Checker {
+        /// Colour of the even squares, RGB in [0, 1].
         a: [f32; 3],
+        /// Colour of the odd squares, RGB in [0, 1].
         b: [f32; 3],
+        /// Side of a square, metres.
         size: f64,
     },
     /// Horizontal stripes of `size` metres.
     Stripes {
+        /// Colour of the even stripes, RGB in [0, 1].
         a: [f32; 3],
+        /// Colour of the odd stripes, RGB in [0, 1].
         b: [f32; 3],
+        /// Height of a stripe, metres.
         size: f64,
     },
 }
@@ -63,11 +72,17 @@ impl Material {
 /// (`min`, `max` are floor-plan (x, z) corners).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Room {
+    /// Floor-plan corner with the smallest (x, z), metres.
     pub min: Vector2<f64>,
+    /// Floor-plan corner with the largest (x, z), metres.
     pub max: Vector2<f64>,
+    /// Ceiling height above the floor (y = 0), metres.
     pub height: f64,
+    /// Floor material.
     pub floor: Material,
+    /// Ceiling material.
     pub ceiling: Material,
+    /// Wall materials, in [`WALLS`] order (x = min, x = max, z = min, z = max).
     pub walls: [Material; 4],
 }
 
@@ -80,6 +95,7 @@ pub struct SceneBox {
     pub half: Vector3<f64>,
     /// Rotation about +y, radians.
     pub yaw: f64,
+    /// Surface material of every face.
     pub material: Material,
 }
 
@@ -190,6 +206,7 @@ impl Caster<'_> {
 pub struct Hit {
     /// Distance along the (not necessarily unit) direction: point = origin + t · direction.
     pub t: f64,
+    /// The hit point in the world frame, metres.
     pub point: Vector3<f64>,
     /// Unit surface normal facing the ray.
     pub normal: Vector3<f64>,
@@ -200,10 +217,13 @@ pub struct Hit {
 /// The static scene.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Scene {
+    /// The enclosing room.
     pub room: Room,
+    /// Furniture and clutter standing on the floor.
     pub boxes: Vec<SceneBox>,
-    /// The people's area: centre (x, z) and half extents, metres.
+    /// Centre (x, z) of the people's area, metres.
     pub action_centre: Vector2<f64>,
+    /// Half extents (x, z) of the people's area, metres.
     pub action_half_extent: Vector2<f64>,
 }
 

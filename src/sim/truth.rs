@@ -28,13 +28,17 @@ pub enum KeypointStatus {
 /// One person at one timestamp, world frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PersonTruth {
+    /// Identity across cameras and timestamps.
     pub person_id: u32,
+    /// What the person does.
     pub motion: Motion,
+    /// The body model's parameters at this time, world frame.
     pub params: BodyParams,
     /// The 55 posed joints.
     pub joints: Vec<Vector3<f64>>,
     /// The 133 COCO-WholeBody keypoints (unavailable ones at the origin).
     pub keypoints: Vec<Vector3<f64>>,
+    /// Whether the model can place each of the 133 keypoints.
     pub keypoint_available: Vec<bool>,
     /// Feet off the ground.
     pub jumping: bool,
@@ -52,6 +56,7 @@ impl PersonTruth {
 /// One person as one camera saw them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ViewPersonTruth {
+    /// The person's true identity.
     pub person_id: u32,
     /// The `person_id` the view's detection carries: `person_id` itself unless an identity
     /// swap (`keypoint_noise.identity_swap_rate`) gave it another person's.
@@ -59,6 +64,7 @@ pub struct ViewPersonTruth {
     /// Exact projections of the 133 keypoints, image pixels (NaN when behind the camera or
     /// unavailable).
     pub pixels: Vec<Vector2<f64>>,
+    /// Visibility of each of the 133 keypoints in this view.
     pub status: Vec<KeypointStatus>,
     /// Whether a detection was reported in the frame's observations.
     pub detected: bool,
@@ -75,8 +81,11 @@ pub struct ViewPersonTruth {
 /// error of its relative pose (`sim::pointmaps`).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PairTruth {
+    /// Index of camera i (whose frame the points are in), in camera order.
     pub camera_i: usize,
+    /// Index of camera j, in camera order.
     pub camera_j: usize,
+    /// The pair's scale: pointmap units per metre.
     pub scale: f64,
     /// The angle of the pose error ΔT_e that view j's points carry, degrees.
     #[serde(default)]
@@ -93,8 +102,11 @@ fn one() -> f64 {
 /// Ground truth of one timestamp.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FrameTruth {
+    /// Timestamp index k, from 0.
     pub index: usize,
+    /// Time since the first timestamp, seconds.
     pub time_s: f64,
+    /// Stamp, nanoseconds since the epoch.
     pub stamp_ns: i64,
     /// `camera_from_world` of every camera at this time, in camera order.
     pub camera_from_world: Vec<Se3>,
@@ -124,6 +136,8 @@ impl FrameTruth {
 /// One timestamp: the observations and their ground truth.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimFrame {
+    /// The observations, as the solver receives them.
     pub frame: Frame,
+    /// Their ground truth.
     pub truth: FrameTruth,
 }

@@ -18,10 +18,15 @@ use crate::body::{BodyModel, BodyParams, LEFT_HAND_START, NUM_BODY_JOINTS, NUM_J
 /// Which body parameters a fit moves.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct BodyParamSet {
+    /// The root translation (metres, world frame) moves.
     pub transl: bool,
+    /// The shape coefficients β move.
     pub betas: bool,
+    /// The global orientation (joint 0's axis-angle) moves.
     pub global_orient: bool,
+    /// The 21 body joints' axis-angles move.
     pub body_pose: bool,
+    /// Both hands' 15 joints each (joints 25 to 54) move.
     pub hand_pose: bool,
 }
 
@@ -63,12 +68,16 @@ impl BodyParamSet {
 /// Options of [`fit_bodies`].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct BodyFitOptions {
+    /// Which body parameters move.
     pub params: BodyParamSet,
+    /// The scene's scale α moves too (a Schur complement onto α); otherwise α is held and each
+    /// person is fitted on their own.
     pub fit_alpha: bool,
     /// All 133 keypoints (stage 3) or the 23 body and feet keypoints.
     pub all_keypoints: bool,
     /// The stage's factor on L_Humans (5 or 10 in the release).
     pub weight: f64,
+    /// Most Levenberg–Marquardt iterations.
     pub max_iterations: usize,
     /// Stop when an accepted step lowers the cost by less than this fraction.
     pub relative_tolerance: f64,
@@ -98,8 +107,11 @@ impl Default for BodyFitOptions {
 /// What a fit did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct BodyFitReport {
+    /// Levenberg–Marquardt iterations run (the most over people when fitted one by one).
     pub iterations: usize,
+    /// The stage's human objective ([`human_objective`]) at the start.
     pub initial_cost: f64,
+    /// The stage's human objective at the end.
     pub final_cost: f64,
 }
 

@@ -19,6 +19,9 @@
 //! Before and after stage 1, the fast mode moves anyone whose body crosses the image plane of a
 //! camera that detects them back onto their detections' rays ([`super::cheirality`]): LM cannot
 //! carry a body through that singularity, where the release's small Adam steps walk through it.
+//! After stage 1 it also relabels the views whose left and right keypoints are exchanged
+//! against the multi-view body and fits stage 1 again ([`super::left_right`];
+//! [`ColdOptions::left_right`]).
 //!
 //! L_Humans has two options beyond the release's, in both modes and through the warm solves
 //! of a sequence: the body prior ([`ColdOptions::shape_prior`], default the detections'
@@ -37,6 +40,7 @@ use super::joint::{
     cameras_of, solve_joint_stage, solve_joint_stage_measured, JointFocals, JointOptions,
     JointReport, PlacesTerm,
 };
+use super::left_right::{relabel_inverted_views, LeftRight, MAX_ROUNDS};
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
 use crate::geometry::{Se3, Sim3};
@@ -69,22 +73,33 @@ pub struct ColdSolution {
     pub crops: Vec<[f64; 4]>,
     /// The scene at its own scale, in the reference camera's frame; metric = α × scene.
     pub scene: SceneState,
+    /// α: metres per scene unit.
     pub alpha: f64,
     /// Bodies in the metric world, in `person_ids` order.
     pub person_ids: Vec<u32>,
+    /// The solved bodies, one per `person_ids` entry.
     pub bodies: Vec<BodyParams>,
+    /// The world initialisation the joint stages started from (cameras and people).
     pub init: WorldInit,
+    /// α at initialisation.
     pub init_alpha: f64,
+    /// The bodies at initialisation, in `person_ids` order.
     pub init_bodies: Vec<BodyParams>,
     /// The stages' reports. Reference mode: iterations and sweeps count Adam iterations, and
     /// the histories hold the stage's objective before each iteration and at its end.
     pub stage1: BodyFitReport,
+    /// Stage 2 (+ the scene, cameras, focals and global orientations; body and feet keypoints).
     pub stage2: JointReport,
+    /// Stage 3 (+ body and hand poses; all 133 keypoints).
     pub stage3: JointReport,
     /// The kernel on L_Humans this solution minimised ([`ColdOptions::human_kernel`]); the
     /// warm solves that start from it ([`super::warm`], [`super::warm_full`]) keep it, so a
     /// sequence solves every timestamp with its cold options' kernel.
     pub human_kernel: HumanKernel,
+    /// The views whose left and right keypoints the solve exchanged
+    /// ([`ColdOptions::left_right`]), as (person_id, camera index); empty in the reference
+    /// mode and the warm solves.
+    pub relabelled_views: Vec<(u32, usize)>,
 }
 
 impl ColdSolution {
@@ -170,7 +185,9 @@ impl Ablation {
 /// The options of a cold solve.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ColdOptions {
+    /// The fast solver or the release's Adam schedule ([`SolverMode`]).
     pub mode: SolverMode,
+    /// The full method or one of the paper's ablations ([`Ablation`]).
     pub ablation: Ablation,
     /// α's world initialisation (the paper's Table S.1 ablation).
     pub alpha_init: AlphaInit,
@@ -193,6 +210,10 @@ pub struct ColdOptions {
     /// keypoint term to the bit; with `ShapePrior::Zero` too, the release's whole objective):
     /// a robust one for detections with gross outliers ([`HumanKernel`]).
     pub human_kernel: HumanKernel,
+    /// Fast mode only: whether views whose left and right keypoints are exchanged are found
+    /// and relabelled after stage 1 ([`LeftRight`]; default `Resolve`). The reference mode is
+    /// the release's schedule and takes every detection as labelled.
+    pub left_right: LeftRight,
 }
 
 /// Solves one timestamp from scratch with the fast solver.
@@ -253,6 +274,7 @@ pub fn solve_cold_with_options(
             options.focals,
             options.shape_prior,
             options.human_kernel,
+            options.left_right,
         ),
         SolverMode::Reference => super::reference::solve_reference(
             model,
@@ -386,13 +408,14 @@ fn solve_fast(
     focals: JointFocals,
     shape_prior: ShapePrior,
     kernel: HumanKernel,
+    left_right: LeftRight,
 ) -> Result<ColdSolution, SolverError> {
     let ColdStart {
         problem,
         crops,
         mut scene,
         init,
-        people,
+        mut people,
         person_ids,
         mut bodies,
     } = start;
@@ -402,18 +425,29 @@ fn solve_fast(
     let stage1_options = stage(BodyParamSet::STAGE1, 5.0, false, shape_prior, kernel);
     let held = cameras_of(&problem, &scene);
     replace_crossing_people(model, &people, &mut bodies, &held, alpha, &stage1_options)?;
-    let fit = |bodies: &mut [BodyParams], alpha: &mut f64| {
-        fit_bodies(model, &people, bodies, &held, alpha, &stage1_options)
+    let fit = |people: &[PersonViews], bodies: &mut [BodyParams], alpha: &mut f64| {
+        fit_bodies(model, people, bodies, &held, alpha, &stage1_options)
     };
-    let mut stage1 = fit(&mut bodies, &mut alpha)?;
+    let mut stage1 = fit(&people, &mut bodies, &mut alpha)?;
+    let merge = |first: BodyFitReport, again: BodyFitReport| BodyFitReport {
+        iterations: first.iterations + again.iterations,
+        initial_cost: first.initial_cost,
+        final_cost: again.final_cost,
+    };
     // Stage 1 can also carry someone into a camera's image plane; re-place and fit again.
     if replace_crossing_people(model, &people, &mut bodies, &held, alpha, &stage1_options)? > 0 {
-        let again = fit(&mut bodies, &mut alpha)?;
-        stage1 = BodyFitReport {
-            iterations: stage1.iterations + again.iterations,
-            initial_cost: stage1.initial_cost,
-            final_cost: again.final_cost,
-        };
+        stage1 = merge(stage1, fit(&people, &mut bodies, &mut alpha)?);
+    }
+    let mut relabelled_views = Vec::new();
+    if left_right == LeftRight::Resolve {
+        for _ in 0..MAX_ROUNDS {
+            let relabelled = relabel_inverted_views(model, &mut people, &bodies, &held, alpha)?;
+            if relabelled.is_empty() {
+                break;
+            }
+            stage1 = merge(stage1, fit(&people, &mut bodies, &mut alpha)?);
+            relabelled_views.extend(relabelled);
+        }
     }
     let mut places_at_end = None;
     let (stage2, stage3) = match ablation {
@@ -491,6 +525,7 @@ fn solve_fast(
         stage2,
         stage3,
         human_kernel: kernel,
+        relabelled_views,
     })
 }
 

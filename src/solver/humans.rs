@@ -88,9 +88,15 @@ pub enum HumanKernel {
     #[default]
     Squared,
     /// ρ(s) = σ² s / (σ² + s): quadratic near 0, bounded by σ².
-    GemanMcClure { scale: f64 },
+    GemanMcClure {
+        /// σ, a fraction of the person's box height (> 0).
+        scale: f64,
+    },
     /// ρ(s) = s for s ≤ σ², 2σ√s − σ² beyond: linear in the error beyond σ.
-    Huber { scale: f64 },
+    Huber {
+        /// σ, a fraction of the person's box height (> 0).
+        scale: f64,
+    },
 }
 
 impl HumanKernel {
@@ -238,6 +244,7 @@ impl std::str::FromStr for HumanKernel {
 /// One person's keypoints in one view, mapped to the view's pointmap pixel frame.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ViewKeypoints {
+    /// Index of the view's camera, in view order.
     pub camera: usize,
     /// (u, v) in pointmap pixels and the confidence, per COCO-WholeBody keypoint.
     pub keypoints: Vec<(Vector2<f64>, f64)>,
@@ -252,7 +259,9 @@ pub struct ViewKeypoints {
 /// Everything observed of one person across the views.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PersonViews {
+    /// The person's id, the same in every view.
     pub person_id: u32,
+    /// The person's keypoints in each camera that detects them, in camera order.
     pub views: Vec<ViewKeypoints>,
 }
 
@@ -330,9 +339,13 @@ pub fn people_views(
 /// scale, the scale α to metric, and the focal f (pointmap pixels) with the principal point.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MetricCamera {
+    /// Rotation R of `world_from_camera`.
     pub rotation: So3,
+    /// Camera centre C in the world at the scene's scale; the metric centre is α·C.
     pub centre: Vector3<f64>,
+    /// Focal length f, pointmap pixels.
     pub focal: f64,
+    /// Principal point (u, v), pointmap pixels.
     pub principal_point: Vector2<f64>,
 }
 
@@ -340,11 +353,17 @@ pub struct MetricCamera {
 /// rotation δ (R ← R exp(δ)), its centre C, α, and log g (g = 1/f).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HumanProjection {
+    /// The projection (u, v), pointmap pixels.
     pub pixel: Vector2<f64>,
+    /// ∂pixel/∂J, J the metric world point.
     pub d_point: Matrix2x3<f64>,
+    /// ∂pixel/∂δ, δ the camera's local rotation (R ← R exp(δ)).
     pub d_rotation: Matrix2x3<f64>,
+    /// ∂pixel/∂C, C the camera centre at the scene's scale.
     pub d_centre: Matrix2x3<f64>,
+    /// ∂pixel/∂α.
     pub d_alpha: Vector2<f64>,
+    /// ∂pixel/∂log g, g = 1/f.
     pub d_log_g: Vector2<f64>,
 }
 
@@ -605,12 +624,17 @@ pub fn shape_prior(params: &BodyParams, centre: &[f64]) -> f64 {
 /// One weighted keypoint residual r = √w (π(J) − x) with its Jacobian blocks.
 #[derive(Debug, Clone, PartialEq)]
 pub struct KeypointResidual {
+    /// Index of the view's camera, in view order.
     pub camera: usize,
+    /// r = √w (π(J) − x), with a robust kernel's IRLS weight in w.
     pub residual: Vector2<f64>,
     /// ∂r/∂(camera δ, C, log g) as 2×3, 2×3, 2×1.
     pub d_rotation: Matrix2x3<f64>,
+    /// ∂r/∂C, C the camera centre at the scene's scale.
     pub d_centre: Matrix2x3<f64>,
+    /// ∂r/∂log g, g = 1/f.
     pub d_log_g: Vector2<f64>,
+    /// ∂r/∂α.
     pub d_alpha: Vector2<f64>,
     /// ∂r/∂J (2×3), to chain with the body's keypoint Jacobians.
     pub d_point: Matrix2x3<f64>,

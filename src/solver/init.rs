@@ -36,6 +36,7 @@ const LEFT_HIP: usize = 11;
 const RIGHT_HIP: usize = 12;
 /// α grows by this factor while a person is behind a camera, at most [`MAX_ALPHA_BUMPS`] times.
 pub const ALPHA_BUMP: f64 = 1.2;
+/// Most times α is grown by [`ALPHA_BUMP`]; past that it is kept with someone still behind.
 pub const MAX_ALPHA_BUMPS: usize = 10;
 
 /// How the world initialisation sets α (the paper's Table S.1 ablation).
@@ -83,18 +84,28 @@ pub enum InitSource {
     /// The scene alignment's cameras, scaled by α.
     Scene,
     /// Cameras from the anchor person alone (no pointmaps, or scale recovery failed: why).
-    HumanCentric { reason: String },
+    HumanCentric {
+        /// Why the scene's cameras were not used, e.g. `no pointmaps`.
+        reason: String,
+    },
 }
 
 /// The initial world: cameras (`world_from_camera`, centres at the scene's scale, so the metric
 /// centre is α·C), α, and every person's body in the metric world.
 #[derive(Debug, Clone, PartialEq)]
 pub struct WorldInit {
+    /// One `world_from_camera` per camera, in view order; the world is the reference camera's
+    /// frame (the reference camera is the identity) and centres are at the scene's scale.
     pub world_from_camera: Vec<Se3>,
+    /// Scene-to-metric scale α (> 0); 1 when the cameras are human-centric (already metric).
     pub alpha: f64,
+    /// `(person id, body)` for every person that could be placed, in the metric world.
     pub people: Vec<(u32, BodyParams)>,
+    /// Whether the cameras come from the scene alignment or the anchor person.
     pub source: InitSource,
+    /// Person id of the anchor: seen by the reference camera and the most other views.
     pub anchor: u32,
+    /// How many times α was grown by [`ALPHA_BUMP`] (at most [`MAX_ALPHA_BUMPS`]).
     pub alpha_bumps: usize,
 }
 

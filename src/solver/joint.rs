@@ -22,9 +22,14 @@ use crate::scene::{SceneProblem, SceneState, BASE_PAIR_SCALE};
 /// Options of a joint stage.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointOptions {
+    /// The human terms: which body parameters and whether α move, the factor on L_Humans,
+    /// the keypoints, the shape prior and the kernel.
     pub bodies: BodyFitOptions,
+    /// Most sweeps (an IRLS majorisation of L_Places, one LM solve, a depth pass each).
     pub max_sweeps: usize,
+    /// Levenberg–Marquardt iterations per sweep.
     pub lm_iterations: usize,
+    /// Stop when a sweep lowers the objective by less than this fraction.
     pub relative_tolerance: f64,
     /// How L_Places enters (`Off`: the ablation M2, cameras moved by the people alone).
     pub places: PlacesTerm,
@@ -86,6 +91,7 @@ pub enum PlacesTerm {
 }
 
 impl PlacesTerm {
+    /// Whether L_Places is in the loss (anything but `Off`).
     pub fn is_on(self) -> bool {
         self != PlacesTerm::Off
     }
@@ -103,6 +109,7 @@ impl PlacesTerm {
 /// What a joint stage did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointReport {
+    /// Sweeps run.
     pub sweeps: usize,
     /// weight · L_Humans + L_Places after each sweep (the first entry before any).
     pub objective_history: Vec<f64>,

@@ -8,6 +8,7 @@ pub mod cold;
 pub mod humans;
 pub mod init;
 pub mod joint;
+pub mod left_right;
 pub mod reference;
 pub mod sequence;
 pub mod warm;
@@ -29,8 +30,10 @@ pub enum SolverMode {
 }
 
 impl SolverMode {
+    /// Every mode, fast first.
     pub const ALL: [SolverMode; 2] = [SolverMode::Fast, SolverMode::Reference];
 
+    /// The mode's name on the command line and in serde: `fast` or `reference`.
     pub fn name(self) -> &'static str {
         match self {
             SolverMode::Fast => "fast",
@@ -60,18 +63,28 @@ impl std::str::FromStr for SolverMode {
 /// Errors at the solver boundary.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SolverError {
+    /// No person is seen by the reference camera and at least one other view, so no anchor.
     #[error("no person is seen in the reference camera `{camera}` and any other view; the world cannot be initialised from people")]
-    NoAnchor { camera: String },
+    NoAnchor {
+        /// Id of the reference camera.
+        camera: String,
+    },
+    /// A keypoints-only timestamp arrived before any timestamp with pointmaps.
     #[error("no scene yet: a keypoints-only timestamp needs an earlier timestamp with pointmaps")]
     NoScene,
+    /// The previous solution cannot seed this timestamp (e.g. the pointmap size changed).
     #[error("warm start not possible ({0}); the timestamp needs a cold solve")]
     WarmStart(String),
+    /// The solver's options failed validation.
     #[error("invalid solver options: {0}")]
     InvalidOptions(String),
+    /// The scale α, a camera's placement or a singular normal-equation block failed.
     #[error("scale recovery failed: {0}")]
     Scale(String),
+    /// An SMPL-X body-model error, e.g. parameters whose length does not fit the model.
     #[error("body model: {0}")]
     Body(#[from] crate::body::BodyError),
+    /// A scene error: unusable pointmap pairs, or a pair alignment that failed.
     #[error("scene: {0}")]
     Scene(#[from] crate::scene::SceneError),
 }

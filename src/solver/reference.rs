@@ -68,14 +68,19 @@ use crate::scene::{SceneProblem, BASE_PAIR_SCALE};
 
 /// niter = clamp(NITER_FACTOR · α_init, MIN_NITER, MAX_NITER) (the release's `niter_factor`).
 pub const NITER_FACTOR: f64 = 15.0;
+/// Fewest Adam iterations a reference solve runs.
 pub const MIN_NITER: usize = 500;
+/// Most Adam iterations, and the count outright once α was grown [`MAX_ALPHA_BUMPS`] times.
 pub const MAX_NITER: usize = 2000;
 /// Shares of the run at which stages 2 and 3 start.
 pub const STAGE2_START: f64 = 0.4;
+/// Share of the run (0–1) at which stage 3 starts; stage 2 starts at [`STAGE2_START`].
 pub const STAGE3_START: f64 = 0.8;
 /// Learning-rate bases of stage 1 and of stages 2–3, and the schedule's end.
 pub const LR_STAGE1: f64 = 0.015;
+/// Adam learning-rate base of stages 2 and 3.
 pub const LR_LATER: f64 = 0.01;
+/// Learning rate the linear schedule reaches at the run's last iteration.
 pub const LR_MIN: f64 = 1e-4;
 
 /// The release's iteration count for an initial α grown `bumps` times.
@@ -479,6 +484,7 @@ pub(crate) fn solve_reference(
         stage2,
         stage3,
         human_kernel: kernel,
+        relabelled_views: Vec::new(),
     })
 }
 

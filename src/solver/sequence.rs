@@ -60,23 +60,32 @@ pub enum SolveKind {
 /// One camera of a solution, in the image's pixels.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CameraSolution {
+    /// Camera identifier (as in the messages' `camera_id`).
     pub camera_id: String,
     /// Metric pose, world → camera optical frame.
     pub camera_from_world: Se3,
+    /// Horizontal focal length, image pixels.
     pub fx: f64,
+    /// Vertical focal length, image pixels.
     pub fy: f64,
+    /// Principal point's column, image pixels.
     pub cx: f64,
+    /// Principal point's row, image pixels.
     pub cy: f64,
-    /// Image size, pixels.
+    /// Image width, pixels (0 when unknown).
     pub width: u32,
+    /// Image height, pixels (0 when unknown).
     pub height: u32,
 }
 
 /// The solution of one timestamp.
 #[derive(Debug, Clone)]
 pub struct FrameSolution {
+    /// The frame's exposure time, nanoseconds since the epoch.
     pub stamp_ns: i64,
+    /// How the timestamp was solved.
     pub kind: SolveKind,
+    /// One per camera of the last joint solve, in its camera order.
     pub cameras: Vec<CameraSolution>,
     /// Metres per unit of the pointmaps' common frame.
     pub alpha: f64,
@@ -90,10 +99,12 @@ pub struct FrameSolution {
     pub unsolved: Vec<(u32, String)>,
     /// Solver iterations (LM iterations or sweeps) run.
     pub iterations: usize,
+    /// Wall-clock time of the solve, seconds.
     pub solve_time_s: f64,
     /// Final L_Humans (weighted as in the last stage) and L_Places (0 at keypoints-only
     /// timestamps: the scene did not move).
     pub loss_humans: f64,
+    /// Final L_Places, scene units (0 at keypoints-only timestamps).
     pub loss_places: f64,
     /// Why a timestamp with pointmaps fell back (to keypoints-only, or from a warm to a cold
     /// joint solve), if it did.
@@ -107,8 +118,11 @@ pub struct FrameSolution {
 /// bodies before any optimisation.
 #[derive(Debug, Clone)]
 pub struct InitialSolution {
+    /// The initial cameras, metric, in the same order as [`FrameSolution::cameras`].
     pub cameras: Vec<CameraSolution>,
+    /// The initial α, metres per unit of the pointmaps' common frame.
     pub alpha: f64,
+    /// `(person id, body)` in the metric world before any optimisation, in the solve's order.
     pub people: Vec<(u32, BodyParams)>,
 }
 
@@ -139,6 +153,7 @@ pub struct SequenceSolver<'m> {
 }
 
 impl<'m> SequenceSolver<'m> {
+    /// A solver with no state yet: its first timestamp with pointmaps is a cold start.
     pub fn new(model: &'m BodyModel, options: SequenceOptions) -> Self {
         Self {
             model,

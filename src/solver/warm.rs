@@ -44,12 +44,15 @@ impl Default for WarmOptions {
 /// The bodies of one keypoints-only timestamp.
 #[derive(Debug, Clone)]
 pub struct WarmSolution {
+    /// Ids of the solved people, ascending.
     pub person_ids: Vec<u32>,
+    /// One body per entry of `person_ids`, in the metric world.
     pub bodies: Vec<BodyParams>,
     /// People placed at this timestamp (not known before).
     pub new_people: Vec<u32>,
     /// People observed but not solved, with why.
     pub unsolved: Vec<(u32, String)>,
+    /// What the body fit did.
     pub report: BodyFitReport,
     /// L_Humans (stage-3 weighting) after the fit; 0 without people.
     pub loss_humans: f64,

@@ -45,6 +45,7 @@ pub struct WarmFullOptions {
     /// at most, and the relative step that ends them (the depths start from the coarse
     /// solve's, so a few suffice).
     pub depth_iterations: usize,
+    /// The relative Newton step that ends a pixel's depth iterations in that pass.
     pub depth_tolerance: f64,
     /// Every body keeps its betas: a known person's from the solve that last fitted them, a
     /// newcomer's from the keypoints step that placed it. Off by default: with stage 2 the
@@ -85,6 +86,7 @@ impl Default for WarmFullOptions {
 /// What a warm joint solve produced: the new joint solution and who was placed or left out.
 #[derive(Debug, Clone)]
 pub struct WarmFullSolution {
+    /// The new joint solution, in the previous solution's world frame and metric scale.
     pub full: ColdSolution,
     /// People placed at this timestamp (not known before).
     pub new_people: Vec<u32>,
@@ -208,6 +210,7 @@ pub fn solve_warm_full(
         stage2,
         stage3,
         human_kernel: previous.human_kernel,
+        relabelled_views: Vec::new(),
     };
     Ok(WarmFullSolution {
         full,

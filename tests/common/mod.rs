@@ -4,6 +4,11 @@
 //! Use from a test file with `mod common;`.
 
 #![allow(dead_code, reason = "each test binary uses its own subset")]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    reason = "test helpers fail their test by panicking"
+)]
 
 use std::path::{Path, PathBuf};
 
