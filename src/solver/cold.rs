@@ -98,7 +98,7 @@ pub struct ColdSolution {
     pub human_kernel: HumanKernel,
     /// The views whose left and right keypoints the solve exchanged
     /// ([`ColdOptions::left_right`]), as (person_id, camera index); empty in the reference
-    /// mode and the warm solves.
+    /// mode and the warm solves, which take every detection as labelled.
     pub relabelled_views: Vec<(u32, usize)>,
 }
 
@@ -212,7 +212,8 @@ pub struct ColdOptions {
     pub human_kernel: HumanKernel,
     /// Fast mode only: whether views whose left and right keypoints are exchanged are found
     /// and relabelled after stage 1 ([`LeftRight`]; default `Resolve`). The reference mode is
-    /// the release's schedule and takes every detection as labelled.
+    /// the release's schedule and takes every detection as labelled, and so do the warm
+    /// solves of a sequence.
     pub left_right: LeftRight,
 }
 
