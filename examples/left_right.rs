@@ -15,7 +15,7 @@
 //! solves relabelled, and how many right ones they relabelled wrongly.
 use std::time::Instant;
 
-use hsfm::body::{BodyModel, BodyParams, COCO17_COUNT};
+use hsfm::body::BodyModel;
 use hsfm::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use hsfm::sim::{PointmapSize, SimConfig, SimSetting, Simulation};
 use hsfm::solver::cold::{solve_cold_with_options, Ablation, ColdOptions};
@@ -74,13 +74,6 @@ fn metric(report: &serde_json::Value, key: &str) -> f64 {
 fn main() -> Result<(), Error> {
     let args = parse_args()?;
     let body = BodyModel::open_body()?;
-    let coco: Vec<usize> = (0..COCO17_COUNT).collect();
-    let joints_of = |bodies: &[BodyParams]| -> Result<Vec<_>, Error> {
-        Ok(bodies
-            .iter()
-            .map(|p| body.keypoints(p, &coco).map(|k| k.positions))
-            .collect::<Result<_, _>>()?)
-    };
     let mut config = SimConfig::preset(&args.preset)?.with_settings(&args.sim)?;
     config.seconds = 0.0;
     config.images = false;
@@ -134,12 +127,8 @@ fn main() -> Result<(), Error> {
             let sf = ScoredFrame {
                 pred_camera_from_world: solved.camera_from_world(),
                 true_camera_from_world: frame.truth.camera_from_world.clone(),
-                pred_joints: joints_of(&solved.bodies)?,
-                true_joints: solved
-                    .person_ids
-                    .iter()
-                    .filter_map(|id| frame.truth.person(*id).map(|p| p.coco17()))
-                    .collect(),
+                pred_joints: solved.coco17_joints(&body)?,
+                true_joints: frame.truth.coco17_joints_of(&solved.person_ids),
             };
             if args.per_seed {
                 let m = MetricsReport::evaluate_scored([&sf], &MetricsConfig::default())?;

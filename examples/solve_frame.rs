@@ -5,7 +5,7 @@
 //! The simulator stands in for the upstream networks here: `sim.frame(k)?.frame` is the same
 //! `observation::Frame` a user builds from their own keypoints, body initialisations and
 //! pairwise pointmaps (one `CameraObservation` per camera, one `PairPointmap` per ordered pair).
-use hsfm::body::{BodyModel, COCO17_COUNT};
+use hsfm::body::BodyModel;
 use hsfm::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use hsfm::sim::{SimConfig, Simulation};
 use hsfm::solver::cold::{solve_cold_with_options, ColdOptions};
@@ -36,22 +36,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
 
     // Print: the paper's metrics against the simulator's ground truth.
-    let coco: Vec<usize> = (0..COCO17_COUNT).collect();
-    let pred_joints = solution
-        .bodies
-        .iter()
-        .map(|b| body.keypoints(b, &coco).map(|k| k.positions))
-        .collect::<Result<_, _>>()?;
-    let true_joints = solution
-        .person_ids
-        .iter()
-        .filter_map(|id| simulated.truth.person(*id).map(|p| p.coco17()))
-        .collect();
     let scored = ScoredFrame {
         pred_camera_from_world: solution.camera_from_world(),
         true_camera_from_world: simulated.truth.camera_from_world.clone(),
-        pred_joints,
-        true_joints,
+        pred_joints: solution.coco17_joints(&body)?,
+        true_joints: simulated.truth.coco17_joints_of(&solution.person_ids),
     };
     println!(
         "{}",

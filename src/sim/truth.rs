@@ -131,6 +131,15 @@ impl FrameTruth {
     pub fn person(&self, person_id: u32) -> Option<&PersonTruth> {
         self.people.iter().find(|p| p.person_id == person_id)
     }
+
+    /// The 17 COCO body joints of the people `person_ids` names, in that order (an id the
+    /// truth does not know is skipped): the metrics' `true_joints` beside a solution's.
+    pub fn coco17_joints_of(&self, person_ids: &[u32]) -> Vec<Vec<Vector3<f64>>> {
+        person_ids
+            .iter()
+            .filter_map(|id| self.person(*id).map(PersonTruth::coco17))
+            .collect()
+    }
 }
 
 /// One timestamp: the observations and their ground truth.

@@ -30,7 +30,7 @@
 //! ([`ColdOptions::human_kernel`], default `Squared`; see [`HumanKernel`]). `ShapePrior::Zero`
 //! with `HumanKernel::Squared` is the release's objective.
 
-use nalgebra::Vector2;
+use nalgebra::{Vector2, Vector3};
 
 use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
 use super::cheirality::replace_crossing_people;
@@ -118,6 +118,16 @@ impl ColdSolution {
             .iter()
             .position(|p| *p == person_id)
             .and_then(|k| self.bodies.get(k).cloned())
+    }
+
+    /// The 17 COCO body joints of every body under `model`, metric world, in `person_ids`
+    /// order: the metrics' `pred_joints`.
+    pub fn coco17_joints(&self, model: &BodyModel) -> Result<Vec<Vec<Vector3<f64>>>, SolverError> {
+        let coco: Vec<usize> = (0..crate::body::COCO17_COUNT).collect();
+        self.bodies
+            .iter()
+            .map(|b| Ok(model.keypoints(b, &coco)?.positions))
+            .collect()
     }
 }
 
