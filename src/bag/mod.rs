@@ -44,6 +44,47 @@ pub fn note_damage(listed: &mut Vec<String>, count: &mut u64, e: &BagError) {
     }
 }
 
+/// What is wrong with a corrupt record ([`BagError::Corrupt`]); the library's error, when there
+/// is one, is kept as the source.
+#[derive(Debug, thiserror::Error)]
+pub enum CorruptReason {
+    /// Described in words (bad lengths, sizes, CRCs, references).
+    #[error("{0}")]
+    Text(String),
+    /// The record does not parse.
+    #[error("does not parse: {0}")]
+    Parse(#[source] Box<mcap::McapError>),
+    /// A chunk's header does not parse.
+    #[error("its header does not parse: {0}")]
+    ChunkHeader(#[source] Box<mcap::McapError>),
+    /// A chunk's zstd data does not decompress.
+    #[error("zstd decompression failed ({0}); its messages are skipped")]
+    Zstd(#[source] std::io::Error),
+    /// A record inside a chunk is corrupt.
+    #[error("its {} at uncompressed byte {at} {reason}", opcode_name(*.op))]
+    InChunk {
+        /// The record's opcode.
+        op: u8,
+        /// Where it starts in the chunk's uncompressed data, bytes.
+        at: usize,
+        /// What is wrong with it.
+        #[source]
+        reason: Box<CorruptReason>,
+    },
+}
+
+impl From<String> for CorruptReason {
+    fn from(text: String) -> Self {
+        Self::Text(text)
+    }
+}
+
+impl From<&str> for CorruptReason {
+    fn from(text: &str) -> Self {
+        Self::Text(text.to_string())
+    }
+}
+
 /// Errors of reading and writing bags.
 #[derive(Debug, thiserror::Error)]
 pub enum BagError {
@@ -90,7 +131,8 @@ pub enum BagError {
         /// The record, e.g. `Chunk record (opcode 0x06)`.
         record: String,
         /// What is wrong with it.
-        reason: String,
+        #[source]
+        reason: CorruptReason,
     },
     /// Bytes after the closing magic (another file appended, or garbage): not read.
     #[error(

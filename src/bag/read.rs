@@ -15,7 +15,7 @@ use std::sync::{Arc, OnceLock};
 
 use mcap::records::Record;
 
-use super::{opcode_name, BagError, MCAP_MAGIC};
+use super::{opcode_name, BagError, CorruptReason, MCAP_MAGIC};
 use crate::msgs::definition::{self, split_schema_text};
 use crate::msgs::{self, MsgError, RosMessage};
 
@@ -113,13 +113,12 @@ impl BagMessage {
                 type_name,
                 len,
                 source,
-            } => MsgError::Invalid {
-                context: format!("topic {} ({type_name})", ch.topic),
-                field: "CDR".into(),
-                problem: format!(
-                    "{len}-byte message at log time {} does not decode: {source}",
-                    self.log_time
-                ),
+            } => MsgError::Undecodable {
+                topic: ch.topic.clone(),
+                type_name,
+                len,
+                log_time: self.log_time,
+                source,
             },
             other => other,
         })
@@ -243,8 +242,13 @@ impl Registry {
 
     /// Handles one record (top level or inside a chunk); returns a message if it is one.
     /// `Err` carries the reason; the caller names the record.
-    fn handle(&mut self, op: u8, body: &[u8], offset: u64) -> Result<Option<BagMessage>, String> {
-        let record = mcap::parse_record(op, body).map_err(|e| format!("does not parse: {e}"))?;
+    fn handle(
+        &mut self,
+        op: u8,
+        body: &[u8],
+        offset: u64,
+    ) -> Result<Option<BagMessage>, CorruptReason> {
+        let record = mcap::parse_record(op, body).map_err(|e| CorruptReason::Parse(Box::new(e)))?;
         match record {
             Record::Header(h) => {
                 self.profile = Some(h.profile);
@@ -422,12 +426,12 @@ impl<R: Read + Seek> BagReader<R> {
         }
     }
 
-    fn corrupt(&self, offset: u64, record: String, reason: String) -> BagError {
+    fn corrupt(&self, offset: u64, record: String, reason: impl Into<CorruptReason>) -> BagError {
         BagError::Corrupt {
             path: self.name.clone(),
             offset,
             record,
-            reason,
+            reason: reason.into(),
         }
     }
 
@@ -515,14 +519,14 @@ impl<R: Read + Seek> BagReader<R> {
         op: u8,
         range: Option<(usize, usize)>,
         offset: u64,
-    ) -> Result<Option<BagMessage>, String> {
+    ) -> Result<Option<BagMessage>, CorruptReason> {
         for attempt in 0..2 {
             let body = match range {
                 Some((a, b)) => &self.chunk[a..b],
                 None => &self.body[..],
             };
             match self.reg.handle(op, body, offset) {
-                Err(why)
+                Err(CorruptReason::Text(why))
                     if why.contains("never defined") && attempt == 0 && !self.summary_loaded =>
                 {
                     if range.is_none() {
@@ -553,11 +557,7 @@ impl<R: Read + Seek> BagReader<R> {
                 ),
                 Ok(_) => unreachable!("opcode 0x06 parses as a chunk"),
                 Err(e) => {
-                    return Err(self.corrupt(
-                        offset,
-                        rec,
-                        format!("its header does not parse: {e}"),
-                    ))
+                    return Err(self.corrupt(offset, rec, CorruptReason::ChunkHeader(Box::new(e))))
                 }
             };
         if uncompressed_size > RECORD_LIMIT {
@@ -578,7 +578,7 @@ impl<R: Read + Seek> BagReader<R> {
                     return Err(self.corrupt(
                         offset,
                         rec,
-                        format!("zstd decompression failed ({e}); its messages are skipped"),
+                        CorruptReason::Zstd(e),
                     ))
                 }
             },
@@ -659,7 +659,11 @@ impl<R: Read + Seek> BagReader<R> {
                     return Some(Err(self.corrupt(
                         offset,
                         opcode_name(0x06),
-                        format!("its {} at uncompressed byte {at} {why}", opcode_name(op)),
+                        CorruptReason::InChunk {
+                            op,
+                            at,
+                            reason: Box::new(why),
+                        },
                     )))
                 }
             }
@@ -973,7 +977,7 @@ impl<R: Read + Seek> BagReader<R> {
                 self.pending.push_back(self.corrupt(
                     offset,
                     opcode_name(op),
-                    "the file does not start with a Header record".into(),
+                    "the file does not start with a Header record",
                 ));
                 self.reg.profile = Some(String::new());
             }

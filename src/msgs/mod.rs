@@ -59,6 +59,23 @@ pub enum MsgError {
         /// The CDR decoder's error.
         source: cdr::CdrError,
     },
+    /// A message read from a bag that does not decode as its topic's type.
+    #[error(
+        "topic {topic} ({type_name}): field `CDR`: {len}-byte message at log time {log_time} \
+         does not decode: {source}"
+    )]
+    Undecodable {
+        /// The topic.
+        topic: String,
+        /// `pkg/msg/Type` expected.
+        type_name: &'static str,
+        /// Bytes of the message (encapsulation header included).
+        len: usize,
+        /// The message's log time, nanoseconds.
+        log_time: u64,
+        /// The CDR decoder's error.
+        source: cdr::CdrError,
+    },
     /// A message on a topic whose type is not the one the reader expects.
     #[error("topic {topic}: message type is {found}, expected {expected}")]
     WrongType {

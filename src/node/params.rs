@@ -41,18 +41,19 @@ use crate::solver::sequence::SequenceOptions;
 pub use crate::solver::SolverMode;
 
 /// Errors of the command line, parameter files and parameter values.
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[derive(Debug, Clone, thiserror::Error)]
 pub enum ParamError {
     /// A command-line argument that is not a ROS argument, or one missing its value.
     #[error("command line: {0}")]
     Usage(String),
     /// A parameter file that could not be read.
-    #[error("parameter file {path}: {reason}")]
+    #[error("parameter file {path}: {source}")]
     File {
         /// The parameter file.
         path: String,
-        /// The I/O error.
-        reason: String,
+        /// The I/O error (in an `Arc`: `ParamError` is `Clone`, `std::io::Error` is not).
+        #[source]
+        source: std::sync::Arc<std::io::Error>,
     },
     /// A parameter file that is not ROS 2 parameter YAML.
     #[error("parameter file {path}: {reason}")]
@@ -61,6 +62,17 @@ pub enum ParamError {
         path: String,
         /// What is wrong with it.
         reason: String,
+    },
+    /// A parameter file that does not parse as YAML.
+    #[error("parameter file {path}: {reason}")]
+    Yaml {
+        /// The parameter file.
+        path: String,
+        /// The YAML parser's message (for an integer beyond 64 bits: which one, and the range).
+        reason: String,
+        /// The YAML parser's error (in an `Arc`: `ParamError` is `Clone`).
+        #[source]
+        source: std::sync::Arc<serde_norway::Error>,
     },
     /// A parameter this node does not have.
     #[error("{origin}: unknown parameter `{name}` (the node's parameters: {known})")]
@@ -557,7 +569,7 @@ pub struct Assignment {
 pub fn load_params_file(path: &Path, fqn: &str) -> Result<Vec<Assignment>, ParamError> {
     let text = std::fs::read_to_string(path).map_err(|e| ParamError::File {
         path: path.display().to_string(),
-        reason: e.to_string(),
+        source: std::sync::Arc::new(e),
     })?;
     parse_params_yaml(&text, &path.display().to_string(), fqn)
 }
@@ -573,7 +585,11 @@ pub fn parse_params_yaml(
         path: source.to_string(),
         reason,
     };
-    let doc: Value = serde_norway::from_str(text).map_err(|e| syntax(yaml_error(&e, text)))?;
+    let doc: Value = serde_norway::from_str(text).map_err(|e| ParamError::Yaml {
+        path: source.to_string(),
+        reason: yaml_error(&e, text),
+        source: std::sync::Arc::new(e),
+    })?;
     let Value::Mapping(top) = doc else {
         if doc.is_null() {
             return Ok(Vec::new());
