@@ -76,8 +76,15 @@ fn version_prints_the_crate_version() {
 
 #[test]
 fn node_refuses_the_reference_mode_with_exit_3_saying_why_and_what_instead() {
+    // The one file `hsfm node` writes is its `--summary-json` summary, once it has run.
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cli_node_refused");
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    let summary = dir.join("summary.json");
     let cases: &[&[&str]] = &[&[
         "node",
+        "--summary-json",
+        summary.to_str().expect("utf-8"),
         "--ros-args",
         "-p",
         "cameras:=[cam0]",
@@ -107,8 +114,9 @@ fn node_refuses_the_reference_mode_with_exit_3_saying_why_and_what_instead() {
         );
         assert!(out.stdout.is_empty(), "hsfm {args:?} printed on stdout");
     }
-    // Nothing was written.
-    assert!(!std::path::Path::new("in.mcap").exists());
+    // Nothing was written: no summary, nothing else in its folder.
+    assert!(!summary.exists(), "{} written", summary.display());
+    assert_eq!(std::fs::read_dir(&dir).unwrap().count(), 0);
 }
 
 #[test]

@@ -23,48 +23,25 @@
 mod common;
 
 use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 
-use common::dds::{enter_private_netns, lines_of, report, ros_env, spawn, Proc};
+use common::dds::{
+    enter_private_netns, lines_of, report, spawn_hsfm, spawn_rclpy_peer, wait_ready, Proc,
+};
+use common::{record, small_rig4};
 use hsfm::body::BodyModel;
 use hsfm::msgs::hsfm_msgs::HumanObservations;
 use hsfm::msgs::sensor_msgs::Image;
-use hsfm::sim::{PointmapSize, SimConfig};
-use hsfm::simbag::record_simulation;
+use hsfm::sim::SimConfig;
 use serde_json::Value;
 
 const CAMERAS: [&str; 4] = ["cam0", "cam1", "cam2", "cam3"];
 const S: i64 = 1_000_000_000;
 
+/// This test's scratch folder, created.
 fn dir(test: &str) -> PathBuf {
-    let d = PathBuf::from(env!("CARGO_TARGET_TMPDIR"))
-        .join("node_faults")
-        .join(test);
-    std::fs::create_dir_all(&d).expect("scratch dir");
-    d
-}
-
-/// rig4 at 64×36 pointmaps, 10 fps (every DDS message far below 1 MB).
-fn rig4(seconds: f64, pointmap_every_s: f64, start_ns: Option<i64>) -> SimConfig {
-    let mut config = SimConfig::preset("rig4").expect("preset");
-    config.pointmap_size = PointmapSize::Fixed {
-        width: 64,
-        height: 36,
-    };
-    config.seconds = seconds;
-    config.fps = 10.0;
-    config.pointmap_every_s = pointmap_every_s;
-    if let Some(t) = start_ns {
-        config.start_ns = t;
-    }
-    config
-}
-
-fn record(config: SimConfig, path: &Path) {
-    let model = BodyModel::open_body().expect("open body");
-    record_simulation(config, &model, 5, path, |_, _| {}).expect("record");
+    common::scratch_dir(Path::new("node_faults").join(test))
 }
 
 /// The node, an rclpy peer streaming what it receives, and the peer's stdout lines.
@@ -95,40 +72,27 @@ impl Rig {
         for p in params {
             args.extend(["-p", p]);
         }
-        let node = spawn(
-            &dir,
-            "hsfm node",
-            ros_env(Command::new(env!("CARGO_BIN_EXE_hsfm")).args(&args)),
-            false,
-            false,
-        );
-        let mut peer = spawn(
+        let node = spawn_hsfm(&dir, "hsfm node", &args);
+        let mut peer = spawn_rclpy_peer(
             &dir,
             "rclpy peer",
-            ros_env(
-                Command::new(&python)
-                    .arg(common::peer_script("rclpy_peer.py"))
-                    .args([
-                        "listen",
-                        "--node",
-                        "/hsfm",
-                        "--cameras",
-                        &CAMERAS.join(","),
-                        "--timeout",
-                        "120",
-                        "--stream",
-                    ]),
-            ),
-            true,
-            true,
+            &python,
+            &[
+                "listen",
+                "--node",
+                "/hsfm",
+                "--cameras",
+                &CAMERAS.join(","),
+                "--timeout",
+                "120",
+                "--stream",
+            ],
         );
         let rx = lines_of(&mut peer.child);
-        let ready = rx.recv_timeout(Duration::from_secs(60));
-        assert_eq!(
-            ready.as_deref(),
-            Ok("READY"),
-            "the rclpy peer did not see /hsfm and its outputs within 60 s{}",
-            report(&[&node, &peer])
+        wait_ready(
+            &rx,
+            "the rclpy peer did not see /hsfm and its outputs",
+            &[&node, &peer],
         );
         Some(Rig {
             dir,
@@ -141,19 +105,17 @@ impl Rig {
     }
 
     fn feed(&self, name: &'static str, bag: &Path) -> Proc {
-        spawn(
+        spawn_hsfm(
             &self.dir,
             name,
-            ros_env(Command::new(env!("CARGO_BIN_EXE_hsfm")).args([
+            &[
                 "feed",
                 bag.to_str().expect("utf-8 path"),
                 "--transport",
                 "dds",
                 "--rate",
                 "1.0",
-            ])),
-            false,
-            false,
+            ],
         )
     }
 
@@ -250,8 +212,11 @@ fn a_killed_feeder_is_reported_and_a_second_one_is_solved() {
     let first = d.join("first.mcap");
     let second = d.join("second.mcap");
     let start2 = SimConfig::preset("rig4").expect("preset").start_ns + 100 * S;
-    record(rig4(4.0, 2.0, None), &first);
-    record(rig4(3.0, 0.0, Some(start2)), &second);
+    let model = BodyModel::open_body().expect("open body");
+    record(small_rig4(4.0, 2.0), &model, &first);
+    let mut later = small_rig4(3.0, 0.0);
+    later.start_ns = start2;
+    record(later, &model, &second);
     let started = Instant::now();
     let Some(mut rig) = Rig::start("killed_feeder", &[]) else {
         return;
@@ -330,7 +295,11 @@ fn a_camera_silent_for_5_s_warns_by_name_and_recovers() {
     let d = dir("silent_camera");
     let full = d.join("full.mcap");
     let bag = d.join("cam2_gap.mcap");
-    record(rig4(8.0, 0.0, None), &full);
+    record(
+        small_rig4(8.0, 0.0),
+        &BodyModel::open_body().expect("open body"),
+        &full,
+    );
     let mut first_log = None;
     let (w, skipped) = common::copy_bag(&full, &bag, |m| {
         let t0 = *first_log.get_or_insert(m.log_time);
@@ -404,7 +373,11 @@ fn an_oversized_message_is_refused_and_the_next_frame_solved() {
     let d = dir("oversized");
     let clean = d.join("clean.mcap");
     let bag = d.join("oversized.mcap");
-    record(rig4(1.0, 0.5, None), &clean);
+    record(
+        small_rig4(1.0, 0.5),
+        &BodyModel::open_body().expect("open body"),
+        &clean,
+    );
     let (mut biggest, mut last_log) = (0usize, 0u64);
     let mut keypoints: std::collections::BTreeMap<i64, Vec<(String, HumanObservations)>> =
         Default::default();

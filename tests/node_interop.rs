@@ -36,7 +36,9 @@
 
 mod common;
 
-use common::dds::{enter_private_netns, lines_of, report, ros_env, Proc};
+use common::dds::{
+    enter_private_netns, lines_of, report, spawn, spawn_hsfm, spawn_rclpy_peer, wait_ready,
+};
 
 use std::collections::BTreeMap;
 use std::io::{BufRead, BufReader, Write};
@@ -48,36 +50,21 @@ use hsfm::bag::BagReader;
 use hsfm::body::BodyModel;
 use hsfm::msgs::geometry_msgs::PoseArray;
 use hsfm::pipeline::replay::{replay, ReplayOptions};
-use hsfm::sim::{PointmapSize, SimConfig};
-use hsfm::simbag::record_simulation;
+use hsfm::sim::SimConfig;
 use serde_json::Value;
 
+/// This binary's scratch folder (bags, children's stderr), created.
+fn dir() -> PathBuf {
+    common::scratch_dir("node_interop")
+}
+
 fn scratch(name: &str) -> PathBuf {
-    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("node_interop");
-    std::fs::create_dir_all(&dir).expect("scratch dir");
-    dir.join(name)
+    dir().join(name)
 }
 
+/// 1 s of the live tests' rig4, pointmaps at 0 s and 0.5 s.
 fn small_rig4() -> SimConfig {
-    let mut config = SimConfig::preset("rig4").expect("preset");
-    config.pointmap_size = PointmapSize::Fixed {
-        width: 64,
-        height: 36,
-    };
-    config.seconds = 1.0;
-    config.fps = 10.0;
-    config.pointmap_every_s = 0.5;
-    config
-}
-
-fn spawn(name: &'static str, cmd: &mut Command, stdin: bool, stdout: bool) -> Proc {
-    common::dds::spawn(
-        &PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("node_interop"),
-        name,
-        cmd,
-        stdin,
-        stdout,
-    )
+    common::small_rig4(1.0, 0.5)
 }
 
 /// A bag with one malformed HumanObservations on `/cam0/keypoints`, then the keypoints of the
@@ -193,7 +180,7 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     let model = BodyModel::open_body().expect("open body");
     let bag = scratch("rig4_in.mcap");
     let recorded = scratch("rig4_recorded.mcap");
-    let rec = record_simulation(small_rig4(), &model, 5, &recorded, |_, _| {}).expect("record");
+    let rec = common::record(small_rig4(), &model, &recorded);
     assert_eq!(rec.frames, 10);
     // Each frame's pointmaps logged 90 ms ahead of its keypoints (1.8 s at the feed's pace;
     // frames are 100 ms apart, so still after the previous frame's keypoints), and written
@@ -223,15 +210,15 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     assert!(biggest < 200_000, "largest DDS message {biggest} bytes");
     let last_stamp = *frame_stamps.last().expect("stamps");
     let cameras = ["cam0", "cam1", "cam2", "cam3"];
-    let hsfm = env!("CARGO_BIN_EXE_hsfm");
     // Pointmaps over iceoryx2, the rest over DDS. Unique per test process: /dev/shm is shared
     // by every network namespace.
     let pointmaps_service = format!("hsfm_rclpy{}/{{camera}}/pointmaps", std::process::id());
 
     // The node.
-    let mut node = spawn(
+    let mut node = spawn_hsfm(
+        &dir(),
         "hsfm node",
-        ros_env(Command::new(hsfm).args([
+        &[
             "node",
             "--ros-args",
             "-p",
@@ -246,54 +233,47 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
             &format!("iceoryx2.pointmaps_service:={pointmaps_service}"),
             "-p",
             "iceoryx2.images:=false",
-        ])),
-        false,
-        false,
+        ],
     );
 
     // The rclpy peer: READY once it sees the node and every output topic.
-    let mut peer = spawn(
+    let mut peer = spawn_rclpy_peer(
+        &dir(),
         "rclpy peer",
-        ros_env(
-            Command::new(&python)
-                .arg(common::peer_script("rclpy_peer.py"))
-                .args([
-                    "listen",
-                    "--node",
-                    "/hsfm",
-                    "--cameras",
-                    &cameras.join(","),
-                    "--timeout",
-                    "150",
-                    "--param",
-                    "world_frame",
-                    "--param",
-                    "cameras",
-                    "--param",
-                    "sync.camera_timeout_s",
-                    "--publish-image",
-                    "/cam0/image",
-                    "--stream",
-                ]),
-        ),
-        true,
-        true,
+        &python,
+        &[
+            "listen",
+            "--node",
+            "/hsfm",
+            "--cameras",
+            &cameras.join(","),
+            "--timeout",
+            "150",
+            "--param",
+            "world_frame",
+            "--param",
+            "cameras",
+            "--param",
+            "sync.camera_timeout_s",
+            "--publish-image",
+            "/cam0/image",
+            "--stream",
+        ],
     );
     let rx = lines_of(&mut peer.child);
-    let ready = rx.recv_timeout(Duration::from_secs(60));
-    assert_eq!(
-        ready.as_deref(),
-        Ok("READY"),
-        "the rclpy peer did not see /hsfm and its output topics within 60 s{}",
-        report(&[&node, &peer])
+    wait_ready(
+        &rx,
+        "the rclpy peer did not see /hsfm and its output topics",
+        &[&node, &peer],
     );
 
     // The feeder plays the bag at a twentieth of real time (a frame every 2 s), so the solver
     // never falls behind
     // and every frame is solved from the same warm start as in replay.
-    let mut feed = spawn(
+    let mut feed = spawn_hsfm(
+        &dir(),
         "hsfm feed",
-        ros_env(Command::new(hsfm).args([
+        &[
             "feed",
             bag.to_str().expect("utf-8 path"),
             "--transport",
@@ -304,9 +284,7 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
             "false",
             "--rate",
             "0.05",
-        ])),
-        false,
-        false,
+        ],
     );
     let fed = feed.wait(Duration::from_secs(60));
     assert!(
@@ -353,16 +331,15 @@ fn rclpy_receives_the_outputs_sees_the_graph_and_reads_parameters() {
     write_fault_bag(&bag, &fault_bag, last_stamp, fault_stamp);
     deadline = Instant::now() + Duration::from_secs(60);
     frame_stamps.push(fault_stamp);
-    let mut fault_feed = spawn(
+    let mut fault_feed = spawn_hsfm(
+        &dir(),
         "hsfm feed (fault)",
-        ros_env(Command::new(hsfm).args([
+        &[
             "feed",
             fault_bag.to_str().expect("utf-8 path"),
             "--transport",
             "dds",
-        ])),
-        false,
-        false,
+        ],
     );
     let fed = fault_feed.wait(Duration::from_secs(60));
     assert!(
@@ -764,9 +741,10 @@ fn a_namespaced_node_from_a_launch_config_is_seen_under_its_namespace() {
         return;
     };
     let params = Path::new(env!("CARGO_MANIFEST_DIR")).join("launch_configs/replay.yaml");
-    let node = spawn(
+    let node = spawn_hsfm(
+        &dir(),
         "hsfm node (namespaced)",
-        ros_env(Command::new(env!("CARGO_BIN_EXE_hsfm")).args([
+        &[
             "node",
             "--ros-args",
             "--params-file",
@@ -777,35 +755,29 @@ fn a_namespaced_node_from_a_launch_config_is_seen_under_its_namespace() {
             "__node:=solver",
             "-p",
             "world_frame:=rig_a_world",
-        ])),
-        false,
-        false,
+        ],
     );
-    let mut peer = spawn(
+    let mut peer = spawn_rclpy_peer(
+        &dir(),
         "rclpy peer (namespaced)",
-        ros_env(
-            Command::new(&python)
-                .arg(common::peer_script("rclpy_peer.py"))
-                .args([
-                    "listen",
-                    "--node",
-                    "/rig_a/solver",
-                    "--ns",
-                    "/rig_a",
-                    "--cameras",
-                    "cam0,cam1,cam2,cam3",
-                    "--timeout",
-                    "90",
-                    "--param",
-                    "world_frame",
-                    "--param",
-                    "cameras",
-                    "--param",
-                    "sync.camera_timeout_s",
-                ]),
-        ),
-        true,
-        true,
+        &python,
+        &[
+            "listen",
+            "--node",
+            "/rig_a/solver",
+            "--ns",
+            "/rig_a",
+            "--cameras",
+            "cam0,cam1,cam2,cam3",
+            "--timeout",
+            "90",
+            "--param",
+            "world_frame",
+            "--param",
+            "cameras",
+            "--param",
+            "sync.camera_timeout_s",
+        ],
     );
     let stdout = peer.child.stdout.take().expect("peer stdout");
     let mut lines = BufReader::new(stdout).lines();
@@ -881,10 +853,11 @@ fn cyclone_dds_receives_every_output_stream() {
     };
     let model = BodyModel::open_body().expect("open body");
     let bag = scratch("cyclone_in.mcap");
-    let rec = record_simulation(small_rig4(), &model, 5, &bag, |_, _| {}).expect("record");
+    let rec = common::record(small_rig4(), &model, &bag);
     let cameras = ["cam0", "cam1", "cam2", "cam3"];
     let hsfm = env!("CARGO_BIN_EXE_hsfm");
     let node = spawn(
+        &dir(),
         "hsfm node (cyclone)",
         Command::new(hsfm).args([
             "node",
@@ -898,6 +871,7 @@ fn cyclone_dds_receives_every_output_stream() {
         false,
     );
     let mut peer = spawn(
+        &dir(),
         "cyclone peer",
         Command::new(&python)
             .arg(common::peer_script("cyclone_peer.py"))
@@ -906,15 +880,14 @@ fn cyclone_dds_receives_every_output_stream() {
         true,
         true,
     );
-    let rx = common::dds::lines_of(&mut peer.child);
-    let ready = rx.recv_timeout(Duration::from_secs(60));
-    assert_eq!(
-        ready.as_deref(),
-        Ok("READY"),
-        "the Cyclone DDS readers did not match the node's writers within 60 s{}",
-        report(&[&node, &peer])
+    let rx = lines_of(&mut peer.child);
+    wait_ready(
+        &rx,
+        "the Cyclone DDS readers did not match the node's writers",
+        &[&node, &peer],
     );
     let mut feed = spawn(
+        &dir(),
         "hsfm feed (cyclone)",
         Command::new(hsfm).args([
             "feed",
@@ -1057,7 +1030,7 @@ fn iceoryx2_feed_gives_the_cold_cameras_of_replay() {
     }
     let model = BodyModel::open_body().expect("open body");
     let bag = scratch("shm_rig4_in.mcap");
-    let rec = record_simulation(small_rig4(), &model, 5, &bag, |_, _| {}).expect("record");
+    let rec = common::record(small_rig4(), &model, &bag);
     assert_eq!(rec.frames, 10);
     let mut frame_stamps = Vec::new();
     for m in BagReader::open(&bag).expect("open bag") {
@@ -1073,7 +1046,6 @@ fn iceoryx2_feed_gives_the_cold_cameras_of_replay() {
     let prefix = format!("hsfm_it{}", std::process::id());
     let pointmaps_service = format!("{prefix}/{{camera}}/pointmaps");
     let images_service = format!("{prefix}/{{camera}}/image");
-    let hsfm = env!("CARGO_BIN_EXE_hsfm");
 
     // Our listener, before the node publishes anything.
     let context = hsfm::node::context().expect("DDS participant");
@@ -1114,9 +1086,10 @@ fn iceoryx2_feed_gives_the_cold_cameras_of_replay() {
         }
     };
 
-    let mut node = spawn(
+    let mut node = spawn_hsfm(
+        &dir(),
         "hsfm node (iceoryx2)",
-        ros_env(Command::new(hsfm).args([
+        &[
             "node",
             "--ros-args",
             "-p",
@@ -1129,9 +1102,7 @@ fn iceoryx2_feed_gives_the_cold_cameras_of_replay() {
             &format!("iceoryx2.pointmaps_service:={pointmaps_service}"),
             "-p",
             &format!("iceoryx2.images_service:={images_service}"),
-        ])),
-        false,
-        false,
+        ],
     );
     // A damaged payload on cam0's pointmaps service, once the node subscribes to it.
     let cam0_service = pointmaps_service.replace("{camera}", "cam0");
@@ -1170,9 +1141,10 @@ fn iceoryx2_feed_gives_the_cold_cameras_of_replay() {
         .publish_raw(b"HSFMSHM1\x07\x00")
         .expect("publish the damaged payload");
 
-    let mut feed = spawn(
+    let mut feed = spawn_hsfm(
+        &dir(),
         "hsfm feed (iceoryx2)",
-        ros_env(Command::new(hsfm).args([
+        &[
             "feed",
             bag.to_str().expect("utf-8 path"),
             "--transport",
@@ -1183,9 +1155,7 @@ fn iceoryx2_feed_gives_the_cold_cameras_of_replay() {
             &images_service,
             "--rate",
             "1.0",
-        ])),
-        false,
-        false,
+        ],
     );
     let t = Instant::now();
     let fed = loop {

@@ -20,6 +20,7 @@ use nalgebra::Vector2;
 struct Rig {
     init: hsfm::solver::init::WorldInit,
     truth: Vec<Se3>,
+    inputs: Inputs,
 }
 
 fn run(preset: &str, noise: f64, seed: u64, with_scene: bool) -> Rig {
@@ -34,7 +35,50 @@ fn run(preset: &str, noise: f64, seed: u64, with_scene: bool) -> Rig {
         &inputs.ids,
     )
     .unwrap();
-    Rig { init, truth }
+    Rig {
+        init,
+        truth,
+        inputs,
+    }
+}
+
+/// The smallest depth of any placed person's joint in any camera that detects them, checking
+/// that every placed person is detected somewhere. Depth is z in `camera_from_world` of the
+/// metric camera (the init's `world_from_camera` with its centre scaled by α, as the
+/// initialisation's own behind-a-camera test does).
+fn min_joint_depth_in_detecting_cameras(rig: &Rig) -> f64 {
+    let cameras: Vec<Se3> = rig
+        .init
+        .world_from_camera
+        .iter()
+        .map(|c| Se3::new(c.rotation, rig.init.alpha * c.translation).inverse())
+        .collect();
+    let mut min_depth = f64::INFINITY;
+    for (id, params) in &rig.init.people {
+        let person = rig
+            .inputs
+            .people
+            .iter()
+            .find(|p| p.person_id == *id)
+            .unwrap_or_else(|| panic!("placed person {id} is not among the detections"));
+        assert!(
+            !person.views.is_empty(),
+            "person {id} placed but never seen"
+        );
+        let joints = rig.inputs.body.forward(params, false).unwrap().joints;
+        for view in &person.views {
+            for (k, joint) in joints.iter().enumerate() {
+                let z = cameras[view.camera].act(joint).z;
+                assert!(
+                    z > 0.0,
+                    "person {id}'s joint {k} is behind camera {} that detects them (depth {z} m)",
+                    rig.inputs.ids[view.camera]
+                );
+                min_depth = min_depth.min(z);
+            }
+        }
+    }
+    min_depth
 }
 
 /// The scale that maps the initial metric camera centres onto the true ones (1 = exact).
@@ -56,13 +100,19 @@ fn noise_free_world_init_is_within_five_percent_of_the_true_scale() {
         let rig = run("rig4", 0.0, seed, true);
         assert_eq!(rig.init.source, InitSource::Scene);
         let e = scale_error(&rig);
-        eprintln!(
-            "rig4 seed {seed}: α = {:.4}, scale error {:.4}, bumps {}",
-            rig.init.alpha, e, rig.init.alpha_bumps
-        );
         assert!(e < 0.05, "seed {seed}: scale error {e}");
-        // Everyone is in front of every camera that saw them.
+        // Everyone is in front of every camera that saw them: every joint of every placed
+        // person at positive depth in each camera that detects that person.
         assert!(!rig.init.people.is_empty());
+        let min_depth = min_joint_depth_in_detecting_cameras(&rig);
+        eprintln!(
+            "rig4 seed {seed}: α = {:.4}, scale error {:.4}, bumps {}, {} people, nearest joint \
+             {min_depth:.2} m in front of a camera that sees it",
+            rig.init.alpha,
+            e,
+            rig.init.alpha_bumps,
+            rig.init.people.len()
+        );
     }
 }
 

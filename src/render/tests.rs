@@ -408,7 +408,16 @@ fn render_skips_nan_and_survives_empty_input() {
         height: 0,
         ..axis_camera()
     };
-    let _ = render_panel(&scene, None, &View::camera(&bad_cam), (0, 0), "x");
+    let bad_view = View::camera(&bad_cam);
+    // A zero size is clamped to one pixel.
+    let tiny = render_panel(&scene, None, &bad_view, (0, 0), "x");
+    assert_eq!((tiny.width, tiny.height, tiny.rgb.len()), (1, 1, 3));
+    // Through degenerate intrinsics the non-finite scene still draws nothing: the panel is
+    // the empty scene's, title and all.
+    let c = render_panel(&scene, None, &bad_view, (64, 48), "x");
+    let blank = render_panel(&empty, None, &bad_view, (64, 48), "x");
+    assert_eq!((c.width, c.height), (64, 48));
+    assert_eq!(c.rgb, blank.rgb);
     assert_eq!(figure(&[], 3).width, 1);
     // A canvas whose pixel buffer lies about its size draws and blits nothing.
     let mut liar = Canvas::new(4, 4, BLACK);
@@ -416,11 +425,34 @@ fn render_skips_nan_and_survives_empty_input() {
     liar.line([0.0, 0.0], [999.0, 3.0], WHITE);
     liar.text(0, 0, "x", WHITE, 1);
     assert!(liar.rgb.iter().all(|&b| b == 0));
-    let mut c = Canvas::new(4, 4, BLACK);
+    let mut c = Canvas::new(4, 4, WHITE);
     c.blit(&liar, 0, 0);
+    assert!(
+        c.rgb.iter().all(|&b| b == 255),
+        "the liar's black was blitted"
+    );
     assert!(encode_png(&liar).is_err());
-    let _ = figure(&[liar.clone(), c], 1000);
-    let _ = with_heading(&liar, "h", &Style::default());
+    // Tiled: cells of the largest claimed size (1000 × 4) with 4-pixel gutters; the liar's
+    // cell stays background and the white panel fills exactly its 4 × 4 at (1008, 4).
+    let fig = figure(&[liar.clone(), c], 1000);
+    assert_eq!((fig.width, fig.height), (2 * 1004 + 4, 4 + 4 + 4));
+    let white: Vec<(i64, i64)> = (4..8)
+        .flat_map(|y| (1008..1012).map(move |x| (x, y)))
+        .collect();
+    assert_eq!(lit(&fig, BLACK), white);
+    assert!(white.iter().all(|&(x, y)| fig.pixel(x, y) == Some(WHITE)));
+    // The heading band above it: the claimed width, the band's height added, and the "h" drawn
+    // in the band alone (the liar itself blits nothing).
+    let style = Style::default();
+    let band = (LINE_HEIGHT + 4) * style.text_scale;
+    let headed = with_heading(&liar, "h", &style);
+    assert_eq!((headed.width, headed.height), (1000, 4 + band));
+    let heading = lit(&headed, BLACK);
+    assert!(heading.len() > 4, "{} heading pixels", heading.len());
+    assert!(heading.iter().all(|&(_, y)| y < i64::from(band)));
+    assert!(heading
+        .iter()
+        .all(|&(x, y)| headed.pixel(x, y) == Some(style.text)));
 }
 
 #[test]

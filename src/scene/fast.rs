@@ -691,31 +691,82 @@ mod tests {
         }
     }
 
+    /// Camera rotations (`camera_from_world`) and centres of a solved state.
+    fn cameras_of(state: &SceneState) -> (Vec<crate::geometry::So3>, Vec<Vector3<f64>>) {
+        let cfw = SceneProblem::camera_from_world(state);
+        (
+            cfw.iter().map(|c| c.rotation).collect(),
+            state
+                .world_from_camera
+                .iter()
+                .map(|c| c.translation)
+                .collect(),
+        )
+    }
+
+    /// Largest relative-rotation disagreement (degrees) and largest centre disagreement after
+    /// the least-squares similarity, relative to the spread of `b`'s centres.
+    fn pose_disagreement(a: &SceneState, b: &SceneState) -> (f64, f64) {
+        use crate::metrics::{centre_errors_sim3, relative_rotation_errors_deg};
+        let ((ra, ca), (rb, cb)) = (cameras_of(a), cameras_of(b));
+        let angle = relative_rotation_errors_deg(&ra, &rb)
+            .unwrap()
+            .into_iter()
+            .fold(0.0, f64::max);
+        let mean = cb.iter().sum::<Vector3<f64>>() / cb.len() as f64;
+        let spread = cb.iter().map(|c| (c - mean).norm()).fold(0.0, f64::max);
+        let centre = centre_errors_sim3(&ca, &cb)
+            .unwrap()
+            .unwrap()
+            .into_iter()
+            .fold(0.0, f64::max);
+        (angle, centre / spread)
+    }
+
+    /// The fast solver against the reference (the release's Adam schedule) on an exact 4-camera
+    /// rig at 128 × 72 with 3 % pointmap noise, from the same MST initialisation: its final
+    /// L_Places is within 0.5 % of the reference's, and their cameras agree to 0.5° in every
+    /// relative rotation and to 3 % of the rig's spread in every centre (after the least-squares
+    /// similarity: the two solvers' gauges differ). Measured on seeds 5–8: objective ratios
+    /// 1.00012–1.00024, rotations 0.06–0.16°, centres 0.5–1.0 % of the spread; both improve the
+    /// initialisation by ~23 %.
     #[test]
-    #[ignore = "experiment: prints fast vs reference on a synthetic rig"]
     fn compare_with_reference() {
-        let w: usize = std::env::var("HSFM_EXPERIMENT_WIDTH")
-            .ok()
-            .and_then(|s| s.parse().ok())
-            .unwrap_or(128);
-        let (problem, _truth) = exact_problem(4, w, w * 9 / 16, 5, 0.03);
+        let (problem, _truth) = exact_problem(4, 128, 72, 5, 0.03);
         let init = init_mst(&problem).unwrap();
         let t0 = std::time::Instant::now();
-        let (_, rep) = align_reference(&problem, &init, &ReferenceOptions::default());
+        let (reference, _) = align_reference(&problem, &init, &ReferenceOptions::default());
         let tr = t0.elapsed();
         let t0 = std::time::Instant::now();
-        let (_, fr) = align_fast(&problem, &init, &FastOptions::default()).unwrap();
+        let (fast, report) = align_fast(&problem, &init, &FastOptions::default()).unwrap();
         let tf = t0.elapsed();
-        let h = &rep.objective_history;
-        eprintln!("ref: {:?} → {} in {tr:?}", h[0], h.last().unwrap());
-        let h = &fr.objective_history;
-        eprintln!(
-            "fast: {:?} → {} in {tf:?} ({} sweeps)",
-            h[0],
-            h.last().unwrap(),
-            fr.sweeps
+        let (o_init, o_ref, o_fast) = (
+            problem.objective(&init),
+            problem.objective(&reference),
+            problem.objective(&fast),
         );
-        eprintln!("fast history: {:?}", &h[..h.len().min(30)]);
+        let (angle, centre) = pose_disagreement(&fast, &reference);
+        eprintln!(
+            "init {o_init:.6}; reference {o_ref:.6} in {tr:?}; fast {o_fast:.6} in {tf:?} \
+             ({} sweeps); ratio {:.5}; cameras {angle:.3}°, centres {:.2} % of the spread",
+            report.sweeps,
+            o_fast / o_ref,
+            100.0 * centre
+        );
+        assert!(
+            o_ref < 0.9 * o_init,
+            "the reference did not improve on the initialisation: {o_ref} vs {o_init}"
+        );
+        assert!(
+            o_fast <= 1.005 * o_ref,
+            "fast {o_fast} vs reference {o_ref}"
+        );
+        assert!(angle < 0.5, "relative rotations disagree by {angle}°");
+        assert!(
+            centre < 0.03,
+            "centres disagree by {:.2} % of the spread",
+            100.0 * centre
+        );
     }
 }
 

@@ -135,6 +135,47 @@ pub fn spawn(dir: &Path, name: &'static str, cmd: &mut Command, stdin: bool, std
     }
 }
 
+/// `hsfm ARGS` (this package's executable) in the ROS 2 environment ([`ros_env`]), stdin and
+/// stdout closed, stderr in `dir/<name>.stderr`.
+pub fn spawn_hsfm(dir: &Path, name: &'static str, args: &[&str]) -> Proc {
+    spawn(
+        dir,
+        name,
+        ros_env(Command::new(env!("CARGO_BIN_EXE_hsfm")).args(args)),
+        false,
+        false,
+    )
+}
+
+/// The rclpy peer `tests/peers/rclpy_peer.py ARGS` run by `python` in the ROS 2 environment,
+/// stdin and stdout piped (it prints READY, then what it was asked for; "stop" on stdin ends
+/// it), stderr in `dir/<name>.stderr`.
+pub fn spawn_rclpy_peer(dir: &Path, name: &'static str, python: &Path, args: &[&str]) -> Proc {
+    spawn(
+        dir,
+        name,
+        ros_env(
+            Command::new(python)
+                .arg(super::peer_script("rclpy_peer.py"))
+                .args(args),
+        ),
+        true,
+        true,
+    )
+}
+
+/// Waits at most 60 s for a peer's first stdout line, which must be READY; otherwise panics
+/// with "`failure` within 60 s" and what `procs` said.
+pub fn wait_ready(rx: &std::sync::mpsc::Receiver<String>, failure: &str, procs: &[&Proc]) {
+    let ready = rx.recv_timeout(Duration::from_secs(60));
+    assert_eq!(
+        ready.as_deref(),
+        Ok("READY"),
+        "{failure} within 60 s{}",
+        report(procs)
+    );
+}
+
 /// Everything the processes said, for failure messages.
 pub fn report(procs: &[&Proc]) -> String {
     procs

@@ -59,6 +59,36 @@ pub fn temp_path(tag: &str, ext: &str) -> PathBuf {
     std::env::temp_dir().join(format!("hsfm-{tag}-{}-{n}.{ext}", std::process::id()))
 }
 
+/// A scratch folder `CARGO_TARGET_TMPDIR/<name>`, created.
+pub fn scratch_dir(name: impl AsRef<Path>) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    std::fs::create_dir_all(&dir).expect("scratch dir");
+    dir
+}
+
+/// The live tests' rig: rig4 at 64×36 pointmaps and 10 fps (every DDS message far below 1 MB),
+/// `seconds` long with pointmaps every `pointmap_every_s` (0: only at the start).
+pub fn small_rig4(seconds: f64, pointmap_every_s: f64) -> hsfm::sim::SimConfig {
+    let mut config = hsfm::sim::SimConfig::preset("rig4").expect("preset");
+    config.pointmap_size = hsfm::sim::PointmapSize::Fixed {
+        width: 64,
+        height: 36,
+    };
+    config.seconds = seconds;
+    config.fps = 10.0;
+    config.pointmap_every_s = pointmap_every_s;
+    config
+}
+
+/// Records `config` (simulation seed 5) into the input bag `path`.
+pub fn record(
+    config: hsfm::sim::SimConfig,
+    model: &hsfm::body::BodyModel,
+    path: &Path,
+) -> hsfm::simbag::RecordSummary {
+    hsfm::simbag::record_simulation(config, model, 5, path, |_, _| {}).expect("record")
+}
+
 /// Runs `python script args...` and returns its stdout; panics with its stderr on failure.
 pub fn run_peer(python: &Path, script: &Path, args: &[&std::ffi::OsStr]) -> String {
     let out = std::process::Command::new(python)
