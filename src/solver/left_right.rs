@@ -315,17 +315,20 @@ mod tests {
         assert_eq!(short_once.keypoints[17], view.keypoints[20]);
     }
 
+    /// `preset`'s first timestamp alone, without images, at width × height pointmaps.
+    fn one_timestamp(preset: &str, width: u32, height: u32) -> crate::sim::SimConfig {
+        let mut config = crate::sim::SimConfig::preset(preset).unwrap();
+        config.seconds = 0.0;
+        config.images = false;
+        config.pointmap_size = crate::sim::PointmapSize::Fixed { width, height };
+        config
+    }
+
     /// A cold-solved 64×36 rig4 frame (no left–right inversions in its detections), solved
     /// as detected: the model, the solution, its people's views and its metric cameras.
     fn solved_rig(seed: u64) -> (BodyModel, ColdSolution, Vec<PersonViews>, Vec<MetricCamera>) {
         let model = BodyModel::open_body().unwrap();
-        let mut config = crate::sim::SimConfig::preset("rig4").unwrap();
-        config.seconds = 0.0;
-        config.images = false;
-        config.pointmap_size = crate::sim::PointmapSize::Fixed {
-            width: 64,
-            height: 36,
-        };
+        let config = one_timestamp("rig4", 64, 36);
         let frame = crate::sim::Simulation::new(config, &model, seed)
             .unwrap()
             .frame(0)
@@ -433,13 +436,7 @@ mod tests {
     #[test]
     fn resolving_without_inversions_is_the_as_detected_solve_to_the_bit() {
         let (model, as_detected, _, _) = solved_rig(4);
-        let mut config = crate::sim::SimConfig::preset("rig4").unwrap();
-        config.seconds = 0.0;
-        config.images = false;
-        config.pointmap_size = crate::sim::PointmapSize::Fixed {
-            width: 64,
-            height: 36,
-        };
+        let config = one_timestamp("rig4", 64, 36);
         let frame = crate::sim::Simulation::new(config, &model, 4)
             .unwrap()
             .frame(0)
@@ -459,13 +456,7 @@ mod tests {
     #[test]
     fn a_cold_solve_relabels_the_views_the_simulator_inverted() {
         let model = BodyModel::open_body().unwrap();
-        let mut config = crate::sim::SimConfig::preset("egoexo").unwrap();
-        config.seconds = 0.0;
-        config.images = false;
-        config.pointmap_size = crate::sim::PointmapSize::Fixed {
-            width: 128,
-            height: 72,
-        };
+        let mut config = one_timestamp("egoexo", 128, 72);
         config.keypoint_noise.back_swap_rate = 1.5;
         let (mut inverted, mut caught, mut wrong, mut right) = (0, 0, 0, 0);
         for seed in 0..4 {
