@@ -262,11 +262,7 @@ fn stage1_alpha(
 ) -> Result<f64, Error> {
     use hsfm::solver::bodies::{fit_bodies, BodyFitOptions};
     use hsfm::solver::humans::MetricCamera;
-    let people: Vec<_> =
-        hsfm::solver::humans::people_views(&frame.cameras, &s.crops, s.problem.pointmap_size())
-            .into_iter()
-            .filter(|p| s.person_ids.contains(&p.person_id))
-            .collect();
+    let people = s.people_views(&frame.cameras);
     let (cx, cy) = s.problem.principal_point();
     let cameras: Vec<MetricCamera> = s
         .init
@@ -306,11 +302,7 @@ fn curvature(
     prior: ShapePrior,
 ) -> Result<(), Error> {
     use hsfm::solver::bodies::{human_objective, BodyFitOptions, BodyParamSet};
-    let people: Vec<_> =
-        hsfm::solver::humans::people_views(&frame.cameras, &s.crops, s.problem.pointmap_size())
-            .into_iter()
-            .filter(|p| s.person_ids.contains(&p.person_id))
-            .collect();
+    let people = s.people_views(&frame.cameras);
     let cameras = hsfm::solver::joint::cameras_of(&s.problem, &s.scene);
     let options = BodyFitOptions {
         params: BodyParamSet::ALL,

@@ -15,7 +15,7 @@ use hsfm::observation::Frame;
 use hsfm::sim::{PointmapSize, SimConfig, SimFrame, Simulation};
 use hsfm::solver::bodies::{fit_bodies, human_objective, BodyFitOptions, BodyParamSet};
 use hsfm::solver::cold::{solve_cold_with_options, ColdOptions, ColdSolution};
-use hsfm::solver::humans::{people_views, HumanKernel, PersonViews};
+use hsfm::solver::humans::HumanKernel;
 use hsfm::solver::joint::cameras_of;
 use hsfm::solver::sequence::{SequenceOptions, SequenceSolver, SolveKind};
 use hsfm::solver::{SolverError, SolverMode};
@@ -230,14 +230,7 @@ fn the_fast_lm_lowers_the_robust_objective_monotonically() -> Result<(), SolverE
             }
         }
         // Stage 1 again from the world initialisation, on the solved cameras.
-        let people: Vec<PersonViews> = people_views(
-            &f.frame.cameras,
-            &solved.crops,
-            solved.problem.pointmap_size(),
-        )
-        .into_iter()
-        .filter(|p| solved.person_ids.contains(&p.person_id))
-        .collect();
+        let people = solved.people_views(&f.frame.cameras);
         let cameras = cameras_of(&solved.problem, &solved.scene);
         let fit = |iterations: usize| -> Result<(f64, Vec<BodyParams>), SolverError> {
             let mut bodies = solved.init_bodies.clone();

@@ -712,14 +712,7 @@ mod tests {
             },
         )
         .unwrap();
-        let people: Vec<PersonViews> = crate::solver::humans::people_views(
-            &frame.cameras,
-            &solved.crops,
-            solved.problem.pointmap_size(),
-        )
-        .into_iter()
-        .filter(|p| solved.person_ids.contains(&p.person_id))
-        .collect();
+        let people = solved.people_views(&frame.cameras);
         let cameras = crate::solver::joint::cameras_of(&solved.problem, &solved.scene);
         (model, solved, people, cameras)
     }

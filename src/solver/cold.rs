@@ -44,7 +44,7 @@ use super::left_right::{relabel_inverted_views, LeftRight, MAX_ROUNDS};
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
 use crate::geometry::{Se3, Sim3};
-use crate::observation::{Frame, PairPointmap};
+use crate::observation::{CameraObservation, Frame, PairPointmap};
 use crate::scene::{align_fast, init_mst, FastOptions, SceneProblem, SceneState};
 
 /// Stages 2 and 3 run on every this-many-th pixel and row before a full-resolution pass.
@@ -118,6 +118,15 @@ impl ColdSolution {
             .iter()
             .position(|p| *p == person_id)
             .and_then(|k| self.bodies.get(k).cloned())
+    }
+
+    /// The views of the people this solution placed, from a timestamp's detections (one
+    /// observation per camera, in the solution's camera order) at the solution's crops.
+    pub fn people_views(&self, cameras: &[CameraObservation]) -> Vec<PersonViews> {
+        people_views(cameras, &self.crops, self.problem.pointmap_size())
+            .into_iter()
+            .filter(|p| self.person_ids.contains(&p.person_id))
+            .collect()
     }
 
     /// The 17 COCO body joints of every body under `model`, metric world, in `person_ids`
@@ -750,11 +759,7 @@ mod tests {
         let f = rig4_timestamp(&body, 64, 36, 4);
         for ablation in [Ablation::Full, Ablation::NoPlaces] {
             let s = solve_cold_with(&body, &f.frame, ablation).unwrap();
-            let people: Vec<PersonViews> =
-                people_views(&f.frame.cameras, &s.crops, s.problem.pointmap_size())
-                    .into_iter()
-                    .filter(|p| s.person_ids.contains(&p.person_id))
-                    .collect();
+            let people = s.people_views(&f.frame.cameras);
             assert_eq!(people.len(), s.person_ids.len());
             let measured = final_objective(
                 &body,

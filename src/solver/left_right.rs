@@ -5,15 +5,17 @@
 //! Perona, ICCV 2017), and most of all on back views, which show no face to tell the sides
 //! apart. Such a detection is a mirror image of the body: under L_Humans' squared loss it pulls
 //! its camera towards the far side of the person, and with one or two people nothing else in
-//! L_Humans holds the camera there. On `egoexo` (one person) that alone turned the full
-//! method's AE from 8° at initialisation into 17°; with the simulator's back-view inversions
-//! off, it stayed at 7° (`cargo run --release --example left_right`). A multi-view body
-//! settles which labelling a view supports: after stage 1 has fitted every body to every view
-//! with the cameras held (the global orientations at the body initialisations', which
-//! left–right inversions of the 2D keypoints do not touch), the view whose keypoints fit the
-//! body better with left and right exchanged, by the factor [`SWAP_RATIO`], is relabelled, the
-//! bodies are fitted again, and so on while a view qualifies, at most [`MAX_ROUNDS`] times.
-//! The body a view is compared against is the other views' as much as its own.
+//! L_Humans holds the camera there. On `egoexo` (one person, seeds 0–19) that turned the full
+//! method's AE from 8.0° at initialisation into 24.6°; with the simulator's back-view
+//! inversions off it ended at 12.8°, and relabelled at 7.8° (`cargo run --release --example
+//! left_right`). A multi-view body settles which labelling a view supports: after stage 1 has
+//! fitted every body to every view with the cameras held (the global orientations at the body
+//! initialisations', which left–right inversions of the 2D keypoints do not touch), each
+//! view's keypoints are compared with the body's projections up to a 2D similarity
+//! ([`aligned_residual`]), as detected and exchanged; the view whose exchanged residual is
+//! below [`SWAP_RATIO`] of its detected one is relabelled, the bodies are fitted again, and so
+//! on while a view qualifies, at most [`MAX_ROUNDS`] times. The body a view is compared
+//! against is the other views' as much as its own.
 
 use nalgebra::Vector2;
 
@@ -23,11 +25,12 @@ use super::humans::{
 use super::SolverError;
 use crate::body::{left_right_pairs, BodyModel, BodyParams, Keypoints};
 
-/// A view is relabelled when its keypoint loss with left and right exchanged is below this
-/// share of its loss as detected. Correctly labelled views sit far above it: a right-way
-/// view's exchanged loss is the squared distance between the two sides (a shoulder width
+/// A view is relabelled when its [`aligned_residual`] with left and right exchanged is below
+/// this share of its residual as detected. Correctly labelled views sit above it: a right-way
+/// view's exchanged residual holds the distance between the two sides (a shoulder width
 /// against pixel noise), and a side view, whose two sides project close together, has a
-/// ratio near 1.
+/// ratio near 1. On the simulator's truth (egoexo seeds 20–59, egohumans 0–19) 76 of 85
+/// inverted views fell below 0.5 and 3 of 358 right ones.
 pub const SWAP_RATIO: f64 = 0.5;
 
 /// Confident body and foot keypoints a view needs for its labelling to be judged: a 2D
@@ -194,7 +197,6 @@ pub fn relabel_inverted_views(
 mod tests {
     use super::*;
     use crate::solver::cold::{solve_cold_with_options, ColdOptions, ColdSolution};
-    use crate::solver::humans::people_views;
     use crate::solver::joint::cameras_of;
 
     /// A view whose keypoint k sits at (k, −k) with confidence k / 133.
@@ -339,14 +341,7 @@ mod tests {
             ..Default::default()
         };
         let solved = solve_cold_with_options(&model, &frame, &options).unwrap();
-        let people: Vec<PersonViews> = people_views(
-            &frame.cameras,
-            &solved.crops,
-            solved.problem.pointmap_size(),
-        )
-        .into_iter()
-        .filter(|p| solved.person_ids.contains(&p.person_id))
-        .collect();
+        let people = solved.people_views(&frame.cameras);
         let cameras = cameras_of(&solved.problem, &solved.scene);
         (model, solved, people, cameras)
     }
