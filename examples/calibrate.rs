@@ -21,7 +21,7 @@ use hsfm::body::{BodyModel, BodyParams, COCO17_COUNT};
 use hsfm::geometry::Se3;
 use hsfm::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use hsfm::sim::{PointmapSize, SimConfig, Simulation};
-use hsfm::solver::cold::{solve_cold_with_options, Ablation, ColdOptions, ColdSolution};
+use hsfm::solver::cold::{solve_cold, Ablation, ColdOptions, ColdSolution};
 use hsfm::solver::joint::JointFocals;
 use hsfm::solver::SolverMode;
 
@@ -198,7 +198,7 @@ fn main() -> Result<(), Error> {
             };
             let mut full_objective = None;
             for (k, (name, options)) in methods.iter().enumerate() {
-                let s = match solve_cold_with_options(&body, &f.frame, options) {
+                let s = match solve_cold(&body, &f.frame, options) {
                     Ok(s) => s,
                     Err(e) => {
                         eprintln!("σ {sigma}°, seed {seed}, {name}: {e}");

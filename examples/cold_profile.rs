@@ -6,7 +6,7 @@ use std::time::Instant;
 use hsfm::body::BodyModel;
 use hsfm::scene::{align_fast, init_mst, FastOptions, SceneProblem};
 use hsfm::sim::{SimConfig, Simulation};
-use hsfm::solver::cold::solve_cold;
+use hsfm::solver::cold::{solve_cold, ColdOptions};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let seeds: u64 = std::env::args()
@@ -37,7 +37,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
         }
         let t = Instant::now();
-        let cold = solve_cold(&body, &frame)?;
+        let cold = solve_cold(&body, &frame, &ColdOptions::default())?;
         println!(
             "seed {seed}: {:.3} s, {} iterations, α {:.2}",
             t.elapsed().as_secs_f64(),

@@ -18,7 +18,7 @@ use std::time::Instant;
 use hsfm::body::BodyModel;
 use hsfm::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use hsfm::sim::{PointmapSize, SimConfig, SimSetting, Simulation};
-use hsfm::solver::cold::{solve_cold_with_options, Ablation, ColdOptions};
+use hsfm::solver::cold::{solve_cold, Ablation, ColdOptions};
 use hsfm::solver::left_right::LeftRight;
 
 type Error = Box<dyn std::error::Error>;
@@ -101,7 +101,7 @@ fn main() -> Result<(), Error> {
                 ..ColdOptions::default()
             };
             let started = Instant::now();
-            let solved = solve_cold_with_options(&body, &frame.frame, &options)?;
+            let solved = solve_cold(&body, &frame.frame, &options)?;
             seconds[i] += started.elapsed().as_secs_f64();
             let inverted = |person_id: u32, camera: usize| {
                 frame.truth.views.get(camera).is_some_and(|views| {

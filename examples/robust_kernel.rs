@@ -26,7 +26,7 @@ use hsfm::body::{BodyModel, BodyParams, BODY_AND_FEET_COUNT, COCO17_COUNT};
 use hsfm::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use hsfm::observation::Frame;
 use hsfm::sim::{PointmapSize, SimConfig, Simulation};
-use hsfm::solver::cold::{solve_cold_with_options, ColdOptions};
+use hsfm::solver::cold::{solve_cold, ColdOptions};
 use hsfm::solver::humans::HumanKernel;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -175,7 +175,7 @@ fn main() -> Result<(), Error> {
                     ..ColdOptions::default()
                 };
                 let start = Instant::now();
-                let s = match solve_cold_with_options(&body, &f.frame, &options) {
+                let s = match solve_cold(&body, &f.frame, &options) {
                     Ok(s) => s,
                     Err(e) => {
                         eprintln!("{scenario}, seed {seed}, {kernel}: {e}");

@@ -21,7 +21,7 @@ use hsfm::body::{BodyModel, BodyParams};
 use hsfm::geometry::{umeyama_sim3, Se3};
 use hsfm::metrics::te;
 use hsfm::sim::{PersonSpec, PointmapSize, SimConfig, Simulation};
-use hsfm::solver::cold::{solve_cold_with_options, ColdOptions};
+use hsfm::solver::cold::{solve_cold, ColdOptions};
 use hsfm::solver::humans::ShapePrior;
 use hsfm::solver::SolverMode;
 use nalgebra::{DVector, Vector3};
@@ -417,7 +417,7 @@ fn main() -> Result<(), Error> {
                 people.clone(),
             )?;
             let f = sim.frame(0)?;
-            let s = match solve_cold_with_options(&model, &f.frame, &options) {
+            let s = match solve_cold(&model, &f.frame, &options) {
                 Ok(s) => s,
                 Err(e) => {
                     eprintln!("{n} people, seed {seed}: {e}");

@@ -8,7 +8,7 @@
 use hsfm::body::BodyModel;
 use hsfm::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use hsfm::sim::{SimConfig, Simulation};
-use hsfm::solver::cold::{solve_cold_with_options, ColdOptions};
+use hsfm::solver::cold::{solve_cold, ColdOptions};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
@@ -28,7 +28,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
 
     // Optimise: scene alignment, world initialisation, the three HSfM stages.
-    let solution = solve_cold_with_options(&body, frame, &ColdOptions::default())?;
+    let solution = solve_cold(&body, frame, &ColdOptions::default())?;
     println!(
         "metric scale α = {:.3}, {} people",
         solution.alpha,

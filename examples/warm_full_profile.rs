@@ -9,7 +9,7 @@ use std::time::Instant;
 use hsfm::body::{BodyModel, COCO17_COUNT};
 use hsfm::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use hsfm::sim::{SimConfig, SimFrame, Simulation};
-use hsfm::solver::cold::{solve_cold, ColdSolution};
+use hsfm::solver::cold::{solve_cold, ColdOptions, ColdSolution};
 use hsfm::solver::warm_full::{solve_warm_full, WarmFullOptions};
 
 type Error = Box<dyn std::error::Error>;
@@ -132,12 +132,12 @@ fn main() -> Result<(), Error> {
         let stamps: Vec<usize> = (0..sim.num_frames())
             .filter(|&k| sim.has_pointmaps(k))
             .collect();
-        let first = solve_cold(&body, &sim.frame(stamps[0])?.frame)?;
+        let first = solve_cold(&body, &sim.frame(stamps[0])?.frame, &ColdOptions::default())?;
         let mut previous: Vec<ColdSolution> = vec![first; budgets.len()];
         for &k in &stamps[1..] {
             let f = sim.frame(k)?;
             let (t, c) = (Instant::now(), cpu_s());
-            let cold = solve_cold(&body, &f.frame)?;
+            let cold = solve_cold(&body, &f.frame, &ColdOptions::default())?;
             cold_row.record(
                 &body,
                 &cold,

@@ -4,7 +4,7 @@ use std::time::Instant;
 
 use hsfm::body::BodyModel;
 use hsfm::sim::{SimConfig, Simulation};
-use hsfm::solver::cold::solve_cold;
+use hsfm::solver::cold::{solve_cold, ColdOptions};
 use hsfm::solver::warm::{solve_keypoints, WarmOptions};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -14,7 +14,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     config.images = false;
     config.seconds = 2.0;
     let sim = Simulation::new(config, &body, 0)?;
-    let cold = solve_cold(&body, &sim.frame(0)?.frame)?;
+    let cold = solve_cold(&body, &sim.frame(0)?.frame, &ColdOptions::default())?;
     let sims: Vec<_> = (1..40).map(|k| sim.frame(k)).collect::<Result<_, _>>()?;
     let frames: Vec<_> = sims.iter().map(|f| f.frame.clone()).collect();
     let coco: Vec<usize> = (0..hsfm::body::COCO17_COUNT).collect();

@@ -5,7 +5,7 @@
 use hsfm::body::{BodyModel, COCO17_COUNT};
 use hsfm::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use hsfm::sim::{PointmapSize, SimConfig, Simulation};
-use hsfm::solver::cold::solve_cold;
+use hsfm::solver::cold::{solve_cold, ColdOptions};
 
 #[test]
 fn cold_solve_improves_on_the_world_initialisation() {
@@ -18,7 +18,7 @@ fn cold_solve_improves_on_the_world_initialisation() {
         height: 144,
     };
     let frame = Simulation::new(config, &body, 0).unwrap().frame(0).unwrap();
-    let solution = solve_cold(&body, &frame.frame).unwrap();
+    let solution = solve_cold(&body, &frame.frame, &ColdOptions::default()).unwrap();
     let coco: Vec<usize> = (0..COCO17_COUNT).collect();
     let joints = |bodies: &[hsfm::body::BodyParams]| -> Vec<Vec<nalgebra::Vector3<f64>>> {
         bodies
@@ -87,7 +87,7 @@ fn a_warm_keypoints_only_timestamp_follows_the_people() {
     let first = sim.frame(0).unwrap();
     let next = sim.frame(1).unwrap();
     assert!(next.frame.pointmaps.is_empty());
-    let cold = solve_cold(&body, &first.frame).unwrap();
+    let cold = solve_cold(&body, &first.frame, &ColdOptions::default()).unwrap();
     let warm =
         hsfm::solver::warm::solve_keypoints_only(&body, &next.frame, &cold, &cold.bodies).unwrap();
     assert_eq!(warm.person_ids, cold.person_ids);

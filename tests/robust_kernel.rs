@@ -14,7 +14,7 @@ use hsfm::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use hsfm::observation::Frame;
 use hsfm::sim::{PointmapSize, SimConfig, SimFrame, Simulation};
 use hsfm::solver::bodies::{fit_bodies, human_objective, BodyFitOptions, BodyParamSet};
-use hsfm::solver::cold::{solve_cold_with_options, ColdOptions, ColdSolution};
+use hsfm::solver::cold::{solve_cold, ColdOptions, ColdSolution};
 use hsfm::solver::humans::HumanKernel;
 use hsfm::solver::joint::cameras_of;
 use hsfm::solver::sequence::{SequenceOptions, SequenceSolver, SolveKind};
@@ -63,7 +63,7 @@ fn inject_outliers(frame: &mut Frame, share: f64, distance: f64, seed: u64) -> u
 }
 
 fn solve(model: &BodyModel, frame: &Frame, options: ColdOptions) -> ColdSolution {
-    solve_cold_with_options(model, frame, &options).unwrap()
+    solve_cold(model, frame, &options).unwrap()
 }
 
 fn w_mpjpe(model: &BodyModel, f: &SimFrame, s: &ColdSolution) -> f64 {
@@ -213,7 +213,7 @@ fn the_fast_lm_lowers_the_robust_objective_monotonically() -> Result<(), SolverE
             human_kernel: kernel,
             ..ColdOptions::default()
         };
-        let solved = solve_cold_with_options(&model, &f.frame, &options)?;
+        let solved = solve_cold(&model, &f.frame, &options)?;
         // Stage 3's last two entries are its full-resolution sweep's, an objective over
         // other pixels than the coarse sweeps' before it.
         let stage3 = &solved.stage3.objective_history;
@@ -324,7 +324,7 @@ fn a_sequence_keeps_its_kernel_and_bad_scales_are_refused() {
             HumanKernel::GemanMcClure { scale: bad },
             HumanKernel::Huber { scale: bad },
         ] {
-            let e = solve_cold_with_options(
+            let e = solve_cold(
                 &model,
                 &f.frame,
                 &ColdOptions {

@@ -30,7 +30,7 @@ use crate::body::BodyModel;
 use crate::geometry::Se3;
 use crate::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use crate::sim::{SimConfig, SimSetting, Simulation};
-use crate::solver::cold::{solve_cold_with_options, Ablation, ColdOptions};
+use crate::solver::cold::{solve_cold, Ablation, ColdOptions};
 use crate::solver::init::InitRecipe;
 use crate::solver::left_right::LeftRight;
 use crate::solver::SolverMode;
@@ -320,7 +320,7 @@ pub fn bench_calibrate(
         let t = Instant::now();
         let sim = Simulation::new(preset.clone(), body, seed)?;
         let frame = sim.frame(0)?;
-        match solve_cold_with_options(body, &frame.frame, &m2) {
+        match solve_cold(body, &frame.frame, &m2) {
             Ok(s) => {
                 let truth_of = |ids: &[u32]| -> PeopleJoints {
                     ids.iter()

@@ -15,7 +15,7 @@ use crate::geometry::Se3;
 use crate::metrics::ScoredFrame;
 use crate::metrics::{world_alignment_from_cameras, MetricsReport};
 use crate::sim::{SimConfig, SimFrame, SimSetting, Simulation};
-use crate::solver::cold::solve_cold;
+use crate::solver::cold::{solve_cold, ColdOptions};
 use crate::solver::sequence::{FrameSolution, SequenceOptions, SequenceSolver, SolveKind};
 
 /// What to run.
@@ -330,7 +330,7 @@ pub fn bench_sequence(
             frame.pointmaps = sim.frame(pointmaps_at)?.frame.pointmaps;
         }
         let t = Instant::now();
-        let c = solve_cold(body, &frame)?;
+        let c = solve_cold(body, &frame, &ColdOptions::default())?;
         cold_ms.push(t.elapsed().as_secs_f64() * 1e3);
         let cams = c.camera_from_world();
         cold_scales.push(rig_size(&cams) / rig_size(&f.truth.camera_from_world));

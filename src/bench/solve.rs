@@ -19,7 +19,7 @@ use crate::metrics::ScoredFrame;
 use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use crate::observation::{CameraObservation, Frame};
 use crate::sim::{SimConfig, SimSetting, Simulation};
-use crate::solver::cold::{solve_cold_with_options, Ablation, ColdOptions, ColdSolution};
+use crate::solver::cold::{solve_cold, Ablation, ColdOptions, ColdSolution};
 use crate::solver::humans::HumanKernel;
 use crate::solver::init::AlphaInit;
 use crate::solver::joint::JointFocals;
@@ -379,7 +379,7 @@ pub fn bench_solve(
         let sim = Simulation::new(config, body, seed)?;
         let frame = sim.frame(0)?;
         let t = Instant::now();
-        let solution = match solve_cold_with_options(body, &frame.frame, &base) {
+        let solution = match solve_cold(body, &frame.frame, &base) {
             Ok(s) => s,
             Err(e) => {
                 failures.push(format!("seed {seed}, HSfM (fast): {e}"));
@@ -388,7 +388,7 @@ pub fn bench_solve(
         };
         let fast_s = t.elapsed().as_secs_f64();
         let t = Instant::now();
-        let reference = match solve_cold_with_options(
+        let reference = match solve_cold(
             body,
             &frame.frame,
             &ColdOptions {
@@ -493,7 +493,7 @@ pub fn bench_solve(
                 .collect()
         };
         for (k, (name, variant)) in variants.iter().enumerate() {
-            let ab = match solve_cold_with_options(body, &frame.frame, variant) {
+            let ab = match solve_cold(body, &frame.frame, variant) {
                 Ok(s) => s,
                 Err(e) => {
                     failures.push(format!("seed {seed}, {name}: {e}"));
@@ -515,7 +515,7 @@ pub fn bench_solve(
                 ablation: subset.ablation,
                 ..base
             };
-            let solved = match solve_cold_with_options(body, &sub, &subset_options) {
+            let solved = match solve_cold(body, &sub, &subset_options) {
                 Ok(s) => s,
                 Err(e) => {
                     failures.push(format!("seed {seed}, {}: {e}", subset.name));

@@ -624,7 +624,7 @@ mod tests {
     #[test]
     fn a_cloud_from_a_scene_on_a_grid_is_the_full_grids_cloud() {
         use crate::sim::{PointmapSize, SimConfig, Simulation};
-        use crate::solver::cold::solve_cold;
+        use crate::solver::cold::{solve_cold, ColdOptions};
         use crate::solver::warm_full::{solve_warm_full, WarmFullOptions};
         let model = BodyModel::open_body().expect("open body");
         let mut config = SimConfig::preset("rig4").expect("preset");
@@ -636,7 +636,12 @@ mod tests {
         (config.seconds, config.fps, config.pointmap_every_s) = (0.6, 10.0, 0.5);
         config.images = false;
         let sim = Simulation::new(config, &model, 2).expect("sim");
-        let first = solve_cold(&model, &sim.frame(0).expect("frame").frame).expect("cold");
+        let first = solve_cold(
+            &model,
+            &sim.frame(0).expect("frame").frame,
+            &ColdOptions::default(),
+        )
+        .expect("cold");
         let next = sim.frame(5).expect("frame");
         assert!(!next.frame.pointmaps.is_empty());
         let warm = |scene_stride| {

@@ -703,7 +703,7 @@ mod tests {
             .unwrap()
             .frame;
         // The release's prior: the state these tests' premises were measured at.
-        let solved = crate::solver::cold::solve_cold_with_options(
+        let solved = crate::solver::cold::solve_cold(
             &model,
             &frame,
             &crate::solver::cold::ColdOptions {

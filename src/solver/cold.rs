@@ -30,176 +30,24 @@
 //! ([`ColdOptions::human_kernel`], default `Squared`; see [`HumanKernel`]). `ShapePrior::Zero`
 //! with `HumanKernel::Squared` is the release's objective.
 
-use nalgebra::{Vector2, Vector3};
-
 use super::bodies::{fit_bodies, BodyFitOptions, BodyFitReport, BodyParamSet};
 use super::cheirality::replace_crossing_people;
-use super::humans::{people_views, HumanKernel, PersonViews, ShapePrior};
-use super::init::{initialise_world_with, AlphaInit, InitRecipe, WorldInit};
+use super::humans::{HumanKernel, PersonViews, ShapePrior};
+use super::init::{AlphaInit, InitRecipe};
 use super::joint::{
     cameras_of, solve_joint_stage, solve_joint_stage_measured, JointFocals, JointOptions,
     JointReport, PlacesTerm,
 };
 use super::left_right::{relabel_inverted_views, LeftRight, MAX_ROUNDS};
+use super::solution::{SolveHistory, SolvedState};
+use super::start::{cold_start, stage, ColdStart, COARSE_STRIDE, STAGE2};
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
-use crate::geometry::{Se3, Sim3};
-use crate::observation::{CameraObservation, Frame, PairPointmap};
-use crate::scene::{align_fast, init_mst, FastOptions, SceneProblem, SceneState};
+use crate::observation::Frame;
+use crate::scene::{SceneProblem, SceneState};
 
-/// Stages 2 and 3 run on every this-many-th pixel and row before a full-resolution pass.
-const COARSE_STRIDE: usize = 4;
-
-/// The solution of one timestamp.
-#[derive(Debug, Clone)]
-pub struct ColdSolution {
-    /// The solver that produced it.
-    pub mode: SolverMode,
-    /// Work done: reference mode, the Adam iterations; fast mode, stage 1's LM iterations plus
-    /// the joint stages' sweeps.
-    pub iterations: usize,
-    /// The objective both modes end on (stage 3's: 5 · L_Humans over all 133 keypoints +
-    /// L_Places, L_Humans with `human_kernel`) at the solution, whatever the ablation: the
-    /// modes' common yardstick.
-    pub final_objective: f64,
-    /// L_Places (scene units, over `problem`'s grid) at the solution: `final_objective`'s
-    /// scene part, kept so that nobody makes another pass over the pixels for it.
-    pub final_places: f64,
-    /// The pairs on the grid the scene is held on: every pixel after a cold solve, every
-    /// [`WarmFullOptions::scene_stride`](super::warm_full::WarmFullOptions::scene_stride)-th
-    /// pixel and row after a warm one.
-    pub problem: SceneProblem,
-    /// Each camera's crop (image → pointmap pixels).
-    pub crops: Vec<[f64; 4]>,
-    /// The scene at its own scale, in the reference camera's frame; metric = α × scene.
-    pub scene: SceneState,
-    /// α: metres per scene unit.
-    pub alpha: f64,
-    /// Bodies in the metric world, in `person_ids` order.
-    pub person_ids: Vec<u32>,
-    /// The solved bodies, one per `person_ids` entry.
-    pub bodies: Vec<BodyParams>,
-    /// The world initialisation the joint stages started from (cameras and people).
-    pub init: WorldInit,
-    /// α at initialisation.
-    pub init_alpha: f64,
-    /// The bodies at initialisation, in `person_ids` order.
-    pub init_bodies: Vec<BodyParams>,
-    /// The stages' reports. Reference mode: iterations and sweeps count Adam iterations, and
-    /// the histories hold the stage's objective before each iteration and at its end.
-    pub stage1: BodyFitReport,
-    /// Stage 2 (+ the scene, cameras, focals and global orientations; body and feet keypoints).
-    pub stage2: JointReport,
-    /// Stage 3 (+ body and hand poses; all 133 keypoints).
-    pub stage3: JointReport,
-    /// The kernel on L_Humans this solution minimised ([`ColdOptions::human_kernel`]); the
-    /// warm solves that start from it ([`super::warm`], [`super::warm_full`]) keep it, so a
-    /// sequence solves every timestamp with its cold options' kernel.
-    pub human_kernel: HumanKernel,
-    /// The views whose left and right keypoints the solve exchanged
-    /// ([`ColdOptions::left_right`]), as (person_id, camera index); empty in the reference
-    /// mode and the warm solves, which take every detection as labelled.
-    pub relabelled_views: Vec<(u32, usize)>,
-}
-
-impl ColdSolution {
-    /// Metric `camera_from_world` per camera.
-    pub fn camera_from_world(&self) -> Vec<Se3> {
-        self.scene
-            .world_from_camera
-            .iter()
-            .map(|c| Se3::new(c.rotation, self.alpha * c.translation).inverse())
-            .collect()
-    }
-
-    /// Person `person_id`'s body, if this solution placed them.
-    pub fn body(&self, person_id: u32) -> Option<BodyParams> {
-        self.person_ids
-            .iter()
-            .position(|p| *p == person_id)
-            .and_then(|k| self.bodies.get(k).cloned())
-    }
-
-    /// The views of the people this solution placed, from a timestamp's detections (one
-    /// observation per camera, in the solution's camera order) at the solution's crops.
-    pub fn people_views(&self, cameras: &[CameraObservation]) -> Vec<PersonViews> {
-        people_views(cameras, &self.crops, self.problem.pointmap_size())
-            .into_iter()
-            .filter(|p| self.person_ids.contains(&p.person_id))
-            .collect()
-    }
-
-    /// The 17 COCO body joints of every body under `model`, metric world, in `person_ids`
-    /// order: the metrics' `pred_joints`.
-    pub fn coco17_joints(&self, model: &BodyModel) -> Result<Vec<Vec<Vector3<f64>>>, SolverError> {
-        let coco: Vec<usize> = (0..crate::body::COCO17_COUNT).collect();
-        self.bodies
-            .iter()
-            .map(|b| Ok(model.keypoints(b, &coco)?.positions))
-            .collect()
-    }
-}
-
-/// Each camera's crop, from a pair in which it is the first view.
-pub fn crops_from_pointmaps(camera_ids: &[String], pointmaps: &[PairPointmap]) -> Vec<[f64; 4]> {
-    camera_ids
-        .iter()
-        .map(|id| {
-            pointmaps
-                .iter()
-                .find(|p| &p.camera_i == id)
-                .map_or([1.0, 1.0, 0.0, 0.0], |p| p.crop.map(f64::from))
-        })
-        .collect()
-}
-
-/// Stage options of the release: factor on L_Humans, parameters, keypoints; the shape prior's
-/// centre and the kernel on the keypoint terms.
-pub(crate) fn stage(
-    params: BodyParamSet,
-    weight: f64,
-    all_keypoints: bool,
-    shape_prior: ShapePrior,
-    kernel: HumanKernel,
-) -> BodyFitOptions {
-    BodyFitOptions {
-        params,
-        fit_alpha: true,
-        all_keypoints,
-        weight,
-        shape_prior,
-        kernel,
-        ..BodyFitOptions::default()
-    }
-}
-
-/// The paper's ablations of the joint optimisation (its Table 3).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum Ablation {
-    /// The full method.
-    #[default]
-    Full,
-    /// M1: the human loss detached from the scene and cameras: the cameras are the scene
-    /// alignment's, and the bodies and α are fitted to them.
-    Detached,
-    /// M2: no L_Places: the people move the cameras, the pointmaps only initialise them.
-    NoPlaces,
-    /// L_Places in metres, as the release computes it (α · L_Places in scene units; see
-    /// [`PlacesTerm`]): the release's exact objective.
-    MetricPlaces,
-}
-
-impl Ablation {
-    /// How L_Places enters the joint stages.
-    pub fn places(self) -> PlacesTerm {
-        match self {
-            Ablation::Full => PlacesTerm::Scene,
-            Ablation::Detached | Ablation::NoPlaces => PlacesTerm::Off,
-            Ablation::MetricPlaces => PlacesTerm::Metric,
-        }
-    }
-}
+pub use super::solution::ColdSolution;
+pub use super::start::Ablation;
 
 /// The options of a cold solve.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -236,47 +84,10 @@ pub struct ColdOptions {
     pub left_right: LeftRight,
 }
 
-/// Solves one timestamp from scratch with the fast solver.
-pub fn solve_cold(model: &BodyModel, frame: &Frame) -> Result<ColdSolution, SolverError> {
-    solve_cold_with_options(model, frame, &ColdOptions::default())
-}
-
-/// [`solve_cold`] with an ablation.
-pub fn solve_cold_with(
-    model: &BodyModel,
-    frame: &Frame,
-    ablation: Ablation,
-) -> Result<ColdSolution, SolverError> {
-    solve_cold_with_options(
-        model,
-        frame,
-        &ColdOptions {
-            ablation,
-            ..ColdOptions::default()
-        },
-    )
-}
-
-/// A cold solve in either mode, with an ablation: the entry point of the replay pipeline.
-pub fn solve_cold_mode(
-    model: &BodyModel,
-    frame: &Frame,
-    mode: SolverMode,
-    ablation: Ablation,
-) -> Result<ColdSolution, SolverError> {
-    solve_cold_with_options(
-        model,
-        frame,
-        &ColdOptions {
-            mode,
-            ablation,
-            ..ColdOptions::default()
-        },
-    )
-}
-
-/// A cold solve with every option.
-pub fn solve_cold_with_options(
+/// Solves one timestamp from scratch: scene alignment, world initialisation and the three
+/// stages, by the solver and with the ablation and options `options` names
+/// (`ColdOptions::default()`: the fast solver, the full method).
+pub fn solve_cold(
     model: &BodyModel,
     frame: &Frame,
     options: &ColdOptions,
@@ -287,15 +98,7 @@ pub fn solve_cold_with_options(
         .map_err(SolverError::InvalidOptions)?;
     let start = cold_start(model, frame, options.alpha_init, options.init_recipe)?;
     match options.mode {
-        SolverMode::Fast => solve_fast(
-            model,
-            start,
-            options.ablation,
-            options.focals,
-            options.shape_prior,
-            options.human_kernel,
-            options.left_right,
-        ),
+        SolverMode::Fast => solve_fast(model, start, options),
         SolverMode::Reference => super::reference::solve_reference(
             model,
             start,
@@ -307,136 +110,26 @@ pub fn solve_cold_with_options(
     }
 }
 
-/// What both modes start from: the scene alignment, re-centred on the reference camera, the
-/// world initialisation, and the people it placed with their bodies.
-#[derive(Debug, Clone)]
-pub(crate) struct ColdStart {
-    pub problem: SceneProblem,
-    pub crops: Vec<[f64; 4]>,
-    /// The aligned scene in the reference camera's frame.
-    pub scene: SceneState,
-    pub init: WorldInit,
-    /// The people the initialisation placed, in `person_ids` order, with their bodies.
-    pub people: Vec<PersonViews>,
-    pub person_ids: Vec<u32>,
-    pub bodies: Vec<BodyParams>,
-}
-
-/// The shared prefix of both modes: scene alignment (the fast solver's: both modes start
-/// from the same scene, so that they differ in the joint optimisation alone), world
-/// initialisation, re-centring.
-pub(crate) fn cold_start(
-    model: &BodyModel,
-    frame: &Frame,
-    alpha_init: AlphaInit,
-    recipe: InitRecipe,
-) -> Result<ColdStart, SolverError> {
-    let ids: Vec<String> = frame.cameras.iter().map(|c| c.camera_id.clone()).collect();
-    let problem = SceneProblem::new(&ids, &frame.pointmaps)?;
-    // The coarse grid only: the initialisation needs the cameras and focals, and the fast
-    // joint stages go on on the same grid (the reference solves the full-resolution depths).
-    let coarse = FastOptions {
-        coarse_stride: COARSE_STRIDE,
-        full_resolution: false,
-        ..FastOptions::default()
-    };
-    let (mut scene, _) = align_fast(&problem, &init_mst(&problem)?, &coarse)?;
-    let crops = crops_from_pointmaps(&ids, &frame.pointmaps);
-    let all_people = people_views(&frame.cameras, &crops, problem.pointmap_size());
-    let (cx, cy) = problem.principal_point();
-    let init = initialise_world_with(
-        model,
-        &all_people,
-        &scene.focal,
-        Vector2::new(cx, cy),
-        Some(&scene.world_from_camera),
-        0,
-        &ids,
-        alpha_init,
-        recipe,
-    )?;
-    // The world frame becomes the reference camera's (a rigid change: L_Places is unchanged).
-    let to_ref = scene.world_from_camera[0].inverse();
-    scene.world_from_camera = scene
-        .world_from_camera
-        .iter()
-        .map(|c| to_ref.compose(c))
-        .collect();
-    scene.world_from_pair = scene
-        .world_from_pair
-        .iter()
-        .map(|t| Sim3::from_se3(&to_ref).compose(t))
-        .collect();
-    let people: Vec<PersonViews> = all_people
-        .into_iter()
-        .filter(|p| init.people.iter().any(|(id, _)| *id == p.person_id))
-        .collect();
-    let person_ids: Vec<u32> = people.iter().map(|p| p.person_id).collect();
-    let bodies: Vec<BodyParams> = person_ids
-        .iter()
-        .filter_map(|id| {
-            init.people
-                .iter()
-                .find(|(pid, _)| pid == id)
-                .map(|(_, p)| p.clone())
-        })
-        .collect();
-    Ok(ColdStart {
-        problem,
-        crops,
-        scene,
-        init,
-        people,
-        person_ids,
-        bodies,
-    })
-}
-
-/// The objective both modes end on (stage 3's): 5 · L_Humans over all 133 keypoints (with
-/// `kernel`, and the shape prior centred as `shape_prior` says) + L_Places at full resolution,
-/// and its L_Places part (scene units). `places` is L_Places when it was already measured at
-/// this state (e.g. by the last depth pass); without it a full pass over the pixels measures it.
-#[allow(clippy::too_many_arguments, reason = "the solution's state")]
-pub(crate) fn final_objective(
-    model: &BodyModel,
-    people: &[PersonViews],
-    bodies: &[BodyParams],
-    problem: &SceneProblem,
-    scene: &SceneState,
-    alpha: f64,
-    places: Option<f64>,
-    shape_prior: ShapePrior,
-    kernel: HumanKernel,
-) -> Result<(f64, f64), SolverError> {
-    let places = places.unwrap_or_else(|| problem.objective(scene));
-    let humans = super::bodies::human_objective(
-        model,
-        people,
-        bodies,
-        &cameras_of(problem, scene),
-        alpha,
-        &stage(BodyParamSet::ALL, 5.0, true, shape_prior, kernel),
-    )?;
-    Ok((places + humans, places))
-}
-
 /// The fast mode from the shared prefix.
 fn solve_fast(
     model: &BodyModel,
     start: ColdStart,
-    ablation: Ablation,
-    focals: JointFocals,
-    shape_prior: ShapePrior,
-    kernel: HumanKernel,
-    left_right: LeftRight,
+    options: &ColdOptions,
 ) -> Result<ColdSolution, SolverError> {
+    let ColdOptions {
+        ablation,
+        focals,
+        shape_prior,
+        human_kernel: kernel,
+        left_right,
+        ..
+    } = *options;
     let ColdStart {
         problem,
         crops,
         mut scene,
         init,
         mut people,
-        person_ids,
         mut bodies,
     } = start;
     let init_bodies = bodies.clone();
@@ -516,44 +209,32 @@ fn solve_fast(
             (s2, s3)
         }
     };
-    let (final_objective, final_places) = final_objective(
+    ColdSolution::measured(
         model,
-        &people,
-        &bodies,
-        &problem,
-        &scene,
-        alpha,
-        places_at_end,
+        SolvedState {
+            problem,
+            crops,
+            scene,
+            alpha,
+            people,
+            bodies,
+            places: places_at_end,
+        },
+        SolveHistory {
+            mode: SolverMode::Fast,
+            iterations: stage1.iterations + stage2.sweeps + stage3.sweeps,
+            init,
+            init_alpha,
+            init_bodies,
+            stage1,
+            stage2,
+            stage3,
+            relabelled_views,
+        },
         shape_prior,
         kernel,
-    )?;
-    Ok(ColdSolution {
-        mode: SolverMode::Fast,
-        iterations: stage1.iterations + stage2.sweeps + stage3.sweeps,
-        final_objective,
-        final_places,
-        problem,
-        crops,
-        scene,
-        alpha,
-        person_ids,
-        bodies,
-        init,
-        init_alpha,
-        init_bodies,
-        stage1,
-        stage2,
-        stage3,
-        human_kernel: kernel,
-        relabelled_views,
-    })
+    )
 }
-
-/// Stage 2 of the release: stage 1's parameters and the global orientations.
-pub(crate) const STAGE2: BodyParamSet = BodyParamSet {
-    global_orient: true,
-    ..BodyParamSet::STAGE1
-};
 
 /// How much work the joint stages do.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -735,8 +416,10 @@ pub(crate) fn joint_stages(
 mod tests {
     use super::*;
     use crate::body::COCO17_COUNT;
+    use crate::geometry::Se3;
     use crate::parallel::on_threads;
     use crate::sim::{PointmapSize, SimConfig, SimFrame, Simulation};
+    use crate::solver::solution::final_objective;
 
     /// The first timestamp of a simulated rig4 with `width`×`height` pointmaps.
     fn rig4_timestamp(body: &BodyModel, width: u32, height: u32, seed: u64) -> SimFrame {
@@ -758,7 +441,15 @@ mod tests {
         let body = BodyModel::open_body().unwrap();
         let f = rig4_timestamp(&body, 64, 36, 4);
         for ablation in [Ablation::Full, Ablation::NoPlaces] {
-            let s = solve_cold_with(&body, &f.frame, ablation).unwrap();
+            let s = solve_cold(
+                &body,
+                &f.frame,
+                &ColdOptions {
+                    ablation,
+                    ..ColdOptions::default()
+                },
+            )
+            .unwrap();
             let people = s.people_views(&f.frame.cameras);
             assert_eq!(people.len(), s.person_ids.len());
             let measured = final_objective(
@@ -800,11 +491,19 @@ mod tests {
             .scene
             .focal;
         for ablation in [Ablation::Full, Ablation::NoPlaces] {
-            let s = solve_cold_with(&body, &f.frame, ablation).unwrap();
+            let s = solve_cold(
+                &body,
+                &f.frame,
+                &ColdOptions {
+                    ablation,
+                    ..ColdOptions::default()
+                },
+            )
+            .unwrap();
             assert_eq!(s.scene.focal, aligned, "{ablation:?}");
         }
-        let held = solve_cold(&body, &f.frame).unwrap();
-        let free = solve_cold_with_options(
+        let held = solve_cold(&body, &f.frame, &ColdOptions::default()).unwrap();
+        let free = solve_cold(
             &body,
             &f.frame,
             &ColdOptions {
@@ -836,7 +535,11 @@ mod tests {
         let body = BodyModel::open_body().unwrap();
         // Large enough that the per-pixel reductions run in several chunks.
         let frame = rig4_timestamp(&body, 192, 108, 4).frame;
-        let on = |threads: usize| on_threads(threads, || solve_cold(&body, &frame).unwrap());
+        let on = |threads: usize| {
+            on_threads(threads, || {
+                solve_cold(&body, &frame, &ColdOptions::default()).unwrap()
+            })
+        };
         let a = on(1);
         for b in [on(2), on(3), on(2)] {
             assert_same_bits(&a, &b);
@@ -863,11 +566,8 @@ mod tests {
             mode: SolverMode::Reference,
             ..ColdOptions::default()
         };
-        let on = |threads: usize| {
-            on_threads(threads, || {
-                solve_cold_with_options(&body, &frame, &options).unwrap()
-            })
-        };
+        let on =
+            |threads: usize| on_threads(threads, || solve_cold(&body, &frame, &options).unwrap());
         let a = on(1);
         for b in [on(2), on(3)] {
             assert_same_bits(&a, &b);
@@ -963,7 +663,7 @@ mod tests {
         let measure = |shape_prior: ShapePrior| {
             let (mut ratios, mut scale_errors) = ([0.0; 2], 0.0);
             for (f, ids) in &frames {
-                let s = solve_cold_with_options(
+                let s = solve_cold(
                     &body,
                     &f.frame,
                     &ColdOptions {
@@ -1029,7 +729,7 @@ mod tests {
         let measure = |shape_prior: ShapePrior| {
             let (mut scale, mut posed, mut people) = (0.0, 0.0, 0);
             for (f, ids) in &frames {
-                let s = solve_cold_with_options(
+                let s = solve_cold(
                     &body,
                     &f.frame,
                     &ColdOptions {
@@ -1083,7 +783,7 @@ mod tests {
         let body = BodyModel::open_body().unwrap();
         let f = rig4_timestamp(&body, 64, 36, 0);
         let solve = |mode: SolverMode, alpha_init: AlphaInit| {
-            solve_cold_with_options(
+            solve_cold(
                 &body,
                 &f.frame,
                 &ColdOptions {
@@ -1143,7 +843,7 @@ mod tests {
             let frame = rig4_timestamp(&body, 64, 36, seed);
             for mode in SolverMode::ALL {
                 for alpha_init in [AlphaInit::Ours, AlphaInit::Fixed(1.0)] {
-                    let solution = solve_cold_with_options(
+                    let solution = solve_cold(
                         &body,
                         &frame.frame,
                         &ColdOptions {

@@ -196,7 +196,7 @@ pub fn relabel_inverted_views(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::solver::cold::{solve_cold_with_options, ColdOptions, ColdSolution};
+    use crate::solver::cold::{solve_cold, ColdOptions, ColdSolution};
     use crate::solver::joint::cameras_of;
 
     /// A view whose keypoint k sits at (k, −k) with confidence k / 133.
@@ -340,7 +340,7 @@ mod tests {
             left_right: LeftRight::AsDetected,
             ..Default::default()
         };
-        let solved = solve_cold_with_options(&model, &frame, &options).unwrap();
+        let solved = solve_cold(&model, &frame, &options).unwrap();
         let people = solved.people_views(&frame.cameras);
         let cameras = cameras_of(&solved.problem, &solved.scene);
         (model, solved, people, cameras)
@@ -437,7 +437,7 @@ mod tests {
             .frame(0)
             .unwrap()
             .frame;
-        let resolved = solve_cold_with_options(&model, &frame, &ColdOptions::default()).unwrap();
+        let resolved = solve_cold(&model, &frame, &ColdOptions::default()).unwrap();
         assert_eq!(resolved.bodies, as_detected.bodies);
         assert_eq!(resolved.alpha.to_bits(), as_detected.alpha.to_bits());
         assert_eq!(
@@ -459,8 +459,7 @@ mod tests {
                 .unwrap()
                 .frame(0)
                 .unwrap();
-            let solved =
-                solve_cold_with_options(&model, &frame.frame, &ColdOptions::default()).unwrap();
+            let solved = solve_cold(&model, &frame.frame, &ColdOptions::default()).unwrap();
             for (camera, views) in frame.truth.views.iter().enumerate() {
                 for v in views.iter().filter(|v| v.detected) {
                     let relabelled = solved.relabelled_views.contains(&(v.reported_id, camera));

@@ -11,6 +11,8 @@ pub mod joint;
 pub mod left_right;
 pub mod reference;
 pub mod sequence;
+mod solution;
+mod start;
 pub mod warm;
 pub mod warm_full;
 

@@ -1,6 +1,6 @@
 //! The reference mode of the cold solve (DESIGN §5.4): HSfM's release schedule, the faithful
 //! baseline every speed-up of the fast mode is measured against in the same run. From the same
-//! prefix as the fast mode ([`super::cold::cold_start`]: scene alignment, world
+//! prefix as the fast mode ([`super::start::cold_start`]: scene alignment, world
 //! initialisation, re-centring), Adam (β = (0.9, 0.9), ε = 1e-8 as PyTorch) runs
 //! niter = clamp(15·α_init, 500, 2000) iterations, the learning rate linear from the stage's
 //! base (0.015 in stage 1, 0.01 after) to 1e-4 over the whole run, in three stages:
@@ -53,10 +53,11 @@ use super::bodies::BodyParamSet;
 use super::bodies::{
     apply, human_objective, person_system, prior_scale, BodyFitOptions, BodyFitReport,
 };
-use super::cold::{final_objective, stage, Ablation, ColdSolution, ColdStart, STAGE2};
 use super::humans::{HumanKernel, MetricCamera, PersonViews, ShapePrior};
 use super::init::{ALPHA_BUMP, MAX_ALPHA_BUMPS};
 use super::joint::{JointReport, PlacesTerm};
+use super::solution::{ColdSolution, SolveHistory, SolvedState};
+use super::start::{stage, Ablation, ColdStart, STAGE2};
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams, NUM_JOINTS};
 use crate::geometry::hat;
@@ -370,7 +371,6 @@ pub(crate) fn solve_reference(
         mut scene,
         init,
         people,
-        person_ids,
         bodies,
     } = start;
     let init_bodies = bodies.clone();
@@ -455,45 +455,40 @@ pub(crate) fn solve_reference(
     let scene = params.scene.to_state();
     let alpha = alpha0 * params.rho;
     let bodies = params.bodies;
-    let (final_objective, final_places) = final_objective(
+    ColdSolution::measured(
         model,
-        &people,
-        &bodies,
-        &problem,
-        &scene,
-        alpha,
-        None,
+        SolvedState {
+            problem,
+            crops,
+            scene,
+            alpha,
+            people,
+            bodies,
+            places: None,
+        },
+        SolveHistory {
+            mode: SolverMode::Reference,
+            iterations: run,
+            init,
+            init_alpha,
+            init_bodies,
+            stage1,
+            stage2,
+            stage3,
+            relabelled_views: Vec::new(),
+        },
         shape_prior,
         kernel,
-    )?;
-    Ok(ColdSolution {
-        mode: SolverMode::Reference,
-        iterations: run,
-        final_objective,
-        final_places,
-        problem,
-        crops,
-        scene,
-        alpha,
-        person_ids,
-        bodies,
-        init,
-        init_alpha,
-        init_bodies,
-        stage1,
-        stage2,
-        stage3,
-        human_kernel: kernel,
-        relabelled_views: Vec::new(),
-    })
+    )
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::sim::{PointmapSize, SimConfig, Simulation};
-    use crate::solver::cold::cold_start;
     use crate::solver::init::{AlphaInit, InitRecipe};
+    use crate::solver::solution::final_objective;
+    use crate::solver::start::cold_start;
 
     /// A rig4 timestamp at a small pointmap size (debug-mode tests).
     fn small_frame(noise: f64, seed: u64) -> (BodyModel, crate::sim::SimFrame) {
@@ -708,11 +703,10 @@ mod tests {
             shape_prior: ShapePrior::Zero,
             ..Default::default()
         };
-        let fast =
-            crate::solver::cold::solve_cold_with_options(&model, &frame.frame, &options).unwrap();
+        let fast = crate::solver::cold::solve_cold(&model, &frame.frame, &options).unwrap();
         let fast_s = t.elapsed().as_secs_f64();
         let t = std::time::Instant::now();
-        let reference = crate::solver::cold::solve_cold_with_options(
+        let reference = crate::solver::cold::solve_cold(
             &model,
             &frame.frame,
             &crate::solver::cold::ColdOptions {

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 
-use super::cold::{solve_cold_with_options, ColdOptions, ColdSolution};
+use super::cold::{solve_cold, ColdOptions, ColdSolution};
 use super::warm::{solve_keypoints, WarmOptions};
 use super::warm_full::{solve_warm_full, WarmFullOptions};
 use super::{SolverError, SolverMode};
@@ -230,7 +230,7 @@ impl<'m> SequenceSolver<'m> {
             pointmaps: input.pointmaps.clone(),
             ..frame
         };
-        let mut full = solve_cold_with_options(self.model, &frame, &self.options.cold)?;
+        let mut full = solve_cold(self.model, &frame, &self.options.cold)?;
         let image_sizes: Vec<(u32, u32)> =
             frame.cameras.iter().map(|c| (c.width, c.height)).collect();
         let kind = match &self.state {

@@ -212,7 +212,12 @@ mod tests {
             height: 36,
         };
         let sim = crate::sim::Simulation::new(config, &model, 0).unwrap();
-        let scene = crate::solver::cold::solve_cold(&model, &sim.frame(0).unwrap().frame).unwrap();
+        let scene = crate::solver::cold::solve_cold(
+            &model,
+            &sim.frame(0).unwrap().frame,
+            &crate::solver::cold::ColdOptions::default(),
+        )
+        .unwrap();
         let frame = sim.frame(3).unwrap().frame;
         let newcomer = scene.person_ids[0];
         let known = |id: u32| {

@@ -8,12 +8,12 @@
 //! carry over, so a sequence needs no re-anchoring between joint solves.
 
 use super::bodies::BodyFitReport;
-use super::cold::{
-    crops_from_pointmaps, final_objective, joint_stages, ColdSolution, JointSchedule,
-};
+use super::cold::{joint_stages, ColdSolution, JointSchedule};
 use super::humans::{people_views, PersonViews, ShapePrior};
 use super::init::{InitSource, WorldInit};
 use super::joint::{JointFocals, PlacesTerm};
+use super::solution::{SolveHistory, SolvedState};
+use super::start::crops_from_pointmaps;
 use super::warm::{solve_keypoints, WarmOptions, WarmSolution};
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
@@ -163,17 +163,6 @@ pub fn solve_warm_full(
         &schedule,
         previous.human_kernel,
     )?;
-    let (objective, places) = final_objective(
-        model,
-        &people,
-        &bodies,
-        &problem,
-        &scene,
-        alpha,
-        Some(places),
-        options.shape_prior,
-        previous.human_kernel,
-    )?;
     // The "initialisation" of a warm solve is where it started: the previous cameras and the
     // people as the keypoints-only step left them.
     let init = WorldInit {
@@ -188,30 +177,35 @@ pub fn solve_warm_full(
         anchor: previous.init.anchor,
         alpha_bumps: 0,
     };
-    let full = ColdSolution {
-        mode: SolverMode::Fast,
-        iterations: stage3.sweeps,
-        final_objective: objective,
-        final_places: places,
-        problem,
-        crops,
-        scene,
-        alpha,
-        person_ids,
-        bodies,
-        init,
-        init_alpha: start_alpha,
-        init_bodies: start_bodies,
-        stage1: BodyFitReport {
-            iterations: 0,
-            initial_cost: f64::NAN,
-            final_cost: f64::NAN,
+    let full = ColdSolution::measured(
+        model,
+        SolvedState {
+            problem,
+            crops,
+            scene,
+            alpha,
+            people,
+            bodies,
+            places: Some(places),
         },
-        stage2,
-        stage3,
-        human_kernel: previous.human_kernel,
-        relabelled_views: Vec::new(),
-    };
+        SolveHistory {
+            mode: SolverMode::Fast,
+            iterations: stage3.sweeps,
+            init,
+            init_alpha: start_alpha,
+            init_bodies: start_bodies,
+            stage1: BodyFitReport {
+                iterations: 0,
+                initial_cost: f64::NAN,
+                final_cost: f64::NAN,
+            },
+            stage2,
+            stage3,
+            relabelled_views: Vec::new(),
+        },
+        options.shape_prior,
+        previous.human_kernel,
+    )?;
     Ok(WarmFullSolution {
         full,
         new_people,
@@ -313,7 +307,7 @@ mod tests {
     use crate::body::COCO17_COUNT;
     use crate::metrics::w_mpjpe_errors;
     use crate::sim::{PointmapSize, SimConfig, SimFrame, Simulation};
-    use crate::solver::cold::solve_cold;
+    use crate::solver::cold::{solve_cold, ColdOptions};
 
     fn rig(model: &BodyModel, width: u32, height: u32, seed: u64) -> Simulation<'_> {
         let mut config = SimConfig::preset("rig4").expect("preset");
@@ -351,7 +345,12 @@ mod tests {
     /// pointmaps.
     fn cold_then_next_pointmaps(model: &BodyModel, seed: u64) -> (ColdSolution, SimFrame) {
         let sim = rig(model, 64, 36, seed);
-        let first = solve_cold(model, &sim.frame(0).expect("frame").frame).expect("cold");
+        let first = solve_cold(
+            model,
+            &sim.frame(0).expect("frame").frame,
+            &ColdOptions::default(),
+        )
+        .expect("cold");
         let k = (1..sim.num_frames())
             .find(|&k| sim.has_pointmaps(k))
             .expect("a second pointmap timestamp");
@@ -441,7 +440,7 @@ mod tests {
             .iter()
             .map(|&k| sim.frame(k).expect("frame"))
             .collect();
-        let first = solve_cold(&model, &frames[0].frame).expect("cold");
+        let first = solve_cold(&model, &frames[0].frame, &ColdOptions::default()).expect("cold");
         let sequence = |scene_stride: usize| {
             let options = WarmFullOptions {
                 scene_stride,
@@ -524,7 +523,7 @@ mod tests {
             scale_change < 0.05,
             "metric rig size changed by {scale_change}"
         );
-        let cold = solve_cold(&model, &f.frame).expect("cold");
+        let cold = solve_cold(&model, &f.frame, &ColdOptions::default()).expect("cold");
         let (w_warm, w_cold) = (
             mean_w_mpjpe(&model, &warm.full, &f),
             mean_w_mpjpe(&model, &cold, &f),
@@ -585,7 +584,12 @@ mod tests {
     fn another_resolution_is_a_warm_start_error() {
         let model = BodyModel::open_body().expect("open body");
         let sim = rig(&model, 64, 36, 0);
-        let first = solve_cold(&model, &sim.frame(0).expect("frame").frame).expect("cold");
+        let first = solve_cold(
+            &model,
+            &sim.frame(0).expect("frame").frame,
+            &ColdOptions::default(),
+        )
+        .expect("cold");
         let other = rig(&model, 96, 54, 0);
         let f = other.frame(5).expect("frame");
         let err = solve_warm_full(
