@@ -10,6 +10,7 @@ use hsfm::body::{BodyModel, COCO17_COUNT};
 use hsfm::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
 use hsfm::sim::{SimConfig, SimFrame, Simulation};
 use hsfm::solver::cold::{solve_cold, ColdOptions, ColdSolution};
+use hsfm::solver::prepared::PreparedFrame;
 use hsfm::solver::warm_full::{solve_warm_full, WarmFullOptions};
 
 type Error = Box<dyn std::error::Error>;
@@ -149,14 +150,13 @@ fn main() -> Result<(), Error> {
                 let prev = &previous[b];
                 let known = |id: u32| prev.body(id);
                 let (t, c) = (Instant::now(), cpu_s());
-                let warm = solve_warm_full(
-                    &body,
-                    &f.frame.cameras,
+                let prepared = PreparedFrame::at_pointmaps(
+                    &f.frame,
+                    &prev.problem.camera_ids,
                     &f.frame.pointmaps,
-                    prev,
-                    &known,
-                    options,
-                )?;
+                );
+                let warm =
+                    solve_warm_full(&body, &prepared, &f.frame.pointmaps, prev, &known, options)?;
                 rows[b].record(
                     &body,
                     &warm.full,

@@ -5,6 +5,7 @@ use std::time::Instant;
 use hsfm::body::BodyModel;
 use hsfm::sim::{SimConfig, Simulation};
 use hsfm::solver::cold::{solve_cold, ColdOptions};
+use hsfm::solver::prepared::PreparedFrame;
 use hsfm::solver::warm::{solve_keypoints, WarmOptions};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
@@ -29,7 +30,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let t = Instant::now();
             let w = solve_keypoints(
                 &body,
-                &f.cameras,
+                &PreparedFrame::on_solution(f, &cold),
                 &cold,
                 &known,
                 &WarmOptions {

@@ -24,7 +24,7 @@ use crate::solver::humans::HumanKernel;
 use crate::solver::init::AlphaInit;
 use crate::solver::joint::JointFocals;
 use crate::solver::left_right::LeftRight;
-use crate::solver::sequence::aligned_cameras;
+use crate::solver::prepared::PreparedFrame;
 use crate::solver::warm::solve_keypoints_only;
 use crate::solver::warm_full::{solve_warm_full, WarmFullOptions};
 use crate::solver::SolverMode;
@@ -436,12 +436,16 @@ pub fn bench_solve(
                 continue;
             }
             let previous = last_joint.as_ref().unwrap_or(&solution);
-            let cameras = aligned_cameras(&next.frame, &previous.problem.camera_ids);
             let known = |id: u32| previous.body(id);
             let t = Instant::now();
+            let prepared = PreparedFrame::at_pointmaps(
+                &next.frame,
+                &previous.problem.camera_ids,
+                &next.frame.pointmaps,
+            );
             match solve_warm_full(
                 body,
-                &cameras,
+                &prepared,
                 &next.frame.pointmaps,
                 previous,
                 &known,

@@ -625,6 +625,7 @@ mod tests {
     fn a_cloud_from_a_scene_on_a_grid_is_the_full_grids_cloud() {
         use crate::sim::{PointmapSize, SimConfig, Simulation};
         use crate::solver::cold::{solve_cold, ColdOptions};
+        use crate::solver::prepared::PreparedFrame;
         use crate::solver::warm_full::{solve_warm_full, WarmFullOptions};
         let model = BodyModel::open_body().expect("open body");
         let mut config = SimConfig::preset("rig4").expect("preset");
@@ -651,7 +652,8 @@ mod tests {
                 ..WarmFullOptions::default()
             };
             let f = &next.frame;
-            solve_warm_full(&model, &f.cameras, &f.pointmaps, &first, &known, &options)
+            let prepared = PreparedFrame::at_pointmaps(f, &first.problem.camera_ids, &f.pointmaps);
+            solve_warm_full(&model, &prepared, &f.pointmaps, &first, &known, &options)
                 .expect("warm")
                 .full
         };

@@ -39,11 +39,12 @@ use super::joint::{
     JointReport, PlacesTerm,
 };
 use super::left_right::{relabel_inverted_views, LeftRight, MAX_ROUNDS};
+use super::prepared::PreparedFrame;
 use super::solution::{SolveHistory, SolvedState};
 use super::start::{cold_start, stage, ColdStart, COARSE_STRIDE, STAGE2};
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
-use crate::observation::Frame;
+use crate::observation::{Frame, PairPointmap};
 use crate::scene::{SceneProblem, SceneState};
 
 pub use super::solution::ColdSolution;
@@ -92,11 +93,33 @@ pub fn solve_cold(
     frame: &Frame,
     options: &ColdOptions,
 ) -> Result<ColdSolution, SolverError> {
+    solve_cold_prepared(
+        model,
+        &frame.pointmaps,
+        &PreparedFrame::of_frame(frame),
+        options,
+    )
+}
+
+/// [`solve_cold`] of pointmaps and detections already prepared on the pointmaps' cameras and
+/// crops (a sequence prepares each timestamp once for its cold and warm paths).
+pub(crate) fn solve_cold_prepared(
+    model: &BodyModel,
+    pointmaps: &[PairPointmap],
+    prepared: &PreparedFrame,
+    options: &ColdOptions,
+) -> Result<ColdSolution, SolverError> {
     options
         .human_kernel
         .check()
         .map_err(SolverError::InvalidOptions)?;
-    let start = cold_start(model, frame, options.alpha_init, options.init_recipe)?;
+    let start = cold_start(
+        model,
+        pointmaps,
+        prepared,
+        options.alpha_init,
+        options.init_recipe,
+    )?;
     match options.mode {
         SolverMode::Fast => solve_fast(model, start, options),
         SolverMode::Reference => super::reference::solve_reference(
@@ -486,10 +509,16 @@ mod tests {
     fn the_joint_stages_hold_the_focals_unless_told_otherwise() {
         let body = BodyModel::open_body().unwrap();
         let f = rig4_timestamp(&body, 64, 36, 1);
-        let aligned = cold_start(&body, &f.frame, AlphaInit::Ours, InitRecipe::Ours)
-            .unwrap()
-            .scene
-            .focal;
+        let aligned = cold_start(
+            &body,
+            &f.frame.pointmaps,
+            &PreparedFrame::of_frame(&f.frame),
+            AlphaInit::Ours,
+            InitRecipe::Ours,
+        )
+        .unwrap()
+        .scene
+        .focal;
         for ablation in [Ablation::Full, Ablation::NoPlaces] {
             let s = solve_cold(
                 &body,

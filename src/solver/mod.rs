@@ -9,6 +9,7 @@ pub mod humans;
 pub mod init;
 pub mod joint;
 pub mod left_right;
+pub mod prepared;
 pub mod reference;
 pub mod sequence;
 mod solution;

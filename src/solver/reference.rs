@@ -487,6 +487,7 @@ mod tests {
     use super::*;
     use crate::sim::{PointmapSize, SimConfig, Simulation};
     use crate::solver::init::{AlphaInit, InitRecipe};
+    use crate::solver::prepared::PreparedFrame;
     use crate::solver::solution::final_objective;
     use crate::solver::start::cold_start;
 
@@ -526,7 +527,14 @@ mod tests {
     #[test]
     fn joint_gradient_matches_central_differences() {
         let (model, frame) = small_frame(1.0, 4);
-        let start = cold_start(&model, &frame.frame, AlphaInit::Ours, InitRecipe::Ours).unwrap();
+        let start = cold_start(
+            &model,
+            &frame.frame.pointmaps,
+            &PreparedFrame::of_frame(&frame.frame),
+            AlphaInit::Ours,
+            InitRecipe::Ours,
+        )
+        .unwrap();
         let mut scene = start.scene.clone();
         SceneProblem::normalise_gauge(&mut scene);
         // Translations in metres, as stages 2–3 parametrise them.
@@ -672,7 +680,14 @@ mod tests {
 
     /// The objective both modes end on, at the world initialisation.
     fn initial_objective(model: &BodyModel, frame: &crate::observation::Frame) -> f64 {
-        let start = cold_start(model, frame, AlphaInit::Ours, InitRecipe::Ours).unwrap();
+        let start = cold_start(
+            model,
+            &frame.pointmaps,
+            &PreparedFrame::of_frame(frame),
+            AlphaInit::Ours,
+            InitRecipe::Ours,
+        )
+        .unwrap();
         final_objective(
             model,
             &start.people,

@@ -8,13 +8,14 @@ use std::time::Instant;
 
 use nalgebra::Vector3;
 
-use super::cold::{solve_cold, ColdOptions, ColdSolution};
+use super::cold::{solve_cold_prepared, ColdOptions, ColdSolution};
+use super::prepared::{aligned_cameras, PreparedFrame};
 use super::warm::{solve_keypoints, WarmOptions};
 use super::warm_full::{solve_warm_full, WarmFullOptions};
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
 use crate::geometry::{Se3, Sim3, So3};
-use crate::observation::{CameraObservation, Frame};
+use crate::observation::Frame;
 
 /// Options of the sequence solver.
 #[derive(Debug, Clone, PartialEq)]
@@ -198,18 +199,26 @@ impl<'m> SequenceSolver<'m> {
     }
 
     fn solve_full(&mut self, input: &Frame, start: Instant) -> Result<FrameSolution, SolverError> {
+        // The cameras the pointmaps cover; the detections are prepared once, on the known
+        // rig's camera order when there is one, at the new pointmaps' crops.
         let frame = scene_frame(input);
+        let frame_ids: Vec<String> = frame.cameras.iter().map(|c| c.camera_id.clone()).collect();
+        let warm = match (&self.state, self.options.warm_full, self.options.cold.mode) {
+            (Some(previous), Some(options), SolverMode::Fast) => Some((previous, options)),
+            _ => None,
+        };
+        let order = warm.map_or(&frame_ids, |(previous, _)| {
+            &previous.full.problem.camera_ids
+        });
+        let prepared = PreparedFrame::at_pointmaps(&frame, order, &input.pointmaps);
         // A warm joint solve when the rig is known (fast mode); a cold one when that is not
         // possible, its reason kept.
         let mut warm_failure = None;
-        if let (Some(previous), Some(options), SolverMode::Fast) =
-            (&self.state, self.options.warm_full, self.options.cold.mode)
-        {
-            let cameras = aligned_cameras(&frame, &previous.full.problem.camera_ids);
+        if let Some((previous, options)) = warm {
             let known = |id: u32| previous.people.get(&id).map(|t| t.params.clone());
             match solve_warm_full(
                 self.model,
-                &cameras,
+                &prepared,
                 &input.pointmaps,
                 &previous.full,
                 &known,
@@ -226,11 +235,13 @@ impl<'m> SequenceSolver<'m> {
                 Err(e) => warm_failure = Some(e.to_string()),
             }
         }
-        let frame = Frame {
-            pointmaps: input.pointmaps.clone(),
-            ..frame
+        let prepared = if prepared.camera_ids == frame_ids {
+            prepared
+        } else {
+            PreparedFrame::at_pointmaps(&frame, &frame_ids, &input.pointmaps)
         };
-        let mut full = solve_cold(self.model, &frame, &self.options.cold)?;
+        let mut full =
+            solve_cold_prepared(self.model, &input.pointmaps, &prepared, &self.options.cold)?;
         let image_sizes: Vec<(u32, u32)> =
             frame.cameras.iter().map(|c| (c.width, c.height)).collect();
         let kind = match &self.state {
@@ -377,10 +388,10 @@ impl<'m> SequenceSolver<'m> {
         let Some(state) = self.state.as_mut() else {
             return Err(SolverError::NoScene);
         };
-        let cameras = aligned_cameras(frame, &state.full.problem.camera_ids);
+        let prepared = PreparedFrame::on_solution(frame, &state.full);
         let tracked = &state.people;
         let known = |id: u32| tracked.get(&id).map(|t| t.params.clone());
-        let warm = solve_keypoints(model, &cameras, &state.full, &known, &warm_options)?;
+        let warm = solve_keypoints(model, &prepared, &state.full, &known, &warm_options)?;
         for (id, params) in warm.person_ids.iter().zip(&warm.bodies) {
             state.people.insert(
                 *id,
@@ -461,27 +472,6 @@ fn scene_frame(frame: &Frame) -> Frame {
         }
     }
     out
-}
-
-/// The frame's observations in the order of `ids`; an empty one (no people, size 0) for a
-/// camera the frame lacks. Cameras outside `ids` are left out.
-pub(crate) fn aligned_cameras(frame: &Frame, ids: &[String]) -> Vec<CameraObservation> {
-    ids.iter()
-        .map(|id| {
-            frame
-                .cameras
-                .iter()
-                .find(|c| &c.camera_id == id)
-                .cloned()
-                .unwrap_or_else(|| CameraObservation {
-                    camera_id: id.clone(),
-                    width: 0,
-                    height: 0,
-                    people: Vec::new(),
-                    image: None,
-                })
-        })
-        .collect()
 }
 
 /// The cameras of a state in image pixels: pointmap = s · image − o per axis, so

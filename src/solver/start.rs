@@ -6,31 +6,19 @@
 use nalgebra::Vector2;
 
 use super::bodies::{BodyFitOptions, BodyParamSet};
-use super::humans::{people_views, HumanKernel, PersonViews, ShapePrior};
+use super::humans::{HumanKernel, PersonViews, ShapePrior};
 use super::init::{initialise_world_with, AlphaInit, InitRecipe, WorldInit};
 use super::joint::PlacesTerm;
+use super::prepared::PreparedFrame;
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams};
 use crate::geometry::Sim3;
-use crate::observation::{Frame, PairPointmap};
+use crate::observation::PairPointmap;
 use crate::scene::{align_fast, init_mst, FastOptions, SceneProblem, SceneState};
 
 /// Stages 2 and 3 run on every this-many-th pixel and row before a full-resolution pass; the
 /// cold start aligns the scene on that grid.
 pub(crate) const COARSE_STRIDE: usize = 4;
-
-/// Each camera's crop, from a pair in which it is the first view.
-pub fn crops_from_pointmaps(camera_ids: &[String], pointmaps: &[PairPointmap]) -> Vec<[f64; 4]> {
-    camera_ids
-        .iter()
-        .map(|id| {
-            pointmaps
-                .iter()
-                .find(|p| &p.camera_i == id)
-                .map_or([1.0, 1.0, 0.0, 0.0], |p| p.crop.map(f64::from))
-        })
-        .collect()
-}
 
 /// Stage options of the release: factor on L_Humans, parameters, keypoints; the shape prior's
 /// centre and the kernel on the keypoint terms.
@@ -105,12 +93,13 @@ pub(crate) struct ColdStart {
 /// initialisation, re-centring.
 pub(crate) fn cold_start(
     model: &BodyModel,
-    frame: &Frame,
+    pointmaps: &[PairPointmap],
+    prepared: &PreparedFrame,
     alpha_init: AlphaInit,
     recipe: InitRecipe,
 ) -> Result<ColdStart, SolverError> {
-    let ids: Vec<String> = frame.cameras.iter().map(|c| c.camera_id.clone()).collect();
-    let problem = SceneProblem::new(&ids, &frame.pointmaps)?;
+    let ids = &prepared.camera_ids;
+    let problem = SceneProblem::new(ids, pointmaps)?;
     // The coarse grid only: the initialisation needs the cameras and focals, and the fast
     // joint stages go on on the same grid (the reference solves the full-resolution depths).
     let coarse = FastOptions {
@@ -119,17 +108,17 @@ pub(crate) fn cold_start(
         ..FastOptions::default()
     };
     let (mut scene, _) = align_fast(&problem, &init_mst(&problem)?, &coarse)?;
-    let crops = crops_from_pointmaps(&ids, &frame.pointmaps);
-    let all_people = people_views(&frame.cameras, &crops, problem.pointmap_size());
+    let crops = prepared.crops.clone();
+    let all_people = &prepared.people;
     let (cx, cy) = problem.principal_point();
     let init = initialise_world_with(
         model,
-        &all_people,
+        all_people,
         &scene.focal,
         Vector2::new(cx, cy),
         Some(&scene.world_from_camera),
         0,
-        &ids,
+        ids,
         alpha_init,
         recipe,
     )?;
@@ -146,8 +135,9 @@ pub(crate) fn cold_start(
         .map(|t| Sim3::from_se3(&to_ref).compose(t))
         .collect();
     let people: Vec<PersonViews> = all_people
-        .into_iter()
+        .iter()
         .filter(|p| init.people.iter().any(|(id, _)| *id == p.person_id))
+        .cloned()
         .collect();
     let bodies: Vec<BodyParams> = people
         .iter()

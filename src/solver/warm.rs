@@ -6,13 +6,14 @@
 use nalgebra::Vector2;
 
 use super::bodies::{fit_bodies_with_sets, BodyFitOptions, BodyFitReport, BodyParamSet};
-use super::cold::ColdSolution;
-use super::humans::{people_views, PersonViews, ShapePrior};
+use super::humans::{PersonViews, ShapePrior};
 use super::init::place_person;
 use super::joint::cameras_of;
+use super::prepared::PreparedFrame;
+use super::solution::ColdSolution;
 use super::SolverError;
 use crate::body::{BodyModel, BodyParams};
-use crate::observation::{CameraObservation, Frame};
+use crate::observation::Frame;
 
 /// Options of a keypoints-only timestamp.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -58,12 +59,13 @@ pub struct WarmSolution {
     pub loss_humans: f64,
 }
 
-/// Solves a keypoints-only timestamp on `scene`'s cameras. `cameras` are the observations in
-/// `scene`'s camera order (an empty observation for a silent camera); `known` gives a person's
-/// previous body. L_Humans has the kernel `scene` was solved with (its `human_kernel`).
+/// Solves a keypoints-only timestamp on `scene`'s cameras. `prepared` holds the timestamp's
+/// detections on `scene`'s cameras and crops ([`PreparedFrame::on_solution`]); `known` gives a
+/// person's previous body. L_Humans has the kernel `scene` was solved with (its
+/// `human_kernel`).
 pub fn solve_keypoints(
     model: &BodyModel,
-    cameras: &[CameraObservation],
+    prepared: &PreparedFrame,
     scene: &ColdSolution,
     known: &dyn Fn(u32) -> Option<BodyParams>,
     options: &WarmOptions,
@@ -72,7 +74,12 @@ pub fn solve_keypoints(
         .human_kernel
         .check()
         .map_err(SolverError::InvalidOptions)?;
-    let views = people_views(cameras, &scene.crops, scene.problem.pointmap_size());
+    if !prepared.is_on(scene) {
+        return Err(SolverError::WarmStart(
+            "the detections were prepared on other cameras or crops than the scene's".into(),
+        ));
+    }
+    let views = prepared.people.iter().cloned();
     let metric = cameras_of(&scene.problem, &scene.scene);
     let (cx, cy) = scene.problem.principal_point();
     let mut people: Vec<PersonViews> = Vec::new();
@@ -183,7 +190,7 @@ pub fn solve_keypoints_only(
     };
     solve_keypoints(
         model,
-        &frame.cameras,
+        &PreparedFrame::on_solution(frame, previous),
         previous,
         &known,
         &WarmOptions {
@@ -196,6 +203,7 @@ pub fn solve_keypoints_only(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::solver::humans::people_views;
 
     /// Known people keep their betas (their shape is the last joint solve's) while their pose
     /// and translation follow the keypoints; a newcomer, placed at this timestamp, fits its
@@ -241,7 +249,7 @@ mod tests {
         .unwrap();
         let warm = solve_keypoints(
             &model,
-            &frame.cameras,
+            &PreparedFrame::on_solution(&frame, &scene),
             &scene,
             &known,
             &WarmOptions::default(),

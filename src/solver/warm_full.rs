@@ -9,16 +9,16 @@
 
 use super::bodies::BodyFitReport;
 use super::cold::{joint_stages, ColdSolution, JointSchedule};
-use super::humans::{people_views, PersonViews, ShapePrior};
+use super::humans::{PersonViews, ShapePrior};
 use super::init::{InitSource, WorldInit};
 use super::joint::{JointFocals, PlacesTerm};
+use super::prepared::{crops_from_pointmaps, PreparedFrame};
 use super::solution::{SolveHistory, SolvedState};
-use super::start::crops_from_pointmaps;
 use super::warm::{solve_keypoints, WarmOptions, WarmSolution};
 use super::{SolverError, SolverMode};
 use crate::body::{BodyModel, BodyParams};
 use crate::geometry::umeyama_sim3;
-use crate::observation::{CameraObservation, PairPointmap};
+use crate::observation::PairPointmap;
 use crate::scene::{SceneProblem, SceneState};
 use rayon::prelude::*;
 
@@ -102,13 +102,18 @@ pub struct WarmFullSolution {
 /// carries on.
 pub fn solve_warm_full(
     model: &BodyModel,
-    cameras: &[CameraObservation],
+    prepared: &PreparedFrame,
     pointmaps: &[PairPointmap],
     previous: &ColdSolution,
     known: &dyn Fn(u32) -> Option<BodyParams>,
     options: &WarmFullOptions,
 ) -> Result<WarmFullSolution, SolverError> {
     let ids = &previous.problem.camera_ids;
+    if &prepared.camera_ids != ids {
+        return Err(SolverError::WarmStart(
+            "the detections were prepared on other cameras than the previous scene's".into(),
+        ));
+    }
     let problem = SceneProblem::on_grid(ids, pointmaps, options.scene_stride)?;
     if problem.pointmap_size() != previous.problem.pointmap_size() {
         let (new, old) = (problem.pointmap_size(), previous.problem.pointmap_size());
@@ -124,12 +129,30 @@ pub fn solve_warm_full(
         new_people,
         unsolved,
         ..
-    } = solve_keypoints(model, cameras, previous, known, &WarmOptions::default())?;
+    } = if prepared.is_on(previous) {
+        solve_keypoints(model, prepared, previous, known, &WarmOptions::default())?
+    } else {
+        // The new pointmaps' crops differ from the previous scene's: the keypoints step runs
+        // on the previous cameras, so at their crops.
+        let on_previous =
+            prepared.at_crops(previous.crops.clone(), previous.problem.pointmap_size());
+        solve_keypoints(
+            model,
+            &on_previous,
+            previous,
+            known,
+            &WarmOptions::default(),
+        )?
+    };
     let crops = crops_from_pointmaps(ids, pointmaps);
-    let views = people_views(cameras, &crops, problem.pointmap_size());
+    if crops != prepared.crops || problem.pointmap_size() != prepared.pointmap_size {
+        return Err(SolverError::WarmStart(
+            "the detections were prepared at other crops than the new pointmaps'".into(),
+        ));
+    }
     let people: Vec<PersonViews> = person_ids
         .iter()
-        .filter_map(|id| views.iter().find(|p| p.person_id == *id).cloned())
+        .filter_map(|id| prepared.people.iter().find(|p| p.person_id == *id).cloned())
         .collect();
     if people.len() != person_ids.len() {
         return Err(SolverError::WarmStart(
@@ -365,8 +388,17 @@ mod tests {
         options: &WarmFullOptions,
     ) -> WarmFullSolution {
         let known = |id: u32| previous.body(id);
-        let (cameras, pointmaps) = (&frame.cameras, &frame.pointmaps);
-        solve_warm_full(model, cameras, pointmaps, previous, &known, options).expect("warm")
+        let prepared =
+            PreparedFrame::at_pointmaps(frame, &previous.problem.camera_ids, &frame.pointmaps);
+        solve_warm_full(
+            model,
+            &prepared,
+            &frame.pointmaps,
+            previous,
+            &known,
+            options,
+        )
+        .expect("warm")
     }
 
     /// Depths taken between grids: to a coarser grid, the same pixels' values; to a finer one,
@@ -594,7 +626,7 @@ mod tests {
         let f = other.frame(5).expect("frame");
         let err = solve_warm_full(
             &model,
-            &f.frame.cameras,
+            &PreparedFrame::at_pointmaps(&f.frame, &first.problem.camera_ids, &f.frame.pointmaps),
             &f.frame.pointmaps,
             &first,
             &|_| None,
