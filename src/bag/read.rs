@@ -16,7 +16,7 @@ use std::sync::{Arc, OnceLock};
 use mcap::records::Record;
 
 use super::{opcode_name, BagError, CorruptReason, MCAP_MAGIC};
-use crate::msgs::definition::{self, split_schema_text};
+use crate::msgs::definition;
 use crate::msgs::{self, MsgError, RosMessage};
 
 /// Records larger than this are refused as corrupt rather than allocated (1 GiB).
@@ -41,7 +41,7 @@ pub struct ChannelInfo {
     pub metadata: BTreeMap<String, String>,
     /// Whether the bag's schema has the same fields as the crate's `.msg` definition (checked
     /// once, on the first typed decode).
-    compatible: OnceLock<Result<(), String>>,
+    compatible: OnceLock<Result<(), definition::SchemaMismatch>>,
 }
 
 /// One message of a bag.
@@ -86,6 +86,7 @@ impl BagMessage {
                 } else {
                     ch.schema_name.clone()
                 },
+                definition: None,
             });
         }
         if ch.message_encoding != "cdr" {
@@ -96,16 +97,18 @@ impl BagMessage {
                     "{} in {} encoding, not cdr",
                     ch.schema_name, ch.message_encoding
                 ),
+                definition: None,
             });
         }
         let compatible = ch
             .compatible
-            .get_or_init(|| schema_matches(&ch.schema_name, &ch.schema_data));
+            .get_or_init(|| definition::check_schema(&ch.schema_name, &ch.schema_data));
         if let Err(why) = compatible {
             return Err(MsgError::WrongType {
                 topic: ch.topic.clone(),
                 expected: T::TYPE_NAME,
                 found: format!("{} with a different definition: {why}", ch.schema_name),
+                definition: Some(Box::new(why.clone())),
             });
         }
         msgs::decode::<T>(&self.data).map_err(|e| match e {
@@ -123,39 +126,6 @@ impl BagMessage {
             other => other,
         })
     }
-}
-
-/// Compares every definition in a bag's schema text that the crate also has with the crate's.
-fn schema_matches(schema_name: &str, schema: &str) -> Result<(), String> {
-    for (i, (name, text)) in split_schema_text(schema).into_iter().enumerate() {
-        let full = if i == 0 {
-            schema_name.to_string()
-        } else {
-            name
-        };
-        let Some((pkg, _)) = definition::split_type_name(&full) else {
-            return Err(format!("section `{full}` has no pkg/Type name"));
-        };
-        let Ok(ours) = definition::definition(&full) else {
-            continue;
-        };
-        let theirs = definition::parse_msg(pkg, &text).map_err(|e| e.to_string())?;
-        if theirs.fields != ours.fields {
-            let names = |d: &definition::MsgDefinition| {
-                d.fields
-                    .iter()
-                    .map(|f| f.name.clone())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            };
-            return Err(format!(
-                "{full} has fields [{}], this build expects [{}]",
-                names(&theirs),
-                names(&ours)
-            ));
-        }
-    }
-    Ok(())
 }
 
 struct SchemaInfo {

@@ -464,13 +464,20 @@ fn schema_with_other_fields_is_refused() {
     w.finish().unwrap();
     let bytes = w.into_inner().into_inner();
     let (msgs, _) = read_all(&bytes);
-    let e = msgs[0]
-        .decode::<hsfm_msgs::PairPointmap>()
-        .unwrap_err()
-        .to_string();
+    let err = msgs[0].decode::<hsfm_msgs::PairPointmap>().unwrap_err();
+    let e = err.to_string();
     assert!(
         e.contains("/cam0/pointmaps") && e.contains("different definition"),
         "{e}"
+    );
+    // The difference is kept as the error's source, typed (boxed, to keep the error small).
+    let source = std::error::Error::source(&err).expect("a source");
+    let mismatch = source
+        .downcast_ref::<Box<crate::msgs::definition::SchemaMismatch>>()
+        .expect("a schema mismatch");
+    assert!(
+        matches!(&**mismatch, crate::msgs::definition::SchemaMismatch::Fields { type_name, .. } if type_name == "hsfm_msgs/msg/PairPointmap"),
+        "{mismatch:?}"
     );
 }
 

@@ -408,3 +408,70 @@ mod tests {
         assert!(s.starts_with(msg_file("geometry_msgs/PoseArray").unwrap().text));
     }
 }
+
+/// How a bag's schema differs from this build's definition of the same type.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SchemaMismatch {
+    /// A section of the schema text names no `pkg/Type`.
+    #[error("section `{section}` has no pkg/Type name")]
+    Unnamed {
+        /// The section's name as written.
+        section: String,
+    },
+    /// A section's definition does not parse as `.msg` text.
+    #[error("{type_name}: {source}")]
+    Unparsable {
+        /// The section's `pkg/msg/Type`.
+        type_name: String,
+        /// The parse error.
+        #[source]
+        source: Box<MsgError>,
+    },
+    /// A type's fields are not this build's.
+    #[error("{type_name} has fields [{theirs}], this build expects [{ours}]")]
+    Fields {
+        /// The type, `pkg/msg/Type`.
+        type_name: String,
+        /// The bag's field names, comma-separated.
+        theirs: String,
+        /// This build's field names, comma-separated.
+        ours: String,
+    },
+}
+
+/// Compares every definition in a bag's schema text (`schema_name` the root's type) that this
+/// build also has with this build's; types it does not know are not compared.
+pub fn check_schema(schema_name: &str, schema: &str) -> Result<(), SchemaMismatch> {
+    for (i, (name, text)) in split_schema_text(schema).into_iter().enumerate() {
+        let full = if i == 0 {
+            schema_name.to_string()
+        } else {
+            name
+        };
+        let Some((pkg, _)) = split_type_name(&full) else {
+            return Err(SchemaMismatch::Unnamed { section: full });
+        };
+        let Ok(ours) = definition(&full) else {
+            continue;
+        };
+        let theirs = parse_msg(pkg, &text).map_err(|e| SchemaMismatch::Unparsable {
+            type_name: full.clone(),
+            source: Box::new(e),
+        })?;
+        if theirs.fields != ours.fields {
+            let names = |d: &MsgDefinition| {
+                d.fields
+                    .iter()
+                    .map(|f| f.name.clone())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            return Err(SchemaMismatch::Fields {
+                type_name: full,
+                theirs: names(&theirs),
+                ours: names(&ours),
+            });
+        }
+    }
+    Ok(())
+}

@@ -85,6 +85,10 @@ pub enum MsgError {
         expected: &'static str,
         /// The type the topic carries.
         found: String,
+        /// When the type's name is right but its definition is not this build's: how they
+        /// differ (boxed: the error stays small).
+        #[source]
+        definition: Option<Box<definition::SchemaMismatch>>,
     },
     /// A field whose value or length does not fit its documented shape.
     #[error("{context}: field `{field}`: {problem}")]

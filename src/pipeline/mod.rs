@@ -477,13 +477,24 @@ impl Ingest {
     }
 }
 
+/// Why a timestamp has no solution.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FrameError {
+    /// The solver could not solve it.
+    #[error("{0}")]
+    Solver(#[from] SolverError),
+    /// It was solved, but its output messages could not be built.
+    #[error("outputs: {0}")]
+    Outputs(#[source] outputs::OutputError),
+}
+
 /// One processed timestamp.
 #[derive(Debug, Clone)]
 pub struct FrameOutput {
     /// The frame's stamp, nanoseconds since the epoch.
     pub stamp_ns: i64,
     /// The solution, or why there is none.
-    pub solution: Result<FrameSolution, String>,
+    pub solution: Result<FrameSolution, FrameError>,
     /// Output messages built for this timestamp (and diagnostics), in publishing order.
     pub messages: Vec<Outgoing>,
 }
@@ -620,7 +631,7 @@ impl<'m> Solve<'m> {
                             .unsolved
                             .entry("output_error".into())
                             .or_default() += 1;
-                        return self.finish(synced, ingest, Err(format!("outputs: {e}")), messages);
+                        return self.finish(synced, ingest, Err(FrameError::Outputs(e)), messages);
                     }
                 }
                 Ok(s)
@@ -633,7 +644,7 @@ impl<'m> Solve<'m> {
                     _ => "solver_error",
                 };
                 *self.stats.unsolved.entry(reason.into()).or_default() += 1;
-                Err(e.to_string())
+                Err(FrameError::Solver(e))
             }
         };
         self.finish(synced, ingest, solution, messages)
@@ -643,7 +654,7 @@ impl<'m> Solve<'m> {
         &mut self,
         synced: &SyncedFrame,
         ingest: &IngestStats,
-        solution: Result<FrameSolution, String>,
+        solution: Result<FrameSolution, FrameError>,
         mut messages: Vec<Outgoing>,
     ) -> FrameOutput {
         let solver = solver_status(synced.frame.stamp_ns, &solution, &self.stats);
@@ -733,7 +744,7 @@ pub fn periodic_diagnostics(
 /// The solver's status after one frame.
 fn solver_status(
     stamp_ns: i64,
-    solution: &Result<FrameSolution, String>,
+    solution: &Result<FrameSolution, FrameError>,
     stats: &SolveStats,
 ) -> DiagnosticStatus {
     let solved = stats.by_kind.values().sum::<u64>();

@@ -604,7 +604,7 @@ impl OutputBuilder {
 }
 
 /// Errors building outputs.
-#[derive(Debug, thiserror::Error)]
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum OutputError {
     /// An output message could not be built (e.g. a stamp outside ROS 2's time range).
     #[error("output message: {0}")]
