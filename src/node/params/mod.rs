@@ -38,6 +38,9 @@
 //! - `kind`: what each kind of parameter accepts;
 //! - `typed`: the table of parameters and [`NodeParams`].
 //!
+//! They share one error, [`ParamError`], the module's boundary (the node reports it as
+//! `NodeError::Params`): a variant per source, the I/O and YAML errors kept as sources.
+//!
 //! Each parameter is declared once, in `typed`'s table: a `macro_rules!` table rather than serde
 //! sections, because one declaration has to drive more than deserialisation — the checked
 //! assignment from ROS 2 values with the kind's message, the ordered list the node declares for

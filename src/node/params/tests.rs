@@ -242,3 +242,10 @@ fn line_diff(a: &str, b: &str) -> String {
     }
     out
 }
+
+#[test]
+fn line_diff_shows_the_lines_that_differ() {
+    assert_eq!(line_diff("a\nb\nc\n", "a\nB\nc\nd\n"), "- b\n+ B\n+ d\n");
+    assert_eq!(line_diff("x\ny\n", "x\ny\n"), "");
+    assert_eq!(line_diff("", "x\n"), "+ x\n");
+}

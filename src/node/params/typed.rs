@@ -98,6 +98,7 @@ macro_rules! declare_params {
                 name: $name,
                 kind: param_kind!(@kind $kind $(($($arg)*))?),
                 what: $what,
+                // The entry's note when it has one, else "" (None): the array's first element.
                 allowed_note: [$($allowed_note,)? ""][0],
                 default_note: [$(Some($default_note),)? None][0],
             },
