@@ -16,7 +16,7 @@ use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use crate::msgs::hsfm_msgs::{RigEstimate, SmplxBodies};
 use crate::msgs::sensor_msgs::PointCloud2;
 use crate::pipeline::replay::{replay_with_progress, ReplayOptions, ReplaySummary};
-use crate::progress::TerminalProgress;
+use crate::progress::ProgressSink;
 use crate::render::{
     figure, palette, render_panel_with, with_heading, write_png, CameraGlyph, Mesh, SceneGlyphs,
     Skeleton, Style, View,
@@ -35,8 +35,6 @@ pub struct DemoOptions {
     pub seed: u64,
     /// Length of the simulated sequence, seconds.
     pub seconds: f64,
-    /// Progress bars on stderr (drawn only on a terminal).
-    pub progress: bool,
 }
 
 impl Default for DemoOptions {
@@ -46,7 +44,6 @@ impl Default for DemoOptions {
             preset: "rig4".into(),
             seed: 0,
             seconds: 10.0,
-            progress: true,
         }
     }
 }
@@ -110,8 +107,12 @@ pub enum DemoError {
     },
 }
 
-/// Runs simulate → replay → eval → picture.
-pub fn run_demo(options: &DemoOptions, model: &BodyModel) -> Result<DemoReport, DemoError> {
+/// Runs simulate → replay → eval → picture; the replay reports its progress to `progress`.
+pub fn run_demo(
+    options: &DemoOptions,
+    model: &BodyModel,
+    progress: &mut dyn ProgressSink,
+) -> Result<DemoReport, DemoError> {
     let dir = &options.out_dir;
     std::fs::create_dir_all(dir).map_err(|source| DemoError::Dir {
         path: dir.display().to_string(),
@@ -131,7 +132,7 @@ pub fn run_demo(options: &DemoOptions, model: &BodyModel) -> Result<DemoReport, 
         &output_bag,
         model,
         &ReplayOptions::default(),
-        &mut TerminalProgress::new("replay", options.progress),
+        progress,
     )?;
     let eval = evaluate_bags(&output_bag, None, model, &MetricsConfig::default())?;
     let json =

@@ -37,6 +37,17 @@ fn assert_refused_naming(args: &[&str], flag: &str) {
     assert!(text(&bad.stderr).contains(flag), "{}", text(&bad.stderr));
 }
 
+/// Runs `hsfm` with `args`, which must be a usage error (exit 2) whose message has `needle`.
+fn assert_usage_error_naming(args: &[&str], needle: &str) {
+    let bad = hsfm(args);
+    assert_eq!(
+        bad.status.code(),
+        Some(EXIT_USAGE),
+        "hsfm {args:?}: {bad:?}"
+    );
+    assert!(text(&bad.stderr).contains(needle), "{}", text(&bad.stderr));
+}
+
 /// The solve kinds of a `bench sequence` report, in its `times` order.
 fn solve_kinds(report: &serde_json::Value) -> Vec<&str> {
     report["times"]
@@ -185,6 +196,11 @@ fn usage_errors_exit_2() {
         &["bench", "solve", "--seeds", "x"],
         &["feed", "in.mcap", "--transport", "zenoh"],
         &["bench", "calibrate", "--pointmap-size", "64"],
+        &["bench"],
+        &["bench", "frobnicate"],
+        &["bench", "--json", "solve"],
+        &["bench", "body", "--sim", "people.count=[2,2]"],
+        &["bench", "replay", "--memory-seconds", "60,x"],
     ];
     for args in cases {
         let out = hsfm(args);
@@ -243,13 +259,13 @@ fn bench_calibrate_prints_the_rows_beside_the_papers() {
         &["bench", "calibrate", "--preset", "rig4", "--seeds", "0..1"],
         "egohumans",
     );
-    assert_refused_naming(
+    assert_usage_error_naming(
         &[
             "bench", "solve", "--preset", "rig4", "--seeds", "0..1", "--init", "ours",
         ],
         "--init applies to `bench calibrate`",
     );
-    assert_refused_naming(
+    assert_usage_error_naming(
         &[
             "bench",
             "solve",
@@ -264,8 +280,8 @@ fn bench_calibrate_prints_the_rows_beside_the_papers() {
     );
 }
 
-/// A bad `--human-kernel` is a usage error that says what a kernel looks like; on a bench
-/// target that solves nothing it is refused by name.
+/// A bad `--human-kernel` is a usage error that says what a kernel looks like; on another
+/// bench target it is a usage error that names the target taking it.
 #[test]
 fn bench_solve_refuses_a_bad_human_kernel() {
     for (kernel, says) in [
@@ -285,9 +301,9 @@ fn bench_solve_refuses_a_bad_human_kernel() {
             text(&out.stderr)
         );
     }
-    assert_refused_naming(
+    assert_usage_error_naming(
         &["bench", "scene", "--human-kernel", "huber:0.1"],
-        "--human-kernel",
+        "--human-kernel applies to `bench solve`",
     );
 }
 
@@ -565,4 +581,162 @@ fn parameter_messages_name_the_valid_range() {
         assert!(!err.contains("u128"), "hsfm {args:?}: {err}");
     }
     std::fs::remove_dir_all(dir).ok();
+}
+
+/// Every `hsfm bench …` command line the documentation shows (README, docs/, launch_configs/,
+/// examples/ and the library's doc comments; docs/cli.md's table rows without the `hsfm`), as
+/// the binary parses it: each is run with a flag no target has appended, and must be refused
+/// for that flag alone, so everything before it parsed (clap parses left to right and stops
+/// at the first error; nothing is run). Synopses are expanded: `[...]` is optional (taken),
+/// `a|b` takes each target and a value's first alternative, placeholders get sample values.
+#[test]
+fn documented_bench_command_lines_parse() {
+    const SENTINEL: &str = "--not-a-flag-of-any-target";
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let mut files = vec![root.join("README.md")];
+    for dir in ["docs", "launch_configs", "examples", "src"] {
+        collect_files(&root.join(dir), &mut files);
+    }
+    let mut lines = std::collections::BTreeSet::new();
+    for file in &files {
+        let Ok(doc) = std::fs::read_to_string(file) else {
+            continue;
+        };
+        let bare_bench = file.ends_with("docs/cli.md");
+        for command in documented_bench_commands(&doc, bare_bench) {
+            lines.extend(expand_synopsis(&command));
+        }
+    }
+    assert!(
+        lines.len() >= 20,
+        "only {} command lines found: {lines:?}",
+        lines.len()
+    );
+    for target in [
+        "body",
+        "scene",
+        "solve",
+        "sequence",
+        "replay",
+        "node",
+        "calibrate",
+    ] {
+        assert!(
+            lines
+                .iter()
+                .any(|l| l.get(1).map(String::as_str) == Some(target)),
+            "no documented `hsfm bench {target}`"
+        );
+    }
+    for line in &lines {
+        let mut args: Vec<&str> = line.iter().map(String::as_str).collect();
+        args.push(SENTINEL);
+        let out = hsfm(&args);
+        let err = text(&out.stderr);
+        assert_eq!(out.status.code(), Some(EXIT_USAGE), "hsfm {args:?}: {err}");
+        assert!(
+            err.contains(&format!("unexpected argument '{SENTINEL}'")),
+            "`hsfm {}` does not parse: {err}",
+            line.join(" ")
+        );
+    }
+}
+
+/// The files under `dir` (docs, sources, configurations), recursively; not the binary's own
+/// sources, whose tests hold command lines that must fail.
+fn collect_files(dir: &std::path::Path, files: &mut Vec<std::path::PathBuf>) {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let path = entry.path();
+        if path.is_dir() && !path.ends_with("src/bin") {
+            collect_files(&path, files);
+        } else if path
+            .extension()
+            .is_some_and(|e| ["md", "rs", "yaml", "txt"].iter().any(|x| e == *x))
+        {
+            files.push(path);
+        }
+    }
+}
+
+/// The `bench …` commands (without `hsfm`) of a document: lines that start with `hsfm bench`
+/// (a trailing `# comment` cut), and code spans `` `hsfm bench …` `` (and `` `bench …` `` where
+/// `bare_bench`), also where a span runs across a line break of a paragraph or doc comment.
+fn documented_bench_commands(doc: &str, bare_bench: bool) -> Vec<String> {
+    let mut commands = Vec::new();
+    for line in doc.lines() {
+        if let Some(rest) = line.trim().strip_prefix("hsfm bench ") {
+            let rest = rest.split(" #").next().unwrap_or(rest);
+            commands.push(format!("bench {rest}"));
+        }
+    }
+    // Line breaks out, with what starts a doc comment or comment line.
+    let joined: String = doc
+        .lines()
+        .map(|l| {
+            let l = l.trim_start();
+            ["//!", "///", "//", "#"]
+                .iter()
+                .find_map(|p| l.strip_prefix(p))
+                .unwrap_or(l)
+                .trim()
+        })
+        .collect::<Vec<_>>()
+        .join(" ");
+    for (k, span) in joined.split('`').enumerate() {
+        if k % 2 == 0 {
+            continue; // outside a code span
+        }
+        if let Some(rest) = span.strip_prefix("hsfm bench ") {
+            commands.push(format!("bench {rest}"));
+        } else if bare_bench && span.starts_with("bench ") {
+            commands.push(span.to_string());
+        }
+    }
+    commands
+}
+
+/// A synopsis as argument lists: brackets dropped, `...` and `…` dropped, `a|b` in the
+/// target's place taken one by one (a value's first alternative), placeholders given values.
+fn expand_synopsis(command: &str) -> Vec<Vec<String>> {
+    let sample = |word: &str| -> String {
+        match word {
+            "N" | "S" | "K" | "HZ" | "MS" => "1".into(),
+            "NAME" | "P" => "rig4".into(),
+            "A..B" => "0..2".into(),
+            "LIST" => "1,2".into(),
+            "WxH" => "128x72".into(),
+            "KERNEL" => "huber:0.1".into(),
+            "PATH=VALUE" => "people.count=[2,2]".into(),
+            "PATH" => "model.npz".into(),
+            _ => word.split('|').next().unwrap_or(word).to_string(),
+        }
+    };
+    let words: Vec<String> = command
+        .replace("\\|", "|")
+        .replace(['[', ']'], " ")
+        .split_whitespace()
+        .filter(|w| !["...", "…"].contains(w))
+        .map(str::to_string)
+        .collect();
+    // `hsfm bench --help`, `hsfm bench TARGET --help`: no command line.
+    if words.iter().any(|w| w == "--help") {
+        return Vec::new();
+    }
+    let Some(targets) = words
+        .get(1)
+        .filter(|t| t.chars().all(|c| c.is_ascii_lowercase() || c == '|'))
+    else {
+        return Vec::new();
+    };
+    targets
+        .split('|')
+        .map(|target| {
+            let mut args = vec!["bench".to_string(), target.to_string()];
+            args.extend(words[2..].iter().map(|w| sample(w)));
+            args
+        })
+        .collect()
 }

@@ -29,6 +29,7 @@ use super::{coco17_joints, BenchError, PeopleJoints};
 use crate::body::BodyModel;
 use crate::geometry::Se3;
 use crate::metrics::{MetricsConfig, MetricsReport, ScoredFrame};
+use crate::progress::ProgressSink;
 use crate::sim::{SimConfig, SimSetting, Simulation};
 use crate::solver::cold::{solve_cold_with_options, Ablation, ColdOptions};
 use crate::solver::init::InitRecipe;
@@ -217,8 +218,6 @@ pub struct CalibrateBenchOptions {
     /// The solver of the M2 row: ours (`Fast`) or the release's Adam schedule (`Reference`,
     /// the one that produced the paper's row; about 35× slower).
     pub m2_mode: SolverMode,
-    /// One line on stderr per finished seed.
-    pub progress: bool,
 }
 
 /// The report of `hsfm bench calibrate`.
@@ -290,10 +289,12 @@ fn checks(m: &MetricsReport, paper: &PaperRow) -> Vec<MetricCheck> {
         .collect()
 }
 
-/// Runs the calibration rows of a calibrated preset.
+/// Runs the calibration rows of a calibrated preset; each finished seed is a note to
+/// `progress`.
 pub fn bench_calibrate(
     options: &CalibrateBenchOptions,
     body: &BodyModel,
+    progress: &mut dyn ProgressSink,
 ) -> Result<CalibrateBenchReport, BenchError> {
     let paper = paper_rows(&options.preset)?;
     let mut preset = SimConfig::preset(&options.preset)?.with_settings(&options.sim_settings)?;
@@ -349,14 +350,12 @@ pub fn bench_calibrate(
             Err(e) => failures.push(format!("seed {seed}: {e}")),
         }
         seed_times.push(t.elapsed().as_secs_f64());
-        if options.progress {
-            let per = started.elapsed().as_secs_f64() / (done + 1) as f64;
-            eprintln!(
-                "bench calibrate: seed {seed} done ({}/{total}), about {:.0} s left",
-                done + 1,
-                per * (total - done - 1) as f64
-            );
-        }
+        let per = started.elapsed().as_secs_f64() / (done + 1) as f64;
+        progress.note(&format!(
+            "bench calibrate: seed {seed} done ({}/{total}), about {:.0} s left",
+            done + 1,
+            per * (total - done - 1) as f64
+        ));
     }
     if m0_rows.is_empty() {
         return Err(BenchError::Other(format!(

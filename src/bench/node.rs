@@ -19,6 +19,7 @@ use serde::Serialize;
 
 use super::BenchError;
 use crate::body::BodyModel;
+use crate::progress::ProgressSink;
 use crate::sim::SimConfig;
 use crate::simbag::record_simulation;
 
@@ -177,10 +178,12 @@ fn mean(v: &[f64]) -> Option<f64> {
     (!v.is_empty()).then(|| v.iter().sum::<f64>() / v.len() as f64)
 }
 
-/// Runs the benchmark (inside the private network namespace).
+/// Runs the benchmark (inside the private network namespace); recording the bag and playing
+/// it per transport are notes to `progress`.
 pub fn bench_node(
     options: &NodeBenchOptions,
     body: &BodyModel,
+    progress: &mut dyn ProgressSink,
 ) -> Result<NodeBenchReport, BenchError> {
     std::fs::create_dir_all(&options.dir)
         .map_err(|e| BenchError::Other(format!("creating {}: {e}", options.dir.display())))?;
@@ -190,10 +193,10 @@ pub fn bench_node(
     let pointmap_every_s = config.pointmap_every_s;
     let pointmap_size = format!("{:?}", config.pointmap_size);
     let bag = options.dir.join("node_bench_in.mcap");
-    eprintln!(
+    progress.note(&format!(
         "hsfm bench node: recording {} s of {} at {} Hz …",
         options.seconds, options.preset, options.fps
-    );
+    ));
     let recorded = record_simulation(config, body, options.seed, &bag, |_, _| {})
         .map_err(|e| BenchError::Other(format!("recording the bench bag: {e}")))?;
     // The simulator names its cameras cam0, cam1, … (`sim::cameras`).
@@ -207,7 +210,9 @@ pub fn bench_node(
     }
     let mut rows = Vec::new();
     for transport in ["dds", "iceoryx2"] {
-        eprintln!("hsfm bench node: {transport}: playing the bag in real time …");
+        progress.note(&format!(
+            "hsfm bench node: {transport}: playing the bag in real time …"
+        ));
         rows.push(run_transport(
             options,
             &bag,

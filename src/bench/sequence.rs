@@ -14,6 +14,7 @@ use crate::body::{BodyModel, BodyParams};
 use crate::geometry::Se3;
 use crate::metrics::ScoredFrame;
 use crate::metrics::{world_alignment_from_cameras, MetricsReport};
+use crate::progress::ProgressSink;
 use crate::sim::{SimConfig, SimFrame, SimSetting, Simulation};
 use crate::solver::cold::solve_cold;
 use crate::solver::sequence::{FrameSolution, SequenceOptions, SequenceSolver, SolveKind};
@@ -221,10 +222,11 @@ fn kind_name(kind: SolveKind) -> &'static str {
     }
 }
 
-/// Runs the sequence benchmark.
+/// Runs the sequence benchmark; every 50 timestamps solved warm are a note to `progress`.
 pub fn bench_sequence(
     options: &SequenceBenchOptions,
     body: &BodyModel,
+    progress: &mut dyn ProgressSink,
 ) -> Result<SequenceBenchReport, BenchError> {
     if options.frames == 0 || options.cold_every == 0 {
         return Err(BenchError::Other(
@@ -318,7 +320,10 @@ pub fn bench_sequence(
         }
         warm.push(s);
         if k % 50 == 49 {
-            eprintln!("hsfm bench sequence: {}/{frames} timestamps", k + 1);
+            progress.note(&format!(
+                "hsfm bench sequence: {}/{frames} timestamps",
+                k + 1
+            ));
         }
     }
     // The independent cold solves after the sequence, not between its timestamps: a live node

@@ -18,6 +18,7 @@ use crate::geometry::Se3;
 use crate::metrics::ScoredFrame;
 use crate::metrics::{EvalFrame, MetricsConfig, MetricsReport};
 use crate::observation::{CameraObservation, Frame};
+use crate::progress::ProgressSink;
 use crate::sim::{SimConfig, SimSetting, Simulation};
 use crate::solver::cold::{solve_cold_with_options, Ablation, ColdOptions, ColdSolution};
 use crate::solver::humans::HumanKernel;
@@ -48,9 +49,6 @@ pub struct SolveBenchOptions {
     /// The reference solve's Adam iterations instead of the release's schedule (`None`, the
     /// baseline proper): fewer for quick runs, more to see where Adam converges.
     pub reference_iterations: Option<usize>,
-    /// One line on stderr per finished seed, with the time left: a 20-seed run takes tens of
-    /// minutes, most of them in the reference solves.
-    pub progress: bool,
     /// Changes to the preset's simulation, applied to every seed (`hsfm bench solve --sim`).
     pub sim_settings: Vec<SimSetting>,
     /// The kernel on L_Humans of every solve, both modes, every variant (the warm solves keep
@@ -271,10 +269,12 @@ fn metric_ratios(fast: &MetricsReport, reference: &MetricsReport) -> Vec<MetricR
         .collect()
 }
 
-/// Runs the solve benchmark.
+/// Runs the solve benchmark. Each finished seed is a note to `progress` with the time left: a
+/// 20-seed run takes tens of minutes, most of them in the reference solves.
 pub fn bench_solve(
     options: &SolveBenchOptions,
     body: &BodyModel,
+    progress: &mut dyn ProgressSink,
 ) -> Result<SolveBenchReport, BenchError> {
     let mut truth_cams: Vec<Vec<Se3>> = Vec::new();
     let mut truth_joints: Vec<Vec<Vec<Vector3<f64>>>> = Vec::new();
@@ -537,17 +537,14 @@ pub fn bench_solve(
         }
         truth_cams.push(frame.truth.camera_from_world.clone());
         truth_joints.push(truth_of(&solution.person_ids));
-        if options.progress {
-            let left =
-                started.elapsed().as_secs_f64() / (done + 1) as f64 * (total - done - 1) as f64;
-            eprintln!(
-                "bench solve: seed {seed} ({}/{total}) in {:.0} s (fast {fast_s:.2} s, \
-                 reference {reference_s:.1} s); about {:.0} min left",
-                done + 1,
-                seed_started.elapsed().as_secs_f64(),
-                left / 60.0
-            );
-        }
+        let left = started.elapsed().as_secs_f64() / (done + 1) as f64 * (total - done - 1) as f64;
+        progress.note(&format!(
+            "bench solve: seed {seed} ({}/{total}) in {:.0} s (fast {fast_s:.2} s, \
+             reference {reference_s:.1} s); about {:.0} min left",
+            done + 1,
+            seed_started.elapsed().as_secs_f64(),
+            left / 60.0
+        ));
     }
     let report = |cams: &[Vec<Se3>],
                   joints: &[Vec<Vec<Vector3<f64>>>]|
