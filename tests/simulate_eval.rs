@@ -254,9 +254,16 @@ fn simulate_sim_settings_change_the_rig_and_bad_ones_are_named() {
         ],
         &["`fps`", "expected f64"],
     );
-    refused(
-        &["bench", "node", "--sim", "images=false"],
-        &["--sim", "bench solve", "bench node"],
+    // A bench target that simulates nothing does not take --sim: a usage error naming the
+    // targets that do.
+    let e = hsfm(&["bench", "node", "--sim", "images=false"]);
+    assert_eq!(e.status.code(), Some(2), "{e:?}");
+    let err = text(&e.stderr);
+    assert!(
+        ["--sim", "bench solve", "bench node"]
+            .iter()
+            .all(|x| err.contains(x)),
+        "{err}"
     );
     assert!(!out.exists());
 }
