@@ -1,5 +1,6 @@
-//! CDR (XCDR1, as ROS 2 uses it) through serde: a serializer and a deserializer for messages
-//! whose Rust types mirror their `.msg` definitions field by field.
+//! CDR (XCDR1, as ROS 2 uses it) through serde, for messages whose Rust types mirror their
+//! `.msg` definitions field by field: the `cdr-encoding` crate's serializer and deserializer
+//! behind a shim that checks what ROS 2 requires and says where a message went wrong.
 //!
 //! Layout: a 4-byte encapsulation header (`00 01 00 00` little-endian, `00 00 00 00` big-endian;
 //! written little-endian, read either), then the body. Primitives are aligned to their own size
@@ -9,12 +10,38 @@
 //! are their elements with no prefix. Options, enums and maps have no ROS 2 counterpart and are
 //! refused.
 //!
-//! Decoding never trusts a length: every count is checked against the bytes left before
-//! anything is allocated, and errors carry the byte offset (from the start of the buffer,
-//! header included).
+//! `cdr-encoding` does the encoding: every primitive's bytes in the buffer's byte order and the
+//! alignment padding before it (it counts alignment from the first byte it writes or reads, and
+//! is given the body, after the header), the framing of strings and byte sequences, the u32
+//! count before a sequence's elements, and bounds on every read (it never reads past the slice
+//! it is given and borrows byte sequences from it).
+//!
+//! The shim adds what ROS 2 messages and hostile input need, and `cdr-encoding` does not do:
+//! - the encapsulation header: written little-endian; read, choosing `cdr-encoding`'s
+//!   little- or big-endian deserializer;
+//! - errors that say where and what: the byte offset (from the start of the buffer, header
+//!   included), the field's path (`people[2].bbox[1]`), and what was expected there (a `u32`,
+//!   a string length, alignment padding), with `cdr-encoding`'s error or the UTF-8 error as
+//!   their source; `cdr-encoding` alone says "unexpected end of input";
+//! - lengths never trusted: every count is checked against the bytes left before anything is
+//!   visited or allocated, and a count that cannot fit is named a corrupt length;
+//! - strict strings: a length of at least 1 whose last byte is the NUL terminator and no other
+//!   byte is NUL, and UTF-8 (`cdr-encoding` accepts a missing terminator with a logged warning);
+//!   a string is read framed as the byte sequence it is laid out as, and checked here;
+//! - on writing, lengths beyond CDR's u32 and strings holding a NUL byte are refused
+//!   (`cdr-encoding` would truncate the length, or write a string no peer reads back);
+//! - shapes without a ROS 2 counterpart are refused: Options, enums, maps and Rust `char`s
+//!   (`cdr-encoding` encodes them as a u32 discriminant or code point);
+//! - whole messages: [`from_slice`] refuses more than 3 bytes left over after the message, and
+//!   [`from_slice_prefix`] decodes the leading fields only.
 
+use std::cell::Cell;
 use std::fmt;
+use std::io;
+use std::sync::Arc;
 
+use byteorder::{BigEndian, ByteOrder, LittleEndian};
+use cdr_encoding::{CdrDeserializer, CdrSerializer};
 use serde::de::{self, DeserializeSeed, SeqAccess, Visitor};
 use serde::ser::{self, Serialize};
 
@@ -28,43 +55,127 @@ pub struct CdrError {
     /// Byte offset in the buffer (header included) where it happened.
     pub offset: usize,
     /// What went wrong.
-    pub reason: String,
+    pub reason: Box<str>,
+    /// The field and the error beneath ([`CdrError::field`], [`CdrError::cause`]). Boxed, as
+    /// the reason is: the error stays four words, and so do the `Result`s it travels in.
+    context: Option<Box<Context>>,
+}
+
+#[derive(Debug, Clone, PartialEq, Default)]
+struct Context {
+    field: String,
+    source: Option<CdrSource>,
+}
+
+/// The error beneath a [`CdrError`].
+#[derive(Debug, Clone, thiserror::Error)]
+pub enum CdrSource {
+    /// `cdr-encoding`'s error (in an `Arc`: [`CdrError`] is `Clone`, `cdr-encoding`'s error is
+    /// not).
+    #[error(transparent)]
+    Codec(Arc<cdr_encoding::Error>),
+    /// A string's bytes that are not UTF-8.
+    #[error(transparent)]
+    Utf8(std::str::Utf8Error),
+}
+
+impl PartialEq for CdrSource {
+    /// UTF-8 errors are equal when they say the same; `cdr-encoding`'s errors (which have no
+    /// equality) when they are the same error.
+    fn eq(&self, other: &Self) -> bool {
+        match (self, other) {
+            (CdrSource::Codec(a), CdrSource::Codec(b)) => Arc::ptr_eq(a, b),
+            (CdrSource::Utf8(a), CdrSource::Utf8(b)) => a == b,
+            _ => false,
+        }
+    }
+}
+
+impl CdrError {
+    fn new(offset: usize, reason: impl Into<String>, source: Option<CdrSource>) -> Self {
+        CdrError {
+            offset,
+            reason: reason.into().into_boxed_str(),
+            context: source.map(|source| {
+                Box::new(Context {
+                    field: String::new(),
+                    source: Some(source),
+                })
+            }),
+        }
+    }
+
+    /// The field it happened in, e.g. `people[2].bbox[1]`; empty for the message as a whole.
+    pub fn field(&self) -> &str {
+        self.context.as_ref().map_or("", |c| &c.field)
+    }
+
+    /// The error beneath, if there is one: `cdr-encoding`'s, or a string's UTF-8 error.
+    pub fn cause(&self) -> Option<&CdrSource> {
+        self.context.as_ref().and_then(|c| c.source.as_ref())
+    }
+
+    /// `self`, one level down: in field `name` of a struct, or element `index` of a sequence,
+    /// an array or a tuple. Fills in the offset of errors made without one.
+    fn inside(mut self, name: Option<&str>, index: usize, offset: usize) -> Self {
+        let outer = name.map_or_else(|| format!("[{index}]"), str::to_string);
+        let field = &mut self.context.get_or_insert_with(Box::default).field;
+        *field = if field.is_empty() {
+            outer
+        } else if field.starts_with('[') {
+            outer + field
+        } else {
+            format!("{outer}.{field}")
+        };
+        if self.offset == 0 {
+            self.offset = offset;
+        }
+        self
+    }
 }
 
 impl fmt::Display for CdrError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        write!(f, "at byte {}: {}", self.offset, self.reason)
+        write!(f, "at byte {}: ", self.offset)?;
+        if !self.field().is_empty() {
+            write!(f, "field `{}`: ", self.field())?;
+        }
+        f.write_str(&self.reason)
     }
 }
 
-impl std::error::Error for CdrError {}
+impl std::error::Error for CdrError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.cause().map(|s| s as _)
+    }
+}
 
 impl ser::Error for CdrError {
     fn custom<T: fmt::Display>(msg: T) -> Self {
-        CdrError {
-            offset: 0,
-            reason: msg.to_string(),
-        }
+        CdrError::new(0, msg.to_string(), None)
     }
 }
 
 impl de::Error for CdrError {
     fn custom<T: fmt::Display>(msg: T) -> Self {
-        CdrError {
-            offset: 0,
-            reason: msg.to_string(),
-        }
+        CdrError::new(0, msg.to_string(), None)
     }
 }
 
 /// Serializes `value` to little-endian CDR, header included.
 pub fn to_vec<T: Serialize + ?Sized>(value: &T) -> Result<Vec<u8>, CdrError> {
+    let mut out = Vec::with_capacity(256);
+    out.extend_from_slice(&CDR_LE_HEADER);
+    let written = Cell::new(out.len());
     let mut ser = Serializer {
-        out: Vec::with_capacity(256),
+        inner: CdrSerializer::new(Sink {
+            out: &mut out,
+            written: &written,
+        }),
+        written: &written,
     };
-    ser.out.extend_from_slice(&CDR_LE_HEADER);
     value.serialize(&mut ser)?;
-    Ok(ser.out)
+    Ok(out)
 }
 
 /// Deserializes a CDR buffer (header included). Up to 3 trailing padding bytes are accepted
@@ -74,13 +185,14 @@ pub fn from_slice<'de, T: de::Deserialize<'de>>(bytes: &'de [u8]) -> Result<T, C
     let (value, pos) = from_slice_prefix(bytes)?;
     let left = bytes.len() - pos;
     if left > 3 {
-        return Err(CdrError {
-            offset: pos,
-            reason: format!(
+        return Err(CdrError::new(
+            pos,
+            format!(
                 "{left} bytes left over after the message (wrong message type, or a corrupt \
                  length?)"
             ),
-        });
+            None,
+        ));
     }
     Ok(value)
 }
@@ -91,125 +203,125 @@ pub fn from_slice<'de, T: de::Deserialize<'de>>(bytes: &'de [u8]) -> Result<T, C
 pub fn from_slice_prefix<'de, T: de::Deserialize<'de>>(
     bytes: &'de [u8],
 ) -> Result<(T, usize), CdrError> {
-    if bytes.len() < HEADER_LEN {
-        return Err(CdrError {
-            offset: 0,
-            reason: format!(
+    let Some((header, body)) = bytes.split_first_chunk::<HEADER_LEN>() else {
+        return Err(CdrError::new(
+            0,
+            format!(
                 "{} bytes: too short for the 4-byte CDR encapsulation header",
                 bytes.len()
             ),
-        });
-    }
-    let big_endian = match (bytes[0], bytes[1]) {
-        (0x00, 0x01) => false,
-        (0x00, 0x00) => true,
-        (a, b) => {
-            return Err(CdrError {
-                offset: 0,
-                reason: format!(
-                    "encapsulation {a:02x} {b:02x} is not plain CDR (expected 00 01 or 00 00)"
-                ),
-            })
-        }
+            None,
+        ));
     };
+    match (header[0], header[1]) {
+        (0x00, 0x01) => decode_body::<T, LittleEndian>(body),
+        (0x00, 0x00) => decode_body::<T, BigEndian>(body),
+        (a, b) => Err(CdrError::new(
+            0,
+            format!("encapsulation {a:02x} {b:02x} is not plain CDR (expected 00 01 or 00 00)"),
+            None,
+        )),
+    }
+}
+
+fn decode_body<'de, T: de::Deserialize<'de>, BO: ByteOrder>(
+    body: &'de [u8],
+) -> Result<(T, usize), CdrError> {
     let mut de = Deserializer {
-        input: bytes,
-        pos: HEADER_LEN,
-        big_endian,
+        body,
+        inner: CdrDeserializer::<BO>::new(body),
     };
     let value = T::deserialize(&mut de).map_err(|mut e| {
         if e.offset == 0 {
-            e.offset = de.pos;
+            e.offset = de.pos();
         }
         e
     })?;
-    Ok((value, de.pos))
+    Ok((value, de.pos()))
 }
 
-struct Serializer {
-    out: Vec<u8>,
+/// The `io::Write` `cdr-encoding` writes into: the output buffer, with its length kept where
+/// the shim reads it for error offsets.
+struct Sink<'a> {
+    out: &'a mut Vec<u8>,
+    written: &'a Cell<usize>,
 }
 
-impl Serializer {
-    fn align(&mut self, n: usize) {
-        let rel = (self.out.len() - HEADER_LEN) % n;
-        if rel != 0 {
-            self.out.resize(self.out.len() + n - rel, 0);
-        }
+impl io::Write for Sink<'_> {
+    fn write(&mut self, buf: &[u8]) -> io::Result<usize> {
+        self.out.extend_from_slice(buf);
+        self.written.set(self.out.len());
+        Ok(buf.len())
+    }
+    fn flush(&mut self) -> io::Result<()> {
+        Ok(())
+    }
+}
+
+struct Serializer<'a> {
+    inner: CdrSerializer<Sink<'a>, LittleEndian>,
+    /// Bytes in the buffer, header included.
+    written: &'a Cell<usize>,
+}
+
+impl Serializer<'_> {
+    fn err(&self, reason: impl Into<String>) -> CdrError {
+        CdrError::new(self.written.get(), reason, None)
+    }
+
+    fn codec(&self, e: cdr_encoding::Error) -> CdrError {
+        CdrError::new(
+            self.written.get(),
+            e.to_string(),
+            Some(CdrSource::Codec(Arc::new(e))),
+        )
     }
 
     fn len_u32(&self, len: usize) -> Result<u32, CdrError> {
-        u32::try_from(len).map_err(|_| CdrError {
-            offset: self.out.len(),
-            reason: format!("length {len} does not fit CDR's u32"),
-        })
+        u32::try_from(len).map_err(|_| self.err(format!("length {len} does not fit CDR's u32")))
     }
 
     fn refuse(&self, what: &str) -> CdrError {
-        CdrError {
-            offset: self.out.len(),
-            reason: format!("{what} has no ROS 2 message counterpart"),
-        }
+        self.err(format!("{what} has no ROS 2 message counterpart"))
     }
 }
 
 macro_rules! ser_prim {
-    ($fn:ident, $t:ty) => {
+    ($($fn:ident: $t:ty),*) => {$(
         fn $fn(self, v: $t) -> Result<(), CdrError> {
-            self.align(std::mem::size_of::<$t>());
-            self.out.extend_from_slice(&v.to_le_bytes());
-            Ok(())
+            ser::Serializer::$fn(&mut self.inner, v).map_err(|e| self.codec(e))
         }
-    };
+    )*};
 }
 
-impl ser::Serializer for &mut Serializer {
+impl<'s, 'a> ser::Serializer for &'s mut Serializer<'a> {
     type Ok = ();
     type Error = CdrError;
-    type SerializeSeq = Self;
-    type SerializeTuple = Self;
-    type SerializeTupleStruct = Self;
+    type SerializeSeq = Compound<'s, 'a>;
+    type SerializeTuple = Compound<'s, 'a>;
+    type SerializeTupleStruct = Compound<'s, 'a>;
     type SerializeTupleVariant = ser::Impossible<(), CdrError>;
     type SerializeMap = ser::Impossible<(), CdrError>;
-    type SerializeStruct = Self;
+    type SerializeStruct = Compound<'s, 'a>;
     type SerializeStructVariant = ser::Impossible<(), CdrError>;
 
-    fn serialize_bool(self, v: bool) -> Result<(), CdrError> {
-        self.out.push(u8::from(v));
-        Ok(())
-    }
-    ser_prim!(serialize_i8, i8);
-    ser_prim!(serialize_i16, i16);
-    ser_prim!(serialize_i32, i32);
-    ser_prim!(serialize_i64, i64);
-    ser_prim!(serialize_u8, u8);
-    ser_prim!(serialize_u16, u16);
-    ser_prim!(serialize_u32, u32);
-    ser_prim!(serialize_u64, u64);
-    ser_prim!(serialize_f32, f32);
-    ser_prim!(serialize_f64, f64);
+    ser_prim!(serialize_bool: bool, serialize_i8: i8, serialize_i16: i16, serialize_i32: i32,
+        serialize_i64: i64, serialize_u8: u8, serialize_u16: u16, serialize_u32: u32,
+        serialize_u64: u64, serialize_f32: f32, serialize_f64: f64);
 
     fn serialize_char(self, _v: char) -> Result<(), CdrError> {
         Err(self.refuse("a Rust char (use u8 for ROS char)"))
     }
     fn serialize_str(self, v: &str) -> Result<(), CdrError> {
         if v.as_bytes().contains(&0) {
-            return Err(CdrError {
-                offset: self.out.len(),
-                reason: "string contains a NUL byte".into(),
-            });
+            return Err(self.err("string contains a NUL byte"));
         }
-        let n = self.len_u32(v.len() + 1)?;
-        self.serialize_u32(n)?;
-        self.out.extend_from_slice(v.as_bytes());
-        self.out.push(0);
-        Ok(())
+        self.len_u32(v.len() + 1)?;
+        ser::Serializer::serialize_str(&mut self.inner, v).map_err(|e| self.codec(e))
     }
     fn serialize_bytes(self, v: &[u8]) -> Result<(), CdrError> {
-        let n = self.len_u32(v.len())?;
-        self.serialize_u32(n)?;
-        self.out.extend_from_slice(v);
-        Ok(())
+        self.len_u32(v.len())?;
+        ser::Serializer::serialize_bytes(&mut self.inner, v).map_err(|e| self.codec(e))
     }
     fn serialize_none(self) -> Result<(), CdrError> {
         Err(self.refuse("an Option"))
@@ -247,17 +359,32 @@ impl ser::Serializer for &mut Serializer {
     ) -> Result<(), CdrError> {
         Err(self.refuse("an enum"))
     }
-    fn serialize_seq(self, len: Option<usize>) -> Result<Self, CdrError> {
+    fn serialize_seq(self, len: Option<usize>) -> Result<Compound<'s, 'a>, CdrError> {
         let len = len.ok_or_else(|| self.refuse("a sequence of unknown length"))?;
-        let n = self.len_u32(len)?;
-        self.serialize_u32(n)?;
-        Ok(self)
+        self.len_u32(len)?;
+        ser::Serializer::serialize_seq(&mut self.inner, Some(len))
+            .map(|_| ())
+            .map_err(|e| self.codec(e))?;
+        Ok(Compound {
+            ser: self,
+            index: 0,
+        })
     }
-    fn serialize_tuple(self, _len: usize) -> Result<Self, CdrError> {
-        Ok(self)
+    fn serialize_tuple(self, _len: usize) -> Result<Compound<'s, 'a>, CdrError> {
+        Ok(Compound {
+            ser: self,
+            index: 0,
+        })
     }
-    fn serialize_tuple_struct(self, _: &'static str, _len: usize) -> Result<Self, CdrError> {
-        Ok(self)
+    fn serialize_tuple_struct(
+        self,
+        _: &'static str,
+        _len: usize,
+    ) -> Result<Compound<'s, 'a>, CdrError> {
+        Ok(Compound {
+            ser: self,
+            index: 0,
+        })
     }
     fn serialize_tuple_variant(
         self,
@@ -271,8 +398,11 @@ impl ser::Serializer for &mut Serializer {
     fn serialize_map(self, _len: Option<usize>) -> Result<Self::SerializeMap, CdrError> {
         Err(self.refuse("a map"))
     }
-    fn serialize_struct(self, _: &'static str, _len: usize) -> Result<Self, CdrError> {
-        Ok(self)
+    fn serialize_struct(self, _: &'static str, _len: usize) -> Result<Compound<'s, 'a>, CdrError> {
+        Ok(Compound {
+            ser: self,
+            index: 0,
+        })
     }
     fn serialize_struct_variant(
         self,
@@ -283,112 +413,121 @@ impl ser::Serializer for &mut Serializer {
     ) -> Result<Self::SerializeStructVariant, CdrError> {
         Err(self.refuse("an enum"))
     }
-}
-
-impl ser::SerializeSeq for &mut Serializer {
-    type Ok = ();
-    type Error = CdrError;
-    fn serialize_element<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), CdrError> {
-        v.serialize(&mut **self)
-    }
-    fn end(self) -> Result<(), CdrError> {
-        Ok(())
+    fn is_human_readable(&self) -> bool {
+        false
     }
 }
 
-impl ser::SerializeTuple for &mut Serializer {
-    type Ok = ();
-    type Error = CdrError;
-    fn serialize_element<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), CdrError> {
-        v.serialize(&mut **self)
-    }
-    fn end(self) -> Result<(), CdrError> {
-        Ok(())
+/// The elements of a sequence, array, tuple or struct being written, counted so that an error
+/// names the element it happened in.
+struct Compound<'s, 'a> {
+    ser: &'s mut Serializer<'a>,
+    index: usize,
+}
+
+impl Compound<'_, '_> {
+    fn element<T: Serialize + ?Sized>(
+        &mut self,
+        name: Option<&str>,
+        v: &T,
+    ) -> Result<(), CdrError> {
+        let index = self.index;
+        self.index += 1;
+        v.serialize(&mut *self.ser)
+            .map_err(|e| e.inside(name, index, self.ser.written.get()))
     }
 }
 
-impl ser::SerializeTupleStruct for &mut Serializer {
-    type Ok = ();
-    type Error = CdrError;
-    fn serialize_field<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), CdrError> {
-        v.serialize(&mut **self)
-    }
-    fn end(self) -> Result<(), CdrError> {
-        Ok(())
-    }
+macro_rules! ser_compound {
+    ($($tr:ident::$fn:ident),*) => {$(
+        impl ser::$tr for Compound<'_, '_> {
+            type Ok = ();
+            type Error = CdrError;
+            fn $fn<T: Serialize + ?Sized>(&mut self, v: &T) -> Result<(), CdrError> {
+                self.element(None, v)
+            }
+            fn end(self) -> Result<(), CdrError> {
+                Ok(())
+            }
+        }
+    )*};
 }
 
-impl ser::SerializeStruct for &mut Serializer {
+ser_compound!(
+    SerializeSeq::serialize_element,
+    SerializeTuple::serialize_element,
+    SerializeTupleStruct::serialize_field
+);
+
+impl ser::SerializeStruct for Compound<'_, '_> {
     type Ok = ();
     type Error = CdrError;
     fn serialize_field<T: Serialize + ?Sized>(
         &mut self,
-        _key: &'static str,
+        key: &'static str,
         v: &T,
     ) -> Result<(), CdrError> {
-        v.serialize(&mut **self)
+        self.element(Some(key), v)
     }
     fn end(self) -> Result<(), CdrError> {
         Ok(())
     }
 }
 
-struct Deserializer<'de> {
-    input: &'de [u8],
-    pos: usize,
-    big_endian: bool,
+struct Deserializer<'de, BO> {
+    /// The body (the buffer after the header), which `inner` reads.
+    body: &'de [u8],
+    inner: CdrDeserializer<'de, BO>,
 }
 
-impl<'de> Deserializer<'de> {
+impl<'de, BO: ByteOrder> Deserializer<'de, BO> {
+    /// The offset in the buffer, header included.
+    fn pos(&self) -> usize {
+        HEADER_LEN + self.inner.bytes_consumed()
+    }
+
+    fn left(&self) -> usize {
+        self.body.len() - self.inner.bytes_consumed()
+    }
+
     fn err(&self, reason: impl Into<String>) -> CdrError {
-        CdrError {
-            offset: self.pos,
-            reason: reason.into(),
-        }
+        CdrError::new(self.pos(), reason, None)
     }
 
-    fn align(&mut self, n: usize) -> Result<(), CdrError> {
-        let rel = (self.pos - HEADER_LEN) % n;
-        if rel != 0 {
-            let pad = n - rel;
-            if self.input.len() - self.pos < pad {
-                return Err(self.err("message ends inside alignment padding"));
+    /// Reads a primitive of `size` bytes (`what`, for errors) with `cdr-encoding`.
+    fn read<T: de::Deserialize<'de>>(&mut self, size: usize, what: &str) -> Result<T, CdrError> {
+        let before = self.inner.bytes_consumed();
+        T::deserialize(&mut self.inner).map_err(|e| self.codec(e, before, size, what))
+    }
+
+    /// `cdr-encoding`'s error `e` in a read of `size` bytes that started `before` bytes into the
+    /// body, explained: `cdr-encoding` skips the alignment padding if it is there, and reads
+    /// nothing more when the value is not.
+    fn codec(&self, e: cdr_encoding::Error, before: usize, size: usize, what: &str) -> CdrError {
+        let mut offset = self.pos();
+        let reason = match e {
+            cdr_encoding::Error::Eof
+                if self.inner.bytes_consumed() == before && !before.is_multiple_of(size) =>
+            {
+                "message ends inside alignment padding".to_string()
             }
-            self.pos += pad;
-        }
-        Ok(())
+            cdr_encoding::Error::Eof => format!(
+                "message ends early: {what} needs {size} bytes, {} left",
+                self.left()
+            ),
+            cdr_encoding::Error::BadBoolean(b) => {
+                offset = offset.saturating_sub(1);
+                format!("bool byte is {b}, not 0 or 1")
+            }
+            ref other => other.to_string(),
+        };
+        CdrError::new(offset, reason, Some(CdrSource::Codec(Arc::new(e))))
     }
 
-    fn take(&mut self, n: usize, what: &str) -> Result<&'de [u8], CdrError> {
-        let left = self.input.len() - self.pos;
-        if left < n {
-            return Err(self.err(format!(
-                "message ends early: {what} needs {n} bytes, {left} left"
-            )));
-        }
-        let s = &self.input[self.pos..self.pos + n];
-        self.pos += n;
-        Ok(s)
-    }
-
-    fn read<const N: usize>(&mut self, what: &str) -> Result<[u8; N], CdrError> {
-        self.align(N)?;
-        let s = self.take(N, what)?;
-        let mut a = [0u8; N];
-        a.copy_from_slice(s);
-        if self.big_endian {
-            a.reverse();
-        }
-        Ok(a)
-    }
-
-    fn read_u32(&mut self, what: &str) -> Result<u32, CdrError> {
-        Ok(u32::from_le_bytes(self.read::<4>(what)?))
-    }
-
+    /// A u32 count (`what`, for errors) that the bytes left can hold.
     fn read_count(&mut self, what: &str) -> Result<usize, CdrError> {
-        let n = self.read_u32(what)? as usize;
-        let left = self.input.len() - self.pos;
+        let n = self.read::<u32>(4, what)? as usize;
+        let left = self.left();
         if n > left {
             return Err(self.err(format!(
                 "{what} of {n} elements cannot fit the {left} bytes left (corrupt length?)"
@@ -397,79 +536,102 @@ impl<'de> Deserializer<'de> {
         Ok(n)
     }
 
-    fn read_bytes(&mut self) -> Result<&'de [u8], CdrError> {
-        let n = self.read_count("byte sequence length")?;
-        self.take(n, "byte sequence")
+    /// A u32 count and the bytes it counts (a byte sequence, or a string with its NUL),
+    /// borrowed from the buffer; `what` names the count, for errors.
+    fn read_framed(&mut self, what: &str) -> Result<&'de [u8], CdrError> {
+        let before = self.inner.bytes_consumed();
+        <&'de [u8] as de::Deserialize>::deserialize(&mut self.inner).map_err(|e| {
+            let after = self.inner.bytes_consumed();
+            // Past the count: the bytes it counts are not all there.
+            let count = after
+                .checked_sub(4)
+                .filter(|_| after == before.next_multiple_of(4) + 4)
+                .and_then(|at| self.body.get(at..after));
+            match (&e, count) {
+                (cdr_encoding::Error::Eof, Some(count)) => {
+                    let n = BO::read_u32(count);
+                    let left = self.left();
+                    CdrError::new(
+                        self.pos(),
+                        format!(
+                            "{what} of {n} elements cannot fit the {left} bytes left (corrupt \
+                             length?)"
+                        ),
+                        Some(CdrSource::Codec(Arc::new(e))),
+                    )
+                }
+                _ => self.codec(e, before, 4, what),
+            }
+        })
     }
 
     fn read_str(&mut self) -> Result<&'de str, CdrError> {
-        let start = self.pos;
-        let n = self.read_count("string length")?;
-        if n == 0 {
+        let start = self.pos();
+        let s = self.read_framed("string length")?;
+        let Some((&last, text)) = s.split_last() else {
             return Err(self.err("string length 0 (CDR strings count their NUL terminator)"));
+        };
+        if last != 0 {
+            return Err(CdrError::new(start, "string is not NUL-terminated", None));
         }
-        let s = self.take(n, "string")?;
-        if s[n - 1] != 0 {
-            return Err(CdrError {
-                offset: start,
-                reason: "string is not NUL-terminated".into(),
-            });
-        }
-        let text = &s[..n - 1];
         if let Some(k) = text.iter().position(|b| *b == 0) {
             // A string's only NUL is its terminator: one inside means the length is wrong (one
             // too long keeps the terminator and swallows the next byte).
-            return Err(CdrError {
-                offset: start,
-                reason: format!(
-                    "string of declared length {n} holds a NUL byte at position {k}; a CDR \
+            return Err(CdrError::new(
+                start,
+                format!(
+                    "string of declared length {} holds a NUL byte at position {k}; a CDR \
                      string's only NUL is its terminator (is its length {} too long?)",
-                    n - 1 - k
+                    s.len(),
+                    text.len() - k
                 ),
-            });
+                None,
+            ));
         }
-        std::str::from_utf8(text).map_err(|e| CdrError {
-            offset: start,
-            reason: format!("string is not UTF-8: {e}"),
+        std::str::from_utf8(text).map_err(|e| {
+            CdrError::new(
+                start,
+                format!("string is not UTF-8: {e}"),
+                Some(CdrSource::Utf8(e)),
+            )
         })
+    }
+
+    fn elements(
+        &mut self,
+        names: Option<&'static [&'static str]>,
+        len: usize,
+    ) -> Elements<'_, 'de, BO> {
+        Elements {
+            de: self,
+            names,
+            index: 0,
+            len,
+        }
     }
 }
 
 macro_rules! de_prim {
-    ($fn:ident, $t:ty, $visit:ident) => {
+    ($($fn:ident: $t:ty => $visit:ident),*) => {$(
         fn $fn<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, CdrError> {
-            let b = self.read::<{ std::mem::size_of::<$t>() }>(stringify!($t))?;
-            visitor.$visit(<$t>::from_le_bytes(b))
+            let v: $t = self.read(std::mem::size_of::<$t>(), stringify!($t))?;
+            visitor.$visit(v)
         }
-    };
+    )*};
 }
 
-impl<'de> de::Deserializer<'de> for &mut Deserializer<'de> {
+impl<'de, BO: ByteOrder> de::Deserializer<'de> for &mut Deserializer<'de, BO> {
     type Error = CdrError;
 
     fn deserialize_any<V: Visitor<'de>>(self, _v: V) -> Result<V::Value, CdrError> {
         Err(self.err("CDR is not self-describing: the Rust type must give the layout"))
     }
-    fn deserialize_bool<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, CdrError> {
-        match self.take(1, "bool")?[0] {
-            0 => visitor.visit_bool(false),
-            1 => visitor.visit_bool(true),
-            b => {
-                self.pos -= 1;
-                Err(self.err(format!("bool byte is {b}, not 0 or 1")))
-            }
-        }
-    }
-    de_prim!(deserialize_i8, i8, visit_i8);
-    de_prim!(deserialize_i16, i16, visit_i16);
-    de_prim!(deserialize_i32, i32, visit_i32);
-    de_prim!(deserialize_i64, i64, visit_i64);
-    de_prim!(deserialize_u8, u8, visit_u8);
-    de_prim!(deserialize_u16, u16, visit_u16);
-    de_prim!(deserialize_u32, u32, visit_u32);
-    de_prim!(deserialize_u64, u64, visit_u64);
-    de_prim!(deserialize_f32, f32, visit_f32);
-    de_prim!(deserialize_f64, f64, visit_f64);
+    de_prim!(deserialize_bool: bool => visit_bool, deserialize_i8: i8 => visit_i8,
+        deserialize_i16: i16 => visit_i16, deserialize_i32: i32 => visit_i32,
+        deserialize_i64: i64 => visit_i64, deserialize_u8: u8 => visit_u8,
+        deserialize_u16: u16 => visit_u16, deserialize_u32: u32 => visit_u32,
+        deserialize_u64: u64 => visit_u64, deserialize_f32: f32 => visit_f32,
+        deserialize_f64: f64 => visit_f64);
 
     fn deserialize_char<V: Visitor<'de>>(self, _v: V) -> Result<V::Value, CdrError> {
         Err(self.err("a Rust char has no ROS 2 counterpart (use u8)"))
@@ -481,10 +643,10 @@ impl<'de> de::Deserializer<'de> for &mut Deserializer<'de> {
         visitor.visit_borrowed_str(self.read_str()?)
     }
     fn deserialize_bytes<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, CdrError> {
-        visitor.visit_borrowed_bytes(self.read_bytes()?)
+        visitor.visit_borrowed_bytes(self.read_framed("byte sequence length")?)
     }
     fn deserialize_byte_buf<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, CdrError> {
-        visitor.visit_borrowed_bytes(self.read_bytes()?)
+        visitor.visit_borrowed_bytes(self.read_framed("byte sequence length")?)
     }
     fn deserialize_option<V: Visitor<'de>>(self, _v: V) -> Result<V::Value, CdrError> {
         Err(self.err("an Option has no ROS 2 counterpart"))
@@ -508,17 +670,14 @@ impl<'de> de::Deserializer<'de> for &mut Deserializer<'de> {
     }
     fn deserialize_seq<V: Visitor<'de>>(self, visitor: V) -> Result<V::Value, CdrError> {
         let n = self.read_count("sequence length")?;
-        visitor.visit_seq(Elements { de: self, left: n })
+        visitor.visit_seq(self.elements(None, n))
     }
     fn deserialize_tuple<V: Visitor<'de>>(
         self,
         len: usize,
         visitor: V,
     ) -> Result<V::Value, CdrError> {
-        visitor.visit_seq(Elements {
-            de: self,
-            left: len,
-        })
+        visitor.visit_seq(self.elements(None, len))
     }
     fn deserialize_tuple_struct<V: Visitor<'de>>(
         self,
@@ -526,10 +685,7 @@ impl<'de> de::Deserializer<'de> for &mut Deserializer<'de> {
         len: usize,
         visitor: V,
     ) -> Result<V::Value, CdrError> {
-        visitor.visit_seq(Elements {
-            de: self,
-            left: len,
-        })
+        visitor.visit_seq(self.elements(None, len))
     }
     fn deserialize_map<V: Visitor<'de>>(self, _v: V) -> Result<V::Value, CdrError> {
         Err(self.err("a map has no ROS 2 counterpart"))
@@ -540,10 +696,7 @@ impl<'de> de::Deserializer<'de> for &mut Deserializer<'de> {
         fields: &'static [&'static str],
         visitor: V,
     ) -> Result<V::Value, CdrError> {
-        visitor.visit_seq(Elements {
-            de: self,
-            left: fields.len(),
-        })
+        visitor.visit_seq(self.elements(Some(fields), fields.len()))
     }
     fn deserialize_enum<V: Visitor<'de>>(
         self,
@@ -564,30 +717,33 @@ impl<'de> de::Deserializer<'de> for &mut Deserializer<'de> {
     }
 }
 
-struct Elements<'a, 'de> {
-    de: &'a mut Deserializer<'de>,
-    left: usize,
+/// The elements of a sequence, array, tuple or struct being read; `names` are a struct's
+/// field names, for errors.
+struct Elements<'a, 'de, BO> {
+    de: &'a mut Deserializer<'de, BO>,
+    names: Option<&'static [&'static str]>,
+    index: usize,
+    len: usize,
 }
 
-impl<'de> SeqAccess<'de> for Elements<'_, 'de> {
+impl<'de, BO: ByteOrder> SeqAccess<'de> for Elements<'_, 'de, BO> {
     type Error = CdrError;
     fn next_element_seed<T: DeserializeSeed<'de>>(
         &mut self,
         seed: T,
     ) -> Result<Option<T::Value>, CdrError> {
-        if self.left == 0 {
+        if self.index == self.len {
             return Ok(None);
         }
-        self.left -= 1;
-        seed.deserialize(&mut *self.de).map(Some).map_err(|mut e| {
-            if e.offset == 0 {
-                e.offset = self.de.pos;
-            }
-            e
-        })
+        let index = self.index;
+        self.index += 1;
+        let name = self.names.and_then(|names| names.get(index).copied());
+        seed.deserialize(&mut *self.de)
+            .map(Some)
+            .map_err(|e| e.inside(name, index, self.de.pos()))
     }
     fn size_hint(&self) -> Option<usize> {
-        Some(self.left)
+        Some(self.len - self.index)
     }
 }
 
@@ -719,5 +875,43 @@ mod tests {
             .unwrap_err()
             .reason
             .contains("encapsulation"));
+    }
+
+    #[test]
+    fn errors_name_the_field_and_keep_their_source() {
+        #[derive(Debug, Serialize, Deserialize)]
+        struct Inner {
+            s: String,
+        }
+        #[derive(Debug, Serialize, Deserialize)]
+        struct Outer {
+            n: u8,
+            inner: Vec<Inner>,
+        }
+        let outer = |s: &str| Outer {
+            n: 1,
+            inner: vec![Inner { s: "a".into() }, Inner { s: s.into() }],
+        };
+        let e = to_vec(&outer("a\0")).unwrap_err();
+        assert_eq!(e.field(), "inner[1].s");
+        assert!(
+            e.to_string()
+                .contains("field `inner[1].s`: string contains a NUL"),
+            "{e}"
+        );
+
+        // n at 4, the count at 8, "a" at 12..18, padding, "é" (c3 a9) at 20..27.
+        let mut bytes = to_vec(&outer("é")).unwrap();
+        assert_eq!(bytes[24..27], [0xc3, 0xa9, 0]);
+        bytes[25] = 0x28;
+        let e = from_slice::<Outer>(&bytes).unwrap_err();
+        assert_eq!((e.offset, e.field()), (18, "inner[1].s"));
+        assert!(e.reason.starts_with("string is not UTF-8"), "{e}");
+        assert!(matches!(e.cause(), Some(CdrSource::Utf8(_))), "{e:?}");
+        assert!(std::error::Error::source(&e).is_some());
+
+        let e = from_slice::<Outer>(&bytes[..22]).unwrap_err();
+        assert_eq!((e.offset, e.field()), (20, "inner[1].s"));
+        assert!(matches!(e.cause(), Some(CdrSource::Codec(_))), "{e:?}");
     }
 }

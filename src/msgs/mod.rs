@@ -1,8 +1,8 @@
 //! ROS 2 messages: Rust types of every message the crate uses ([`types`]), CDR encoding through
-//! serde ([`cdr`]), and their `.msg` definitions and `ros2msg` schema texts ([`definition`]),
-//! embedded from `msg/` (the single source of truth; a test checks every Rust type's field
-//! names, types and order against its `.msg` file). [`convert`] maps the wire types to and from
-//! the solver's [`crate::observation`] types, validating shapes and values.
+//! serde and `cdr-encoding` ([`cdr`]), and their `.msg` definitions and `ros2msg` schema texts
+//! ([`definition`]), embedded from `msg/` (the single source of truth; a test checks every Rust
+//! type's field names, types and order against its `.msg` file). [`convert`] maps the wire types
+//! to and from the solver's [`crate::observation`] types, validating shapes and values.
 //!
 //! Names: a type is known as `pkg/msg/Type` in bags ([`RosMessage::TYPE_NAME`]) and as
 //! `pkg::msg::dds_::Type_` on DDS ([`dds_type_name`]).
