@@ -444,6 +444,19 @@ mod tests {
     use crate::sim::{PointmapSize, SimConfig, SimFrame, Simulation};
     use crate::solver::solution::final_objective;
 
+    /// A fast cold solve with `ablation`.
+    fn solve_ablation(body: &BodyModel, frame: &Frame, ablation: Ablation) -> ColdSolution {
+        solve_cold(
+            body,
+            frame,
+            &ColdOptions {
+                ablation,
+                ..ColdOptions::default()
+            },
+        )
+        .unwrap()
+    }
+
     /// The first timestamp of a simulated rig4 with `width`×`height` pointmaps.
     fn rig4_timestamp(body: &BodyModel, width: u32, height: u32, seed: u64) -> SimFrame {
         let mut config = SimConfig::preset("rig4").unwrap();
@@ -464,15 +477,7 @@ mod tests {
         let body = BodyModel::open_body().unwrap();
         let f = rig4_timestamp(&body, 64, 36, 4);
         for ablation in [Ablation::Full, Ablation::NoPlaces] {
-            let s = solve_cold(
-                &body,
-                &f.frame,
-                &ColdOptions {
-                    ablation,
-                    ..ColdOptions::default()
-                },
-            )
-            .unwrap();
+            let s = solve_ablation(&body, &f.frame, ablation);
             let people = s.people_views(&f.frame.cameras);
             assert_eq!(people.len(), s.person_ids.len());
             let measured = final_objective(
@@ -520,15 +525,7 @@ mod tests {
         .scene
         .focal;
         for ablation in [Ablation::Full, Ablation::NoPlaces] {
-            let s = solve_cold(
-                &body,
-                &f.frame,
-                &ColdOptions {
-                    ablation,
-                    ..ColdOptions::default()
-                },
-            )
-            .unwrap();
+            let s = solve_ablation(&body, &f.frame, ablation);
             assert_eq!(s.scene.focal, aligned, "{ablation:?}");
         }
         let held = solve_cold(&body, &f.frame, &ColdOptions::default()).unwrap();
