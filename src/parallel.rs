@@ -1,5 +1,7 @@
 //! Deterministic parallel reductions: the result of a floating-point sum must not depend on
 //! how rayon happens to split the work, so the solver is bitwise reproducible for given inputs.
+//! Our own because rayon's `sum` and `reduce` combine partial results in whatever order the
+//! work was stolen; here the chunks are fixed and combined in index order.
 
 use std::ops::Range;
 

@@ -1,6 +1,10 @@
 //! An RGB raster with clipped 2D primitives: lines, discs, triangles (optionally z-buffered),
 //! rectangles, text and blits. Coordinates are continuous pixels: pixel (i, j) covers
 //! [i, i + 1) × [j, j + 1), x right, y down. Non-finite input draws nothing.
+//!
+//! Our own: the pictures need triangles and text under one z-buffer (meshes, skeletons and
+//! labels in the camera views) in a few hundred lines; the PNG encoding is the `png`
+//! crate's.
 
 use super::font::{self, GLYPH_ADVANCE, GLYPH_HEIGHT, GLYPH_WIDTH, LINE_HEIGHT};
 

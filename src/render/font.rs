@@ -1,4 +1,7 @@
 //! A built-in 5 × 7 bitmap font for printable ASCII (unknown characters draw as a box).
+//!
+//! Our own: a few short labels drawn straight into [`super::canvas`] need a few hundred bytes
+//! of glyphs, where a font crate would bring a rasteriser and a font file.
 
 /// Glyph cell width, font pixels.
 pub const GLYPH_WIDTH: u32 = 5;

@@ -6,6 +6,10 @@
 //! sparsest parameters first (the fingers and limbs, the root last), a right-looking
 //! factorisation that skips zero multipliers creates almost no fill-in. With the same
 //! arithmetic per entry as a dense factorisation, it does several times less of it.
+//!
+//! Our own rather than a crate's: nalgebra's Cholesky is dense, and the sparse crates factor a
+//! general pattern with a symbolic analysis per matrix, where this order is fixed by the body's
+//! kinematic tree and known before any matrix exists.
 
 use nalgebra::{DMatrix, DVector};
 
