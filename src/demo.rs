@@ -368,7 +368,7 @@ fn glyphs(
 ) -> Result<SceneGlyphs, String> {
     let mut g = SceneGlyphs::default();
     for c in &rig.cameras {
-        let camera_from_world = camera_from_world_of(c)?;
+        let camera_from_world = camera_from_world_of(c).map_err(|e| e.to_string())?;
         g.cameras.push(CameraGlyph {
             fx: c.fx,
             fy: c.fy,

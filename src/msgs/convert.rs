@@ -806,16 +806,28 @@ pub fn transform_from_se3(parent_from_child: &Se3) -> Transform {
     }
 }
 
+/// Why a `geometry_msgs/Pose` is not a rigid transform.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PoseError {
+    /// A coordinate of the position is NaN or infinite.
+    #[error("position [{}, {}, {}] is not finite", .0[0], .0[1], .0[2])]
+    NonFinitePosition([f64; 3]),
+    /// The orientation quaternion is not a rotation (zero, or not finite).
+    #[error("orientation: {0}")]
+    Orientation(#[source] crate::geometry::GeometryError),
+}
+
 /// The rigid transform of a `geometry_msgs/Pose` (inverse of [`pose_from_se3`]); the error
 /// says what is wrong (a non-finite position, a quaternion that is not a rotation).
-pub fn se3_from_pose(pose: &Pose) -> Result<Se3, String> {
+pub fn se3_from_pose(pose: &Pose) -> Result<Se3, PoseError> {
     let p = &pose.position;
     let position = Vector3::new(p.x, p.y, p.z);
     if !position.iter().all(|v| v.is_finite()) {
-        return Err(format!("position {position:?} is not finite"));
+        return Err(PoseError::NonFinitePosition([p.x, p.y, p.z]));
     }
     let q = &pose.orientation;
-    let rotation = So3::from_quaternion_xyzw([q.x, q.y, q.z, q.w]).map_err(|e| e.to_string())?;
+    let rotation =
+        So3::from_quaternion_xyzw([q.x, q.y, q.z, q.w]).map_err(PoseError::Orientation)?;
     Ok(Se3::new(rotation, position))
 }
 
@@ -827,7 +839,7 @@ pub fn camera_to_world_pose(camera_from_world: &Se3) -> Pose {
 
 /// A camera estimate's `camera_from_world`, from its `camera_to_world` pose (inverse of
 /// [`camera_to_world_pose`]); the error says what is wrong with it.
-pub fn camera_from_world_of(est: &hsfm_msgs::CameraEstimate) -> Result<Se3, String> {
+pub fn camera_from_world_of(est: &hsfm_msgs::CameraEstimate) -> Result<Se3, PoseError> {
     Ok(se3_from_pose(&est.camera_to_world)?.inverse())
 }
 
@@ -934,11 +946,19 @@ mod tests {
         assert!((cfw.translation - pose.translation).norm() < 1e-12);
         let mut bad = m;
         bad.position.y = f64::NAN;
-        assert!(se3_from_pose(&bad).unwrap_err().contains("not finite"));
+        let e = se3_from_pose(&bad).unwrap_err();
+        assert!(e.to_string().contains("not finite"), "{e}");
+        assert!(std::error::Error::source(&e).is_none());
         bad = m;
         bad.orientation = Quaternion::default();
         bad.orientation.w = 0.0;
-        assert!(se3_from_pose(&bad).is_err());
+        let e = se3_from_pose(&bad).unwrap_err();
+        assert!(matches!(e, PoseError::Orientation(_)), "{e:?}");
+        // The geometry error stays the source.
+        let source = std::error::Error::source(&e).expect("a source");
+        assert!(source
+            .downcast_ref::<crate::geometry::GeometryError>()
+            .is_some());
     }
 
     #[test]
