@@ -480,8 +480,8 @@ impl Ingest {
 /// Why a timestamp has no solution.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum FrameError {
-    /// The solver could not solve it.
-    #[error("{0}")]
+    /// The solver could not solve it (its message and source as they are).
+    #[error(transparent)]
     Solver(#[from] SolverError),
     /// It was solved, but its output messages could not be built.
     #[error("outputs: {0}")]
